@@ -1,0 +1,29 @@
+"""Build the project's FMUs with pythonfmu into ``fmus/`` (or another folder).
+
+Each slave script is a thin FMI layer; the package it wraps is bundled into the FMU's
+resources so the FMU runs in any Python host that has numpy (pythonfmu does not bundle
+third-party dependencies).
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+from pathlib import Path
+
+from pythonfmu.builder import FmuBuilder
+
+ROOT = Path(__file__).resolve().parent.parent
+FMU_DIR = ROOT / "fmus"
+
+
+def _build(script: Path, packages: list[Path], dest: Path) -> Path:
+    dest.mkdir(parents=True, exist_ok=True)
+    with contextlib.redirect_stdout(io.StringIO()):
+        out = FmuBuilder.build_FMU(script, dest=dest, project_files=packages)
+    return Path(out)
+
+
+def build_plant(dest: Path = FMU_DIR) -> Path:
+    """Write ``dest/APVSEA_Plant.fmu`` (FMI 2.0 co-simulation) and return its path."""
+    pkg = ROOT / "plant_model"
+    return _build(pkg / "apvsea_plant_slave.py", [pkg], Path(dest))

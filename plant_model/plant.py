@@ -1,0 +1,130 @@
+"""The APVSEA plant as a plain Python class: state equations, integrator, sensors, faults.
+
+The state is ``X = (theta_m [rad], omega_m [rad/s], theta_o [rad], omega_o [rad/s], x [m],
+delta [m])`` (``delta``: belt-02 contact stretch, used only with backlash).  The state
+equations are generated from the bond graph (:mod:`plant_model.codegen`).
+
+Integration: fixed internal sub-steps ``h <= h_int`` of the linearly implicit midpoint rule
+(one-stage Rosenbrock method, gamma = 1/2):
+
+    (I - h/2 J(X_n)) k = h f(X_n, u),   X_{n+1} = X_n + k
+
+with the exact Jacobian J.  It is second order, A-stable (no step-size limit from the stiff
+spring, the belt contact or the regularised Coulomb friction) and, like the trapezoidal rule,
+adds no numerical damping to the oscillatory spring mode, so energy balances hold.  Inputs
+are held over a communication step (zero-order hold, as a co-simulation master gives them).
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from . import _equations as eqs
+from .faults import BY_COMPONENT
+from .parameters import PARAMETERS, resolve
+from .sensors import Encoder, Potentiometer
+
+_FUNCS = {v: (getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f"force_{v}"))
+          for v in ("rigid", "broken", "backlash")}
+FAULT_NAMES = tuple(f.name for f in BY_COMPONENT.values())
+
+
+class InputError(ValueError):
+    """An input value (torque, fault mode) that the plant cannot take; names the input."""
+
+
+class APVSEAPlant:
+    """APVSEA actuator: ``step(dt, tau_m, tau_h, tau_ext)`` advances by ``dt`` [s] and samples
+    the sensors; the fault modes are the attributes ``fault_<component>`` (Integer)."""
+
+    def __init__(self, params: Mapping[str, float] | None = None, theta_o0: float = 0.0):
+        self.params = resolve(params)
+        self._p = tuple(self.params[q.name] for q in PARAMETERS)
+        p = self.params
+        self.gamma = p["alpha"] / p["beta"]
+        for name in FAULT_NAMES:
+            setattr(self, name, 0)
+        self.time = 0.0
+        self.X = self.equilibrium(theta_o0)
+        self.tau_act = 0.0
+        self.enc_m = Encoder(p["enc_m_cpr"])
+        self.enc_o = Encoder(p["enc_o_cpr"])
+        self.pot = Potentiometer(p["pot_range"], p["pot_bits"], p["pot_noise"], p["pot_delay"], p["seed"])
+        self.readings = (0.0, 0.0, 0.0)
+        self._sample(1e-3)
+
+    # ------------------------------------------------------------------ set-up
+    def equilibrium(self, theta_o: float) -> np.ndarray:
+        """Static state at link angle ``theta_o`` [rad]: the spring carries the gravity torque,
+        alpha (k x + k3 x^3) = W l_c sin(theta_o), the motor angle follows from x."""
+        p = self.params
+        torque = p["W"] * p["l_c"] * math.sin(theta_o)
+        x = torque / (p["alpha"] * p["k"])
+        for _ in range(50):   # Newton on k x + k3 x^3 = torque / alpha
+            g = p["k"] * x + p["k3"] * x ** 3 - torque / p["alpha"]
+            x -= g / (p["k"] + 3 * p["k3"] * x * x)
+        theta_m = (x + p["alpha"] * theta_o) / p["beta"]
+        return np.array([theta_m, 0.0, theta_o, 0.0, x, 0.0])
+
+    def variant(self) -> str:
+        if self.fault_timing_belt:
+            return "broken"
+        return "backlash" if self.params["backlash"] > 0.0 else "rigid"
+
+    # ------------------------------------------------------------------ physics
+    def applied_torque(self, tau_m: float) -> float:
+        """Motor torque reaching the rotor [N m]: 0 with a broken cable, else saturated."""
+        if self.fault_cable:
+            return 0.0
+        t = self.params["tau_max"]
+        return min(max(tau_m, -t), t) if t > 0.0 else tau_m
+
+    def spring_force(self) -> float:
+        """F = k x + k3 x^3 + b dx/dt [N] in the current state."""
+        return _FUNCS[self.variant()][2](self.X, (self.tau_act, 0.0, 0.0), self._p)
+
+    def energy(self) -> float:
+        """Stored energy [J]: kinetic, spring, and gravity (zero with the link hanging down)."""
+        p, X = self.params, self.X
+        return (0.5 * p["J_m"] * X[1] ** 2 + 0.5 * p["I_o"] * X[3] ** 2 + 0.5 * p["k"] * X[4] ** 2
+                + 0.25 * p["k3"] * X[4] ** 4 + p["W"] * p["l_c"] * (1.0 - math.cos(X[2])))
+
+    def step(self, dt: float, tau_m: float, tau_h: float = 0.0, tau_ext: float = 0.0) -> tuple:
+        """Advance by ``dt`` [s] with inputs held; return the sensor readings (theta_m, theta_o, x)."""
+        for name, v in (("tau_m", tau_m), ("tau_h", tau_h), ("tau_ext", tau_ext)):
+            if not math.isfinite(v):
+                raise InputError(f"input {name} = {v} [N m] is not finite; the step was not taken")
+        for f in BY_COMPONENT.values():
+            f_mode = getattr(self, f.name)
+            if f_mode not in f.modes:
+                raise InputError(f"input {f.name} = {f_mode}: not a fault mode {sorted(f.modes)}")
+        variant = self.variant()
+        rhs, jac, _ = _FUNCS[variant]
+        p = self._p
+        if variant == "broken" and self.params["b"] <= 0.0:
+            # no damper: the massless moving plant sheds the spring's force at once
+            self.X[4] = 0.0
+            p = p[:5] + (1.0,) + p[6:]
+        self.tau_act = self.applied_torque(tau_m)
+        u = (self.tau_act, tau_h, tau_ext)
+        n = max(1, math.ceil(dt / self.params["h_int"] - 1e-9))
+        h = dt / n
+        X = self.X
+        eye = np.eye(6)
+        for _ in range(n):
+            J = np.array(jac(X, u, p)).reshape(6, 6)
+            X = X + np.linalg.solve(eye - (0.5 * h) * J, h * np.array(rhs(X, u, p)))
+        if not np.all(np.isfinite(X)):
+            raise FloatingPointError(f"plant state not finite at t = {self.time + dt:.6f} s: {X}")
+        self.X = X
+        self.time += dt
+        return self._sample(dt)
+
+    def _sample(self, dt: float) -> tuple:
+        X = self.X
+        self.readings = (self.enc_m.read(X[0], self.fault_motor_encoder),
+                         self.enc_o.read(X[2], self.fault_link_encoder),
+                         self.pot.read(X[4], self.fault_potentiometer, dt))
+        return self.readings
