@@ -27,3 +27,17 @@ def build_plant(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/APVSEA_Plant.fmu`` (FMI 2.0 co-simulation) and return its path."""
     pkg = ROOT / "plant_model"
     return _build(pkg / "apvsea_plant_slave.py", [pkg], Path(dest))
+
+
+def build_supervisor(dest: Path = FMU_DIR) -> Path:
+    """Write ``dest/RFDI_Supervisor.fmu`` (FMI 2.0 co-simulation) and return its path."""
+    return _build(ROOT / "rfdi_fmu" / "rfdi_supervisor_slave.py",
+                  [ROOT / "rfdi_fmu", ROOT / "plant_model"], Path(dest))
+
+
+def build_all(dest: Path = FMU_DIR) -> list[Path]:
+    """Build every FMU of the project into ``dest``; return the written paths."""
+    out = [build_plant(dest)]
+    if (ROOT / "rfdi_fmu" / "rfdi_supervisor_slave.py").exists():
+        out.append(build_supervisor(dest))
+    return out

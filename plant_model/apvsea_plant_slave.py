@@ -110,8 +110,13 @@ class APVSEA_Plant(Fmi2Slave):
         if name == "F_true":
             return lambda: self.plant().spring_force()
         if name == "tau_act_true":
-            return lambda: self.plant().tau_act
+            return self._applied_torque
         return lambda: self.plant().energy()
+
+    def _applied_torque(self) -> float:
+        plant = self.plant()
+        plant.fault_cable = self.fault_cable
+        return plant.applied_torque(self.tau_m) if plant.time == 0.0 else plant.tau_act
 
     # -------------------------------------------------------------- FMI calls
     def exit_initialization_mode(self):

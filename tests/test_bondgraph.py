@@ -1,0 +1,41 @@
+import pytest
+import sympy as sp
+
+from plant_model import codegen
+from plant_model.bondgraph import BELT_VARIANTS, Bond, BondGraph, Element, apvsea, assign_causality, derive
+
+
+def test_generated_equations_are_up_to_date():
+    """_equations.py is exactly what the bond graph gives today (rerun plant_model.codegen)."""
+    assert codegen.TARGET.read_text() == codegen.generate()
+
+
+@pytest.mark.parametrize("variant", BELT_VARIANTS)
+def test_every_storage_gets_integral_causality(variant):
+    bg = apvsea(variant)
+    caus = assign_causality(bg)
+    assert caus.derivative == []
+    assert set(caus.effort_from) == {b.number for b in bg.bonds}
+
+
+def test_rigid_graph_gives_the_two_inertia_sea():
+    eq = derive(apvsea("rigid"))
+    s = eq.symbols
+    F = s["k"] * s["x"] + s["k3"] * s["x"] ** 3 + s["b"] * (s["beta"] * s["omega_m"] - s["alpha"] * s["omega_o"])
+    link = (s["alpha"] * F - s["b_o"] * s["omega_o"] - s["W"] * s["l_c"] * sp.sin(s["theta_o"])
+            - s["tau_c_link"] * sp.tanh(s["omega_o"] / s["omega_s"]) + s["tau_h"] + s["tau_ext"]) / s["I_o"]
+    assert sp.simplify(eq.rates["omega_o"] - link) == 0
+    assert sp.simplify(eq.rates["x"] - (s["beta"] * s["omega_m"] - s["alpha"] * s["omega_o"])) == 0
+
+
+def test_broken_belt_sheds_the_spring_force():
+    eq = derive(apvsea("broken"))
+    assert eq.effort[6] == 0          # the 0_s junction's force
+    assert "alpha" not in str(eq.rates["omega_o"])
+
+
+def test_malformed_graph_is_refused():
+    bg = BondGraph("bad", (Element("I1", "I", "J_m", state="w"), Element("j", "1")),
+                   (Bond(1, "j", "I1"), Bond(2, "j", "I1")))
+    with pytest.raises(ValueError, match="I1"):
+        bg.validate()

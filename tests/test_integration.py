@@ -1,0 +1,49 @@
+"""The fixed-step implicit integrator against scipy's solve_ivp at tight tolerance."""
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from plant_model.plant import _FUNCS, APVSEAPlant
+
+DT = 1e-3
+
+
+def _torque(t, hold):
+    return hold + 0.02 * math.sin(2 * math.pi * 1.3 * t) + 0.01 * math.sin(2 * math.pi * 4.1 * t)
+
+
+def _run(h_int, stop=5.0):
+    pl = APVSEAPlant({"h_int": h_int, "tau_c_link": 0.05, "k3": 2e9}, theta_o0=0.3)
+    hold = pl.params["beta"] * pl.params["k"] * pl.X[4]
+    X0, out = pl.X.copy(), []
+    for i in range(int(round(stop / DT))):
+        pl.step(DT, _torque(i * DT, hold), tau_h=0.05 * math.sin(3 * i * DT))
+        out.append(pl.X.copy())
+    return pl, X0, hold, np.array(out)
+
+
+def _reference(pl, X0, hold, stop=5.0):
+    rhs = _FUNCS["rigid"][0]
+    X, out = X0.copy(), []
+    for i in range(int(round(stop / DT))):    # inputs held over each step, as in co-simulation
+        u = (_torque(i * DT, hold), 0.05 * math.sin(3 * i * DT), 0.0)
+        s = solve_ivp(lambda t, y: rhs(y, u, pl._p), (i * DT, (i + 1) * DT), X, method="DOP853",
+                      rtol=1e-11, atol=1e-13)
+        X = s.y[:, -1]
+        out.append(X.copy())
+    return np.array(out)
+
+
+def test_agrees_with_solve_ivp_over_5_s_and_is_second_order():
+    pl, X0, hold, fine = _run(2.5e-4)
+    ref = _reference(pl, X0, hold)
+    err = np.abs(fine - ref).max(axis=0)
+    # bounds: link angle 2e-5 rad (0.05 encoder counts), motor angle 2e-3 rad, compression 1e-7 m
+    assert err[2] < 2e-5, err
+    assert err[0] < 2e-3, err
+    assert err[4] < 1e-7, err
+    assert np.ptp(ref[:, 2]) > 0.2            # the run really moves the link
+    _, _, _, coarse = _run(5e-4)
+    err2 = np.abs(coarse - ref).max(axis=0)
+    assert 3.0 < err2[2] / err[2] < 5.0       # halving the step divides the error by about 4
