@@ -49,11 +49,10 @@ def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="apvsea", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build the FMUs")
-    b.add_argument("--out", default=str(Path(__file__).resolve().parent.parent / "fmus"),
-                   help="destination folder (default: the project's fmus/)")
+    b.add_argument("--out", default="fmus", help="destination folder (default: fmus/)")
     b.set_defaults(func=_cmd_build)
     p = sub.add_parser("plant", help="simulate the plant FMU alone on an open-loop test input")
-    p.add_argument("--fmu", default=str(Path(__file__).resolve().parent.parent / "fmus" / "APVSEA_Plant.fmu"))
+    p.add_argument("--fmu", default="fmus/APVSEA_Plant.fmu", help="the plant FMU (apvsea build)")
     p.add_argument("--stop-time", type=float, default=4.0, help="[s]")
     p.add_argument("--params", help="JSON file of plant parameters (rig file)")
     p.add_argument("--fault", default="timing_belt", help="component to fail, or none")

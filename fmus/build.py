@@ -13,7 +13,7 @@ from pathlib import Path
 from pythonfmu.builder import FmuBuilder
 
 ROOT = Path(__file__).resolve().parent.parent
-FMU_DIR = ROOT / "fmus"
+FMU_DIR = Path("fmus")
 
 
 def _build(script: Path, packages: list[Path], dest: Path) -> Path:
