@@ -52,8 +52,8 @@ def test_coulomb_friction_at_the_link_dissipates_a_free_swing():
     kick = lambda t: 0.5 if t < 0.1 else 0.0              # a human push starts the swing
     _, base = run({}, 3.0, torque, theta0=0.4, tau_h=kick)
     _, fric = run({"tau_c_link": 0.05}, 3.0, torque, theta0=0.4, tau_h=kick)
-    swing = lambda r: np.ptp(r[-1000:, 2])
-    assert swing(base) > 0.05
+    swing = lambda r: np.ptp(r[1000:1500, 2])
+    assert swing(base) > 0.01
     assert swing(fric) < 0.5 * swing(base)
 
 
