@@ -17,13 +17,17 @@ with one ``numpy.take`` and passed with one ``fmi2Set*`` call, its outputs are w
 by one ``fmi2Get*`` call. Those calls go straight to the FMU's ctypes functions with
 pre-built pointers; the status is checked here.
 
-Logging: each instance gets its own logger callback keeping its most recent messages. The
+Logging: each instance keeps its most recent log messages. fmpy formats an FMU's variadic
+log message in a native proxy that forwards to one process-wide Python logger (the last one
+registered with ``fmpy.logging.addLoggerProxy``), so a single module-level logger here routes
+the messages by the ``componentEnvironment`` pointer, a distinct number per instance. The
 instances are created with ``loggingOn=True``: measured, pythonfmu 0.7 passes none of its
 ``log()`` messages to the logger otherwise.
 """
 from __future__ import annotations
 
 import collections
+import itertools
 import math
 import shutil
 import sys
@@ -38,7 +42,8 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Terminated)
 from fmpy.logging import addLoggerProxy
 
-from .system import System, Value, load_system, split_name
+from .algorithm import make_algorithm
+from .system import System, Value, convert_value, load_system, split_name
 
 #: FMI types exchanged through connections and recorded, with their numpy and ctypes types.
 TYPES = ("Real", "Integer", "Boolean")
@@ -50,6 +55,25 @@ _WARNING, _DISCARD, _FATAL = 1, 2, 4
 NEVER = sys.maxsize
 #: Rounding tolerance of the grid rule, in steps.
 GRID_TOLERANCE = 1e-9
+
+
+_logs: dict[int, collections.deque] = {}
+_environments = itertools.count(1)
+#: Slaves left after fmi2Fatal (no FMI call allowed, not even freeInstance): kept alive so
+#: the callbacks the FMU points to stay valid.
+_abandoned: list = []
+
+
+def _route_log(env, instance, status, category, message):
+    """Process-wide FMU logger: append the message to its instance's log."""
+    log = _logs.get(env)
+    if log is not None:
+        log.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
+                    category.decode("utf-8", "replace") if category else None,
+                    message.decode("utf-8", "replace") if message else ""))
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_route_log)
 
 
 class SimulationError(RuntimeError):
@@ -111,18 +135,21 @@ class Slave:
         self.model_description = model_description
         self.variables = {v.name: v for v in model_description.modelVariables}
         self.log = collections.deque(maxlen=log_size)
-        self.state = "new"
         self.fmu = FMU2Slave(guid=model_description.guid, unzipDirectory=unzipdir,
                              modelIdentifier=model_description.coSimulation.modelIdentifier,
                              instanceName=name)
+        self._environment = next(_environments)
+        _logs[self._environment] = self.log
         self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._logger)
+        self.callbacks.logger = _LOGGER
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.callbacks.componentEnvironment = self._environment
         addLoggerProxy(byref(self.callbacks))
         try:
             self.fmu.instantiate(callbacks=self.callbacks, loggingOn=True)
         except Exception as e:
+            _logs.pop(self._environment, None)
             raise SimulationError(name, "fmi2Instantiate", 3, list(self.log)) from e
         self.state = "instantiated"
         self._c = c_void_p(self.fmu.component)
@@ -131,11 +158,6 @@ class Slave:
         self._set_ops: list[tuple] = []
         self.outputs = {t: [v.name for v in model_description.modelVariables
                             if v.causality == "output" and v.type == t] for t in TYPES}
-
-    def _logger(self, env, instance, status, category, message):
-        self.log.append((STATUS[status] if 0 <= status < len(STATUS) else str(status),
-                         category.decode("utf-8", "replace") if category else None,
-                         message.decode("utf-8", "replace") if message else ""))
 
     def fail(self, function: str, status: int):
         """Raise :class:`SimulationError` for a failed call and mark the instance's state."""
@@ -164,6 +186,7 @@ class Slave:
             if names:
                 vrs = (c_uint * len(names))(*(self.variables[n].valueReference for n in names))
                 view = outputs[t][offsets[t]:offsets[t] + len(names)]
+                # the view rides along to keep the memory behind its pointer alive
                 self._get_ops.append((getattr(dll, f"fmi2Get{t}"), vrs, len(names),
                                       view.ctypes.data_as(POINTER(_CTYPES[t])), f"fmi2Get{t}", view))
             connected = inputs.get(t, [])
@@ -179,7 +202,7 @@ class Slave:
         """Connected inputs <- shared outputs: ``u_i = y_src(i)``, one set call per type."""
         c = self._c
         for take, index, buffer, fn, vrs, n, ptr, fname in self._set_ops:
-            take(index, out=buffer)
+            take(index, out=buffer, mode="clip")
             status = fn(c, vrs, n, ptr)
             if status > _WARNING:
                 self.fail(fname, status)
@@ -223,21 +246,24 @@ class Slave:
             v = self.variables[name]
             vrs, vals = by_type.setdefault(v.type, ([], []))
             vrs.append(v.valueReference)
-            vals.append(_cast(value, v.type))
+            vals.append(convert_value(value, v.type))
         for t, (vrs, vals) in by_type.items():
-            self.call(f"set{t}", vrs, vals)
+            self.call(f"set{'Integer' if t == 'Enumeration' else t}", vrs, vals)
 
     def get_value(self, name: str) -> Value:
         """Current value of one variable (outside the hot path)."""
         v = self.variables[name]
-        value = self.call(f"get{v.type}", [v.valueReference])[0]
+        value = self.call(f"get{'Integer' if v.type == 'Enumeration' else v.type}", [v.valueReference])[0]
         return bool(value) if v.type == "Boolean" else value
 
     def close(self, terminate: bool):
         """Terminate (if asked and healthy) and free the instance; after Fatal no FMI call is
         allowed, so the instance is then left as it is."""
         if self.state == "fatal":
+            if self not in _abandoned:
+                _abandoned.append(self)
             return
+        _logs.pop(self._environment, None)
         try:
             if terminate and self.state == "initialized":
                 self.fmu.terminate()
@@ -246,17 +272,6 @@ class Slave:
         finally:
             self.fmu.freeInstance()
             self.state = "freed"
-
-
-def _cast(value: Value, type_name: str) -> Value:
-    """Python value for an FMI type: Real float, Integer/Enumeration int, Boolean bool."""
-    if type_name == "Real":
-        return float(value)
-    if type_name in ("Integer", "Enumeration"):
-        return int(value)
-    if type_name == "Boolean":
-        return bool(value)
-    return str(value)
 
 
 class Execution:
@@ -276,8 +291,6 @@ class Execution:
     """
 
     def __init__(self, system: System | Any, algorithm: Any = "jacobi", *, log_size: int = 100):
-        from .algorithm import make_algorithm
-
         self.system = load_system(system)
         self.start_time = self.system.start_time
         self.step_size = self.system.step
@@ -288,14 +301,17 @@ class Execution:
         self.observers: list[Any] = []
         self.outputs: dict[str, np.ndarray] = {}
         self._output_index: dict[str, tuple[str, int]] = {}
+        self.connected_inputs: set[str] = set()
         self._unzipdirs: dict[str, str] = {}
         self._initialized = False
         try:
+            descriptions = {}
             for name, path in self.system.components.items():
                 key = str(path.resolve())
                 if key not in self._unzipdirs:
                     self._unzipdirs[key] = str(extract(path))
-                md = read_model_description(self._unzipdirs[key])
+                    descriptions[key] = read_model_description(self._unzipdirs[key])
+                md = descriptions[key]
                 if md.coSimulation is None:
                     raise ValueError(f"{name}: {path} is not a co-simulation FMU")
                 self.slaves[name] = Slave(name, self._unzipdirs[key], md, log_size)
@@ -329,14 +345,17 @@ class Execution:
         offsets = {t: {} for t in TYPES}
         size = dict.fromkeys(TYPES, 0)
         for name, slave in self.slaves.items():
+            position = {}
             for t in TYPES:
                 offsets[t][name] = size[t]
-                for i, out in enumerate(slave.outputs[t]):
-                    self._output_index[f"{name}.{out}"] = (t, size[t] + i)
-                size[t] += len(slave.outputs[t])
+                for out in slave.outputs[t]:
+                    position[out] = (t, size[t])
+                    size[t] += 1
+            for v in slave.model_description.modelVariables:  # model description order
+                if v.name in position:
+                    self._output_index[f"{name}.{v.name}"] = position[v.name]
         self.outputs = {t: np.zeros(size[t], DTYPES[t]) for t in TYPES}
         inputs: dict[str, dict[str, list]] = {n: {} for n in self.slaves}
-        self.connected_inputs = set()
         for source, target in self.system.connections:
             _, src = self.variable(source)
             slave, dst = self.variable(target)
@@ -357,7 +376,8 @@ class Execution:
             slave.bind(self.outputs, {t: offsets[t][name] for t in TYPES}, inputs[name])
 
     def output_names(self) -> list[str]:
-        """All recordable outputs (Real, Integer, Boolean) as ``"component.variable"``."""
+        """All recordable outputs (Real, Integer, Boolean) as ``"component.variable"``, by
+        component in declaration order, then in model description order."""
         return list(self._output_index)
 
     def output_index(self, name: str) -> tuple[str, int] | None:

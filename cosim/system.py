@@ -46,11 +46,12 @@ def split_name(name: str) -> tuple[str, str]:
     return component, variable
 
 
-def _convert(value: Value, type_name: str) -> Value:
-    """Cast a parameter value to the Python type of an FMI type name."""
+def convert_value(value: Value, type_name: str) -> Value:
+    """Cast a value to the Python type of an FMI type: Real float, Integer/Enumeration int
+    (refusing a fractional value), Boolean bool (also from "true"/"false"), String str."""
     if type_name == "Real":
         return float(value)
-    if type_name == "Integer":
+    if type_name in ("Integer", "Enumeration"):
         if isinstance(value, float) and not value.is_integer():
             raise ValueError(f"{value!r} is not an Integer")
         return int(value)
@@ -157,7 +158,7 @@ class System:
             k = 2.5e4
         """
         base = Path(base_dir) if base_dir is not None else Path()
-        components = {n: base / p for n, p in data["components"].items()}
+        components = {n: Path(os.path.normpath(base / p)) for n, p in data["components"].items()}
         raw = data.get("connections", [])
         if isinstance(raw, Mapping):
             connections = [(s, t) for s, ts in raw.items() for t in ([ts] if isinstance(ts, str) else ts)]
@@ -213,7 +214,7 @@ class System:
                 for pname, value in bound.items():
                     vtype = variables[pname].type
                     p = etree.SubElement(params, f"{{{SSV_NS}}}Parameter", name=pname)
-                    etree.SubElement(p, f"{{{SSV_NS}}}{vtype}", value=_literal(_convert(value, vtype)))
+                    etree.SubElement(p, f"{{{SSV_NS}}}{vtype}", value=_literal(convert_value(value, vtype)))
         connections = etree.SubElement(system, f"{{{SSD_NS}}}Connections")
         for source, target in self.connections:
             (sc, sv), (tc, tv) = split_name(source), split_name(target)
@@ -241,12 +242,12 @@ class System:
         components, parameters = {}, {}
         for comp in system.findall("ssd:Elements/ssd:Component", ns):
             name = comp.get("name")
-            components[name] = path.parent / comp.get("source")
+            components[name] = Path(os.path.normpath(path.parent / comp.get("source")))
             for p in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
                                   "ssv:ParameterSet/ssv:Parameters/ssv:Parameter", ns):
                 typed = next(iter(p))
                 vtype = etree.QName(typed).localname
-                parameters.setdefault(name, {})[p.get("name")] = _convert(typed.get("value"), vtype)
+                parameters.setdefault(name, {})[p.get("name")] = convert_value(typed.get("value"), vtype)
         connections = [(f"{c.get('startElement')}.{c.get('startConnector')}",
                         f"{c.get('endElement')}.{c.get('endConnector')}")
                        for c in system.findall("ssd:Connections/ssd:Connection", ns)]

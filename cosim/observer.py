@@ -1,0 +1,115 @@
+"""Observers: record variables at every communication point into preallocated arrays.
+
+:meth:`TimeSeriesObserver.result` gives a numpy structured array with a ``time`` field [s]
+first and one field per variable, named ``"component.variable"`` (Real float64, Integer
+int32, Boolean bool), the layout of ``fmpy.simulate_fmu`` results, so ``fmpy.util.write_csv``
+and ``fmpy.util.plot_result`` take it as it is.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from .execution import DTYPES, TYPES
+
+_RESULT_DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_}
+
+
+class TimeSeriesObserver:
+    """Records chosen variables (default: every output) after initialisation and after every
+    communication step.
+
+    Outputs are copied from the execution's shared output arrays (one ``numpy.take`` per type);
+    other variables (inputs, parameters, locals) are read with one batched get per component
+    and type. Storage grows by doubling only if a run was not announced with ``reserve``.
+
+    Args:
+        variables: ``"component.variable"`` names to record, or None for all outputs.
+        capacity: rows preallocated before the first ``reserve``.
+    """
+
+    def __init__(self, variables: Sequence[str] | None = None, capacity: int = 1024):
+        self.variables = list(variables) if variables is not None else None
+        self._capacity = max(1, int(capacity))
+        self._n = 0
+
+    def attach(self, execution):
+        """Bind the variables to the execution's buffers and allocate storage.
+
+        Per type, the columns hold first the outputs (copied from the shared output array),
+        then the other variables, grouped per component (read from the FMU)."""
+        names = self.variables if self.variables is not None else execution.output_names()
+        if len(set(names)) != len(names):
+            raise ValueError("variables to record must be unique")
+        outputs: dict[str, list[tuple[str, int]]] = {t: [] for t in TYPES}
+        others: dict[tuple[str, str], list[tuple[str, str]]] = {}
+        for name in names:
+            slave, v = execution.variable(name)
+            if v.type not in TYPES:
+                raise ValueError(f"{name}: only {TYPES} variables can be recorded, not {v.type}")
+            found = execution.output_index(name)
+            if found is not None:
+                outputs[v.type].append((name, found[1]))
+            else:
+                others.setdefault((slave.name, v.type), []).append((name, v.name))
+        self.names = list(names)
+        self._where: dict[str, tuple[str, int]] = {}
+        width = dict.fromkeys(TYPES, 0)
+        self._out_plan = []
+        for t in TYPES:
+            for name, _ in outputs[t]:
+                self._where[name] = (t, width[t])
+                width[t] += 1
+            if outputs[t]:
+                self._out_plan.append((t, execution.outputs[t].take,
+                                       np.array([i for _, i in outputs[t]], np.intp), width[t]))
+        self._other_plan = []
+        for (component, t), pairs in others.items():
+            first = width[t]
+            for name, _ in pairs:
+                self._where[name] = (t, width[t])
+                width[t] += 1
+            self._other_plan.append((t, execution.slaves[component].reader(t, [v for _, v in pairs]),
+                                     first, width[t]))
+        self._data = {t: np.zeros((self._capacity, width[t]), DTYPES[t]) for t in TYPES if width[t]}
+        self._time = np.zeros(self._capacity)
+        self._n = 0
+
+    def reserve(self, rows: int):
+        """Make room for ``rows`` more communication points."""
+        need = self._n + rows
+        if need > self._capacity:
+            self._capacity = max(need, 2 * self._capacity)
+            self._time = np.resize(self._time, self._capacity)
+            for t, a in self._data.items():
+                grown = np.zeros((self._capacity, a.shape[1]), a.dtype)
+                grown[:self._n] = a[:self._n]
+                self._data[t] = grown
+
+    def observe(self, time: float):
+        """Record the current values at ``time`` [s]."""
+        i = self._n
+        if i == self._capacity:
+            self.reserve(1)
+        self._time[i] = time
+        data = self._data
+        for t, take, index, n in self._out_plan:
+            take(index, out=data[t][i, :n], mode="clip")
+        for t, read, first, last in self._other_plan:
+            data[t][i, first:last] = read()
+        self._n = i + 1
+
+    def __len__(self):
+        return self._n
+
+    def result(self) -> np.ndarray:
+        """The rows recorded so far as a structured array, ``time`` first, then the variables
+        in the order asked for."""
+        dtype = [("time", np.float64)] + [(n, _RESULT_DTYPES[self._where[n][0]]) for n in self.names]
+        out = np.zeros(self._n, dtype=dtype)
+        out["time"] = self._time[:self._n]
+        for name in self.names:
+            t, col = self._where[name]
+            out[name] = self._data[t][:self._n, col]
+        return out
