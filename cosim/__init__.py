@@ -1,4 +1,15 @@
-"""Co-simulation master on fmpy: systems, execution, algorithms, observers, scenarios."""
+"""Co-simulation master on fmpy: systems, execution, algorithms, observers, scenarios::
+
+    system = System(components={"plant": "fmus/APVSEA_Plant.fmu", "sup": "fmus/RFDI_Supervisor.fmu"},
+                    connections=[("plant.theta_m", "sup.theta_m"), ("sup.tau_m", "plant.tau_m")],
+                    parameters={"plant": {"k": 2.5e4}}, step=1e-3)
+    result = simulate_system(system, 6.0, algorithm="gauss-seidel",
+                             scenario=[(2.3, "plant.fault_motor_encoder", 1)])
+    fmpy.util.write_csv("result.csv", result)
+
+``system.to_ssd(path)`` / ``System.from_ssd(path)`` / ``load_system("x.toml")`` convert the
+description; :class:`Execution` is the lower-level, libcosim-like interface.
+"""
 from .algorithm import GaussSeidel, Jacobi, gauss_seidel_order
 from .execution import Execution, SimulationError
 from .observer import TimeSeriesObserver

@@ -444,7 +444,8 @@ class Execution:
         """Step from the current time to grid index ``grid_index(stop_time)``.
 
         Before the step at grid index ``k`` the manipulators (and ``progress``) that asked for
-        it are called; after it the observers record ``t_{k+1}``. Raises
+        it are called; after it the observers record ``t_{k+1}``; at the end
+        ``progress.finish(k, t)``, if it has one. Raises
         :class:`SimulationError` if a slave fails (``time`` = start of the failing step);
         returns early (``terminated_by`` set, a warning issued) if a slave asks to terminate.
         """
@@ -486,7 +487,7 @@ class Execution:
         finally:
             self.step_count = k
             if progress is not None and hasattr(progress, "finish"):
-                progress.finish()
+                progress.finish(k, t)
 
     def set_value(self, name: str, value: Value):
         """Set one variable now (outside the hot path), e.g. from a manipulator."""

@@ -60,8 +60,10 @@ class ProgressBar:
         self._out.flush()
         self.drawn = True
 
-    def finish(self):
-        """End the line if the bar was drawn."""
+    def finish(self, k: int, t: float):
+        """Draw the state the run ended in (grid index ``k``, time ``t`` [s]) and end the line,
+        if the bar was drawn."""
         if self.drawn:
+            self._draw(k, t, self.clock())
             self._out.write("\n")
             self._out.flush()

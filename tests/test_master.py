@@ -278,7 +278,30 @@ def test_progress_bar_only_on_a_tty(fmus):
         simulate_system(chain(fmus), 1.0, progress=bar)
     assert pipe.getvalue() == ""
     text = tty.getvalue()
-    assert text.startswith("\r[") and "t = " in text and text.endswith("\n")
+    assert text.startswith("\r[") and text.endswith("100%  t = 1 / 1 s  ETA 0 s \n")
     late = _FakeTty()
     simulate_system(chain(fmus), 1.0, progress=ProgressBar(stream=late, delay=1e9))
     assert late.getvalue() == ""
+
+
+def test_ssd_runs_in_libcosim_like_our_jacobi(fmus, tmp_path):
+    """libcosim (another master) loads our .ssd, parameters and step included, and its
+    fixed-step algorithm gives our Jacobi results."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    system = oscillator(fmus, w=2.0, h=0.01)
+    system.components["g"] = fmus["gain"]
+    system.connections.append(("a.y", "g.u"))
+    system.parameters["g"] = {"g": 3.0}
+    path = system.to_ssd(tmp_path / "SystemStructure.ssd")
+    ours = simulate_system(path, 1.0, progress=False)
+    execution = CosimExecution.from_ssp_file(str(path))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    assert execution.simulate_until(int(round(1.0 * 1e9)))
+    index = {s.name.decode(): s.index for s in execution.slave_infos()}
+    for name in ("a", "b", "g"):
+        ref = next(v.reference for v in execution.slave_variables(index[name]) if v.name.decode() == "y")
+        assert observer.last_real_values(index[name], [ref])[0] == pytest.approx(ours[f"{name}.y"][-1], abs=1e-12)
