@@ -1,0 +1,67 @@
+"""The paper's fault scenarios (section 5 and appendix A) as data: what fails, when, how.
+
+A scenario is a list of timed events on the plant's fault inputs (applied by the master's
+scenario manipulator, outside the stepping loop) plus, for the figure-14 runs, the decision
+policy the supervisor uses and a bounded human interaction torque.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from plant_model.faults import COMPONENTS
+
+
+@dataclass(frozen=True)
+class FaultScenario:
+    """``component`` fails at ``fault_time`` [s] by setting the plant input ``input`` to ``value``."""
+
+    name: str
+    description: str
+    component: str = "none"
+    fault_time: float | None = None
+    input: str = ""
+    value: float = 1
+    stop_time: float = 6.0
+    supervisor: dict = field(default_factory=dict)      # supervisor parameters (e.g. the policy)
+    human: tuple = ()                                   # (amplitude [N m], frequency [Hz]) of tau_h
+    paper: str = ""
+
+    def events(self) -> list[tuple[float, str, float]]:
+        """``(time [s], "plant.<input>", value)`` events for :class:`cosim.scenario.Scenario`."""
+        if self.component == "none":
+            return []
+        return [(self.fault_time, f"plant.{self.input}", self.value)]
+
+
+EXTERNAL_TORQUE = 1.5
+"""Unexpected external torque [N m]: well beyond the human interaction bound the supervisor
+is told of (``tau_h_max``)."""
+
+_BASE = (
+    FaultScenario("nominal", "sine tracking, no fault", paper="section 5.3"),
+    FaultScenario("motor_encoder", "motor-01 encoder unplugged (count frozen) at 2.3 s", "motor_encoder",
+                  2.3, "fault_motor_encoder", 1, paper="figures 16-17"),
+    FaultScenario("link_encoder", "output-link encoder unplugged (count frozen) at 3.2 s", "link_encoder",
+                  3.2, "fault_link_encoder", 1, paper="figure A.1"),
+    FaultScenario("potentiometer", "potentiometer wiper open (reads the rail) at 2.2 s", "potentiometer",
+                  2.2, "fault_potentiometer", 1, paper="figure A.2"),
+    FaultScenario("external_force", f"unexpected external torque of {EXTERNAL_TORQUE} N m from 4.1 s",
+                  "external_force", 4.1, "tau_ext", EXTERNAL_TORQUE, paper="figure A.3"),
+    FaultScenario("cable", "motor power cable broken at 3.2 s", "cable", 3.2, "fault_cable", 1,
+                  paper="figure A.4"),
+    FaultScenario("timing_belt", "timing belt 02 broken at 2.8 s", "timing_belt", 2.8,
+                  "fault_timing_belt", 1, paper="table II (no figure in the paper)"),
+)
+
+assert {s.component for s in _BASE} == set(COMPONENTS) | {"none"}
+
+
+def figure14(policies: dict) -> tuple[FaultScenario, ...]:
+    """The unexpected-force run of figure 14 under each decision policy, with a bounded
+    human interaction torque before the fault (what makes constant thresholds raise false
+    alarms)."""
+    ext = next(s for s in _BASE if s.name == "external_force")
+    return tuple(FaultScenario(f"fig14_{name}", f"figure 14: {ext.description}, human torque, policy {name}",
+                               ext.component, ext.fault_time, ext.input, ext.value,
+                               supervisor={"policy": code}, human=(0.15, 0.7), paper="figure 14")
+                 for name, code in policies.items())
