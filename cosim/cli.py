@@ -2,6 +2,9 @@
 
     apvsea build [--out DIR]                 build the FMUs into fmus/ (or DIR)
     apvsea plant [--stop-time T] --out DIR   run the plant FMU alone on an open-loop test input
+    apvsea scenarios                         list the paper's fault scenarios
+    apvsea simulate --scenario NAME|all [--stop-time T] [--out DIR] [--params RIG.json]
+                                             co-simulate plant + supervisor with our master
     apvsea diagnose DATA.csv ... --out DIR   measured data: what the simulation gets wrong
 
 Every failure the user can cause (bad parameter, bad file, FMU error) ends with a one-line
@@ -29,12 +32,73 @@ def _cmd_build(args) -> int:
 def _cmd_plant(args) -> int:
     from cosim import plant_run
     out = Path(args.out)
-    params = json.loads(Path(args.params).read_text()) if args.params else {}
+    params = _read_params(args.params)
     result = plant_run.run_plant_fmu(Path(args.fmu), stop_time=args.stop_time, params=params,
                                      fault=args.fault, fault_time=args.fault_time)
     for path in plant_run.write_outputs(result, out):
         print(f"wrote {path}")
     return 0
+
+
+def _fmu_dir(path: str) -> Path:
+    """The FMU folder, building the FMUs first if one is missing."""
+    d = Path(path)
+    if not all((d / n).exists() for n in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")):
+        from fmus import build
+        print(f"building the FMUs into {d}", file=sys.stderr)
+        build.build_all(d)
+    return d
+
+
+def _cmd_scenarios(args) -> int:
+    from cosim.fault_scenarios import all_scenarios
+    for s in all_scenarios():
+        print(f"{s.name:24s} {s.description}  [{s.paper}]")
+    return 0
+
+
+def _cmd_simulate(args) -> int:
+    from cosim import run_scenario
+    from cosim.fault_scenarios import all_scenarios
+    catalog = {s.name: s for s in all_scenarios()}
+    names = list(catalog) if args.scenario == "all" else [args.scenario]
+    for n in names:
+        if n not in catalog:
+            raise UserError(f"unknown scenario {n!r}; `apvsea scenarios` lists them")
+    params = _read_params(args.params)
+    fmu_dir = _fmu_dir(args.fmus)
+    out = Path(args.out)
+    rows = []
+    for n in names:
+        result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, plant=params, supervisor=params)
+        summary, paths = run_scenario.write(result, catalog[n], out / n if len(names) > 1 else out)
+        rows.append(summary)
+        if len(names) == 1:
+            for p in paths:
+                print(f"wrote {p}")
+    if len(names) > 1:
+        keys = ("scenario", "fault", "fault_time", "detected_at", "isolated", "mode", "mode_switch_at",
+                "false_alarms")
+        print(" | ".join(keys))
+        for r in rows:
+            print(" | ".join("-" if r[k] is None else f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k])
+                             for k in keys))
+        print(f"results in {out}/<scenario>/")
+    return 0
+
+
+def _read_params(path: str | None) -> dict:
+    if not path:
+        return {}
+    try:
+        data = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as e:
+        raise UserError(f"{path}: not valid JSON ({e})") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{path}: expected a JSON object of parameter names to values")
+    from plant_model.parameters import resolve
+    resolve(data)          # refuses unknown or out-of-range parameters by name
+    return data
 
 
 def _cmd_diagnose(argv: list[str]) -> int:
@@ -59,6 +123,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--fault-time", type=float, default=2.5, help="[s]")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_plant)
+    sc = sub.add_parser("scenarios", help="list the paper's fault scenarios")
+    sc.set_defaults(func=_cmd_scenarios)
+    si = sub.add_parser("simulate", help="co-simulate plant + supervisor on a scenario")
+    si.add_argument("--scenario", required=True, help="scenario name, or all")
+    si.add_argument("--stop-time", type=float, default=None, help="[s] (default: the scenario's)")
+    si.add_argument("--out", default="out", help="output folder (default: out/)")
+    si.add_argument("--params", help="JSON rig file of plant parameters (plant and supervisor model)")
+    si.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
+    si.set_defaults(func=_cmd_simulate)
     sub.add_parser("diagnose", help="diagnose measured data (see apvsea diagnose --help)", add_help=False)
     return ap
 

@@ -65,3 +65,9 @@ def figure14(policies: dict) -> tuple[FaultScenario, ...]:
                                ext.component, ext.fault_time, ext.input, ext.value,
                                supervisor={"policy": code}, human=(0.15, 0.7), paper="figure 14")
                  for name, code in policies.items())
+
+
+def all_scenarios() -> tuple[FaultScenario, ...]:
+    """The six faults, the nominal run, and the figure-14 run under each decision policy."""
+    from rfdi_fmu.decision import POLICIES
+    return _BASE + figure14(POLICIES)

@@ -16,7 +16,7 @@ from .system import System, load_system
 def simulate_system(system: System | Any, stop_time: float | None = None, step: float | None = None,
                     algorithm: Any = "jacobi", scenario: Scenario | Iterable[Event | tuple] | None = None,
                     record: Sequence[str] | None = None, progress: bool | ProgressBar | None = None,
-                    start_time: float | None = None) -> np.ndarray:
+                    start_time: float | None = None, manipulators: Sequence[Any] = ()) -> np.ndarray:
     """Co-simulate a system on a fixed communication grid and return the recorded variables.
 
     Args:
@@ -31,6 +31,8 @@ def simulate_system(system: System | Any, stop_time: float | None = None, step: 
         progress: None or True: a progress bar on stderr if it is a tty and the run lasts
             more than 2 s of wall time; False: none; or a :class:`~cosim.progress.ProgressBar`.
         start_time: start time [s] (default: the system's).
+        manipulators: further step hooks (``start``/``commence``, see
+            :class:`cosim.execution.StepHook`), e.g. an input profile, applied after ``scenario``.
 
     Returns:
         Structured array, ``time`` [s] first, one field per recorded variable, one row per
@@ -57,6 +59,8 @@ def simulate_system(system: System | Any, stop_time: float | None = None, step: 
         scenario = as_scenario(scenario)
         if scenario is not None:
             execution.add_manipulator(scenario)
+        for hook in manipulators:
+            execution.add_manipulator(hook)
         try:
             execution.simulate_until(stop_time, progress=progress)
         except SimulationError as e:
