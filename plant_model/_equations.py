@@ -42,6 +42,72 @@ def force_rigid(X, u, p):
     return -b*(alpha*omega_o - beta*omega_m) + k*x + k3*x**3
 
 
+def substep_rigid(X, u, p, h):
+    """X after one sub-step h [s] of the linearly implicit midpoint rule (rigid belt)."""
+    theta_m, omega_m, theta_o, omega_o, x, delta = X
+    tau_act, tau_h, tau_ext = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    _c0 = 1.0/(J_m)
+    _c1 = beta*omega_m
+    _c2 = 1.0/(omega_s)
+    _c3 = _c2/alpha
+    _c4 = tanh(_c1*_c3)
+    _c5 = -_c1 + alpha*omega_o
+    _c6 = -_c5*b + k*x + k3*x**3
+    _c7 = 1.0/(I_o)
+    _c8 = W*l_c
+    _c9 = tanh(_c2*omega_o)
+    _c10 = (beta)*(beta)
+    _c11 = _c0*beta
+    _c12 = k + 3*k3*(x)*(x)
+    _c13 = _c7*alpha
+    _b0 = h*(omega_m)
+    _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c6*beta + b_m*omega_m - tau_act))
+    _b2 = h*(omega_o)
+    _b3 = h*(-_c7*(-_c6*alpha + _c8*sin(theta_o) + _c9*tau_c_link + b_o*omega_o - tau_ext - tau_h))
+    _b4 = h*(-_c5)
+    _b5 = h*(0)
+    _J11 = -_c0*(-F_c_screw*_c10*_c3*((_c4)*(_c4) - 1) + _c10*b + b_m)
+    _J13 = _c11*alpha*b
+    _J14 = -_c11*_c12
+    _J31 = _c13*b*beta
+    _J32 = -_c7*_c8*cos(theta_o)
+    _J33 = -_c7*(-_c2*tau_c_link*((_c9)*(_c9) - 1) + (alpha)*(alpha)*b + b_o)
+    _J34 = _c12*_c13
+    _J41 = beta
+    _J43 = -alpha
+    _s0 = _J11*h
+    _s1 = _s0 - 2
+    _s2 = -1/_s1
+    _s3 = _J14*_s2
+    _s4 = (h)*(h)
+    _s5 = _J41*_s4
+    _s6 = _J13*h
+    _s7 = _J41*_s2*_s6 + _J43
+    _s8 = 2*_J33*h
+    _s9 = _J32*_s4
+    _s10 = _J13*_J31*_s4
+    _s11 = 2*_s10
+    _s12 = _s11*_s2 + _s8 + _s9 - 4
+    _s13 = _J31*_s3*h + _J34
+    _s14 = _s13*_s4
+    _s15 = 1.0/(_s1)
+    _s16 = _s15*h
+    _s17 = _b1*_s16
+    _s18 = _J32*_b2*h
+    _s19 = _J31*_s17
+    _s20 = 2*_s19
+    _s21 = 1.0/(_s12)
+    _s22 = _s21*_s7
+    _s23 = _J41*_s17 - _b4 + _s22*h*(2*_b3 + _s18 - _s20)
+    _s24 = -_s23*h/(_s3*_s5 - 2 - 2*_s14*_s7/_s12)
+    _s25 = _s13*_s24
+    _s26 = -_J32*_b2*h - 2*_b3 + _s20 + 2*_s25
+    _s27 = _J14*_s24 - _b1 - _s21*_s26*_s6
+    _s28 = (1/2)*_s15
+    return [theta_m + _b0 + _s16*_s27, omega_m + _s27/((1/2)*_s0 - 1), theta_o + _b2 + _s26*h/(-_s11*_s15 + _s8 + _s9 - 4), omega_o + (-_b3 - 1/2*_s18 + _s19 + _s25)/((1/4)*_J32*_s4 + (1/2)*_J33*h - _s10*_s28 - 1), x + -_s23/(_J14*_s28*_s5 + _s14*_s22 + 1), delta + _b5]
+
+
 def rhs_broken(X, u, p):
     """dX/dt [SI] of the broken-belt APVSEA, X = theta_m, omega_m, theta_o, omega_o, x, delta."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
@@ -68,6 +134,37 @@ def force_broken(X, u, p):
     tau_act, tau_h, tau_ext = u
     J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     return 0
+
+
+def substep_broken(X, u, p, h):
+    """X after one sub-step h [s] of the linearly implicit midpoint rule (broken belt)."""
+    theta_m, omega_m, theta_o, omega_o, x, delta = X
+    tau_act, tau_h, tau_ext = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    _c0 = 1.0/(J_m)
+    _c1 = 1.0/(omega_s)
+    _c2 = _c1/alpha
+    _c3 = tanh(_c2*beta*omega_m)
+    _c4 = 1.0/(I_o)
+    _c5 = W*l_c
+    _c6 = tanh(_c1*omega_o)
+    _c7 = 1.0/(b)
+    _c8 = k3*(x)*(x)
+    _b0 = h*(omega_m)
+    _b1 = h*(-_c0*(F_c_screw*_c3*beta + b_m*omega_m - tau_act))
+    _b2 = h*(omega_o)
+    _b3 = h*(-_c4*(_c5*sin(theta_o) + _c6*tau_c_link + b_o*omega_o - tau_ext - tau_h))
+    _b4 = h*(-_c7*x*(_c8 + k))
+    _b5 = h*(0)
+    _J11 = -_c0*(-F_c_screw*_c2*(beta)*(beta)*((_c3)*(_c3) - 1) + b_m)
+    _J32 = -_c4*_c5*cos(theta_o)
+    _J33 = -_c4*(-_c1*tau_c_link*((_c6)*(_c6) - 1) + b_o)
+    _J44 = -_c7*(3*_c8 + k)
+    _s0 = _J11*h
+    _s1 = _J32*_b2*h
+    _s2 = _J33*h
+    _s3 = _J32*(h)*(h)
+    return [theta_m + _b0 - _b1*h/(_s0 - 2), omega_m + -_b1/((1/2)*_s0 - 1), theta_o + _b2 - h*(2*_b3 + _s1)/(2*_s2 + _s3 - 4), omega_o + -(_b3 + (1/2)*_s1)/((1/2)*_s2 + (1/4)*_s3 - 1), x + -_b4/((1/2)*_J44*h - 1), delta + _b5]
 
 
 def rhs_backlash(X, u, p):
@@ -109,3 +206,72 @@ def force_backlash(X, u, p):
     J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = (1/2)*alpha*backlash
     return k_belt*(max(0, -_c0 + delta) + min(0, _c0 + delta))
+
+
+def substep_backlash(X, u, p, h):
+    """X after one sub-step h [s] of the linearly implicit midpoint rule (backlash belt)."""
+    theta_m, omega_m, theta_o, omega_o, x, delta = X
+    tau_act, tau_h, tau_ext = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    _c0 = 1.0/(J_m)
+    _c1 = beta*omega_m
+    _c2 = 1.0/(omega_s)
+    _c3 = _c2/alpha
+    _c4 = tanh(_c1*_c3)
+    _c5 = (1/2)*alpha*backlash
+    _c6 = -_c5 + delta
+    _c7 = max(0, _c6)
+    _c8 = _c5 + delta
+    _c9 = min(0, _c8)
+    _c10 = k_belt*(_c7 + _c9)
+    _c11 = 1.0/(I_o)
+    _c12 = W*l_c
+    _c13 = tanh(_c2*omega_o)
+    _c14 = 1.0/(b)
+    _c15 = _c14*(-_c7*k_belt - _c9*k_belt + k*x + k3*x**3)
+    _c16 = k_belt*((1.0 if _c6 > 0 else 0.0) + (1.0 if -_c8 > 0 else 0.0))
+    _c17 = _c14*(k + 3*k3*(x)*(x))
+    _c18 = _c14*_c16
+    _b0 = h*(omega_m)
+    _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c10*beta + b_m*omega_m - tau_act))
+    _b2 = h*(omega_o)
+    _b3 = h*(-_c11*(-_c10*alpha + _c12*sin(theta_o) + _c13*tau_c_link + b_o*omega_o - tau_ext - tau_h))
+    _b4 = h*(-_c15)
+    _b5 = h*(_c1 + _c15 - alpha*omega_o)
+    _J11 = -_c0*(-F_c_screw*_c3*(beta)*(beta)*((_c4)*(_c4) - 1) + b_m)
+    _J15 = -_c0*_c16*beta
+    _J32 = -_c11*_c12*cos(theta_o)
+    _J33 = -_c11*(-_c2*tau_c_link*((_c13)*(_c13) - 1) + b_o)
+    _J35 = _c11*_c16*alpha
+    _J44 = -_c17
+    _J45 = _c18
+    _J51 = beta
+    _J53 = -alpha
+    _J54 = _c17
+    _J55 = -_c18
+    _s0 = _J11*h
+    _s1 = _s0 - 2
+    _s2 = (h)*(h)
+    _s3 = _J15*_J51*_s2
+    _s4 = _J44*h
+    _s5 = _s4 - 2
+    _s6 = _J45*_J54*_s2
+    _s7 = _J33*h
+    _s8 = _J32*_s2
+    _s9 = 2*_s7 + _s8 - 4
+    _s10 = _J35*_J53*_s2
+    _s11 = 1.0/(_s1)
+    _s12 = _s11*h
+    _s13 = 1.0/(_s5)
+    _s14 = _J32*_b2*h
+    _s15 = 2*_b3 + _s14
+    _s16 = 1.0/(_s9)
+    _s17 = _s16*h
+    _s18 = _J51*_b1*_s12 + _J53*_s15*_s17 + _J54*_b4*_s13*h - _b5
+    _s19 = -_s18*h/(_J55*h - 2*_s10/_s9 - 2 - _s6/_s5 - _s3/_s1)
+    _s20 = _J15*_s19 - _b1
+    _s21 = _s11*_s3
+    _s22 = _s13*_s6
+    _s23 = _s10*_s16
+    _s24 = _J35*_s18*h/(_J55*h - _s21 - _s22 - 2*_s23 - 2)
+    return [theta_m + _b0 + _s12*_s20, omega_m + _s20/((1/2)*_s0 - 1), theta_o + _b2 - _s17*(_s15 + 2*_s24), omega_o + -(_b3 + (1/2)*_s14 + _s24)/((1/2)*_s7 + (1/4)*_s8 - 1), x + (_J45*_s19 - _b4)/((1/2)*_s4 - 1), delta + _s18/((1/2)*_J55*h - 1/2*_s21 - 1/2*_s22 - _s23 - 1)]

@@ -61,6 +61,34 @@ def _function(name: str, exprs: list, doc: str, flat: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _substep(name: str, rates: list, jac: sp.Matrix, doc: str) -> str:
+    """One linearly implicit midpoint sub-step as straight-line code: the Jacobian's
+    structurally non-zero entries and h f are computed, then (I - h/2 J) k = h f is solved by
+    an LU factorisation done symbolically on that sparsity pattern (no pivoting: the diagonal
+    of I - h/2 J is >= 1 for this graph, every diagonal Jacobian entry being a damping rate <= 0)."""
+    pr = _Printer()
+    n = len(STATES)
+    h = sp.Symbol("h")
+    js = {(i, j): sp.Symbol(f"_J{i}{j}") for i in range(n) for j in range(n)
+          if jac[i, j] != 0 and not jac[i, j].is_Number}
+    Js = sp.Matrix(n, n, lambda i, j: js.get((i, j), jac[i, j]))
+    bs = [sp.Symbol(f"_b{i}") for i in range(n)]
+    k = (sp.eye(n) - h / 2 * Js).LUsolve(sp.Matrix(bs))
+    exprs = list(rates) + [jac[i, j] for (i, j) in js]
+    reps, red = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), optimizations="basic")
+    lines = [f"def {name}(X, u, p, h):", f'    """{doc}"""',
+             f"    {', '.join(STATES)} = X",
+             f"    {', '.join(INPUTS)} = u",
+             f"    {', '.join(q.name for q in PARAMETERS)} = p"]
+    lines += [f"    {a} = {pr.doprint(e)}" for a, e in reps]
+    lines += [f"    {b} = h*({pr.doprint(e)})" for b, e in zip(bs, red[:n])]
+    lines += [f"    {js[ij]} = {pr.doprint(e)}" for ij, e in zip(js, red[n:])]
+    reps2, red2 = sp.cse(list(k), symbols=sp.numbered_symbols("_s"), optimizations="basic")
+    lines += [f"    {a} = {pr.doprint(e)}" for a, e in reps2]
+    lines.append(f"    return [{', '.join(f'{x} + {pr.doprint(e)}' for x, e in zip(STATES, red2))}]")
+    return "\n".join(lines) + "\n"
+
+
 def generate() -> str:
     """Source text of the generated module."""
     parts = [
@@ -84,6 +112,8 @@ def generate() -> str:
         parts.append(_function(f"jac_{variant}", list(jac), f"d(rhs_{variant})/dX, 36 entries, row-major."))
         parts.append(_function(f"force_{variant}", [force], "Spring force F = k x + k3 x^3 + b dx/dt [N].",
                                flat=False))
+        parts.append(_substep(f"substep_{variant}", rates, jac,
+                              f"X after one sub-step h [s] of the linearly implicit midpoint rule ({variant} belt)."))
     return "\n".join(parts[:7]) + "\n\n" + "\n\n".join(parts[7:])
 
 

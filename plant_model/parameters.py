@@ -118,7 +118,7 @@ PARAMETERS: tuple[Parameter, ...] = (
     _P("tau_max", "N m", 0.0, 0.0, 100.0, "motor torque saturation |tau| <= tau_max (0 = off)",
        "effect torque_saturation, off by default (current limit times Kt)", group="effect"),
     # --- numerics ---
-    _P("h_int", "s", 2.5e-4, 0.0, 0.01, "internal fixed integration sub-step (rounded to divide the step)",
+    _P("h_int", "s", 5.0e-4, 0.0, 0.01, "internal fixed integration sub-step (rounded to divide the step)",
        "accuracy test against solve_ivp (tests/test_integration.py)", group="numerics", low_open=True),
 )
 

@@ -9,7 +9,8 @@ Integration: fixed internal sub-steps ``h <= h_int`` of the linearly implicit mi
 
     (I - h/2 J(X_n)) k = h f(X_n, u),   X_{n+1} = X_n + k
 
-with the exact Jacobian J.  It is second order, A-stable (no step-size limit from the stiff
+with the exact Jacobian J; the sub-step, linear solve included, is generated straight-line
+code (:func:`plant_model.codegen._substep`).  It is second order, A-stable (no step-size limit from the stiff
 spring, the belt contact or the regularised Coulomb friction) and, like the trapezoidal rule,
 adds no numerical damping to the oscillatory spring mode, so energy balances hold.  Inputs
 are held over a communication step (zero-order hold, as a co-simulation master gives them).
@@ -26,8 +27,8 @@ from .faults import BY_COMPONENT
 from .parameters import PARAMETERS, resolve
 from .sensors import Encoder, Potentiometer
 
-_FUNCS = {v: (getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f"force_{v}"))
-          for v in ("rigid", "broken", "backlash")}
+_FUNCS = {v: (getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f"force_{v}"),
+              getattr(eqs, f"substep_{v}")) for v in ("rigid", "broken", "backlash")}
 FAULT_NAMES = tuple(f.name for f in BY_COMPONENT.values())
 
 
@@ -101,7 +102,7 @@ class APVSEAPlant:
             if f_mode not in f.modes:
                 raise InputError(f"input {f.name} = {f_mode}: not a fault mode {sorted(f.modes)}")
         variant = self.variant()
-        rhs, jac, _ = _FUNCS[variant]
+        substep = _FUNCS[variant][3]
         p = self._p
         if variant == "broken" and self.params["b"] <= 0.0:
             # no damper: the massless moving plant sheds the spring's force at once
@@ -112,13 +113,11 @@ class APVSEAPlant:
         n = max(1, math.ceil(dt / self.params["h_int"] - 1e-9))
         h = dt / n
         X = self.X
-        eye = np.eye(6)
         for _ in range(n):
-            J = np.array(jac(X, u, p)).reshape(6, 6)
-            X = X + np.linalg.solve(eye - (0.5 * h) * J, h * np.array(rhs(X, u, p)))
-        if not np.all(np.isfinite(X)):
+            X = substep(X, u, p, h)
+        if not all(map(math.isfinite, X)):
             raise FloatingPointError(f"plant state not finite at t = {self.time + dt:.6f} s: {X}")
-        self.X = X
+        self.X = np.array(X)
         self.time += dt
         return self._sample(dt)
 

@@ -47,3 +47,21 @@ def test_agrees_with_solve_ivp_over_5_s_and_is_second_order():
     _, _, _, coarse = _run(5e-4)
     err2 = np.abs(coarse - ref).max(axis=0)
     assert 3.0 < err2[2] / err[2] < 5.0       # halving the step divides the error by about 4
+
+
+def test_generated_substep_equals_a_dense_linear_solve():
+    """The straight-line sub-step (symbolic LU on the Jacobian's sparsity) is the same update
+    as solving (I - h/2 J) k = h f with LAPACK, in every belt variant."""
+    from plant_model.parameters import PARAMETERS
+    names = [q.name for q in PARAMETERS]
+    p = list(APVSEAPlant()._p)
+    for name, value in (("backlash", 0.02), ("tau_c_link", 0.05), ("F_c_screw", 10.0), ("k3", 1e9)):
+        p[names.index(name)] = value
+    rng = np.random.default_rng(7)
+    for variant, (rhs, jac, _, substep) in _FUNCS.items():
+        for _ in range(100):
+            X = rng.normal(size=6) * [10, 50, 1, 5, 5e-3, 2e-3]
+            u, h = (0.05, 0.1, -0.2), 5e-4
+            J = np.array(jac(X, u, p)).reshape(6, 6)
+            ref = X + np.linalg.solve(np.eye(6) - 0.5 * h * J, h * np.array(rhs(X, u, p)))
+            assert np.allclose(substep(X, u, p, h), ref, rtol=1e-9, atol=1e-14), variant
