@@ -69,5 +69,5 @@ def figure14(policies: dict) -> tuple[FaultScenario, ...]:
 
 def all_scenarios() -> tuple[FaultScenario, ...]:
     """The six faults, the nominal run, and the figure-14 run under each decision policy."""
-    from rfdi_fmu.decision import POLICIES
-    return _BASE + figure14(POLICIES)
+    from rfdi_fmu.settings import POLICIES
+    return _BASE + figure14({name: code for code, name in enumerate(POLICIES)})
