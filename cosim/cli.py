@@ -5,6 +5,8 @@
     apvsea scenarios                         list the paper's fault scenarios
     apvsea simulate --scenario NAME|all [--stop-time T] [--out DIR] [--params RIG.json]
                                              co-simulate plant + supervisor with our master
+    apvsea campaign --runs N [--workers K] [--seed S] [--dask ADDRESS] --out DIR
+                                             Monte Carlo fault campaign, metrics per policy
     apvsea diagnose DATA.csv ... --out DIR   measured data: what the simulation gets wrong
 
 Every failure the user can cause (bad parameter, bad file, FMU error) ends with a one-line
@@ -87,6 +89,37 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _cmd_campaign(args) -> int:
+    import time
+    from cosim import campaign
+    from rfdi_fmu.settings import POLICIES
+    if args.runs < 1:
+        raise UserError("--runs must be at least 1")
+    policies = tuple(args.policies.split(",")) if args.policies else POLICIES
+    for p in policies:
+        if p not in POLICIES:
+            raise UserError(f"unknown policy {p!r}; known: {', '.join(POLICIES)}")
+    fmu_dir = _fmu_dir(args.fmus).resolve()
+    specs = campaign.sample_runs(args.runs, args.seed, args.mismatch)
+    t0 = time.monotonic()
+
+    def progress(done, total):
+        if sys.stderr.isatty() or done == total:
+            rate = done / max(time.monotonic() - t0, 1e-9)
+            print(f"\r[{'#' * (30 * done // total):30s}] {done}/{total} runs, {rate:.2f} runs/s",
+                  end="\n" if done == total else "", file=sys.stderr, flush=True)
+    results = campaign.run_campaign(specs, fmu_dir, policies, args.workers, args.dask, progress)
+    m = campaign.metrics(results, policies)
+    meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch,
+            "policies": list(policies), "default_policy": POLICIES[3] if POLICIES[3] in policies else policies[0],
+            "wall_s": time.monotonic() - t0}
+    paths = campaign.write_report(results, m, Path(args.out), meta)
+    print(campaign.table(m))
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def _read_params(path: str | None) -> dict:
     if not path:
         return {}
@@ -132,6 +165,16 @@ def _parser() -> argparse.ArgumentParser:
     si.add_argument("--params", help="JSON rig file of plant parameters (plant and supervisor model)")
     si.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
     si.set_defaults(func=_cmd_simulate)
+    ca = sub.add_parser("campaign", help="Monte Carlo fault campaign")
+    ca.add_argument("--runs", type=int, required=True)
+    ca.add_argument("--workers", type=int, default=1, help="local worker processes")
+    ca.add_argument("--seed", type=int, default=0)
+    ca.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask distributed scheduler")
+    ca.add_argument("--mismatch", type=float, default=0.10, help="relative plant/model mismatch bound")
+    ca.add_argument("--policies", default=None, help="comma-separated subset of the decision policies")
+    ca.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
+    ca.add_argument("--out", required=True)
+    ca.set_defaults(func=_cmd_campaign)
     sub.add_parser("diagnose", help="diagnose measured data (see apvsea diagnose --help)", add_help=False)
     return ap
 

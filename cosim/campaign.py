@@ -1,0 +1,247 @@
+"""Fault campaigns: many co-simulation runs with sampled faults, mismatch, noise, references
+and human torque, evaluated under every decision policy.
+
+Sampling (per run, from its own generator spawned from the campaign seed, so the runs do
+not depend on how they are split over workers):
+
+* component: one of the six of plant_model.faults.COMPONENTS or ``none``, uniformly;
+* onset time U(1.5, 4.5) s; fault mode uniformly among the component's modes; for the
+  external force a step torque of magnitude U(2, 5) tau_h_max with random sign — an
+  *unexpected* external force is by definition one beyond the bound ``tau_h_max`` that the
+  supervisor is told for the human interaction torque;
+* the plant's true k, b, I_o, W each off the supervisor's nominal value by U(-m, m)
+  (m = 10 % by default; the supervisor is told these bounds as its delta_k, ...);
+* the sensor noise seed; the sine reference: amplitude U(0.2, 0.8) rad, frequency U(0.2, 1) Hz;
+* a human torque tau_h = A sin(2 pi f t), A U(0, 1) tau_h_max, f U(0.2, 1.5) Hz.
+
+A faulty run stops 1 s after the onset; a fault-free run lasts 6 s.
+"""
+from __future__ import annotations
+
+import json
+import math
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from plant_model.faults import BY_COMPONENT, COMPONENTS
+
+from .fault_scenarios import FaultScenario
+
+STRATEGY = {"motor_encoder": "zgc", "link_encoder": "zgc", "potentiometer": "zgc",
+            "external_force": "zgc", "timing_belt": "estop", "cable": "estop", "none": "normal"}
+CHOICES = COMPONENTS + ("none",)
+MISMATCHED = ("k", "b", "I_o", "W")
+POST_FAULT = 1.0
+FAULT_FREE_STOP = 6.0
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    index: int
+    component: str
+    fault_time: float | None
+    value: float
+    plant: dict = field(default_factory=dict)
+    supervisor: dict = field(default_factory=dict)
+    human: tuple = ()
+
+    def scenario(self) -> FaultScenario:
+        if self.component == "none":
+            return FaultScenario(f"run{self.index}", "fault-free", stop_time=FAULT_FREE_STOP, human=self.human)
+        inp = "tau_ext" if self.component == "external_force" else f"fault_{self.component}"
+        return FaultScenario(f"run{self.index}", f"{self.component} at {self.fault_time:.3f} s", self.component,
+                             self.fault_time, inp, self.value, stop_time=self.fault_time + POST_FAULT,
+                             human=self.human)
+
+
+def sample_runs(n: int, seed: int, mismatch: float = 0.10) -> list[RunSpec]:
+    """``n`` run specifications; run ``i`` depends only on (seed, i)."""
+    from plant_model.parameters import defaults
+    from rfdi_fmu.settings import BY_NAME as SUP
+    nominal = defaults()
+    tau_h_max = SUP["tau_h_max"].default
+    specs = []
+    for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        g = np.random.default_rng(child)
+        comp = CHOICES[int(g.integers(len(CHOICES)))]
+        t_f = float(np.round(g.uniform(1.5, 4.5), 3)) if comp != "none" else None
+        if comp == "external_force":
+            value = float(g.uniform(2.0, 5.0) * tau_h_max * g.choice([-1.0, 1.0]))
+        elif comp != "none":
+            modes = [m for m in BY_COMPONENT[comp].modes if m != 0]
+            value = int(modes[int(g.integers(len(modes)))])
+        else:
+            value = 0
+        plant = {p: nominal[p] * (1.0 + float(g.uniform(-mismatch, mismatch))) for p in MISMATCHED}
+        plant["seed"] = int(g.integers(2**31 - 1))
+        sup = {"ref_internal": 1, "ref_amplitude": float(g.uniform(0.2, 0.8)),
+               "ref_frequency": float(g.uniform(0.2, 1.0))}
+        sup.update({f"delta_{p}": max(SUP[f"delta_{p}"].default, mismatch) for p in MISMATCHED})
+        human = (float(g.uniform(0.0, 1.0) * tau_h_max), float(g.uniform(0.2, 1.5)))
+        specs.append(RunSpec(i, comp, t_f, value, plant, sup, human))
+    return specs
+
+
+def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...]) -> dict:
+    """Co-simulate one run under every policy; return its per-policy summaries."""
+    from .run_scenario import run, summarize
+    from rfdi_fmu.settings import POLICIES
+    sc = spec.scenario()
+    out = {"index": spec.index, "component": spec.component, "fault_time": spec.fault_time,
+           "duration": sc.stop_time, "policies": {}}
+    for name in policies:
+        sup = dict(spec.supervisor, policy=POLICIES.index(name))
+        result = run(sc, Path(fmu_dir), plant=spec.plant, supervisor=sup, progress=False)
+        out["policies"][name] = summarize(result, sc)
+    return out
+
+
+def _run_packed(args):
+    return run_one(*args)
+
+
+def run_campaign(specs: list[RunSpec], fmu_dir: Path, policies: tuple[str, ...], workers: int = 1,
+                 dask_address: str | None = None, progress=None) -> list[dict]:
+    """Run every spec (local worker processes, or a Dask cluster); results in spec order."""
+    jobs = [(s, str(fmu_dir), tuple(policies)) for s in specs]
+    results: list[dict | None] = [None] * len(jobs)
+    if dask_address:
+        from dask.distributed import Client, as_completed
+        with Client(dask_address) as client:
+            futures = {client.submit(_run_packed, j, pure=False): k for k, j in enumerate(jobs)}
+            for fut in as_completed(futures):
+                results[futures[fut]] = fut.result()
+                if progress:
+                    progress(sum(r is not None for r in results), len(jobs))
+    elif workers <= 1:
+        for k, j in enumerate(jobs):
+            results[k] = _run_packed(j)
+            if progress:
+                progress(k + 1, len(jobs))
+    else:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+            for k, r in enumerate(pool.map(_run_packed, jobs, chunksize=1)):
+                results[k] = r
+                if progress:
+                    progress(k + 1, len(jobs))
+    return results
+
+
+def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
+    """Per policy: false alarms per hour of fault-free operation, missed-detection rate,
+    detection delay (median, p95, max) [s], isolation confusion matrix, isolation accuracy,
+    rate of correct FTC action."""
+    labels = list(CHOICES) + ["unknown"]
+    out = {}
+    for pol in policies:
+        fault_free_s = 0.0
+        false_alarms = 0
+        delays, missed, faulty, correct_iso, correct_ftc = [], 0, 0, 0, 0
+        confusion = {a: {b: 0 for b in labels} for a in CHOICES}
+        per_component = {c: {"runs": 0, "detected": 0, "isolated": 0} for c in COMPONENTS}
+        for r in results:
+            s = r["policies"][pol]
+            t_f = r["fault_time"]
+            fault_free_s += r["duration"] if t_f is None else t_f
+            false_alarms += s["false_alarms"]
+            iso = s["isolated"] if s["isolated"] in labels else "unknown"
+            confusion[r["component"]][iso] += 1
+            if s["mode"] == STRATEGY[r["component"]]:
+                correct_ftc += 1
+            if r["component"] == "none":
+                continue
+            faulty += 1
+            pc = per_component[r["component"]]
+            pc["runs"] += 1
+            if s["detected_at"] is None:
+                missed += 1
+                continue
+            pc["detected"] += 1
+            delays.append(s["detected_at"] - t_f)
+            if iso == r["component"]:
+                correct_iso += 1
+                pc["isolated"] += 1
+        d = np.array(delays) if delays else np.array([math.nan])
+        out[pol] = {
+            "runs": len(results),
+            "fault_free_hours": fault_free_s / 3600.0,
+            "false_alarms": false_alarms,
+            "false_alarms_per_hour": false_alarms / (fault_free_s / 3600.0) if fault_free_s else math.nan,
+            "missed_detection_rate": missed / faulty if faulty else math.nan,
+            "isolation_accuracy": correct_iso / faulty if faulty else math.nan,
+            "correct_ftc_rate": correct_ftc / len(results) if results else math.nan,
+            "delay_median_s": float(np.median(d)),
+            "delay_p95_s": float(np.percentile(d, 95)),
+            "delay_max_s": float(np.max(d)),
+            "per_component": per_component,
+            "confusion": confusion,
+        }
+    return out
+
+
+def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Path]:
+    """``metrics.json``, ``runs.json``, ``report.md`` and the plots; return the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "metrics.json", out / "runs.json", out / "report.md"]
+    paths[0].write_text(json.dumps(m, indent=2) + "\n")
+    paths[1].write_text(json.dumps({"meta": meta, "runs": results}, indent=1) + "\n")
+    policies = list(m)
+    labels = list(CHOICES) + ["unknown"]
+    fig, axes = plt.subplots(1, len(policies), figsize=(4.2 * len(policies), 4.2), squeeze=False)
+    for ax, pol in zip(axes[0], policies):
+        mat = np.array([[m[pol]["confusion"][a][b] for b in labels] for a in CHOICES])
+        ax.imshow(mat, cmap="Blues")
+        for i in range(mat.shape[0]):
+            for j in range(mat.shape[1]):
+                if mat[i, j]:
+                    ax.text(j, i, str(mat[i, j]), ha="center", va="center", fontsize=7)
+        ax.set_xticks(range(len(labels)), labels, rotation=70, fontsize=6)
+        ax.set_yticks(range(len(CHOICES)), CHOICES, fontsize=6)
+        ax.set_title(pol, fontsize=9)
+        ax.set_xlabel("isolated")
+    axes[0][0].set_ylabel("true fault")
+    fig.tight_layout()
+    paths.append(out / "confusion.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for pol in policies:
+        d = [r["policies"][pol]["detected_at"] - r["fault_time"] for r in results
+             if r["fault_time"] is not None and r["policies"][pol]["detected_at"] is not None]
+        if d:
+            ax.hist(1e3 * np.array(d), bins=30, histtype="step", label=pol)
+    ax.set_xlabel("detection delay [ms]")
+    ax.set_ylabel("runs")
+    ax.legend()
+    fig.tight_layout()
+    paths.append(out / "delays.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    lines = [f"# Fault campaign: {meta['runs']} runs, seed {meta['seed']}", "",
+             f"Parameter mismatch +-{100 * meta['mismatch']:.0f} % on {', '.join(MISMATCHED)}; "
+             "definitions in cosim/campaign.py.", "", table(m), "",
+             "## Per component (default policy: " + meta["default_policy"] + ")", "",
+             "| component | runs | detected | isolated right |", "|---|---|---|---|"]
+    for c, v in m[meta["default_policy"]]["per_component"].items():
+        lines.append(f"| {c} | {v['runs']} | {v['detected']} | {v['isolated']} |")
+    lines += ["", "![confusion](confusion.png)", "", "![delays](delays.png)", ""]
+    paths[2].write_text("\n".join(lines))
+    return paths
+
+
+def table(m: dict) -> str:
+    """The comparison table (markdown) of the policies."""
+    rows = ["| policy | false alarms / h | missed | isolation accuracy | correct FTC | delay median [ms] | p95 [ms] | max [ms] |",
+            "|---|---|---|---|---|---|---|---|"]
+    for pol, v in m.items():
+        rows.append(f"| {pol} | {v['false_alarms_per_hour']:.1f} | {100 * v['missed_detection_rate']:.1f} % | "
+                    f"{100 * v['isolation_accuracy']:.1f} % | {100 * v['correct_ftc_rate']:.1f} % | "
+                    f"{1e3 * v['delay_median_s']:.0f} | {1e3 * v['delay_p95_s']:.0f} | {1e3 * v['delay_max_s']:.0f} |")
+    return "\n".join(rows)
