@@ -1,0 +1,71 @@
+"""Controllers of the FTC: nominal sine tracking, zero-gravity control (ZGC), emergency stop.
+
+All act through the series spring.  The spring-compression loop is shared (so the switch to
+ZGC is bumpless):
+
+    tau_m = beta k x_ref + kp_x e + ki_x int(e) dt - kd_x x_rate,   e = x_ref - x  [N m]
+
+(``beta k x_ref`` [N m]: the motor torque that holds the compression ``x_ref`` [m]
+statically; the derivative acts on the measured compression rate ``x_rate`` [m/s]).
+
+* Nominal (section 5.3): the link follows ``theta_ref`` with gravity compensation,
+  ``tau_link = W l_c sin th_o + kp_link (th_ref - th_o) + kd_link (w_ref - w_o)`` [N m],
+  ``x_ref = tau_link / (alpha k)`` [m].
+* ZGC (eqs. 5-6 with the transmission ratio restored): the spring carries the modelled
+  gravity torque and nothing else, ``x_ref = W l_c sin th_o / (alpha k)`` [m]; the user
+  moves a weightless link.  The estimates of ``th_o`` and ``x`` that the supervisor feeds it
+  follow the failed sensor (eqs. 20-21; see :class:`rfdi_fmu.supervisor.Supervisor`).
+* Emergency stop: ``tau_m = 0``.
+
+The torque is limited to ``|tau_m| <= tau_limit``; the integral is clamped so that its part
+alone never exceeds the limit (anti-windup).
+"""
+from __future__ import annotations
+
+import math
+
+
+class SineReference:
+    """``theta_ref(t) = A sin(2 pi f t)`` [rad] and its rate [rad/s]."""
+
+    def __init__(self, amplitude: float, frequency: float):
+        self.a, self.w = amplitude, 2.0 * math.pi * frequency
+
+    def __call__(self, t: float) -> tuple[float, float]:
+        return self.a * math.sin(self.w * t), self.a * self.w * math.cos(self.w * t)
+
+
+class CompressionPID:
+    """Spring-compression PID with static feedforward; state: the integral [m s]."""
+
+    def __init__(self, p: dict, period: float):
+        self.bk = p["beta"] * p["k"]
+        self.kp, self.ki, self.kd = p["kp_x"], p["ki_x"], p["kd_x"]
+        self.limit = p["tau_limit"]
+        self.period = period
+        self.integral = 0.0
+
+    def torque(self, x_ref: float, x: float, x_rate: float) -> float:
+        e = x_ref - x
+        if self.ki > 0.0:
+            bound = self.limit / self.ki
+            self.integral = min(max(self.integral + e * self.period, -bound), bound)
+        tau = self.bk * x_ref + self.kp * e + self.ki * self.integral - self.kd * x_rate
+        return min(max(tau, -self.limit), self.limit)
+
+
+def gravity_torque(p: dict, theta_o: float) -> float:
+    """Modelled gravity torque on the link, W l_c sin theta_o [N m]."""
+    return p["W"] * p["l_c"] * math.sin(theta_o)
+
+
+def nominal_compression(p: dict, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
+    """x_ref [m] of the nominal sine-tracking controller."""
+    tau = (gravity_torque(p, theta_o) + p["kp_link"] * (theta_ref - theta_o)
+           + p["kd_link"] * (omega_ref - omega_o))
+    return tau / (p["alpha"] * p["k"])
+
+
+def zgc_compression(p: dict, theta_o: float) -> float:
+    """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k)."""
+    return gravity_torque(p, theta_o) / (p["alpha"] * p["k"])

@@ -1,0 +1,124 @@
+"""Causal filtered differentiator: a state-variable filter giving ``H u``, ``s H u``, ``s^2 H u``.
+
+``H(s) = wc^n / (s + wc)^n`` (n = ``order``, unit DC gain, ``n`` real poles at ``-wc``
+[rad/s]), realised in controllable canonical form, whose states are exactly ``H u`` and its
+first ``n - 1`` time derivatives.  Applying the *same* ``H`` to every term of an ARR keeps
+the residual consistent: ``H[r] = sum_i c_i s^k_i H[g_i]`` is zero whenever ``r`` is, so the
+filter's lag (group delay ``n / wc`` [s] at low frequency) cancels in the residual instead
+of appearing as a false residual.
+
+Discretisation at period ``T`` [s], exact for the hold of each channel:
+
+* ``foh`` (sampled sensor signals): the input is linear between samples (triangle hold),
+  ``z[k] = Phi z[k-1] + (E12 - E13) u[k-1] + E13 u[k]`` from the matrix exponential of the
+  augmented system;
+* ``zoh`` (the torque command): ``z[k] = Phi z[k-1] + Gamma u[k]``, ``u[k]`` the value held
+  over the period ``(t[k-1], t[k])`` that just ended.
+
+The noise gain of output ``j`` is the l1 norm of its discrete impulse response: a channel
+error bounded by ``eps`` gives an output error bounded by ``eps * gain`` (used by
+:mod:`rfdi_fmu.thresholds`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def expm(a: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of an 18-term Taylor series (small matrices)."""
+    norm = float(np.max(np.sum(np.abs(a), axis=1)))
+    s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
+    b = a / (2 ** s)
+    out = np.eye(a.shape[0])
+    term = np.eye(a.shape[0])
+    for i in range(1, 19):
+        term = term @ b / i
+        out = out + term
+    for _ in range(s):
+        out = out @ out
+    return out
+
+
+def companion(order: int, wc: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of ``wc^n / (s + wc)^n``; state ``z_j = s^j H u``, j = 0..n-1."""
+    coeffs = [math.comb(order, j) * wc ** (order - j) for j in range(order + 1)]   # of s^j
+    a = np.zeros((order, order))
+    a[:-1, 1:] = np.eye(order - 1)
+    a[-1, :] = [-coeffs[j] for j in range(order)]
+    b = np.zeros(order)
+    b[-1] = wc ** order
+    return a, b
+
+
+def discretise(order: int, wc: float, period: float, hold: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Phi, G_prev, G_now): ``z[k] = Phi z[k-1] + G_prev u[k-1] + G_now u[k]``."""
+    a, b = companion(order, wc)
+    n = order
+    m = np.zeros((n + 2, n + 2))
+    m[:n, :n] = a
+    m[:n, n] = b
+    m[n, n + 1] = 1.0 / period
+    e = expm(m * period)
+    phi, e12, e13 = e[:n, :n], e[:n, n], e[:n, n + 1]
+    if hold == "foh":
+        return phi, e12 - e13, e13
+    if hold == "zoh":
+        return phi, np.zeros(n), e12
+    raise ValueError(f"hold {hold!r}: expected 'foh' or 'zoh'")
+
+
+class Differentiator:
+    """``order``-th order filtered differentiator over several channels at once.
+
+    ``step(u)`` takes one sample per channel (``u[k]``; for ``zoh`` channels the value held
+    over the period that just ended) and returns the array ``Z[j, c] = s^j H u_c`` at
+    ``t_k``, j = 0..order-1.  ``reset(u)`` starts in steady state at ``u`` (all derivatives 0).
+    """
+
+    def __init__(self, order: int, wc: float, period: float, holds: tuple[str, ...]):
+        if order < 1 or wc <= 0.0 or period <= 0.0:
+            raise ValueError(f"differentiator: order {order} >= 1, wc {wc} > 0 rad/s, period {period} > 0 s")
+        self.order, self.wc, self.period, self.holds = order, wc, period, tuple(holds)
+        phi = None
+        gp = np.zeros((order, len(holds)))
+        gn = np.zeros((order, len(holds)))
+        for c, hold in enumerate(holds):
+            phi, gp[:, c], gn[:, c] = discretise(order, wc, period, hold)
+        self.phi, self.g_prev, self.g_now = phi, gp, gn
+        self.z = np.zeros((order, len(holds)))
+        self.u_prev = np.zeros(len(holds))
+        self.started = False
+
+    def reset(self, u) -> None:
+        u = np.asarray(u, dtype=float)
+        self.z = np.zeros((self.order, len(self.holds)))
+        self.z[0] = u
+        self.u_prev = u.copy()
+        self.started = True
+
+    def step(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float)
+        if not self.started:
+            self.reset(u)
+            return self.z
+        self.z = self.phi @ self.z + self.g_prev * self.u_prev + self.g_now * u
+        self.u_prev = u
+        return self.z
+
+    def impulse_response(self, hold: str, samples: int | None = None) -> np.ndarray:
+        """Response ``h[k, j]`` of output ``s^j H`` to a unit sample of a ``hold`` channel at
+        k = 0 (all other samples 0).  ``sum_k |sum_j c_j h[k, j]|`` bounds ``|sum_j c_j s^j H e|``
+        per unit bound on the channel error ``|e[k]|``."""
+        if samples is None:
+            samples = int(40.0 * self.order / (self.wc * self.period)) + 10
+        phi, gp, gn = discretise(self.order, self.wc, self.period, hold)
+        out = np.zeros((samples, self.order))
+        z = gn.copy()                      # u[0] = 1 enters as the newest sample
+        out[0] = z
+        z = phi @ z + gp                   # ... and then as the previous one (foh)
+        for k in range(1, samples):
+            out[k] = z
+            z = phi @ z
+        return out

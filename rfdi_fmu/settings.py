@@ -1,0 +1,114 @@
+"""The supervisor's parameters, each declared once: the plant's model and sensor parameters
+(same names, units and defaults as :mod:`plant_model.parameters`, so one rig file configures
+both) and the supervisor's own tunables (group ``rfdi``).
+
+Relative uncertainties ``delta_<p>`` are the Djeziri bounds ``|dp/p| <= delta_p`` of the
+supervisor's model against the real actuator; they are not the plant's parameters.  The
+defaults are manufacturing tolerances of the kind of component named in each description.
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+from plant_model.parameters import BY_NAME as PLANT_BY_NAME
+from plant_model.parameters import PARAMETERS as PLANT_PARAMETERS
+from plant_model.parameters import Parameter, ParameterError
+
+_P = Parameter
+_R = "rfdi"
+
+POLICIES = ("constant", "adaptive", "doubt", "cusum")
+"""Decision policies by code: 0 constant thresholds, 1 adaptive (Djeziri) thresholds, 2 adaptive
+thresholds + doubt index (eq. 18), 3 adaptive thresholds + CUSUM on |r|/a."""
+
+TUNABLES: tuple[Parameter, ...] = (
+    _P("policy", "1", 3, 0, 3, "decision policy: 0 constant, 1 adaptive, 2 adaptive + doubt index, "
+       "3 adaptive + CUSUM", "docs/rfdi.md, decision", group=_R, integer=True),
+    # --- Djeziri relative uncertainty bounds ---
+    _P("delta_J_m", "1", 0.2, 0.0, 10.0, "relative uncertainty of J_m", "rotor + pulley inertia estimate", group=_R),
+    _P("delta_b_m", "1", 0.5, 0.0, 10.0, "relative uncertainty of b_m", "viscous friction is poorly known", group=_R),
+    _P("delta_beta", "1", 1e-3, 0.0, 1.0, "relative uncertainty of beta", "ball-screw lead accuracy", group=_R),
+    _P("delta_alpha", "1", 2e-3, 0.0, 1.0, "relative uncertainty of alpha", "timing-pulley pitch radius",
+       group=_R),
+    _P("delta_k", "1", 0.05, 0.0, 1.0, "relative uncertainty of k", "spring rate tolerance +-5 %", group=_R),
+    _P("delta_b", "1", 0.3, 0.0, 10.0, "relative uncertainty of b", "damping is poorly known", group=_R),
+    _P("delta_I_o", "1", 0.1, 0.0, 10.0, "relative uncertainty of I_o", "CAD inertia of link and load", group=_R),
+    _P("delta_b_o", "1", 0.5, 0.0, 10.0, "relative uncertainty of b_o", "joint friction is poorly known",
+       group=_R),
+    _P("delta_W", "1", 0.02, 0.0, 1.0, "relative uncertainty of W", "weighed link and load", group=_R),
+    _P("delta_l_c", "1", 0.02, 0.0, 1.0, "relative uncertainty of l_c", "CAD centroid", group=_R),
+    _P("delta_g_tau", "1", 0.05, 0.0, 1.0, "relative uncertainty of the motor torque gain (Kt, driver)",
+       "motor torque constant tolerance", group=_R),
+    _P("tau_h_max", "N m", 0.3, 0.0, 100.0, "bound on the human interaction torque on the link (ARR1)",
+       "light guiding by a user; cosim figure-14 scenario uses 0.15 N m", group=_R),
+    _P("x_max", "m", 4.0e-3, 0.0, 1.0, "largest spring compression in fault-free use (ARR3 band x_max/beta)",
+       "gravity (2.9 mm at 90 deg) + tau_h_max (0.4 mm) + dynamics", group=_R, low_open=True),
+    _P("noise_sigmas", "1", 5.0, 0.0, 20.0, "potentiometer noise bound in standard deviations",
+       "5 sigma per sample", group=_R),
+    # --- constant thresholds (policy 0) ---
+    _P("thr_const1", "N m", 0.45, 0.0, 1e6, "constant threshold of ARR1 (policy 0)",
+       "just above the peak adaptive threshold of the nominal 6 s run, 0.43 N m", group=_R, low_open=True),
+    _P("thr_const2", "N", 1.7, 0.0, 1e9, "constant threshold of ARR2 (policy 0)",
+       "peak adaptive threshold of the nominal run, 1.67 N", group=_R, low_open=True),
+    _P("thr_const3", "rad", 6.4, 0.0, 1e6, "constant threshold of ARR3 (policy 0)",
+       "peak adaptive threshold of the nominal run, 6.37 rad", group=_R, low_open=True),
+    _P("thr_const4", "N m", 7.5e-3, 0.0, 1e6, "constant threshold of ARR4 (policy 0)",
+       "peak adaptive threshold of the nominal run, 7.3e-3 N m", group=_R, low_open=True),
+    # --- decision ---
+    _P("doubt_limit", "1", 100, 1, 1e9, "doubt index alarm limit (policy 2): D >= limit, samples",
+       "paper section 4.4: 100 at 1 kHz = 0.1 s", group=_R),
+    _P("cusum_drift", "1", 1.0, 0.0, 100.0, "CUSUM drift nu on |r|/a (policy 3)",
+       "1 = the adaptive threshold itself", group=_R),
+    _P("cusum_h", "1", 4.0, 0.0, 1e6, "CUSUM alarm level h on sum(|r|/a - nu) (policy 3)",
+       "docs/rfdi.md, decision", group=_R, low_open=True),
+    _P("isolation_window", "s", 0.03, 0.0, 10.0, "time after the first alarm during which alarms are "
+       "collected before the signature is matched", "docs/rfdi.md, isolation", group=_R),
+    _P("frozen_samples", "1", 25, 1, 1e9, "a reading unchanged for this many samples while ARR2 "
+       "alarms is taken as frozen (isolates that sensor)", "docs/rfdi.md, isolation", group=_R, integer=True),
+    # --- differentiators ---
+    _P("fdi_cutoff", "rad/s", 2 * math.pi * 10, 0.0, 1e5, "cut-off of the residuals' filter H(s) = "
+       "(wc/(s+wc))^3", "spring mode 4.8 Hz < wc/2pi; noise gain of s^2 H ~ 0.6 wc^2", group=_R, low_open=True),
+    _P("ctrl_cutoff", "rad/s", 2 * math.pi * 80, 0.0, 1e5, "cut-off of the controllers' velocity "
+       "filter (wc/(s+wc))^2", "closed-loop pole placement, docs/rfdi.md", group=_R, low_open=True),
+    _P("torque_delay", "1", 0, 0, 10, "samples between a torque command and its application "
+       "(0: Gauss-Seidel / in-process, 1: Jacobi master)", "the master's coupling", group=_R, integer=True),
+    # --- controllers ---
+    _P("tau_limit", "N m", 0.5, 0.0, 100.0, "motor torque command limit |tau_m| <= tau_limit",
+       "peak torque of a 100 W motor (Kt 0.1 N m/A, 5 A)", group=_R, low_open=True),
+    _P("kp_link", "N m/rad", 6.0, 0.0, 1e4, "nominal controller: link position gain",
+       "link poles -12.6 +- 18.8j rad/s (linearised loop, docs/rfdi.md)", group=_R),
+    _P("kd_link", "N m s/rad", 0.5, 0.0, 1e3, "nominal controller: link velocity gain",
+       "least closed-loop damping ratio 0.56", group=_R),
+    _P("kp_x", "N m/m", 400.0, 0.0, 1e7, "spring-compression PID: proportional gain (nominal and ZGC)",
+       "compression poles -87 +- 79j rad/s", group=_R),
+    _P("ki_x", "N m/(m s)", 4000.0, 0.0, 1e9, "spring-compression PID: integral gain",
+       "integral corner kp/ki = 0.1 s", group=_R),
+    _P("kd_x", "N m s/m", 6.0, 0.0, 1e5, "spring-compression PID: derivative gain (on the measured rate)",
+       "compression-mode damping ratio 0.74", group=_R),
+    _P("ref_internal", "1", 0, 0, 1, "1: follow the internal sine reference, ignore input theta_ref",
+       "section 5.3", group=_R, integer=True),
+    _P("ref_amplitude", "rad", 0.5, 0.0, 3.2, "internal sine reference: amplitude", "section 5.3", group=_R),
+    _P("ref_frequency", "Hz", 0.5, 0.0, 100.0, "internal sine reference: frequency", "section 5.3", group=_R),
+)
+
+SHARED: tuple[Parameter, ...] = tuple(p for p in PLANT_PARAMETERS if p.group == "plant") + tuple(
+    p for p in PLANT_PARAMETERS if p.group == "sensor" and p.name != "seed")
+"""Plant parameters the supervisor's model uses, under the plant's names."""
+PARAMETERS: tuple[Parameter, ...] = SHARED + TUNABLES
+BY_NAME = {p.name: p for p in PARAMETERS}
+
+
+def resolve(values: Mapping[str, float] | None = None, *, ignore_unknown: bool = False) -> dict:
+    """Defaults overridden by ``values`` (checked); plant names the supervisor does not use
+    (effects, numerics, seed) are accepted and ignored, so a rig file configures both."""
+    out = {p.name: p.default for p in PARAMETERS}
+    for name, value in (values or {}).items():
+        if name in BY_NAME:
+            out[name] = BY_NAME[name].check(value)
+        elif name not in PLANT_BY_NAME and not ignore_unknown:
+            raise ParameterError(f"unknown supervisor parameter {name!r}; known: {', '.join(BY_NAME)}")
+    return out
+
+
+__all__ = ["PARAMETERS", "TUNABLES", "SHARED", "BY_NAME", "POLICIES", "resolve", "ParameterError"]

@@ -1,0 +1,84 @@
+"""Fault signature matrix (generated from the ARRs' structure) and isolation.
+
+``SIGNATURES[component][i] = 1`` when ARR i uses the equation the component's fault
+invalidates (:data:`rfdi_fmu.arr.FAULT_EQUATIONS`); ``Mb = 1`` when the row is not null,
+``Ib = 1`` when no other row equals it.
+
+Isolation after the first alarm collects the alarms (logical OR per ARR) and decides
+
+* at once, when exactly one signature covers every alarm seen so far (under the no-false-
+  alarm assumption the faulty component's row always covers them);
+* at once with ``UNMATCHED`` when no signature covers them;
+* at once for a sensor whose reading has stayed bit-identical for ``frozen_samples`` while
+  ARR2 (the one relation between all three readings) alarms, if its signature covers the
+  alarms: a frozen reading is direct evidence (an unplugged encoder or seized wiper);
+* otherwise at the end of the isolation window [s]: a row is kept when it covers the alarms
+  and every *equality* ARR it contains (ARR1, ARR2, ARR4) has alarmed (exoneration).  ARR3 is
+  an inequality (its band covers the whole fault-free deflection), so its silence exonerates
+  nothing; its alarm only excludes rows without it.  One row left -> that component, else
+  ``UNMATCHED``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from plant_model.faults import COMPONENTS
+
+from . import _arrs
+
+UNMATCHED = -1
+"""``isolated`` when the alarm pattern matches no single fault (the supervisor then stops)."""
+SIGNATURES = np.array([_arrs.SIGNATURES[c] for c in COMPONENTS], dtype=bool)
+KINEMATIC = _arrs.ARRS.index("ARR2")
+EXONERATING = np.array([name != "ARR3" for name in _arrs.ARRS])
+"""ARRs whose silence clears a component (equalities); ARR3 is the band check."""
+
+
+def detectable() -> np.ndarray:
+    """Mb per component (COMPONENTS order)."""
+    return SIGNATURES.any(axis=1)
+
+
+def isolable() -> np.ndarray:
+    """Ib per component: its signature differs from every other one."""
+    rows = [tuple(r) for r in SIGNATURES]
+    return np.array([rows.count(r) == 1 for r in rows])
+
+
+def candidates(seen: np.ndarray, exonerate: bool) -> np.ndarray:
+    """Indices of the rows consistent with the alarms ``seen``."""
+    covers = ~np.any(seen & ~SIGNATURES, axis=1)
+    if exonerate:
+        covers &= ~np.any(SIGNATURES & EXONERATING & ~seen, axis=1)
+    return np.flatnonzero(covers)
+
+
+class Isolator:
+    """``update(alarms)`` per sample: None while undecided, else the isolated component
+    (1..6 in COMPONENTS order) or ``UNMATCHED``."""
+
+    def __init__(self, window_steps: int):
+        self.window = max(0, int(window_steps))
+        self.seen = np.zeros(SIGNATURES.shape[1], dtype=bool)
+        self.elapsed = -1            # -1: no alarm yet
+
+    def update(self, alarms: np.ndarray, frozen: np.ndarray | None = None) -> int | None:
+        """``frozen[i]``: reading of sensor i (components 1..3) frozen long enough."""
+        if self.elapsed < 0:
+            if not np.any(alarms):
+                return None
+            self.elapsed = 0
+        else:
+            self.elapsed += 1
+        self.seen |= alarms
+        rows = candidates(self.seen, exonerate=False)
+        if frozen is not None and self.seen[KINEMATIC]:
+            stuck = [i for i in np.flatnonzero(frozen) if i in rows]
+            if len(stuck) == 1:
+                return int(stuck[0]) + 1
+        if len(rows) <= 1:
+            return int(rows[0]) + 1 if len(rows) else UNMATCHED
+        if self.elapsed >= self.window:
+            rows = candidates(self.seen, exonerate=True)
+            return int(rows[0]) + 1 if len(rows) == 1 else UNMATCHED
+        return None

@@ -1,0 +1,223 @@
+"""The RFDI + FTC supervisor: residuals, thresholds, decision, isolation, controller switching.
+
+``Supervisor(params, period).step(theta_m, theta_o, x, theta_ref) -> tau_m`` once per control
+period [s] with the sensor readings (motor angle [rad], link angle [rad], spring compression
+[m]) and the link reference [rad]; returns the motor torque command [N m] for the next
+period.  After the call: ``mode`` (0 normal, 1 zgc, 2 estop), ``isolated`` (0 none, 1..6 the
+component in :data:`plant_model.faults.COMPONENTS` order, -1 alarm pattern matching no single
+fault), ``r``, ``thresholds``, ``alarms``, ``doubt``, ``cusum`` (arrays over ARR1..ARR4).
+
+FTC (table II): normal -> zgc for the motor encoder, link encoder, potentiometer or external
+force; normal -> estop for the timing belt, the cable or an unmatched pattern.  Latched: the
+mode never returns to normal; decision and isolation are frozen at the switch (alarms,
+doubt and CUSUM hold their values; residuals and thresholds keep being computed).
+
+Bad input: a reading that is not finite, or outside what its sensor can report (encoders:
+the 32-bit counter range; potentiometer: beyond its range by more than one count), marks
+that sensor failed at once (latched) and its last valid value is held in the filters.  In
+normal mode this isolates the sensor and switches to ZGC without it; with two failed sensors,
+or a non-finite torque, the supervisor stops (zero torque).  A non-finite reference holds
+the last finite one.  ``step`` never raises on sensor values; the torque is always finite
+and ``|tau_m| <= tau_limit``.
+
+Sensor substitution in ZGC (eqs. 20-21): link encoder failed -> ``th_o = (beta th_m - x)/alpha``;
+potentiometer failed -> ``x = beta th_m - alpha th_o``; the compression rate comes from the
+encoders (``beta w_m - alpha w_o``) unless one of them failed, then from the potentiometer.
+Encoder readings (floor quantisation) are used at mid-count, ``theta + pi/cpr``.
+"""
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from plant_model.faults import COMPONENTS
+
+from . import controllers as ctl
+from .decision import Decision
+from .differentiator import Differentiator
+from .residuals import ARRS, CHANNELS, Residuals, slot
+from .settings import resolve
+from .signature import UNMATCHED, Isolator
+from .thresholds import Thresholds
+
+NORMAL, ZGC, ESTOP = 0, 1, 2
+MODES = ("normal", "zgc", "estop")
+SENSORS = ("theta_m", "theta_o", "x")
+"""Sensor readings; index i is component i + 1 (motor_encoder, link_encoder, potentiometer)."""
+STOP_COMPONENTS = {"timing_belt", "cable"}
+TAU = CHANNELS.index("tau_cmd")
+
+
+class Supervisor:
+    def __init__(self, params: Mapping[str, float] | None = None, period: float = 1e-3):
+        p = resolve(params)
+        if not period > 0.0:
+            raise ValueError(f"period {period} s: must be > 0")
+        self.params = p
+        self.period = float(period)
+        self.residuals = Residuals(p, self.period)
+        self.thresholds_model = Thresholds(p, self.residuals)
+        self.decision = Decision(p, len(ARRS))
+        self.isolator = Isolator(round(p["isolation_window"] / self.period))
+        self.pid = ctl.CompressionPID(p, self.period)
+        self.reference = ctl.SineReference(p["ref_amplitude"], p["ref_frequency"])
+        self.rates = Differentiator(2, p["ctrl_cutoff"], self.period, ("foh",) * 4)
+        cpr = (p["enc_m_cpr"], p["enc_o_cpr"])
+        self.half_count = (math.pi / cpr[0], math.pi / cpr[1], 0.0)
+        self.limits = (2.0 ** 31 * 2 * math.pi / cpr[0], 2.0 ** 31 * 2 * math.pi / cpr[1],
+                       p["pot_range"] * (1.0 + 2.0 / (1 << int(p["pot_bits"]))))
+        self.warmup = round(10.0 / p["fdi_cutoff"] / self.period)
+        self.failed = [False, False, False]
+        self.held = [0.0, 0.0, 0.0]
+        self.unchanged = np.zeros(3, dtype=int)
+        self.last_raw = [math.nan] * 3
+        self.frozen_samples = int(p["frozen_samples"])
+        self.theta_ref = 0.0
+        self.commands = [0.0] * (int(p["torque_delay"]) + 1)
+        self.k = 0
+        self.mode = NORMAL
+        self.isolated = 0
+        self.switch_time = math.nan
+        self.first_alarm_time = math.nan
+        self.tau = 0.0
+        self.r = np.zeros(len(ARRS))
+        self.thresholds = self.thresholds_model.floor.copy()
+        self.alarms = np.zeros(len(ARRS), dtype=int)
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def doubt(self) -> np.ndarray:
+        return self.decision.doubt
+
+    @property
+    def cusum(self) -> np.ndarray:
+        return self.decision.cusum
+
+    @property
+    def time(self) -> float:
+        """Time of the last sample [s]."""
+        return (self.k - 1) * self.period
+
+    def _readings(self, values) -> tuple[list[float], list[int]]:
+        """Valid readings (held for failed sensors) and the sensors that failed just now."""
+        newly = []
+        out = []
+        for i, v in enumerate(values):
+            try:
+                v = float(v)
+            except (TypeError, ValueError):
+                v = math.nan
+            if not self.failed[i] and not (math.isfinite(v) and abs(v) <= self.limits[i]):
+                self.failed[i] = True
+                newly.append(i)
+            self.unchanged[i] = self.unchanged[i] + 1 if v == self.last_raw[i] else 0
+            self.last_raw[i] = v
+            if not self.failed[i]:
+                self.held[i] = v + self.half_count[i]
+            out.append(self.held[i])
+        return out, newly
+
+    def _switch(self, component: int) -> None:
+        """Leave normal mode for ``component`` (1..6 or UNMATCHED), table II."""
+        self.isolated = component
+        if 1 <= component <= len(SENSORS):
+            self.failed[component - 1] = True
+        name = COMPONENTS[component - 1] if component > 0 else "unmatched"
+        self.mode = ESTOP if (name in STOP_COMPONENTS or component == UNMATCHED) else ZGC
+        self.switch_time = self.time
+        self._check_sensors()
+
+    def _check_sensors(self) -> None:
+        if self.mode == ZGC and sum(self.failed) > 1:
+            self.mode = ESTOP
+
+    # ------------------------------------------------------------------ step
+    def step(self, theta_m: float, theta_o: float, x: float, theta_ref: float = 0.0,
+             t: float | None = None) -> float:
+        """One control period; returns the motor torque command [N m] (see the module doc)."""
+        self.k += 1
+        now = self.time if t is None else float(t)
+        (th_m, th_o, xs), newly = self._readings((theta_m, theta_o, x))
+        if self.params["ref_internal"]:
+            ref = self.reference(now)[0]
+        else:
+            try:
+                ref = float(theta_ref)
+            except (TypeError, ValueError):
+                ref = math.nan
+            ref = ref if math.isfinite(ref) else self.theta_ref
+        self.theta_ref = ref
+        if newly:
+            if self.mode == NORMAL:
+                self._switch(newly[0] + 1)
+            self._check_sensors()
+
+        applied = self.commands[0]
+        self._residuals(th_m, th_o, xs, applied)
+        if self.mode == NORMAL and self.k > self.warmup:
+            alarms = self.decision.step(self.r, self.thresholds, self.thresholds_model.constant)
+            self.alarms = alarms.astype(int)
+            if alarms.any() and math.isnan(self.first_alarm_time):
+                self.first_alarm_time = now
+            result = self.isolator.update(alarms, self.unchanged >= self.frozen_samples)
+            if result is not None:
+                self._switch(result)
+
+        rates = self.rates.step((th_m, th_o, xs, ref))[1]
+        tau = self._control(th_m, th_o, xs, ref, rates)
+        if not math.isfinite(tau):
+            self.mode, tau = ESTOP, 0.0
+        lim = self.params["tau_limit"]
+        self.tau = min(max(tau, -lim), lim)
+        self.commands = self.commands[1:] + [self.tau]
+        return self.tau
+
+    def _residuals(self, th_m, th_o, xs, applied) -> None:
+        res = self.residuals
+        first = not res.filter.started
+        res.update(th_m, th_o, xs, applied)
+        if first:
+            # start at rest: the held torque that balances ARR4 (the spring's static load)
+            row = res.R[len(ARRS) - 1]
+            s = slot(TAU, 0, True)
+            z0 = res.filter.z[0, TAU] - (row @ res.V) / row[s]
+            res.filter.z[0, TAU] = z0
+            res.filter.u_prev[TAU] = z0
+            res.V[s] = z0
+            res.r = res.R @ res.V
+        r = res.r
+        thr = self.thresholds_model.adaptive(res.V)
+        ok = np.isfinite(r) & np.isfinite(thr)
+        self.r = np.where(ok, r, 0.0)
+        self.thresholds = np.where(ok, thr, self.thresholds_model.floor)
+
+    def _control(self, th_m, th_o, xs, ref, rates) -> float:
+        if self.mode == ESTOP:
+            return 0.0
+        p = self.params
+        beta, alpha = p["beta"], p["alpha"]
+        w_m, w_o, x_dot, w_ref = rates
+        motor, link, pot = self.failed
+        if link:
+            th_o = (beta * th_m - xs) / alpha                      # eq. (20)
+        if pot:
+            xs = beta * th_m - alpha * th_o                        # eq. (20) for the potentiometer
+        x_rate = x_dot if (motor or link) else beta * w_m - alpha * w_o
+        if self.mode == NORMAL:
+            if self.params["ref_internal"]:
+                w_ref = self.reference(self.time)[1]
+            x_ref = ctl.nominal_compression(p, th_o, w_o, ref, w_ref)
+        else:
+            x_ref = ctl.zgc_compression(p, th_o)                   # eqs. (6), (21)
+        return self.pid.torque(x_ref, xs, x_rate)
+
+    # ------------------------------------------------------------------ reporting
+    def mode_name(self) -> str:
+        return MODES[self.mode]
+
+    def isolated_name(self) -> str:
+        if self.isolated == 0:
+            return "none"
+        return "unmatched" if self.isolated == UNMATCHED else COMPONENTS[self.isolated - 1]
