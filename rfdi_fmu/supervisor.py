@@ -214,6 +214,10 @@ class Supervisor:
         return self.pid.torque(x_ref, xs, x_rate)
 
     # ------------------------------------------------------------------ reporting
+    def active_thresholds(self) -> np.ndarray:
+        """Thresholds of the active policy: constant for policy 0, else adaptive a(t)."""
+        return self.thresholds_model.constant if self.decision.policy == 0 else self.thresholds
+
     def mode_name(self) -> str:
         return MODES[self.mode]
 

@@ -1,0 +1,103 @@
+"""pythonfmu slave of the RFDI + FTC supervisor: maps FMI variables onto
+:class:`rfdi_fmu.supervisor.Supervisor`, no diagnosis logic.
+
+Parameters are generated from :mod:`rfdi_fmu.settings` (the plant's model and sensor
+parameters under the plant's names, then the supervisor's tunables).  The supervisor's
+control period is the first communication step size; ``do_step(t, h)`` takes the inputs at
+``t`` and leaves the outputs computed from them (the torque to apply over ``[t, t + h]``).
+Units are given in each description (pythonfmu 0.7 has no unit attribute).
+"""
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.variables import Integer, Real
+
+from rfdi_fmu.residuals import ARRS
+from rfdi_fmu.settings import PARAMETERS, ParameterError
+from rfdi_fmu.supervisor import Supervisor
+
+C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial
+_UNITS = ("N m", "N", "rad", "N m")
+
+INPUTS = (
+    ("theta_m", "motor-01 encoder reading [rad]"),
+    ("theta_o", "output-link encoder reading [rad]"),
+    ("x", "potentiometer reading of the spring compression [m]"),
+    ("theta_ref", "output-link reference angle [rad] (ignored when ref_internal = 1)"),
+)
+
+
+def _outputs():
+    out = [("tau_m", Real, V.continuous, "motor-01 torque command [N m]", lambda s: s.tau),
+           ("mode", Integer, V.discrete, "supervisor mode: 0 normal, 1 zgc, 2 estop", lambda s: s.mode),
+           ("isolated", Integer, V.discrete, "isolated component: 0 none, 1 motor_encoder, 2 link_encoder, "
+            "3 potentiometer, 4 timing_belt, 5 cable, 6 external_force, -1 unmatched pattern",
+            lambda s: s.isolated)]
+    for i, name in enumerate(ARRS):
+        u = _UNITS[i]
+        out += [(f"r{i + 1}", Real, V.continuous, f"residual of {name} [{u}]", lambda s, i=i: float(s.r[i])),
+                (f"thr{i + 1}", Real, V.continuous, f"threshold of {name} (active policy) [{u}]",
+                 lambda s, i=i: float(s.active_thresholds()[i])),
+                (f"alarm{i + 1}", Integer, V.discrete, f"alarm of {name} (0/1)", lambda s, i=i: int(s.alarms[i])),
+                (f"doubt{i + 1}", Real, V.discrete, f"doubt index of {name} (eq. 18) [samples]",
+                 lambda s, i=i: float(s.doubt[i])),
+                (f"cusum{i + 1}", Real, V.discrete, f"CUSUM statistic of {name} on |r|/a [1]",
+                 lambda s, i=i: float(s.cusum[i]))]
+    return out
+
+
+class RFDI_Supervisor(Fmi2Slave):
+    author = "apvsea-rfdi"
+    description = ("RFDI + FTC supervisor of the APVSEA (Cheng & Huang): bond-graph residuals, adaptive "
+                   "thresholds, doubt index / CUSUM, fault isolation, nominal / zero-gravity / stop control. SI units.")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=6.0, step_size=1e-3)
+        self._sup = None
+        for prm in PARAMETERS:
+            setattr(self, prm.name, prm.default)
+            kind = Integer if prm.integer else Real
+            self.register_variable(kind(
+                prm.name, causality=C.parameter, variability=V.fixed, start=prm.default,
+                description=f"{prm.description} [{prm.unit}]", setter=self._param_setter(prm)))
+        for name, desc in INPUTS:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=C.input, variability=V.continuous, start=0.0,
+                                        description=desc))
+        for name, kind, var, desc, get in _outputs():
+            self.register_variable(kind(name, causality=C.output, variability=var, initial=I.exact,
+                                        description=desc, getter=self._getter(get)))
+
+    def _param_setter(self, prm):
+        def set_(value):
+            try:
+                value = prm.check(value)
+            except ParameterError as e:
+                self.log(str(e), Fmi2Status.error)
+                raise
+            setattr(self, prm.name, value)
+            self._sup = None
+        return set_
+
+    def _getter(self, get):
+        return lambda: get(self.supervisor())
+
+    def supervisor(self, period: float = 1e-3) -> Supervisor:
+        """The supervisor for the current parameters (rebuilt after a parameter changes)."""
+        if self._sup is None:
+            self._sup = Supervisor({prm.name: getattr(self, prm.name) for prm in PARAMETERS}, period)
+        return self._sup
+
+    def exit_initialization_mode(self):
+        self.supervisor(self.default_experiment.step_size)
+
+    def do_step(self, current_time, step_size):
+        sup = self._sup
+        if sup is None or (sup.k == 0 and abs(sup.period - step_size) > 1e-12):
+            self._sup = None
+            sup = self.supervisor(step_size)
+        elif abs(sup.period - step_size) > 1e-9 * sup.period:
+            self.log(f"t = {current_time:.6f} s: step size {step_size} s differs from the supervisor's "
+                     f"period {sup.period} s; filters keep their discretisation", Fmi2Status.warning)
+        sup.step(self.theta_m, self.theta_o, self.x, self.theta_ref, t=current_time)
+        return True

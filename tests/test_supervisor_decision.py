@@ -1,0 +1,99 @@
+"""Decision policies and isolation on synthetic residuals."""
+import numpy as np
+import pytest
+
+from plant_model.faults import COMPONENTS
+from rfdi_fmu.decision import Decision
+from rfdi_fmu.settings import ParameterError, resolve
+from rfdi_fmu.signature import SIGNATURES, UNMATCHED, Isolator
+
+A = np.ones(4)          # adaptive thresholds
+C = np.full(4, 2.0)     # constant thresholds
+
+
+def decide(policy, seq, **kw):
+    d = Decision(resolve(dict(policy=policy, **kw)), 4)
+    return np.array([d.step(np.full(4, r), A, C).copy() for r in seq])[:, 0], d
+
+
+def test_constant_policy_compares_with_constant_threshold():
+    al, _ = decide(0, [1.5, 2.5, -2.5, 1.9])
+    assert al.tolist() == [False, True, True, False]
+
+
+def test_adaptive_policy_compares_with_adaptive_threshold():
+    al, _ = decide(1, [0.5, 1.5, -1.2, 0.9])
+    assert al.tolist() == [False, True, True, False]
+
+
+def test_doubt_index_eq18_counts_consecutive_exceedances():
+    seq = [2.0] * 99 + [0.0] + [2.0] * 100
+    al, d = decide(2, seq)
+    assert not al[:199].any() and al[199]         # the 100th consecutive sample, not before
+    assert d.doubt[0] == 100
+    _, d = decide(2, [2.0] * 5 + [0.5])
+    assert d.doubt[0] == 0                          # D(T+1) = R(T) (1 + D(T)) resets
+
+
+def test_cusum_accumulates_excess_over_threshold():
+    al, d = decide(3, [0.9] * 1000)
+    assert not al.any() and d.cusum[0] == 0.0       # inside the band: never accumulates
+    al, d = decide(3, [1.5] * 10, cusum_h=4.0)
+    assert np.flatnonzero(al)[0] == 7               # 8 samples x 0.5 = 4
+    al, _ = decide(3, [10.0], cusum_h=4.0)
+    assert al[0]                                    # a large fault alarms at once
+    al, _ = decide(3, [3.0, 3.0, 0.0, 0.0, 0.0, 0.0], cusum_h=5.0)
+    assert not al.any()                             # a short excursion is absorbed
+
+
+def test_policy_out_of_range_is_refused():
+    with pytest.raises(ParameterError):
+        resolve({"policy": 4})
+
+
+@pytest.mark.parametrize("component", COMPONENTS)
+def test_isolation_of_each_signature(component):
+    i = COMPONENTS.index(component)
+    iso = Isolator(30)
+    pattern = SIGNATURES[i]
+    result = None
+    for _ in range(31):
+        result = iso.update(pattern)
+        if result is not None:
+            break
+    assert result == i + 1
+
+
+def test_isolation_waits_for_the_window_then_exonerates():
+    iso = Isolator(10)
+    a4 = np.array([0, 0, 0, 1], dtype=bool)          # cable, or the start of motor encoder / potentiometer
+    assert [iso.update(a4) for _ in range(10)] == [None] * 10
+    assert iso.update(np.zeros(4, dtype=bool)) == COMPONENTS.index("cable") + 1
+
+
+def test_arr3_silence_does_not_exonerate():
+    iso = Isolator(5)
+    a = np.array([0, 1, 0, 1], dtype=bool)           # motor encoder without its ARR3 band alarm
+    res = [iso.update(a) for _ in range(6)]
+    assert res[-1] == COMPONENTS.index("motor_encoder") + 1
+
+
+def test_unmatched_pattern_gives_unmatched():
+    iso = Isolator(30)
+    assert iso.update(np.array([1, 0, 1, 1], dtype=bool)) == UNMATCHED
+    iso = Isolator(3)
+    a = np.array([1, 1, 0, 0], dtype=bool)           # link encoder without ARR3, pot without ARR4
+    res = [iso.update(a) for _ in range(4)]
+    assert res[-1] == COMPONENTS.index("link_encoder") + 1
+    iso = Isolator(3)
+    res = [iso.update(np.array([0, 1, 0, 0], dtype=bool)) for _ in range(4)]
+    assert res[-1] == COMPONENTS.index("timing_belt") + 1
+
+
+def test_frozen_sensor_is_direct_evidence_with_arr2():
+    iso = Isolator(30)
+    a2 = np.array([0, 1, 0, 0], dtype=bool)
+    assert iso.update(a2, np.array([False, False, False])) is None
+    assert iso.update(a2, np.array([False, False, True])) == COMPONENTS.index("potentiometer") + 1
+    iso = Isolator(30)                               # without ARR2 a frozen reading proves nothing
+    assert iso.update(np.array([0, 0, 0, 1], dtype=bool), np.array([True, False, False])) is None
