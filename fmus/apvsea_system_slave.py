@@ -1,0 +1,125 @@
+"""pythonfmu slave of the coupled APVSEA system: our master (:class:`cosim.Execution`) inside one
+FMU, stepping the plant and supervisor FMUs bundled in its resources.
+
+``resources/system.json`` (written by :func:`fmus.system.build_system_fmu`) names the inner
+FMUs, the connections, the algorithm and its order, the communication step [s], and the
+variables this FMU shows: every output of every component, every input no connection feeds
+(the fault inputs and disturbance torques pass through), every parameter; named
+``"component.variable"``.  One ``doStep`` of length ``H`` runs ``H / h`` steps of the inner
+master (``h`` the inner step; ``H`` must be a multiple of it).  The host needs numpy, lxml and
+fmpy (the inner master is built on fmpy).
+"""
+import json
+import os
+
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
+from pythonfmu.enums import Fmi2Status
+from pythonfmu.variables import Boolean, Integer, Real, String
+
+_KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
+
+
+class APVSEA_System(Fmi2Slave):
+    author = "apvsea-rfdi"
+    description = ("APVSEA actuator and RFDI+FTC supervisor co-simulated as one FMU by the project's "
+                   "master; fault inputs pass through. SI units.")
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        with open(os.path.join(self.resources, "system.json"), encoding="utf-8") as f:
+            self._config = json.load(f)
+        cfg = self._config
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=cfg["stop_time"],
+                                                    step_size=cfg["step"])
+        self._values = {}       # value of each variable before the inner execution exists
+        # parameters and inputs to set in the inner FMUs: the system's own defaults, then
+        # whatever the host sets before initialisation
+        self._changed = {f"{c}.{n}": v for c, values in cfg["parameters"].items() for n, v in values.items()}
+        self._execution = None
+        self._start_time = 0.0
+        for v in cfg["variables"]:
+            self._values[v["name"]] = _CAST[v["type"]](v["start"])
+            kwargs = dict(causality=getattr(Fmi2Causality, v["causality"]),
+                          variability=getattr(Fmi2Variability, v["variability"]),
+                          description=v.get("description", ""),
+                          getter=self._getter(v["name"], v["type"], v["causality"]))
+            if v["causality"] == "output":
+                kwargs["initial"] = Fmi2Initial.exact
+            else:
+                kwargs["setter"] = self._setter(v["name"], v["type"])
+            self.register_variable(_KINDS[v["type"]](v["name"], start=self._values[v["name"]], **kwargs),
+                                   nested=False)
+
+    # ------------------------------------------------------------------ variable plumbing
+    def _getter(self, name, type_name, causality):
+        def get():
+            ex = self._execution
+            if ex is None:
+                return self._values[name]
+            if causality == "output":
+                t, i = ex.output_index(name)
+                return ex.outputs[t][i]
+            return ex.get_value(name)
+        return get
+
+    def _setter(self, name, type_name):
+        cast = _CAST[type_name]
+
+        def set_(value):
+            value = cast(value)
+            if self._execution is None:
+                self._values[name] = value
+                self._changed[name] = value
+            else:
+                self._call(self._execution.set_value, name, value)
+        return set_
+
+    def _call(self, fn, *args):
+        """Call into the inner master; log its error (with the inner FMU's log) and re-raise."""
+        from cosim import SimulationError
+        try:
+            return fn(*args)
+        except SimulationError as e:
+            self.log(str(e), Fmi2Status.error)
+            raise
+        except ValueError as e:
+            self.log(str(e), Fmi2Status.error)
+            raise
+
+    # ------------------------------------------------------------------ FMI calls
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = float(start_time)
+
+    def exit_initialization_mode(self):
+        from cosim import Execution, GaussSeidel, System
+
+        cfg = self._config
+        parameters = {}
+        for name, value in self._changed.items():
+            component, _, var = name.partition(".")
+            parameters.setdefault(component, {})[var] = value
+        system = System(components={n: os.path.join(self.resources, f) for n, f in cfg["components"].items()},
+                        connections=[tuple(c) for c in cfg["connections"]], parameters=parameters,
+                        step=cfg["step"], start_time=self._start_time, name=cfg["name"])
+        algorithm = GaussSeidel(cfg["order"]) if cfg["algorithm"] == "gauss-seidel" else cfg["algorithm"]
+        self._execution = self._call(Execution, system, algorithm)
+        self._call(self._execution.initialize)
+
+    def do_step(self, current_time, step_size):
+        ex = self._execution
+        n = step_size / ex.step_size
+        if abs(n - round(n)) > 1e-6 or round(n) < 1:
+            self.log(f"communication step {step_size} s is not a multiple of the inner step "
+                     f"{ex.step_size} s", Fmi2Status.error)
+            raise ValueError("step size not a multiple of the inner step")
+        if abs(current_time - ex.time) > 1e-6 * ex.step_size + 1e-12 * abs(current_time):
+            self.log(f"doStep at t = {current_time} s, but the inner master is at {ex.time} s",
+                     Fmi2Status.error)
+            raise ValueError("doStep not at the current time")
+        self._call(ex.simulate_until, ex.start_time + (ex.step_count + round(n)) * ex.step_size)
+        return ex.terminated_by is None
+
+    def terminate(self):
+        if self._execution is not None:
+            self._execution.close()

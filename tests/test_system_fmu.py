@@ -1,0 +1,170 @@
+"""The coupled system as artefacts: APVSEA_System.fmu in fmpy's own command line and API,
+APVSEA_System.ssp in fmpy.ssp and libcosim, each against our master on the same graph."""
+from __future__ import annotations
+
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.util import read_csv
+from fmpy.validation import validate_fmu
+
+from cosim import GaussSeidel, simulate_system
+from fmus.system import (CONNECTIONS, ORDER, build_system_ssp, coupled_system, defaults_for,
+                         fmpy_parameter_set, scenario_parameters)
+from tests.conftest import fmpy_cli
+from tests.conftest_system import (fault_source_fmu, real_supervisor_fmu, standin_fmu,  # noqa: F401
+                                   supervisor_fmu, system_fmu)
+
+
+def outputs(result) -> list[str]:
+    return [n for n in result.dtype.names if n != "time"]
+
+
+def assert_same(a, b, names, rows_a=slice(None), rows_b=slice(None), atol=1e-12):
+    for n in names:
+        x, y = np.asarray(a[n][rows_a], float), np.asarray(b[n][rows_b], float)
+        assert x.shape == y.shape, n
+        assert np.max(np.abs(x - y), initial=0.0) <= atol, f"{n}: max |diff| {np.max(np.abs(x - y))}"
+
+
+def test_system_fmu_is_valid_and_passes_inputs_through(system_fmu):
+    assert validate_fmu(str(system_fmu)) == []
+    md = read_model_description(str(system_fmu))
+    assert md.coSimulation is not None and md.fmiVersion == "2.0"
+    causality = {v.name: v.causality for v in md.modelVariables}
+    connected = {t for _, t in CONNECTIONS}
+    for name in ("tau_h", "tau_ext", "fault_motor_encoder", "fault_link_encoder", "fault_potentiometer",
+                 "fault_timing_belt", "fault_cable"):
+        assert causality[f"plant.{name}"] == "input"
+    assert all(t not in causality for t in connected)          # fed inside the system
+    for name in ("plant.theta_m", "plant.theta_o", "plant.x", "supervisor.tau_m", "supervisor.mode",
+                 "supervisor.isolated"):
+        assert causality[name] == "output"
+    assert causality["plant.k"] == "parameter"
+
+
+def test_fmpy_cli_runs_the_system_as_our_master_gauss_seidel(system_fmu, plant_fmu, supervisor_fmu, tmp_path):
+    """``fmpy simulate APVSEA_System.fmu --stop-time 6`` = our master, Gauss-Seidel with the
+    supervisor first (``apvsea simulate``'s order), to the last bit; Jacobi is different."""
+    csv = tmp_path / "system.csv"
+    run = fmpy_cli("simulate", str(system_fmu), "--stop-time", "6", "--output-file", str(csv))
+    assert run.returncode == 0, run.stderr
+    fmu = read_csv(str(csv))
+    system = coupled_system(plant_fmu, supervisor_fmu, parameters=defaults_for(supervisor_fmu))
+    ours = simulate_system(system, 6.0, algorithm=GaussSeidel(list(ORDER)), progress=False)
+    assert fmu["time"][-1] == pytest.approx(6.0)
+    h = fmu["time"][1] - fmu["time"][0]                  # fmpy picks 8 ms for 6 s (<= 1000 rows)
+    stride = int(round(h / 1e-3))
+    assert len(fmu) == 6000 // stride + 1
+    names = outputs(fmu)
+    assert set(names) == set(outputs(ours))
+    assert_same(fmu, ours, names, rows_b=slice(None, None, stride), atol=1e-12)
+    assert np.ptp(fmu["plant.theta_o"]) > 0.1                # the run moves
+    jacobi = simulate_system(system, 6.0, algorithm="jacobi", progress=False)
+    assert np.max(np.abs(jacobi["plant.theta_o"][::stride] - fmu["plant.theta_o"])) > 1e-6
+
+
+def test_fault_input_passes_through_the_system_fmu(system_fmu, plant_fmu, supervisor_fmu):
+    t_fault, stop = 2.3005, 3.0   # between grid points: acts from the step starting at 2.301 s
+    signal = np.array([(0.0, 0), (t_fault, 1)], dtype=[("time", "f8"), ("plant.fault_motor_encoder", "i4")])
+    fmu = simulate_fmu(str(system_fmu), stop_time=stop, output_interval=1e-3, input=signal)
+    ours = simulate_system(coupled_system(plant_fmu, supervisor_fmu, parameters=defaults_for(supervisor_fmu)), stop,
+                           algorithm=GaussSeidel(list(ORDER)), progress=False,
+                           scenario=[(t_fault, "plant.fault_motor_encoder", 1)])
+    assert len(fmu) == len(ours) == 3001
+    assert_same(fmu, ours, outputs(fmu), atol=1e-12)
+    # the fault acted: the motor encoder froze from the step starting at 2.301 s
+    k = int(round(2.301 / 1e-3))
+    theta_m = fmu["plant.theta_m"]
+    assert np.all(theta_m[k + 1:] == theta_m[k + 1]) and np.ptp(theta_m[:k]) > 0
+    nominal = simulate_fmu(str(system_fmu), stop_time=stop, output_interval=1e-3)
+    assert np.max(np.abs(nominal["plant.theta_m"][k + 1:] - theta_m[k + 1:])) > 1e-3
+
+
+EVENTS = [(1.2, "plant.fault_motor_encoder", 1)]
+
+
+@pytest.fixture(scope="module")
+def ssp(tmp_path_factory, plant_fmu, supervisor_fmu, fault_source_fmu):
+    return build_system_ssp(tmp_path_factory.mktemp("ssp"), plant_fmu, supervisor_fmu, fault_source_fmu,
+                            events=EVENTS)
+
+
+@pytest.fixture(scope="module")
+def master_jacobi(ssp, plant_fmu, supervisor_fmu, fault_source_fmu):
+    """Our master, Jacobi, on the SSP's own graph (fault source included)."""
+    return simulate_system(ssp_system(ssp, plant_fmu, supervisor_fmu, fault_source_fmu), 2.0, progress=False)
+
+
+def ssp_system(ssp, plant_fmu, supervisor_fmu, fault_source_fmu):
+    return coupled_system(plant_fmu, supervisor_fmu, faults_fmu=fault_source_fmu,
+                          parameters=dict(defaults_for(supervisor_fmu), faults=scenario_parameters(EVENTS)))
+
+
+def test_ssp_layout(ssp):
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+    assert "SystemStructure.ssd" in names
+    assert {n for n in names if n.startswith("resources/")} == {
+        "resources/APVSEA_Plant.fmu", f"resources/{supervisor_name(ssp)}", "resources/APVSEA_FaultSource.fmu"}
+
+
+def supervisor_name(ssp) -> str:
+    with zipfile.ZipFile(ssp) as z:
+        return next(n for n in z.namelist() if n.startswith("resources/") and "Plant" not in n
+                    and "FaultSource" not in n).split("/", 1)[1]
+
+
+def test_ssp_runs_in_fmpy_as_our_jacobi_one_row_late(ssp, master_jacobi):
+    """fmpy.ssp steps Jacobi and labels each row with the step's start time: its row k is our
+    row k + 1.  It ignores the SSD's parameter bindings: the scenario comes as parameter_set.
+    Its clock is ``time += step``: after 2000 steps of 1 ms it is just below 2 s, so it takes
+    one more step (2001 rows).  That clock, handed to the FMUs as the step's start, differs
+    from our ``t0 + k h`` in the last bits; the supervisor's internal sine reference sees it,
+    so true states and torques agree to 1e-9 (relative), the quantised sensor readings and
+    every Integer output exactly."""
+    from fmpy.ssp.simulation import simulate_ssp
+    res = simulate_ssp(str(ssp), stop_time=2.0, step_size=1e-3, parameter_set=fmpy_parameter_set(ssp))
+    assert len(res) == 2001 and res["time"][2000] < 2.0
+    res = res[:2000]
+    names = [n for n in outputs(master_jacobi) if n in res.dtype.names]
+    assert {"plant.theta_m", "plant.theta_o", "supervisor.tau_m", "supervisor.mode"} <= set(names)
+    exact = [n for n in names if n.split(".")[1] in ("theta_m", "theta_o", "x")
+             or res.dtype[n].kind == "i" or master_jacobi.dtype[n].kind == "i"]
+    assert {"plant.theta_m", "supervisor.mode", "supervisor.isolated"} <= set(exact)
+    assert_same(res, master_jacobi, exact, rows_b=slice(1, None), atol=0.0)
+    for n in set(names) - set(exact):
+        scale = max(1.0, float(np.max(np.abs(master_jacobi[n]))))
+        assert_same(res, master_jacobi, [n], rows_b=slice(1, None), atol=1e-9 * scale)
+    k = int(round(1.2 / 1e-3))
+    # fmpy's row k holds the input connector as set for step k + 1: the step from 1.2 s is the first faulty one
+    assert res["plant.fault_motor_encoder"][k - 2] == 0 and res["plant.fault_motor_encoder"][k - 1] == 1
+    assert res["supervisor.isolated"][-1] == master_jacobi["supervisor.isolated"][-1] != 0
+    # without the workaround fmpy runs the nominal system
+    nominal = simulate_ssp(str(ssp), stop_time=2.0, step_size=1e-3)
+    assert np.all(nominal["plant.fault_motor_encoder"] == 0)
+
+
+def test_ssp_runs_in_libcosim_as_our_jacobi(ssp, master_jacobi):
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    execution = CosimExecution.from_ssp_file(str(ssp))
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    index = {s.name.decode(): s.index for s in execution.slave_infos()}
+    refs = {(c, v.name.decode()): v.reference for c in index for v in execution.slave_variables(index[c])}
+    for stop in (1.0, 2.0):   # before and after the fault at 1.2 s
+        assert execution.simulate_until(int(round(stop * 1e9)))
+        k = int(round(stop / 1e-3))
+        for name in ("plant.theta_m", "plant.theta_o", "plant.x", "supervisor.tau_m"):
+            c, v = name.split(".")
+            assert observer.last_real_values(index[c], [refs[c, v]])[0] == pytest.approx(
+                master_jacobi[name][k], abs=1e-12), (stop, name)
+        for name in ("faults.fault_motor_encoder", "supervisor.mode", "supervisor.isolated"):
+            c, v = name.split(".")
+            assert observer.last_integer_values(index[c], [refs[c, v]])[0] == master_jacobi[name][k], (stop, name)
+    assert master_jacobi["faults.fault_motor_encoder"][-1] == 1 and master_jacobi["supervisor.isolated"][-1] != 0
