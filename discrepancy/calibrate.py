@@ -101,7 +101,7 @@ def fit(axis: Axis, free: list[Free], x0: list[float], rec: Record, length: int,
         return replay(with_values(axis, free, z * scale), rec, length).residual.ravel()
 
     res = least_squares(fun, z0, bounds=(lo, hi), method="trf", diff_step=1e-4,
-                        x_scale=1.0, max_nfev=max_nfev)
+                        x_scale=1.0, max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
     x = res.x * scale
     r = res.fun
     n, p = r.size, len(free)

@@ -7,7 +7,8 @@ The evidence against the current model:
 
 * ``variance_explained``: fraction of the current training RSS removed;
 * ``delta_aic`` / ``delta_bic``: ``N_eff ln(RSS_new / RSS_cur) + penalty`` with ``N_eff`` the
-  effective number of independent residual samples (the residual is correlated in time);
+  effective number of independent residual samples (the residual is correlated in time) and
+  the penalty counting the effect's parameters plus any unknown it adds per window;
 * the fitted parameters with standard deviations inflated by ``sqrt(N / N_eff)``.
 
 A candidate is accepted only if all :data:`RULES` hold: strong information-criterion
@@ -21,12 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from plant_model.axis import EFFECTS, Axis
-from discrepancy.calibrate import Fit, Free, fit, with_values
+from discrepancy.calibrate import Fit, Free, fit
 from discrepancy.replay import Record, replay
 
 RULES = {
     "max_delta_bic": -10.0,          # "very strong" evidence on the Kass-Raftery scale
     "min_variance_explained": 0.05,  # of the current model's training RSS
+    "min_share_of_baseline": 0.01,   # of the calibrated nominal model's excess RSS over noise
     "min_z": 3.0,                    # |parameter| / sigma for parameters whose null is 0
     "min_saturated_fraction": 0.005, # share of samples with |u| > u_max
 }
@@ -34,13 +36,16 @@ RULES = {
 
 @dataclass(frozen=True)
 class Candidate:
-    """An effect with its fitted parameters, fixed parameters and starting points."""
+    """An effect with its fitted parameters, fixed parameters and starting points;
+    ``per_window`` counts the extra unknowns it brings to every replay window (the
+    backlash's unmeasured position in the play), penalised like parameters."""
 
     effect: str
     free: tuple[Free, ...]
     fixed: dict[str, float]
     starts: tuple[dict[str, float], ...]
     null_zero: tuple[str, ...]
+    per_window: int = 0
 
 
 @dataclass
@@ -84,9 +89,10 @@ def candidates(rec: Record, axis: Axis) -> list[Candidate]:
         Candidate("cubic_stiffness", (Free("cubic_stiffness", "k3", fs / ymax ** 3),), {},
                   ({"k3": 0.0},), ("k3",)),
         Candidate("backlash", (Free("backlash", "width", 1e-3 * travel, high=0.05 * travel),), {},
-                  tuple({"width": f * travel} for f in (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)), ("width",)),
+                  tuple({"width": f * travel} for f in (0.0, *np.geomspace(1e-4, 2e-2, 14))), ("width",),
+                  per_window=1),
         Candidate("sensor_delay", (Free("sensor_delay", "tau", dt, high=50 * dt),), {},
-                  tuple({"tau": f * dt} for f in (0.5, 1, 2, 4, 8, 16)), ("tau",)),
+                  tuple({"tau": f * dt} for f in (0.0, 0.5, 1, 2, 4, 8, 16)), ("tau",)),
         Candidate("torque_saturation", (Free("torque_saturation", "u_max", umax, high=umax),), {},
                   tuple({"u_max": float(np.quantile(np.abs(rec.u), q))}
                         for q in (0.5, 0.7, 0.8, 0.9, 0.95, 0.99)), ()),
@@ -94,8 +100,9 @@ def candidates(rec: Record, axis: Axis) -> list[Candidate]:
 
 
 def try_candidate(cand: Candidate, current: Fit, current_free: list[Free], rec: Record,
-                  length: int, n_eff: float) -> tuple[Fit, Evidence]:
-    """Fit ``cand`` on top of ``current`` (all of ``current_free`` refitted too)."""
+                  length: int, n_eff: float, baseline_excess: float) -> tuple[Fit, Evidence]:
+    """Fit ``cand`` on top of ``current`` (all of ``current_free`` refitted too);
+    ``baseline_excess`` [m^2] is the calibrated nominal model's RSS above the noise."""
     base = current.axis.with_effects({cand.effect: cand.fixed})
     best_start, best_rss = cand.starts[0], np.inf
     for start in cand.starts:
@@ -110,7 +117,7 @@ def try_candidate(cand: Candidate, current: Fit, current_free: list[Free], rec: 
     params = {f.name: res.values[f.label] for f in cand.free}
     sigma = {f.name: res.sigma[f.label] * infl for f in cand.free}
     ratio = max(res.rss, 1e-300) / max(current.rss, 1e-300)
-    dp = len(cand.free)
+    dp = len(cand.free) + cand.per_window * (len(rec) // length)
     ev = Evidence(cand.effect, EFFECTS[cand.effect].location, {**cand.fixed, **params}, sigma, res.rmse,
                   1.0 - ratio, n_eff * np.log(ratio) + 2 * dp, n_eff * np.log(ratio) + dp * np.log(n_eff),
                   False)
@@ -119,6 +126,9 @@ def try_candidate(cand: Candidate, current: Fit, current_free: list[Free], rec: 
     if ev.variance_explained < RULES["min_variance_explained"]:
         ev.reasons.append(f"explains {100 * ev.variance_explained:.1f} % < "
                           f"{100 * RULES['min_variance_explained']:.0f} % of the residual variance")
+    share = (current.rss - res.rss) / max(baseline_excess, 1e-300)
+    if share < RULES["min_share_of_baseline"]:
+        ev.reasons.append(f"removes only {100 * share:.2f} % of the nominal model's excess residual")
     for name in cand.null_zero:
         z = abs(params[name]) / max(sigma[name], 1e-300)
         if z < RULES["min_z"]:
@@ -132,17 +142,19 @@ def try_candidate(cand: Candidate, current: Fit, current_free: list[Free], rec: 
 
 
 def select(baseline: Fit, baseline_free: list[Free], rec: Record, length: int, n_eff: float,
-           adequate_rmse: float, max_effects: int = 3) -> tuple[Fit, list[Free], list[Evidence], list[Evidence]]:
+           noise: float, adequate_ratio: float,
+           max_effects: int = 3) -> tuple[Fit, list[Free], list[Evidence], list[Evidence]]:
     """Greedy forward selection: add the accepted candidate with the lowest BIC, refit, repeat
-    until none is accepted, the model is adequate (``rmse <= adequate_rmse`` [m]) or
-    ``max_effects`` are in.  Returns the final fit, its free parameters, the first-round
-    ranking (best first) and the evidence of each selected effect."""
+    until none is accepted, the model is adequate (``rmse <= adequate_ratio * noise``, the
+    noise std [m]) or ``max_effects`` are in.  Returns the final fit, its free parameters,
+    the first-round ranking (best first) and the evidence of each selected effect."""
+    excess = max(baseline.rss - baseline.n * noise ** 2, 1e-300)
     current, free = baseline, list(baseline_free)
     ranking: list[Evidence] = []
     chosen: list[Evidence] = []
     pool = candidates(rec, baseline.axis)
     for round_ in range(max_effects):
-        trials = [(c, *try_candidate(c, current, free, rec, length, n_eff)) for c in pool]
+        trials = [(c, *try_candidate(c, current, free, rec, length, n_eff, excess)) for c in pool]
         trials.sort(key=lambda t: t[2].delta_bic)
         if round_ == 0:
             ranking = [t[2] for t in trials]
@@ -153,6 +165,6 @@ def select(baseline: Fit, baseline_free: list[Free], rec: Record, length: int, n
         chosen.append(ev)
         free += list(cand.free)
         pool = [c for c in pool if c.effect != cand.effect]
-        if current.rmse <= adequate_rmse:
+        if current.rmse <= adequate_ratio * noise:
             break
     return current, free, ranking, chosen

@@ -6,7 +6,8 @@ position drift away, and drift would look like missing physics.  The record is c
 consecutive windows of ``length`` samples; each window starts from the measured position
 and a Savitzky-Golay velocity, and its initial state ``(y0, v0)`` is then corrected by least
 squares (variable projection: the output's sensitivity to ``y0`` and ``v0`` comes from two
-perturbed runs in the same batch).  What remains in a window is what the model's dynamics
+perturbed runs in the same batch).  With backlash, the unmeasured position of the mass in
+the play is chosen per window among :meth:`~plant_model.axis.Axis.slack_options`.  What remains in a window is what the model's dynamics
 get wrong over ``length * dt`` seconds, never an accumulated drift.  Samples after the last
 full window are not used.
 """
@@ -79,8 +80,9 @@ def window_length(dt: float, window_s: float = WINDOW_S) -> int:
     return max(20, int(round(window_s / dt)))
 
 
-def replay(axis: Axis, rec: Record, length: int) -> Replay:
-    """Replay ``rec.u`` through ``axis`` in windows of ``length`` samples (see module doc)."""
+def replay(axis: Axis, rec: Record, length: int, iterations: int = 2) -> Replay:
+    """Replay ``rec.u`` through ``axis`` in windows of ``length`` samples (see module doc);
+    ``iterations`` Gauss-Newton updates of each window's initial state."""
     W = len(rec) // length
     if W < 1:
         raise ValueError(f"record {rec.label!r} has {len(rec)} samples, fewer than one window ({length})")
@@ -89,18 +91,44 @@ def replay(axis: Axis, rec: Record, length: int) -> Replay:
     Y = rec.y[:n].reshape(W, length)
     y0 = Y[:, 0]
     v0 = rec.v[:n:length]
-    yt0 = axis.initial_true_position(y0, v0)
     dy = 1e-6 * max(float(np.ptp(rec.y)), 1e-9)
     dv = 1e-4 * max(float(np.std(rec.v)), 1e-9)
+    slack = axis.slack_options()
+    S = len(slack)
+    # every start position in the play at once: windows tiled S times along the batch
+    Yt = np.tile(Y, (S, 1))
+    y0t, v0t = np.tile(y0, S), np.tile(v0, S)
+    pred = _projected(axis, np.tile(ud, (S, 1)), Yt, rec.dt, y0t + np.repeat(slack, W), y0t, v0t,
+                      dy, dv, iterations).reshape(S, W, length)
+    best = np.argmin(np.sum((Y[None] - pred) ** 2, axis=2), axis=0)
+    return Replay(Y, pred[best, np.arange(W)], np.arange(n).reshape(W, length))
+
+
+def _sensitivities(axis: Axis, ud, dt, yt0, y0, v0, dy, dv):
+    """Windows replayed from true position ``yt0``, reading ``y0``, velocity ``v0``, and the
+    output's sensitivities to the initial position and velocity (perturbed runs)."""
+    B, length = ud.shape
     U = np.concatenate([ud, ud, ud])
-    sims = axis.run(U, rec.dt,
+    sims = axis.run(U, dt,
                     y0=np.concatenate([yt0, yt0 + dy, yt0]),
                     v0=np.concatenate([v0, v0, v0 + dv]),
-                    out0=np.concatenate([y0, y0 + dy, y0])).reshape(3, W, length)
+                    out0=np.concatenate([y0, y0 + dy, y0])).reshape(3, B, length)
     base = sims[0]
-    sy = (sims[1] - base) / dy
-    sv = (sims[2] - base) / dv
-    e = Y - base
+    return base, (sims[1] - base) / dy, (sims[2] - base) / dv
+
+
+def _projected(axis: Axis, ud, Y, dt, yt0, y0, v0, dy, dv, iterations: int) -> np.ndarray:
+    """Windows replayed from true position ``yt0``, reading ``y0``, velocity ``v0``, then
+    corrected by ``iterations`` Gauss-Newton updates of ``(y0, v0)``."""
+    for _ in range(iterations):
+        base, sy, sv = _sensitivities(axis, ud, dt, yt0, y0, v0, dy, dv)
+        c1, c2 = _ls2(sy, sv, Y - base)
+        yt0, y0, v0 = yt0 + c1, y0 + c1, v0 + c2
+    return base + c1[:, None] * sy + c2[:, None] * sv
+
+
+def _ls2(sy, sv, e):
+    """Per-window least squares of ``e`` on the two columns ``sy``, ``sv``."""
     a11 = np.einsum("wl,wl->w", sy, sy)
     a12 = np.einsum("wl,wl->w", sy, sv)
     a22 = np.einsum("wl,wl->w", sv, sv)
@@ -110,5 +138,4 @@ def replay(axis: Axis, rec: Record, length: int) -> Replay:
     det = np.where(np.abs(det) > 1e-12 * (a11 * a22 + 1e-300), det, np.inf)
     c1 = (a22 * b1 - a12 * b2) / det
     c2 = (a11 * b2 - a12 * b1) / det
-    pred = base + c1[:, None] * sy + c2[:, None] * sv
-    return Replay(Y, pred, np.arange(n).reshape(W, length))
+    return c1, c2

@@ -175,11 +175,12 @@ class Axis:
         n = u.shape[-1]
         return (1.0 - f) * ext[..., 1:n + 1] + f * ext[..., 0:n]   # u[n-j], u[n-j-1]
 
-    def initial_true_position(self, y_meas0: np.ndarray, v0: np.ndarray) -> np.ndarray:
-        """True position consistent with a measured one [m]: with backlash the mass leads
-        the sensor by half the play in the direction of motion ``sign(v0)``."""
+    def slack_options(self, count: int = 7) -> np.ndarray:
+        """Possible offsets [m] of the true position from the sensor reading at a start:
+        without backlash only 0; with a play of ``width`` anywhere in ``[-width/2, width/2]``
+        (``count`` evenly spaced values, the ends being the engaged states)."""
         w = self.effects.get("backlash", {}).get("width", 0.0)
-        return y_meas0 + 0.5 * w * np.sign(v0)
+        return np.linspace(-0.5 * w, 0.5 * w, count) if w > 0.0 else np.zeros(1)
 
     def run(self, u: np.ndarray, dt: float, y0, v0, substeps: int = 1,
             out0=None, return_state: bool = False):

@@ -1,0 +1,73 @@
+"""What remains after a replay: noise floor, error by region of the state space, spectrum."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import savgol_coeffs, savgol_filter, welch
+
+from discrepancy.replay import Record, Replay
+
+#: Half-width of the neighbourhood of a velocity reversal [s].
+REVERSAL_HALF_WIDTH_S = 0.02
+#: "Large" |y| or |v|: above this quantile of the record.
+LARGE_QUANTILE = 0.8
+
+
+def noise_floor(y: np.ndarray) -> float:
+    """Measurement noise std [m]: residual of a cubic Savitzky-Golay fit over 21 samples,
+    corrected for the fit's own share ``h_00`` of white noise (``sqrt(1 - h_00)``)."""
+    n = min(21, len(y) - (1 - len(y) % 2))
+    h00 = savgol_coeffs(n, 3)[n // 2]
+    r = y - savgol_filter(y, n, 3)
+    return float(np.sqrt(np.mean(r * r) / (1.0 - h00)))
+
+
+def reversal_mask(v: np.ndarray, dt: float) -> np.ndarray:
+    """Samples within :data:`REVERSAL_HALF_WIDTH_S` of a sign change of the velocity ``v``
+    [m/s]; speeds below 5 % of the rms speed count as neither sign."""
+    vrms = float(np.sqrt(np.mean(v * v)))
+    s = np.where(np.abs(v) > 0.05 * vrms, np.sign(v), 0.0)
+    nz = np.flatnonzero(s)
+    mask = np.zeros(len(v), bool)
+    if nz.size < 2:
+        return mask
+    flips = np.flatnonzero(s[nz[1:]] != s[nz[:-1]])
+    half = int(round(REVERSAL_HALF_WIDTH_S / dt))
+    for f in flips:
+        centre = (nz[f] + nz[f + 1]) // 2
+        mask[max(centre - half, 0):centre + half + 1] = True
+    return mask
+
+
+def regions(rep: Replay, rec: Record) -> dict[str, dict[str, float]]:
+    """Where the residual concentrates: for each region its share of samples and
+    ``concentration`` = rms residual inside / rms overall (1 = no concentration)."""
+    e = rep.residual.ravel()
+    idx = rep.index.ravel()
+    v, y = rec.v[idx], rec.y[idx]
+    total = float(np.sqrt(np.mean(e * e))) or 1e-300
+    masks = {
+        "velocity_reversals": reversal_mask(rec.v, rec.dt)[idx],
+        "large_abs_y": np.abs(y - np.median(y)) > np.quantile(np.abs(y - np.median(y)), LARGE_QUANTILE),
+        "large_abs_v": np.abs(v) > np.quantile(np.abs(v), LARGE_QUANTILE),
+    }
+    out = {}
+    for name, mk in masks.items():
+        share = float(np.mean(mk))
+        rms = float(np.sqrt(np.mean(e[mk] ** 2))) if mk.any() else 0.0
+        out[name] = {"share_of_samples": share, "concentration": rms / total}
+    return out
+
+
+def spectrum(rep: Replay, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Welch power spectral density of the residual [m^2/Hz] against frequency [Hz],
+    segments of one window (so that window joints do not enter a segment)."""
+    L = rep.residual.shape[1]
+    f, p = welch(rep.residual, fs=1.0 / dt, nperseg=L, axis=1, detrend="linear")
+    return f, p.mean(axis=0)
+
+
+def summary(rep: Replay, rec: Record) -> dict:
+    """RMSE [m], fit [%], regions and the residual's dominant frequency [Hz]."""
+    f, p = spectrum(rep, rec.dt)
+    return {"rmse": rep.rmse, "fit_pct": rep.fit_pct, "regions": regions(rep, rec),
+            "spectrum_peak_hz": float(f[1:][np.argmax(p[1:])])}

@@ -1,0 +1,74 @@
+"""``diagnose DATA.csv [--validation DATA2.csv] [--model apvsea|axis] [--params RIG.json]
+[--map COLUMN=NAME ...] --out DIR``.
+
+``main(["diagnose", ...])`` runs it stand-alone; a host CLI (``apvsea diagnose``) can instead
+call :func:`add_arguments` on its own sub-parser and :func:`run` with the parsed namespace.
+Bad input ends with a one-line message on stderr and exit status 2, never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from plant_model.axis import Axis, AxisParameterError, load_axis
+from discrepancy import DataError
+from discrepancy.data import parse_map, read_log
+from discrepancy.replay import WINDOW_S
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The ``diagnose`` arguments, on a parser or sub-parser."""
+    p.add_argument("data", metavar="DATA.csv", help="measured log (header row, SI units, uniform sampling)")
+    p.add_argument("--validation", metavar="DATA2.csv",
+                   help="held-out log for the gain (default: the final 30 %% of DATA.csv)")
+    p.add_argument("--model", choices=("apvsea", "axis"), default="apvsea",
+                   help="apvsea: time,tau_m,theta_m,theta_o,x[,theta_ref]; axis: time,u,y")
+    p.add_argument("--params", metavar="RIG.json", help="the rig's nominal parameters (default: defaults)")
+    p.add_argument("--map", metavar="COLUMN=NAME", action="append", default=[],
+                   help="rename a file column to an expected name (repeatable)")
+    p.add_argument("--window", type=float, default=WINDOW_S, metavar="SECONDS",
+                   help=f"replay window [s] (default {WINDOW_S})")
+    p.add_argument("--out", metavar="DIR", required=True, help="output directory")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Diagnose as ``args`` says; 0 on success, 2 on unusable input (message on stderr)."""
+    from discrepancy.diagnose import diagnose_axis
+    from discrepancy.report import write
+    try:
+        if args.window <= 0:
+            raise DataError(f"--window {args.window:g}: the replay window must be > 0 s")
+        rename = parse_map(args.map)
+        log = read_log(args.data, args.model, rename)
+        validation = read_log(args.validation, args.model, rename) if args.validation else None
+        if args.model == "apvsea":
+            raise DataError("--model apvsea: the APVSEA plant model is not yet available for diagnosis; "
+                            "the log is valid. Use --model axis for a single-axis log (time,u,y)")
+        nominal = load_axis(args.params) if args.params else Axis.from_dict()
+        diag = diagnose_axis(log, nominal, validation, args.window)
+        paths = write(diag, args.out)
+    except (DataError, AxisParameterError) as exc:
+        print(f"diagnose: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"diagnose: error: cannot write to {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    r = diag.report
+    causes = ", ".join(c["effect"] for c in r["causes"]) or "-"
+    print(f"verdict: {r['verdict']}; causes: {causes}; RMSE {r['gain']['rmse_baseline']:.4g} m -> "
+          f"{r['gain']['rmse_extended']:.4g} m ({r['gain']['rmse_reduction_pct']:.1f} %) on {r['gain']['on']}")
+    print(f"report: {paths['report.md']}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``argv`` is ``["diagnose", "DATA.csv", ...]`` (default ``sys.argv[1:]``)."""
+    parser = argparse.ArgumentParser(prog="apvsea", description="measured-data diagnosis")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_arguments(sub.add_parser("diagnose", help="show what the model gets wrong, name the cause, measure the gain"))
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    return run(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,178 @@
+"""Hidden-effect tests of ``diagnose --model axis``: synthesise, diagnose blind, check the cause.
+
+Each log is an 8 s closed-loop run at 1 kHz of a free axis (``k = 0``, a pure integrator) with
+random mass, friction and effect parameters drawn from a seed, encoder noise and
+quantisation, and a rig file whose nominal parameters are off by 2-5 %.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from plant_model.axis import Axis, save_axis
+from discrepancy.cli import main
+from discrepancy.data import write_log
+from discrepancy.synthetic import closed_loop_log
+
+DT = 1e-3
+DURATION = 8.0
+AMPLITUDE = 0.1        # [m] reference moves
+NOISE = 2e-6           # [m] encoder noise std
+QUANTUM = 1e-6         # [m] encoder resolution
+EMPS_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "emps"
+
+
+def _hidden(effect: str, rng: np.random.Generator, pilot: dict) -> dict:
+    """Random parameters of ``effect``, sized from a pilot run without it."""
+    fs = float(np.std(pilot["u"]))
+    if effect == "coulomb_friction":
+        return {"Fc": rng.uniform(0.1, 0.3) * fs, "v_s": 2e-4}
+    if effect == "offset":
+        return {"F0": rng.choice([-1, 1]) * rng.uniform(0.1, 0.3) * fs}
+    if effect == "cubic_stiffness":
+        return {"k3": rng.uniform(0.2, 0.5) * fs / AMPLITUDE ** 3}
+    if effect == "backlash":
+        return {"width": rng.uniform(2e-4, 1e-3)}
+    if effect == "sensor_delay":
+        return {"tau": rng.uniform(2e-3, 8e-3)}
+    if effect == "torque_saturation":
+        # a limit reached by 2-10 % of the training samples (the first 70 % of the log)
+        train = pilot["u"][:int(0.7 * len(pilot["u"]))]
+        return {"u_max": float(np.quantile(np.abs(train), rng.uniform(0.9, 0.98)))}
+    raise AssertionError(effect)
+
+
+def _diagnose(tmp_path: Path, seed: int, effect: str | None = None, disturbance=None):
+    """Write a synthetic log and rig, run the CLI blind, return (report, true effect params)."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    true = {"m": rng.uniform(2.0, 10.0), "c": rng.uniform(5.0, 40.0), "k": 0.0, "gain": 1.0}
+    hidden = {}
+    if effect:
+        pilot = closed_loop_log(Axis.from_dict(true), DURATION, DT, seed, AMPLITUDE, NOISE, QUANTUM)
+        hidden = {effect: _hidden(effect, rng, pilot)}
+    log = closed_loop_log(Axis.from_dict(true, hidden), DURATION, DT, seed, AMPLITUDE, NOISE, QUANTUM,
+                          disturbance=disturbance)
+    write_log(tmp_path / "log.csv", {k: log[k] for k in ("time", "u", "y")})
+    off = {k: v * (1.0 + rng.choice([-1, 1]) * rng.uniform(0.02, 0.05)) for k, v in true.items() if k in "mc"}
+    save_axis(Axis.from_dict({**true, **off}), tmp_path / "rig.json")
+    rc = main(["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--params", str(tmp_path / "rig.json"),
+               "--out", str(tmp_path / "out")])
+    assert rc == 0
+    return json.loads((tmp_path / "out" / "report.json").read_text()), hidden
+
+
+MAIN_PARAM = {"coulomb_friction": "Fc", "offset": "F0", "cubic_stiffness": "k3", "backlash": "width",
+              "sensor_delay": "tau", "torque_saturation": "u_max"}
+
+
+@pytest.mark.parametrize("effect,seed", [(e, 10 + i) for i, e in enumerate(MAIN_PARAM)])
+def test_hidden_effect_is_named_with_a_gain(tmp_path, effect, seed):
+    report, hidden = _diagnose(tmp_path, seed, effect)
+    assert report["verdict"] == "explained", report["candidates"]
+    assert report["causes"][0]["effect"] == effect
+    name = MAIN_PARAM[effect]
+    fitted, truth = report["causes"][0]["params"][name], hidden[effect][name]
+    assert fitted == pytest.approx(truth, rel=0.2)
+    assert report["gain"]["rmse_reduction_pct"] > 10.0
+    assert report["extended"]["rmse"] < report["baseline"]["rmse"]
+    for key in ("model", "verdict", "baseline", "causes", "extended", "gain"):
+        assert key in report
+    ext = json.loads((tmp_path / "out" / report["extended"]["params_file"]).read_text())
+    assert ext["effects"][effect][name] == pytest.approx(fitted)
+    for png in ("replay.png", "residual_vs_state.png", "spectrum.png", "candidates.png"):
+        assert (tmp_path / "out" / png).stat().st_size > 1000
+    assert "verdict **explained**" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_no_effect_gives_none_and_is_deterministic(tmp_path):
+    report, _ = _diagnose(tmp_path / "a", 3)
+    assert report["verdict"] == "none"
+    assert report["causes"] == []
+    assert report["baseline"]["ratio_to_noise"] < 1.5
+    again, _ = _diagnose(tmp_path / "b", 3)
+    same = json.dumps(again).replace(str(tmp_path / "b"), "DIR")
+    assert same == json.dumps(report).replace(str(tmp_path / "a"), "DIR")
+
+
+def test_effect_outside_the_library_names_no_confident_cause(tmp_path):
+    # position-periodic force ripple (cogging) of period 20 mm: no library effect has this shape
+    ripple = lambda y, v: 3.0 * math.sin(2.0 * math.pi * y / 0.02)  # noqa: E731
+    report, _ = _diagnose(tmp_path, 7, disturbance=ripple)
+    assert report["baseline"]["ratio_to_noise"] > 3.0        # the residual is clearly structured
+    assert report["verdict"] == "unknown"
+    assert report["causes"] == []
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def _rows(n: int, fn) -> str:
+    return "".join(fn(i) for i in range(n))
+
+
+@pytest.mark.parametrize("name,text,model,needles", [
+    ("missing", "time,u\n" + _rows(200, lambda i: f"{i * 1e-3},0\n"), "axis", ["'y'", "missing"]),
+    ("decreasing", "time,u,y\n" + _rows(200, lambda i: f"{(i if i != 50 else 48) * 1e-3},0,0\n"), "axis",
+     ["'time'", "line 52", "not increasing"]),
+    ("irregular", "time,u,y\n" + _rows(200, lambda i: f"{(i + (0.5 if i >= 120 else 0)) * 1e-3},0,0\n"), "axis",
+     ["'time'", "line 122", "not uniformly"]),
+    ("gap", "time,u,y\n" + _rows(200, lambda i: f"{i * 1e-3},0,{'' if 30 <= i < 35 else 0}\n"), "axis",
+     ["'y'", "lines 32-36", "gap"]),
+    ("text", "time,u,y\n" + _rows(200, lambda i: f"{i * 1e-3},{'abc' if i == 7 else 0},0\n"), "axis",
+     ["'u'", "line 9", "not a number"]),
+    ("degrees", "time,tau_m,theta_m,theta_o,x\n" + _rows(200, lambda i: f"{i * 1e-3},0,0,{i * 0.5},0\n"),
+     "apvsea", ["'theta_o'", "degrees"]),
+])
+def test_bad_input_gives_a_clear_message(tmp_path, capsys, name, text, model, needles):
+    path = _write(tmp_path / f"{name}.csv", text)
+    rc = main(["diagnose", str(path), "--model", model, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, err
+
+
+def test_map_renames_columns_and_apvsea_is_not_yet_available(tmp_path, capsys):
+    text = "t,force,pos\n" + _rows(200, lambda i: f"{i * 1e-3},0,0\n")
+    path = _write(tmp_path / "renamed.csv", text)
+    rc = main(["diagnose", str(path), "--model", "axis", "--map", "t=time", "--map", "force=u",
+               "--map", "pos", "--out", str(tmp_path / "out")])
+    assert rc == 2 and "COLUMN=NAME" in capsys.readouterr().err
+    apv = _write(tmp_path / "apv.csv", "time,tau_m,theta_m,theta_o,x\n" + _rows(200, lambda i: f"{i * 1e-3},0,0,0,0\n"))
+    rc = main(["diagnose", str(apv), "--model", "apvsea", "--out", str(tmp_path / "out")])
+    assert rc == 2 and "not yet available" in capsys.readouterr().err
+    bad_rig = _write(tmp_path / "rig.json", json.dumps({"m": -1}))
+    rc = main(["diagnose", str(path), "--model", "axis", "--map", "t=time", "--map", "force=u", "--map",
+               "pos=y", "--params", str(bad_rig), "--out", str(tmp_path / "out")])
+    assert rc == 2 and "'m'" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not (EMPS_DIR / "DATA_EMPS.mat").exists(), reason="EMPS data not available")
+def test_emps_real_data_names_coulomb_friction_and_offset(tmp_path, capsys):
+    from discrepancy.emps import convert
+    files = convert(EMPS_DIR, tmp_path)
+    rc = main(["diagnose", str(files["emps_estimation.csv"]), "--validation", str(files["emps_validation.csv"]),
+               "--model", "axis", "--params", str(files["emps_rig.json"]), "--out", str(tmp_path / "out")])
+    assert rc == 0
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    named = [c["effect"] for c in report["causes"]]
+    assert report["verdict"] == "explained"
+    assert named[0] == "coulomb_friction" and "offset" in named
+    params = {c["effect"]: c["params"] for c in report["causes"]}
+    # the benchmark's IDIM-LS estimates (EMPS_Description.pdf): Fc = 20.4 N, offset = -3.16 N
+    assert params["coulomb_friction"]["Fc"] == pytest.approx(20.4, rel=0.15)
+    assert params["offset"]["F0"] == pytest.approx(-3.16, rel=0.3)
+    assert report["extended"]["params"]["m"] == pytest.approx(95.1, rel=0.1)
+    assert report["gain"]["rmse_reduction_pct"] > 50.0
+    with capsys.disabled():
+        g = report["gain"]
+        print(f"\nEMPS validation (DATA_EMPS_PULSES): RMSE {g['rmse_baseline']:.4g} m -> "
+              f"{g['rmse_extended']:.4g} m, {g['rmse_reduction_pct']:.1f} % reduction")
