@@ -16,8 +16,8 @@ Bad input: a reading that is not finite, or outside what its sensor can report (
 the 32-bit counter range; potentiometer: beyond its range by more than one count), marks
 that sensor failed at once (latched) and its last valid value is held in the filters.  In
 normal mode this isolates the sensor and switches to ZGC without it; with two failed sensors,
-or a non-finite torque, the supervisor stops (zero torque).  A non-finite reference holds
-the last finite one.  ``step`` never raises on sensor values; the torque is always finite
+or a non-finite torque, the supervisor stops (zero torque).  A non-finite reference (or one
+beyond the link encoder's range) holds the last valid one.  ``step`` never raises on sensor values; the torque is always finite
 and ``|tau_m| <= tau_limit``.
 
 Sensor substitution in ZGC (eqs. 20-21): link encoder failed -> ``th_o = (beta th_m - x)/alpha``;
@@ -147,7 +147,7 @@ class Supervisor:
                 ref = float(theta_ref)
             except (TypeError, ValueError):
                 ref = math.nan
-            ref = ref if math.isfinite(ref) else self.theta_ref
+            ref = ref if (math.isfinite(ref) and abs(ref) <= self.limits[1]) else self.theta_ref
         self.theta_ref = ref
         if newly:
             if self.mode == NORMAL:
