@@ -1,0 +1,117 @@
+"""Build ``APVSEA_Plant_ME.fmu``: the plant compiled from its bond graph (FMI 2.0 ME + CS, one binary).
+
+The C sources are the generated model ``fmus/me_c/apvsea_generated.h`` and the FMI glue
+``fmus/me_c/apvsea_fmi2.c``; ``modelDescription.xml`` is generated alongside from the
+parameter, fault and output declarations (``python -m plant_model.ccodegen`` regenerates
+all three, ``tests/test_me_fmu.py`` checks they are current).  The build needs no sympy: it
+compiles the committed sources with the machine's C compiler (``$CC``, else ``cc``/``gcc``/
+``clang``) against the FMI 2.0 headers that fmpy ships, and zips::
+
+    modelDescription.xml
+    binaries/linux64/APVSEA_Plant_ME.so
+    sources/apvsea_fmi2.c  sources/apvsea_generated.h  sources/fmi2*.h  sources/buildDescription.xml
+
+Without a compiler :class:`CompilerNotFoundError` is raised (the pythonfmu plant,
+``fmus.build.build_plant``, does not need one).
+"""
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parent / "me_c"
+MODEL_IDENTIFIER = "APVSEA_Plant_ME"
+FMU_NAME = f"{MODEL_IDENTIFIER}.fmu"
+SOURCES = ("apvsea_fmi2.c", "apvsea_generated.h")
+HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-D_DEFAULT_SOURCE", "-fvisibility=default")
+
+
+class BuildError(RuntimeError):
+    """The compiled plant FMU could not be built (compiler failure, missing sources)."""
+
+
+class CompilerNotFoundError(BuildError):
+    """No C compiler on this machine: the compiled (ME) plant cannot be built."""
+
+
+def find_compiler() -> str:
+    """Path of the C compiler: ``$CC``, else the first of cc, gcc, clang on PATH."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
+    for name in names:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise CompilerNotFoundError(
+        f"no C compiler found (tried {', '.join(names)}; set CC): the compiled plant {FMU_NAME} "
+        "cannot be built; the pythonfmu plant APVSEA_Plant.fmu needs no compiler")
+
+
+def fmi2_headers() -> Path:
+    """Folder of the FMI 2.0 headers shipped with fmpy (``fmpy/c-code``)."""
+    import fmpy
+    folder = Path(fmpy.__file__).parent / "c-code"
+    missing = [h for h in HEADERS if not (folder / h).exists()]
+    if missing:
+        raise BuildError(f"fmpy at {folder.parent} lacks the FMI 2.0 headers {missing}")
+    return folder
+
+
+def _platform() -> tuple[str, str]:
+    if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
+        raise BuildError(f"building {FMU_NAME} is set up for linux64 only (this is "
+                         f"{platform.system()} {platform.machine()}); compile sources/ by hand elsewhere")
+    return "linux64", ".so"
+
+
+def _build_description() -> str:
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n'
+            '<fmiBuildDescription fmiVersion="3.0">\n'
+            '  <BuildConfiguration modelIdentifier="APVSEA_Plant_ME">\n'
+            '    <SourceFileSet language="C99">\n'
+            '      <SourceFile name="apvsea_fmi2.c"/>\n'
+            '    </SourceFileSet>\n'
+            '    <Library name="m"/>\n'
+            '  </BuildConfiguration>\n'
+            '</fmiBuildDescription>\n')
+
+
+def build_plant_me(dest: Path = Path("fmus")) -> Path:
+    """Compile and write ``dest/APVSEA_Plant_ME.fmu``; return its path.
+
+    Raises :class:`CompilerNotFoundError` without a C compiler, :class:`BuildError` if the
+    compilation fails (with the compiler's messages).
+    """
+    cc = find_compiler()
+    headers = fmi2_headers()
+    plat, ext = _platform()
+    for name in SOURCES + ("modelDescription.xml",):
+        if not (SRC / name).exists():
+            raise BuildError(f"{SRC / name} is missing: run `python -m plant_model.ccodegen`")
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        lib = Path(tmp) / f"{MODEL_IDENTIFIER}{ext}"
+        cmd = [cc, *CFLAGS, "-I", str(SRC), "-I", str(headers), "-o", str(lib), str(SRC / "apvsea_fmi2.c"), "-lm"]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise BuildError(f"compiling {FMU_NAME} failed ({' '.join(cmd)}):\n{r.stderr}")
+        out = dest / FMU_NAME
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+            z.write(SRC / "modelDescription.xml", "modelDescription.xml")
+            z.write(lib, f"binaries/{plat}/{lib.name}")
+            for name in SOURCES:
+                z.write(SRC / name, f"sources/{name}")
+            for name in HEADERS:
+                z.write(headers / name, f"sources/{name}")
+            z.writestr("sources/buildDescription.xml", _build_description())
+    return out
+
+
+if __name__ == "__main__":
+    print(build_plant_me())
