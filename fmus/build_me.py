@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import shutil
 import subprocess
 import tempfile
@@ -81,8 +82,11 @@ def _build_description() -> str:
             '</fmiBuildDescription>\n')
 
 
-def build_plant_me(dest: Path = Path("fmus")) -> Path:
+def build_plant_me(dest: Path = Path("fmus"), co_simulation: bool = True) -> Path:
     """Compile and write ``dest/APVSEA_Plant_ME.fmu``; return its path.
+
+    ``co_simulation=False`` leaves the CoSimulation interface out of modelDescription.xml
+    (same binary), for importers that would otherwise pick it, e.g. ``fmpy simulate``.
 
     Raises :class:`CompilerNotFoundError` without a C compiler, :class:`BuildError` if the
     compilation fails (with the compiler's messages).
@@ -103,7 +107,10 @@ def build_plant_me(dest: Path = Path("fmus")) -> Path:
             raise BuildError(f"compiling {FMU_NAME} failed ({' '.join(cmd)}):\n{r.stderr}")
         out = dest / FMU_NAME
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-            z.write(SRC / "modelDescription.xml", "modelDescription.xml")
+            md = (SRC / "modelDescription.xml").read_text()
+            if not co_simulation:
+                md = re.sub(r"\n  <CoSimulation [^>]*/>", "", md)
+            z.writestr("modelDescription.xml", md)
             z.write(lib, f"binaries/{plat}/{lib.name}")
             for name in SOURCES:
                 z.write(SRC / name, f"sources/{name}")
