@@ -86,7 +86,7 @@ def effective_samples(residual: np.ndarray) -> float:
 
 
 def fit(axis: Axis, free: list[Free], x0: list[float], rec: Record, length: int,
-        max_nfev: int = 60) -> Fit:
+        max_nfev: int = 40) -> Fit:
     """Minimise the windowed replay residual of ``rec`` over the ``free`` parameters.
 
     ``x0`` are starting values (clipped into the bounds).  Raises ``ValueError`` if the

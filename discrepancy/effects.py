@@ -89,7 +89,7 @@ def candidates(rec: Record, axis: Axis) -> list[Candidate]:
         Candidate("cubic_stiffness", (Free("cubic_stiffness", "k3", fs / ymax ** 3),), {},
                   ({"k3": 0.0},), ("k3",)),
         Candidate("backlash", (Free("backlash", "width", 1e-3 * travel, high=0.05 * travel),), {},
-                  tuple({"width": f * travel} for f in (0.0, *np.geomspace(1e-4, 2e-2, 14))), ("width",),
+                  tuple({"width": f * travel} for f in (0.0, *np.geomspace(1e-4, 2e-2, 10))), ("width",),
                   per_window=1),
         Candidate("sensor_delay", (Free("sensor_delay", "tau", dt, high=50 * dt),), {},
                   tuple({"tau": f * dt} for f in (0.0, 0.5, 1, 2, 4, 8, 16)), ("tau",)),
