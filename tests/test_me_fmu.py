@@ -292,27 +292,20 @@ def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu,
     being the Python plant.  Default noise (every scenario): the two
     plants draw different noise sequences (numpy's vs xoshiro256**), so the same component
     must be isolated, with the same mode and false alarms, detected within 5 samples."""
-    import dataclasses
-
-    from cosim.algorithm import GaussSeidel
     from cosim.fault_scenarios import _BASE
-    from cosim.run_scenario import apvsea_system, record_names, summarize
-    from cosim.scenario import Scenario
-    from cosim.simulation import simulate_system
+    from cosim.run_scenario import run, summarize
     from fmus.build import build_plant, build_supervisor
-    for name, build in (("APVSEA_Plant.fmu", build_plant), ("RFDI_Supervisor.fmu", build_supervisor)):
-        if not (fmu_dir / name).exists():
-            build(fmu_dir)
+    dirs = {"py": fmu_dir / "with_python_plant", "c": fmu_dir / "with_compiled_plant"}
+    for d in dirs.values():
+        if not (d / "RFDI_Supervisor.fmu").exists():
+            build_supervisor(d)
+    if not (dirs["py"] / "APVSEA_Plant.fmu").exists():
+        build_plant(dirs["py"])
+    shutil.copy(me_fmu, dirs["c"] / "APVSEA_Plant.fmu")    # the system takes its plant by file name
     plant_params = {"pot_noise": 0.0} if noise == "off" else {}
     scenarios = [sc for sc in _BASE if noise == "default" or sc.name in ("nominal", "timing_belt", "cable")]
     for sc in scenarios:
-        summaries = []
-        for plant in (fmu_dir / "APVSEA_Plant.fmu", me_fmu):
-            system = apvsea_system(fmu_dir, plant=plant_params, supervisor=dict(sc.supervisor))
-            system = dataclasses.replace(system, components=dict(system.components, plant=str(plant)))
-            r = simulate_system(system, sc.stop_time, algorithm=GaussSeidel(["supervisor", "plant"]),
-                                scenario=Scenario(sc.events(), name=sc.name), record=record_names(), progress=False)
-            summaries.append(summarize(r, sc))
+        summaries = [summarize(run(sc, dirs[k], None, plant_params, progress=False), sc) for k in ("py", "c")]
         py, c = summaries
         if noise == "off":
             assert py == c, sc.name
