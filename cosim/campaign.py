@@ -95,7 +95,7 @@ def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...]) -> dict:
            "duration": sc.stop_time, "policies": {}}
     for name in policies:
         sup = dict(spec.supervisor, policy=POLICIES.index(name))
-        result = run(sc, Path(fmu_dir), plant=spec.plant, supervisor=sup, progress=False)
+        result = run(sc, Path(fmu_dir), supervisor=sup, truth=spec.plant, progress=False)
         out["policies"][name] = summarize(result, sc)
     return out
 

@@ -72,7 +72,7 @@ def _cmd_simulate(args) -> int:
     out = Path(args.out)
     rows = []
     for n in names:
-        result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, plant=params, supervisor=params)
+        result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, rig=params)
         summary, paths = run_scenario.write(result, catalog[n], out / n if len(names) > 1 else out)
         rows.append(summary)
         if len(names) == 1:
@@ -134,14 +134,6 @@ def _read_params(path: str | None) -> dict:
     return data
 
 
-def _cmd_diagnose(argv: list[str]) -> int:
-    try:
-        from discrepancy import cli as dcli
-    except ImportError as e:
-        raise UserError(f"diagnose is not available: {e}") from None
-    return dcli.main(argv)
-
-
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="apvsea", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -175,15 +167,16 @@ def _parser() -> argparse.ArgumentParser:
     ca.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
     ca.add_argument("--out", required=True)
     ca.set_defaults(func=_cmd_campaign)
-    sub.add_parser("diagnose", help="diagnose measured data (see apvsea diagnose --help)", add_help=False)
+    from discrepancy import cli as dcli
+    d = sub.add_parser("diagnose", help="measured data: what the simulation gets wrong, why, and the gain")
+    dcli.add_arguments(d)
+    d.set_defaults(func=dcli.run)
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
-        if argv and argv[0] == "diagnose":
-            return _cmd_diagnose(argv[1:])
         args = _parser().parse_args(argv)
         return args.func(args)
     except UserError as e:

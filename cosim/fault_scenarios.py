@@ -23,6 +23,7 @@ class FaultScenario:
     value: float = 1
     stop_time: float = 6.0
     supervisor: dict = field(default_factory=dict)      # supervisor parameters (e.g. the policy)
+    truth: dict = field(default_factory=dict)           # true plant parameters, off the model
     human: tuple = ()                                   # (amplitude [N m], frequency [Hz]) of tau_h
     paper: str = ""
 
@@ -56,14 +57,20 @@ _BASE = (
 assert {s.component for s in _BASE} == set(COMPONENTS) | {"none"}
 
 
+FIG14_MISMATCH = {"k": 2.5e4 * 0.92, "I_o": 0.025 * 1.08, "b": 100.0 * 1.2, "W": 14.7 * 1.03}
+"""True plant parameters of the figure-14 runs, off the supervisor's nominal model (k -8 %,
+I_o +8 %, b +20 %, W +3 %) as on a real rig."""
+
+
 def figure14(policies: dict) -> tuple[FaultScenario, ...]:
-    """The unexpected-force run of figure 14 under each decision policy, with a bounded
-    human interaction torque before the fault (what makes constant thresholds raise false
-    alarms)."""
+    """The unexpected-force run of figure 14 under each decision policy: a bounded human
+    interaction torque and a plant whose parameters are off the model before the fault (what
+    makes constant thresholds raise false alarms)."""
     ext = next(s for s in _BASE if s.name == "external_force")
-    return tuple(FaultScenario(f"fig14_{name}", f"figure 14: {ext.description}, human torque, policy {name}",
-                               ext.component, ext.fault_time, ext.input, ext.value,
-                               supervisor={"policy": code}, human=(0.15, 0.7), paper="figure 14")
+    return tuple(FaultScenario(f"fig14_{name}", f"figure 14: {ext.description}, human torque, mismatch, "
+                               f"policy {name}", ext.component, ext.fault_time, ext.input, ext.value,
+                               supervisor={"policy": code}, truth=FIG14_MISMATCH, human=(0.25, 0.7),
+                               paper="figure 14")
                  for name, code in policies.items())
 
 

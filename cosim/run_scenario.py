@@ -1,9 +1,10 @@
 """Run a fault scenario on the coupled plant + supervisor FMUs with our master; summarise; plot.
 
-The system: plant sensor outputs ``theta_m``, ``theta_o``, ``x`` feed the supervisor, the
-supervisor's ``tau_m`` drives the plant.  Gauss-Seidel with the supervisor first: the torque
-computed from the samples at ``t_k`` acts over ``[t_k, t_k+1]``, as on a real 1 kHz controller
-with negligible computing time.
+The system (:func:`fmus.system.coupled_system`): plant sensor outputs ``theta_m``,
+``theta_o``, ``x`` feed the supervisor, the supervisor's ``tau_m`` drives the plant.
+Gauss-Seidel with the supervisor first (:data:`fmus.system.ORDER`): the torque computed from
+the samples at ``t_k`` acts over ``[t_k, t_k+1]``, as on a real 1 kHz controller with
+negligible computing time.
 """
 from __future__ import annotations
 
@@ -35,27 +36,25 @@ def isolated_name(code: int) -> str:
     return "unknown"
 
 
-def apvsea_system(fmu_dir: Path, plant: dict | None = None, supervisor: dict | None = None,
-                  step: float = 1e-3) -> System:
-    """The coupled system of ``fmu_dir/APVSEA_Plant.fmu`` and ``fmu_dir/RFDI_Supervisor.fmu``."""
+def apvsea_system(fmu_dir: Path, rig: dict | None = None, supervisor: dict | None = None,
+                  truth: dict | None = None, step: float = 1e-3) -> System:
+    """The coupled system (:func:`fmus.system.coupled_system`) of ``fmu_dir/APVSEA_Plant.fmu``
+    and ``fmu_dir/RFDI_Supervisor.fmu``, the supervisor following its internal sine
+    reference.  ``rig`` parameters configure the plant and, where it has the same name, the
+    supervisor's model (one rig file for both); ``truth`` overrides the plant only (a plant
+    off its model); ``supervisor`` parameters go to the supervisor only."""
+    from fmus.system import DEFAULTS, coupled_system
+    from rfdi_fmu.settings import BY_NAME as SUPERVISOR_PARAMETERS
     fmu_dir = Path(fmu_dir)
     for name in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"):
         if not (fmu_dir / name).exists():
             raise FileNotFoundError(f"{fmu_dir / name} does not exist: run `apvsea build` first")
-    plant = dict(plant or {})
-    shared = {k: v for k, v in plant.items() if k in _supervisor_model_names()}
-    return System(
-        components={"plant": str(fmu_dir / "APVSEA_Plant.fmu"),
-                    "supervisor": str(fmu_dir / "RFDI_Supervisor.fmu")},
-        connections=[(f"plant.{s}", f"supervisor.{s}") for s in SENSORS]
-        + [("supervisor.tau_m", "plant.tau_m")],
-        parameters={"plant": plant, "supervisor": dict(shared, **(supervisor or {}))},
-        step=step, name="APVSEA_System")
-
-
-def _supervisor_model_names() -> set:
-    from plant_model.parameters import PLANT_NAMES
-    return set(PLANT_NAMES)
+    rig = dict(rig or {})
+    plant = dict(rig, **(truth or {}))
+    shared = {k: v for k, v in rig.items() if k in SUPERVISOR_PARAMETERS}
+    sup = dict(DEFAULTS["supervisor"], **shared, **(supervisor or {}))
+    return coupled_system(fmu_dir / "APVSEA_Plant.fmu", fmu_dir / "RFDI_Supervisor.fmu", step=step,
+                          parameters={"plant": plant, "supervisor": sup})
 
 
 class HumanTorque:
@@ -76,20 +75,25 @@ class HumanTorque:
 def record_names() -> list[str]:
     names = [f"plant.{s}" for s in SENSORS]
     names += ["plant.theta_o_true", "plant.x_true", "plant.tau_act_true", "plant.tau_ext", "plant.tau_h"]
-    names += ["supervisor.tau_m", "supervisor.theta_ref", "supervisor.mode", "supervisor.isolated"]
+    names += ["supervisor.tau_m", "supervisor.theta_ref_used", "supervisor.mode", "supervisor.isolated"]
     for i in range(1, N_ARR + 1):
         names += [f"supervisor.r{i}", f"supervisor.thr{i}", f"supervisor.alarm{i}", f"supervisor.doubt{i}"]
     return names
 
 
 def run(scenario: FaultScenario, fmu_dir: Path, stop_time: float | None = None,
-        plant: dict | None = None, supervisor: dict | None = None, progress=None) -> np.ndarray:
-    """Co-simulate ``scenario``; return the recorded structured array (fields "comp.var")."""
-    system = apvsea_system(fmu_dir, plant, dict(scenario.supervisor, **(supervisor or {})))
+        rig: dict | None = None, supervisor: dict | None = None, truth: dict | None = None,
+        progress=None) -> np.ndarray:
+    """Co-simulate ``scenario`` (parameters as in :func:`apvsea_system`, the scenario's own
+    ``truth`` and ``supervisor`` settings first); return the recorded structured array
+    (fields "comp.var")."""
+    system = apvsea_system(fmu_dir, rig, dict(scenario.supervisor, **(supervisor or {})),
+                           dict(scenario.truth, **(truth or {})))
     hooks = Scenario(scenario.events(), name=scenario.name)
     stop = scenario.stop_time if stop_time is None else stop_time
     human = [HumanTorque(*scenario.human)] if scenario.human else []
-    return simulate_system(system, stop_time=stop, algorithm=GaussSeidel(["supervisor", "plant"]),
+    from fmus.system import ORDER
+    return simulate_system(system, stop_time=stop, algorithm=GaussSeidel(list(ORDER)),
                            scenario=hooks, manipulators=human, record=record_names(), progress=progress)
 
 
@@ -172,7 +176,7 @@ def plot(result: np.ndarray, scenario: FaultScenario, out: Path) -> list[Path]:
     plt.close(fig)
 
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 5.5))
-    axes[0].plot(t, result["supervisor.theta_ref"], "k--", lw=0.8, label="theta_ref")
+    axes[0].plot(t, result["supervisor.theta_ref_used"], "k--", lw=0.8, label="theta_ref")
     axes[0].plot(t, result["plant.theta_o_true"], lw=1, label="theta_o (true)")
     axes[0].plot(t, result["plant.theta_o"], lw=0.8, alpha=0.7, label="theta_o (encoder)")
     axes[0].set_ylabel("link angle [rad]")

@@ -36,8 +36,18 @@ def build_supervisor(dest: Path = FMU_DIR) -> Path:
 
 
 def build_all(dest: Path = FMU_DIR) -> list[Path]:
-    """Build every FMU of the project into ``dest``; return the written paths."""
-    out = [build_plant(dest)]
-    if (ROOT / "rfdi_fmu" / "rfdi_supervisor_slave.py").exists():
-        out.append(build_supervisor(dest))
+    """Build every artefact of the project into ``dest``; return the written paths.
+
+    The compiled Model Exchange plant needs a C compiler; without one it is skipped with a
+    warning and everything else still builds."""
+    import warnings
+    from .build_me import BuildError, build_plant_me
+    from .system import build_system_artifacts
+    dest = Path(dest)
+    out = [build_plant(dest), build_supervisor(dest)]
+    out += build_system_artifacts(dest)
+    try:
+        out.append(build_plant_me(dest))
+    except BuildError as e:
+        warnings.warn(f"APVSEA_Plant_ME.fmu not built: {e}", RuntimeWarning, stacklevel=2)
     return out

@@ -12,8 +12,11 @@ statically; the derivative acts on the measured compression rate ``x_rate`` [m/s
   ``tau_link = W l_c sin th_o + kp_link (th_ref - th_o) + kd_link (w_ref - w_o)`` [N m],
   ``x_ref = tau_link / (alpha k)`` [m].
 * ZGC (eqs. 5-6 with the transmission ratio restored): the spring carries the modelled
-  gravity torque and nothing else, ``x_ref = W l_c sin th_o / (alpha k)`` [m]; the user
-  moves a weightless link.  The estimates of ``th_o`` and ``x`` that the supervisor feeds it
+  gravity torque and a light virtual damping,
+  ``x_ref = (W l_c sin th_o - zgc_damping w_o) / (alpha k)`` [m]; the user moves a
+  weightless link that does not coast away when released (with the paper's pure ZGC,
+  ``zgc_damping = 0``, a link released at 1.2 rad/s travelled another 1.5 rad, slowed only
+  by the joint friction b_o).  The estimates of ``th_o`` and ``x`` that the supervisor feeds it
   follow the failed sensor (eqs. 20-21; see :class:`rfdi_fmu.supervisor.Supervisor`).
 * Emergency stop: ``tau_m = 0``.
 
@@ -66,6 +69,8 @@ def nominal_compression(p: dict, theta_o: float, omega_o: float, theta_ref: floa
     return tau / (p["alpha"] * p["k"])
 
 
-def zgc_compression(p: dict, theta_o: float) -> float:
-    """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k)."""
-    return gravity_torque(p, theta_o) / (p["alpha"] * p["k"])
+def zgc_compression(p: dict, theta_o: float, omega_o: float) -> float:
+    """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k), less
+    a light virtual damping ``zgc_damping`` omega_o [N m] so that a link released while moving
+    comes to rest instead of coasting (``zgc_damping = 0``: the paper's pure ZGC)."""
+    return (gravity_torque(p, theta_o) - p["zgc_damping"] * omega_o) / (p["alpha"] * p["k"])

@@ -28,6 +28,8 @@ INPUTS = (
 
 def _outputs():
     out = [("tau_m", Real, V.continuous, "motor-01 torque command [N m]", lambda s: s.tau),
+           ("theta_ref_used", Real, V.continuous, "reference the link controller follows (the input or "
+            "the internal sine) [rad]", lambda s: s.theta_ref),
            ("mode", Integer, V.discrete, "supervisor mode: 0 normal, 1 zgc, 2 estop", lambda s: s.mode),
            ("isolated", Integer, V.discrete, "isolated component: 0 none, 1 motor_encoder, 2 link_encoder, "
             "3 potentiometer, 4 timing_belt, 5 cable, 6 external_force, -1 unmatched pattern",

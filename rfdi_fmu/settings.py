@@ -86,6 +86,9 @@ TUNABLES: tuple[Parameter, ...] = (
        "integral corner kp/ki = 0.1 s", group=_R),
     _P("kd_x", "N m s/m", 6.0, 0.0, 1e5, "spring-compression PID: derivative gain (on the measured rate)",
        "compression-mode damping ratio 0.74", group=_R),
+    _P("zgc_damping", "N m s/rad", 0.1, 0.0, 100.0, "virtual damping of zero-gravity control "
+       "(0 = the paper's pure gravity compensation)", "link at rest 0.25 s (I_o / zgc_damping) after release",
+       group=_R),
     _P("ref_internal", "1", 0, 0, 1, "1: follow the internal sine reference, ignore input theta_ref",
        "section 5.3", group=_R, integer=True),
     _P("ref_amplitude", "rad", 0.5, 0.0, 3.2, "internal sine reference: amplitude", "section 5.3", group=_R),

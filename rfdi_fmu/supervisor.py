@@ -202,6 +202,7 @@ class Supervisor:
         motor, link, pot = self.failed
         if link:
             th_o = (beta * th_m - xs) / alpha                      # eq. (20)
+            w_o = (beta * w_m - x_dot) / alpha
         if pot:
             xs = beta * th_m - alpha * th_o                        # eq. (20) for the potentiometer
         x_rate = x_dot if (motor or link) else beta * w_m - alpha * w_o
@@ -210,7 +211,7 @@ class Supervisor:
                 w_ref = self.reference(self.time)[1]
             x_ref = ctl.nominal_compression(p, th_o, w_o, ref, w_ref)
         else:
-            x_ref = ctl.zgc_compression(p, th_o)                   # eqs. (6), (21)
+            x_ref = ctl.zgc_compression(p, th_o, w_o)              # eqs. (6), (21)
         return self.pid.torque(x_ref, xs, x_rate)
 
     # ------------------------------------------------------------------ reporting
