@@ -30,6 +30,7 @@ from .sensors import Encoder, Potentiometer
 _FUNCS = {v: (getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f"force_{v}"),
               getattr(eqs, f"substep_{v}")) for v in ("rigid", "broken", "backlash")}
 FAULT_NAMES = tuple(f.name for f in BY_COMPONENT.values())
+_FAULT_MODES = tuple((f.name, frozenset(f.modes)) for f in BY_COMPONENT.values())
 
 
 class InputError(ValueError):
@@ -97,10 +98,9 @@ class APVSEAPlant:
         for name, v in (("tau_m", tau_m), ("tau_h", tau_h), ("tau_ext", tau_ext)):
             if not math.isfinite(v):
                 raise InputError(f"input {name} = {v} [N m] is not finite; the step was not taken")
-        for f in BY_COMPONENT.values():
-            f_mode = getattr(self, f.name)
-            if f_mode not in f.modes:
-                raise InputError(f"input {f.name} = {f_mode}: not a fault mode {sorted(f.modes)}")
+        for name, modes in _FAULT_MODES:
+            if getattr(self, name) not in modes:
+                raise InputError(f"input {name} = {getattr(self, name)}: not a fault mode {sorted(modes)}")
         variant = self.variant()
         substep = _FUNCS[variant][3]
         p = self._p
