@@ -1,0 +1,42 @@
+"""Campaign throughput: runs per second with 1 and 2 local workers, and scaling efficiency.
+
+    python benchmarks/bench_campaign.py [--runs 16] [--fmus fmus]
+
+Each run is co-simulated under every decision policy (4 co-simulations per run).  Writes
+benchmarks/results_campaign.json.
+"""
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+from cosim import campaign
+from rfdi_fmu.settings import POLICIES
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=16)
+    ap.add_argument("--fmus", default="fmus")
+    args = ap.parse_args()
+    fmus = Path(args.fmus).resolve()
+    if not (fmus / "RFDI_Supervisor.fmu").exists():
+        from fmus.build import build_all
+        build_all(fmus)
+    specs = campaign.sample_runs(args.runs, seed=2024)
+    out = {"runs": args.runs, "policies": list(POLICIES), "cpus": os.cpu_count(),
+           "loadavg_before": os.getloadavg()}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        campaign.run_campaign(specs, fmus, POLICIES, workers=workers)
+        wall = time.perf_counter() - t0
+        out[f"workers{workers}"] = {"wall_s": wall, "runs_per_s": args.runs / wall}
+        print(f"{workers} worker(s): {wall:.1f} s, {args.runs / wall:.3f} runs/s")
+    out["scaling_efficiency"] = out["workers2"]["runs_per_s"] / (2 * out["workers1"]["runs_per_s"])
+    print(f"scaling efficiency with 2 workers: {100 * out['scaling_efficiency']:.0f} %")
+    Path(__file__).with_name("results_campaign.json").write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
