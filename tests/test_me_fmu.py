@@ -281,6 +281,22 @@ def test_runs_in_our_master_like_the_pythonfmu_plant(me_fmu, plant_fmu):
     assert out["c"]["plant.F_true"][-1] == 0.0
 
 
+def test_runs_in_libcosim_like_the_pythonfmu_plant(me_fmu, plant_fmu):
+    """libcosim (Open Simulation Platform) as the importer: the CS interface, no Python inside."""
+    pytest.importorskip("libcosimpy")
+    from cosim import System
+    from cosim.libcosim_run import simulate_libcosim
+    rec = [f"plant.{n}" for n in STATES + ("theta_o", "F_true")]
+    out = {}
+    for name, fmu in (("c", me_fmu), ("py", plant_fmu)):
+        system = System(components={"plant": str(fmu)}, parameters={"plant": dict(START)}, step=STEP)
+        out[name] = simulate_libcosim(system, 2.0, scenario=[(0.5, "plant.tau_m", 0.03),
+                                                             (1.0, "plant.fault_timing_belt", 1)], record=rec)
+    for n in rec:
+        np.testing.assert_array_equal(out["c"][n], out["py"][n], err_msg=n)
+    assert np.ptp(out["c"]["plant.theta_o_true"]) > 0.1
+
+
 SUPERVISOR = Path(__file__).resolve().parent.parent / "rfdi_fmu" / "rfdi_supervisor_slave.py"
 
 
