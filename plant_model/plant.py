@@ -88,10 +88,16 @@ class APVSEAPlant:
         return _FUNCS[self.variant()][2](self.X, (self.tau_act, 0.0, 0.0), self._p)
 
     def energy(self) -> float:
-        """Stored energy [J]: kinetic, spring, and gravity (zero with the link hanging down)."""
+        """Stored energy [J]: kinetic, spring, belt-02 contact (with backlash), and gravity
+        (zero with the link hanging down)."""
         p, X = self.params, self.X
-        return (0.5 * p["J_m"] * X[1] ** 2 + 0.5 * p["I_o"] * X[3] ** 2 + 0.5 * p["k"] * X[4] ** 2
-                + 0.25 * p["k3"] * X[4] ** 4 + p["W"] * p["l_c"] * (1.0 - math.cos(X[2])))
+        e = (0.5 * p["J_m"] * X[1] ** 2 + 0.5 * p["I_o"] * X[3] ** 2 + 0.5 * p["k"] * X[4] ** 2
+             + 0.25 * p["k3"] * X[4] ** 4 + p["W"] * p["l_c"] * (1.0 - math.cos(X[2])))
+        if self.variant() == "backlash":
+            half = 0.5 * p["alpha"] * p["backlash"]
+            stretch = max(X[5] - half, 0.0) + min(X[5] + half, 0.0)
+            e += 0.5 * p["k_belt"] * stretch ** 2
+        return e
 
     def step(self, dt: float, tau_m: float, tau_h: float = 0.0, tau_ext: float = 0.0) -> tuple:
         """Advance by ``dt`` [s] with inputs held; return the sensor readings (theta_m, theta_o, x)."""
