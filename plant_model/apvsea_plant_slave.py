@@ -3,6 +3,11 @@
 Variables are generated from the declarations in :mod:`plant_model.parameters` and
 :mod:`plant_model.faults`.  Units are given in each description (pythonfmu 0.7 has no unit
 attribute).
+
+``get_real`` / ``get_integer`` / ``set_real`` / ``set_integer`` are pythonfmu's, without its
+per-call type checks and getter chains: a table per value reference built once (outputs read
+the plant directly); a value reference of the wrong type or unknown goes through pythonfmu's
+own code, so it fails with the same error.
 """
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
@@ -13,6 +18,7 @@ from plant_model.parameters import PARAMETERS, ParameterError
 from plant_model.plant import APVSEAPlant, InputError
 
 C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial
+_FAULT_NAMES = tuple(f.name for f in FAULT_INPUTS)
 
 OUTPUTS = (
     ("theta_m", "motor-01 encoder reading [rad]"),
@@ -64,6 +70,70 @@ class APVSEA_Plant(Fmi2Slave):
             self.register_variable(Real(name, causality=C.output, variability=V.continuous,
                                         initial=I.exact, description=desc,
                                         getter=self._output_getter(name)))
+        self._tables()
+
+    def _tables(self):
+        """Per value reference: getter and setter of each Real and Integer variable."""
+        fast = self._fast_outputs()
+        self._get_r, self._get_i, self._set_r, self._set_i = {}, {}, {}, {}
+        for vr, v in self.vars.items():
+            if isinstance(v, Real):
+                get, put, cast = self._get_r, self._set_r, float
+            elif isinstance(v, Integer):
+                get, put, cast = self._get_i, self._set_i, int
+            else:
+                continue
+            get[vr] = fast.get(v.name) or (lambda g=v.getter, c=cast: c(g()))
+            if v.setter is not None:
+                put[vr] = v.setter
+
+    def _fast_outputs(self):
+        """Getters of the outputs that read ``self._plant`` (which must exist) directly; the
+        others keep their registered getter."""
+        out = {}
+        for i, name in enumerate(("theta_m", "theta_o", "x")):
+            out[name] = lambda i=i: float(self._plant.readings[i])
+        for i, name in enumerate(("theta_m_true", "omega_m_true", "theta_o_true", "omega_o_true", "x_true")):
+            out[name] = lambda i=i: float(self._plant.X[i])
+        out["F_true"] = lambda: float(self._plant.spring_force())
+        out["energy_true"] = lambda: float(self._plant.energy())
+        return out
+
+    def get_real(self, vrs):
+        if self._plant is not None:
+            get = self._get_r
+            try:
+                return [get[vr]() for vr in vrs]
+            except KeyError:           # not a Real: pythonfmu's own error below
+                pass
+        return super().get_real(vrs)
+
+    def get_integer(self, vrs):
+        if self._plant is not None:
+            get = self._get_i
+            try:
+                return [get[vr]() for vr in vrs]
+            except KeyError:
+                pass
+        return super().get_integer(vrs)
+
+    def set_real(self, vrs, values):
+        put = self._set_r
+        for vr, value in zip(vrs, values):
+            f = put.get(vr)
+            if f is None:
+                super().set_real([vr], [value])       # raises pythonfmu's error
+            else:
+                f(value)
+
+    def set_integer(self, vrs, values):
+        put = self._set_i
+        for vr, value in zip(vrs, values):
+            f = put.get(vr)
+            if f is None:
+                super().set_integer([vr], [value])
+            else:
+                f(value)
 
     # -------------------------------------------------------------- variable plumbing
     def _param_setter(self, prm, name=None):
@@ -123,9 +193,9 @@ class APVSEA_Plant(Fmi2Slave):
         self.plant()
 
     def do_step(self, current_time, step_size):
-        plant = self.plant()
-        for f in FAULT_INPUTS:
-            setattr(plant, f.name, getattr(self, f.name))
+        plant = self._plant if self._plant is not None else self.plant()
+        for name in _FAULT_NAMES:
+            setattr(plant, name, getattr(self, name))
         try:
             plant.step(step_size, self.tau_m, self.tau_h, self.tau_ext)
         except (InputError, FloatingPointError) as e:

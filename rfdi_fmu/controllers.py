@@ -57,6 +57,22 @@ class CompressionPID:
         return min(max(tau, -self.limit), self.limit)
 
 
+class CompressionReference:
+    """x_ref [m] of the nominal and the ZGC controllers, parameters bound once (per-sample use)."""
+
+    def __init__(self, p: dict):
+        self.wl = p["W"] * p["l_c"]
+        self.ak = p["alpha"] * p["k"]
+        self.kp, self.kd, self.damping = p["kp_link"], p["kd_link"], p["zgc_damping"]
+
+    def nominal(self, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
+        tau = self.wl * math.sin(theta_o) + self.kp * (theta_ref - theta_o) + self.kd * (omega_ref - omega_o)
+        return tau / self.ak
+
+    def zgc(self, theta_o: float, omega_o: float) -> float:
+        return (self.wl * math.sin(theta_o) - self.damping * omega_o) / self.ak
+
+
 def gravity_torque(p: dict, theta_o: float) -> float:
     """Modelled gravity torque on the link, W l_c sin theta_o [N m]."""
     return p["W"] * p["l_c"] * math.sin(theta_o)
@@ -64,13 +80,11 @@ def gravity_torque(p: dict, theta_o: float) -> float:
 
 def nominal_compression(p: dict, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
     """x_ref [m] of the nominal sine-tracking controller."""
-    tau = (gravity_torque(p, theta_o) + p["kp_link"] * (theta_ref - theta_o)
-           + p["kd_link"] * (omega_ref - omega_o))
-    return tau / (p["alpha"] * p["k"])
+    return CompressionReference(p).nominal(theta_o, omega_o, theta_ref, omega_ref)
 
 
 def zgc_compression(p: dict, theta_o: float, omega_o: float) -> float:
     """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k), less
     a light virtual damping ``zgc_damping`` omega_o [N m] so that a link released while moving
     comes to rest instead of coasting (``zgc_damping = 0``: the paper's pure ZGC)."""
-    return (gravity_torque(p, theta_o) - p["zgc_damping"] * omega_o) / (p["alpha"] * p["k"])
+    return CompressionReference(p).zgc(theta_o, omega_o)

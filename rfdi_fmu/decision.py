@@ -15,6 +15,8 @@ The doubt index and the CUSUM statistic are computed whatever the policy (they a
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .settings import POLICIES
@@ -28,22 +30,57 @@ class Decision:
         self.doubt_limit = float(params["doubt_limit"])
         self.nu = float(params["cusum_drift"])
         self.h = float(params["cusum_h"])
-        self.doubt = np.zeros(n)
-        self.cusum = np.zeros(n)
-        self.alarms = np.zeros(n, dtype=bool)
+        self.n = n
+        # plain floats: the supervisor calls :meth:`update` once per sample on four values
+        self._doubt = [0.0] * n
+        self._cusum = [0.0] * n
+        self._alarms = (False,) * n
+        self._update = _update_code(n, self.policy)
+
+    @property
+    def doubt(self) -> np.ndarray:
+        return np.array(self._doubt)
+
+    @property
+    def cusum(self) -> np.ndarray:
+        return np.array(self._cusum)
+
+    @property
+    def alarms(self) -> np.ndarray:
+        return np.array(self._alarms, dtype=bool)
 
     def step(self, r: np.ndarray, adaptive: np.ndarray, constant: np.ndarray) -> np.ndarray:
         """Alarms (bool per ARR) at this sample; ``r`` [ARR units], thresholds > 0."""
-        mag = np.abs(r)
-        exceed = mag > adaptive
-        self.doubt = np.where(exceed, self.doubt + 1.0, 0.0)
-        self.cusum = np.maximum(0.0, self.cusum + mag / np.maximum(adaptive, 1e-300) - self.nu)
-        if self.policy == 0:
-            self.alarms = mag > constant
-        elif self.policy == 1:
-            self.alarms = exceed
-        elif self.policy == 2:
-            self.alarms = self.doubt >= self.doubt_limit
-        else:
-            self.alarms = self.cusum >= self.h
-        return self.alarms
+        return np.array(self.update(r, adaptive, constant), dtype=bool)
+
+    def update(self, r, adaptive, constant) -> tuple[bool, ...]:
+        """:meth:`step` on plain sequences of ``n`` floats; returns a tuple of bools.
+
+        Element by element as numpy would: ``doubt = where(|r| > a, doubt + 1, 0)``,
+        ``cusum = maximum(0, cusum + |r| / maximum(a, 1e-300) - nu)`` (NaN propagates like
+        ``np.maximum``).  Straight-line code for this ``n`` and policy (:func:`_update_code`)."""
+        return self._update(self, r, adaptive, constant)
+
+
+@functools.lru_cache(maxsize=None)
+def _update_code(n: int, policy: int):
+    """``update(self, r, adaptive, constant)`` of :class:`Decision`, unrolled over ``n`` ARRs."""
+    idx = range(n)
+    names = lambda p: ", ".join(f"{p}{i}" for i in idx) + ("," if n == 1 else "")  # noqa: E731
+    alarm = {0: "m{i} > k{i}", 1: "m{i} > a{i}", 2: "d{i} >= lim", 3: "g{i} >= h"}[policy]
+    src = ["def update(self, r, adaptive, constant):",
+           f"    {names('m')} = map(abs, r)",
+           f"    {names('a')} = adaptive",
+           f"    {names('d')} = self._doubt",
+           f"    {names('g')} = self._cusum",
+           "    nu, lim, h = self.nu, self.doubt_limit, self.h"]
+    src += [f"    d{i} = d{i} + 1.0 if m{i} > a{i} else 0.0" for i in idx]
+    src += [f"    g{i} = g{i} + m{i} / (1e-300 if a{i} < 1e-300 else a{i}) - nu" for i in idx]
+    src += [f"    g{i} = 0.0 if g{i} <= 0.0 else g{i}" for i in idx]
+    src += [f"    self._doubt = [{names('d')}]", f"    self._cusum = [{names('g')}]"]
+    if policy == 0:
+        src.append(f"    {names('k')} = constant")
+    src += [f"    self._alarms = alarms = ({', '.join(alarm.format(i=i) for i in idx)},)", "    return alarms"]
+    namespace = {}
+    exec(compile("\n".join(src), f"<Decision.update n={n} policy={policy}>", "exec"), namespace)
+    return namespace["update"]

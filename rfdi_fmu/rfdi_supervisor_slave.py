@@ -6,6 +6,11 @@ parameters under the plant's names, then the supervisor's tunables).  The superv
 control period is the first communication step size; ``do_step(t, h)`` takes the inputs at
 ``t`` and leaves the outputs computed from them (the torque to apply over ``[t, t + h]``).
 Units are given in each description (pythonfmu 0.7 has no unit attribute).
+
+``get_real`` / ``get_integer`` / ``set_real`` / ``set_integer`` are pythonfmu's, without its
+per-call type checks and getter chains: a table per value reference built once (outputs read
+the supervisor's plain-float state directly); a value reference of the wrong type or unknown
+goes through pythonfmu's own code, so it fails with the same error.
 """
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
@@ -24,6 +29,20 @@ INPUTS = (
     ("x", "potentiometer reading of the spring compression [m]"),
     ("theta_ref", "output-link reference angle [rad] (ignored when ref_internal = 1)"),
 )
+
+
+def _fast_outputs(slave):
+    """Per output name, a getter without arguments reading ``slave._sup`` (which must exist):
+    the values :func:`_outputs` computes, from the supervisor's plain-float state."""
+    out = {"tau_m": lambda: slave._sup.tau, "theta_ref_used": lambda: slave._sup.theta_ref,
+           "mode": lambda: slave._sup.mode, "isolated": lambda: slave._sup.isolated}
+    for i in range(len(ARRS)):
+        out[f"r{i + 1}"] = lambda i=i: slave._sup._r[i]
+        out[f"thr{i + 1}"] = lambda i=i: slave._sup._active[i]
+        out[f"alarm{i + 1}"] = lambda i=i: slave._sup._alarms[i]
+        out[f"doubt{i + 1}"] = lambda i=i: slave._sup.decision._doubt[i]
+        out[f"cusum{i + 1}"] = lambda i=i: slave._sup.decision._cusum[i]
+    return out
 
 
 def _outputs():
@@ -69,6 +88,58 @@ class RFDI_Supervisor(Fmi2Slave):
         for name, kind, var, desc, get in _outputs():
             self.register_variable(kind(name, causality=C.output, variability=var, initial=I.exact,
                                         description=desc, getter=self._getter(get)))
+        self._tables()
+
+    def _tables(self):
+        """Per value reference: getter and setter of each Real and Integer variable."""
+        fast = _fast_outputs(self)
+        self._get_r, self._get_i, self._set_r, self._set_i = {}, {}, {}, {}
+        for vr, v in self.vars.items():
+            if isinstance(v, Real):
+                get, put, cast = self._get_r, self._set_r, float
+            elif isinstance(v, Integer):
+                get, put, cast = self._get_i, self._set_i, int
+            else:
+                continue
+            get[vr] = fast[v.name] if v.causality == C.output else (lambda g=v.getter, c=cast: c(g()))
+            if v.setter is not None:
+                put[vr] = v.setter
+
+    def get_real(self, vrs):
+        if self._sup is not None:
+            get = self._get_r
+            try:
+                return [get[vr]() for vr in vrs]
+            except KeyError:           # not a Real: pythonfmu's own error below
+                pass
+        return super().get_real(vrs)
+
+    def get_integer(self, vrs):
+        if self._sup is not None:
+            get = self._get_i
+            try:
+                return [get[vr]() for vr in vrs]
+            except KeyError:
+                pass
+        return super().get_integer(vrs)
+
+    def set_real(self, vrs, values):
+        put = self._set_r
+        for vr, value in zip(vrs, values):
+            f = put.get(vr)
+            if f is None:
+                super().set_real([vr], [value])       # raises pythonfmu's error
+            else:
+                f(value)
+
+    def set_integer(self, vrs, values):
+        put = self._set_i
+        for vr, value in zip(vrs, values):
+            f = put.get(vr)
+            if f is None:
+                super().set_integer([vr], [value])
+            else:
+                f(value)
 
     def _param_setter(self, prm):
         def set_(value):

@@ -24,9 +24,18 @@ Sensor substitution in ZGC (eqs. 20-21): link encoder failed -> ``th_o = (beta t
 potentiometer failed -> ``x = beta th_m - alpha th_o``; the compression rate comes from the
 encoders (``beta w_m - alpha w_o``) unless one of them failed, then from the potentiometer.
 Encoder readings (floor quantisation) are used at mid-count, ``theta + pi/cpr``.
+
+Speed: the per-sample arithmetic runs on plain floats.  ``residuals`` (filter, channel vector,
+term matrix), ``thresholds_model`` and ``rates`` define the filters and relations and take the
+first sample; from the second on, the generated straight-line code of
+:func:`rfdi_fmu._arrs.fused_fdi` (residual filter, residuals, adaptive thresholds) and
+:meth:`Differentiator.scalar_stepper` (rate filter) carry the state, so ``residuals.filter.z``
+is the start state, not the current one (``_fdi_state()`` gives that).  The same operations
+summed left to right instead of by BLAS: the values agree with the matrix form to rounding.
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Mapping
 
@@ -34,6 +43,7 @@ import numpy as np
 
 from plant_model.faults import COMPONENTS
 
+from . import _arrs
 from . import controllers as ctl
 from .decision import Decision
 from .differentiator import Differentiator
@@ -71,7 +81,7 @@ class Supervisor:
         self.warmup = round(10.0 / p["fdi_cutoff"] / self.period)
         self.failed = [False, False, False]
         self.held = [0.0, 0.0, 0.0]
-        self.unchanged = np.zeros(3, dtype=int)
+        self.unchanged = [0, 0, 0]
         self.last_raw = [math.nan] * 3
         self.frozen_samples = int(p["frozen_samples"])
         self.theta_ref = 0.0
@@ -82,9 +92,36 @@ class Supervisor:
         self.switch_time = math.nan
         self.first_alarm_time = math.nan
         self.tau = 0.0
-        self.r = np.zeros(len(ARRS))
-        self.thresholds = self.thresholds_model.floor.copy()
-        self.alarms = np.zeros(len(ARRS), dtype=int)
+        # per-sample state as plain floats (``r``, ``thresholds``, ``alarms`` give numpy arrays)
+        self._floor = tuple(float(v) for v in self.thresholds_model.floor)
+        self._constant = tuple(float(v) for v in self.thresholds_model.constant)
+        self._r = (0.0,) * len(ARRS)
+        self._thr = self._floor
+        self._active = self._constant if self.decision.policy == 0 else self._thr
+        self._alarms = (0,) * len(ARRS)
+        # the per-sample arithmetic, fused: residual filter + residuals + adaptive thresholds
+        # (generated, rfdi_fmu._arrs.fused_fdi) and the controllers' rate filter
+        flt = self.residuals.filter
+        self._fdi_load, self._fdi_step, self._fdi_state = _arrs.fused_fdi(
+            p, flt.phi, flt.g_prev, flt.g_now, self.thresholds_model.floor)
+        self._rates = self.rates.scalar_stepper(1)
+        self._decide = functools.partial(self.decision._update, self.decision)   # Decision.update
+        self._ref_internal = bool(p["ref_internal"])
+        self._tau_limit = p["tau_limit"]
+        self._beta, self._alpha = p["beta"], p["alpha"]
+        self._x_ref = ctl.CompressionReference(p)
+
+    @property
+    def r(self) -> np.ndarray:
+        return np.array(self._r)
+
+    @property
+    def thresholds(self) -> np.ndarray:
+        return np.array(self._thr)
+
+    @property
+    def alarms(self) -> np.ndarray:
+        return np.array(self._alarms, dtype=int)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -104,19 +141,21 @@ class Supervisor:
         """Valid readings (held for failed sensors) and the sensors that failed just now."""
         newly = []
         out = []
+        failed, held, unchanged, last_raw = self.failed, self.held, self.unchanged, self.last_raw
         for i, v in enumerate(values):
             try:
                 v = float(v)
             except (TypeError, ValueError):
                 v = math.nan
-            if not self.failed[i] and not (math.isfinite(v) and abs(v) <= self.limits[i]):
-                self.failed[i] = True
+            lim = self.limits[i]
+            if not failed[i] and not -lim <= v <= lim:      # not finite, or beyond the sensor
+                failed[i] = True
                 newly.append(i)
-            self.unchanged[i] = self.unchanged[i] + 1 if v == self.last_raw[i] else 0
-            self.last_raw[i] = v
-            if not self.failed[i]:
-                self.held[i] = v + self.half_count[i]
-            out.append(self.held[i])
+            unchanged[i] = unchanged[i] + 1 if v == last_raw[i] else 0
+            last_raw[i] = v
+            if not failed[i]:
+                held[i] = v + self.half_count[i]
+            out.append(held[i])
         return out, newly
 
     def _switch(self, component: int) -> None:
@@ -138,16 +177,17 @@ class Supervisor:
              t: float | None = None) -> float:
         """One control period; returns the motor torque command [N m] (see the module doc)."""
         self.k += 1
-        now = self.time if t is None else float(t)
+        now = (self.k - 1) * self.period if t is None else float(t)
         (th_m, th_o, xs), newly = self._readings((theta_m, theta_o, x))
-        if self.params["ref_internal"]:
+        if self._ref_internal:
             ref = self.reference(now)[0]
         else:
             try:
                 ref = float(theta_ref)
             except (TypeError, ValueError):
                 ref = math.nan
-            ref = ref if (math.isfinite(ref) and abs(ref) <= self.limits[1]) else self.theta_ref
+            lim = self.limits[1]
+            ref = ref if -lim <= ref <= lim else self.theta_ref      # finite and in range
         self.theta_ref = ref
         if newly:
             if self.mode == NORMAL:
@@ -157,28 +197,37 @@ class Supervisor:
         applied = self.commands[0]
         self._residuals(th_m, th_o, xs, applied)
         if self.mode == NORMAL and self.k > self.warmup:
-            alarms = self.decision.step(self.r, self.thresholds, self.thresholds_model.constant)
-            self.alarms = alarms.astype(int)
-            if alarms.any() and math.isnan(self.first_alarm_time):
+            alarms = self._decide(self._r, self._thr, self._constant)
+            self._alarms = tuple([int(a) for a in alarms])
+            alarm = True in alarms
+            if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now
-            result = self.isolator.update(alarms, self.unchanged >= self.frozen_samples)
-            if result is not None:
-                self._switch(result)
+            if alarm or self.isolator.elapsed >= 0:       # else Isolator.update returns None
+                fs = self.frozen_samples
+                result = self.isolator.update(alarms, [u >= fs for u in self.unchanged])
+                if result is not None:
+                    self._switch(result)
 
-        rates = self.rates.step((th_m, th_o, xs, ref))[1]
+        rates = self._rates(th_m, th_o, xs, ref)
         tau = self._control(th_m, th_o, xs, ref, rates)
         if not math.isfinite(tau):
             self.mode, tau = ESTOP, 0.0
-        lim = self.params["tau_limit"]
-        self.tau = min(max(tau, -lim), lim)
-        self.commands = self.commands[1:] + [self.tau]
-        return self.tau
+        lim = self._tau_limit
+        self.tau = tau = min(max(tau, -lim), lim)
+        commands = self.commands
+        commands.append(tau)
+        del commands[0]
+        return tau
 
     def _residuals(self, th_m, th_o, xs, applied) -> None:
         res = self.residuals
-        first = not res.filter.started
-        res.update(th_m, th_o, xs, applied)
-        if first:
+        if res.filter.started:
+            out = self._fdi_step(th_m, th_o, xs, applied)
+            n = len(ARRS)
+            r, thr = out[:n], out[n:]
+        else:
+            # the first sample through the matrix form, then its state goes into the fused code
+            res.update(th_m, th_o, xs, applied)
             # start at rest: the held torque that balances ARR4 (the spring's static load)
             row = res.R[len(ARRS) - 1]
             s = slot(TAU, 0, True)
@@ -187,17 +236,24 @@ class Supervisor:
             res.filter.u_prev[TAU] = z0
             res.V[s] = z0
             res.r = res.R @ res.V
-        r = res.r
-        thr = self.thresholds_model.adaptive(res.V)
-        ok = np.isfinite(r) & np.isfinite(thr)
-        self.r = np.where(ok, r, 0.0)
-        self.thresholds = np.where(ok, thr, self.thresholds_model.floor)
+            self._fdi_load(res.filter.z, res.filter.u_prev)
+            r = tuple(float(v) for v in res.r)
+            thr = tuple(float(v) for v in self.thresholds_model.adaptive(res.V))
+        total = sum(r) + sum(thr)
+        if total - total != 0.0:              # some value is not finite (a finite sum proves all are)
+            floor = self._floor
+            ok = [math.isfinite(a) and math.isfinite(b) for a, b in zip(r, thr)]
+            r = tuple(a if k else 0.0 for a, k in zip(r, ok))
+            thr = tuple(a if k else f for a, k, f in zip(thr, ok, floor))
+        self._r = r
+        self._thr = thr
+        if self.decision.policy != 0:
+            self._active = thr
 
     def _control(self, th_m, th_o, xs, ref, rates) -> float:
         if self.mode == ESTOP:
             return 0.0
-        p = self.params
-        beta, alpha = p["beta"], p["alpha"]
+        beta, alpha = self._beta, self._alpha
         w_m, w_o, x_dot, w_ref = rates
         motor, link, pot = self.failed
         if link:
@@ -207,17 +263,17 @@ class Supervisor:
             xs = beta * th_m - alpha * th_o                        # eq. (20) for the potentiometer
         x_rate = x_dot if (motor or link) else beta * w_m - alpha * w_o
         if self.mode == NORMAL:
-            if self.params["ref_internal"]:
-                w_ref = self.reference(self.time)[1]
-            x_ref = ctl.nominal_compression(p, th_o, w_o, ref, w_ref)
+            if self._ref_internal:
+                w_ref = self.reference((self.k - 1) * self.period)[1]
+            x_ref = self._x_ref.nominal(th_o, w_o, ref, w_ref)
         else:
-            x_ref = ctl.zgc_compression(p, th_o, w_o)              # eqs. (6), (21)
+            x_ref = self._x_ref.zgc(th_o, w_o)                      # eqs. (6), (21)
         return self.pid.torque(x_ref, xs, x_rate)
 
     # ------------------------------------------------------------------ reporting
     def active_thresholds(self) -> np.ndarray:
         """Thresholds of the active policy: constant for policy 0, else adaptive a(t)."""
-        return self.thresholds_model.constant if self.decision.policy == 0 else self.thresholds
+        return self.thresholds_model.constant if self.decision.policy == 0 else np.array(self._thr)
 
     def mode_name(self) -> str:
         return MODES[self.mode]
