@@ -104,10 +104,11 @@ def _cmd_campaign(args) -> int:
     t0 = time.monotonic()
 
     def progress(done, total):
-        if sys.stderr.isatty() or done == total:
+        # a live bar on a terminal; otherwise a line every 10 % (logs of long campaigns)
+        if sys.stderr.isatty() or done == total or done % max(1, total // 10) == 0:
             rate = done / max(time.monotonic() - t0, 1e-9)
             print(f"\r[{'#' * (30 * done // total):30s}] {done}/{total} runs, {rate:.2f} runs/s",
-                  end="\n" if done == total else "", file=sys.stderr, flush=True)
+                  end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
     results = campaign.run_campaign(specs, fmu_dir, policies, args.workers, args.dask, progress)
     m = campaign.metrics(results, policies)
     meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch,
