@@ -14,6 +14,7 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
 
 from plant_model.faults import FAULT_INPUTS
+from plant_model.fmi_tables import TableAccess
 from plant_model.parameters import PARAMETERS, ParameterError
 from plant_model.plant import APVSEAPlant, InputError
 
@@ -35,7 +36,7 @@ OUTPUTS = (
 )
 
 
-class APVSEA_Plant(Fmi2Slave):
+class APVSEA_Plant(TableAccess, Fmi2Slave):
     author = "apvsea-rfdi"
     description = ("APVSEA actuator (Cheng & Huang): motor 01, timing belt 01, ball screw, series "
                    "spring, timing belt 02, output link; sensors and fault inputs. SI units.")
@@ -70,22 +71,7 @@ class APVSEA_Plant(Fmi2Slave):
             self.register_variable(Real(name, causality=C.output, variability=V.continuous,
                                         initial=I.exact, description=desc,
                                         getter=self._output_getter(name)))
-        self._tables()
-
-    def _tables(self):
-        """Per value reference: getter and setter of each Real and Integer variable."""
-        fast = self._fast_outputs()
-        self._get_r, self._get_i, self._set_r, self._set_i = {}, {}, {}, {}
-        for vr, v in self.vars.items():
-            if isinstance(v, Real):
-                get, put, cast = self._get_r, self._set_r, float
-            elif isinstance(v, Integer):
-                get, put, cast = self._get_i, self._set_i, int
-            else:
-                continue
-            get[vr] = fast.get(v.name) or (lambda g=v.getter, c=cast: c(g()))
-            if v.setter is not None:
-                put[vr] = v.setter
+        self._build_tables(self._fast_outputs())
 
     def _fast_outputs(self):
         """Getters of the outputs that read ``self._plant`` (which must exist) directly; the
@@ -99,41 +85,8 @@ class APVSEA_Plant(Fmi2Slave):
         out["energy_true"] = lambda: float(self._plant.energy())
         return out
 
-    def get_real(self, vrs):
-        if self._plant is not None:
-            get = self._get_r
-            try:
-                return [get[vr]() for vr in vrs]
-            except KeyError:           # not a Real: pythonfmu's own error below
-                pass
-        return super().get_real(vrs)
-
-    def get_integer(self, vrs):
-        if self._plant is not None:
-            get = self._get_i
-            try:
-                return [get[vr]() for vr in vrs]
-            except KeyError:
-                pass
-        return super().get_integer(vrs)
-
-    def set_real(self, vrs, values):
-        put = self._set_r
-        for vr, value in zip(vrs, values):
-            f = put.get(vr)
-            if f is None:
-                super().set_real([vr], [value])       # raises pythonfmu's error
-            else:
-                f(value)
-
-    def set_integer(self, vrs, values):
-        put = self._set_i
-        for vr, value in zip(vrs, values):
-            f = put.get(vr)
-            if f is None:
-                super().set_integer([vr], [value])
-            else:
-                f(value)
+    def _ready(self) -> bool:
+        return self._plant is not None
 
     # -------------------------------------------------------------- variable plumbing
     def _param_setter(self, prm, name=None):

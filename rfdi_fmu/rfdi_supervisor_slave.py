@@ -16,6 +16,7 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
 
+from plant_model.fmi_tables import TableAccess
 from rfdi_fmu.residuals import ARRS
 from rfdi_fmu.settings import PARAMETERS, ParameterError
 from rfdi_fmu.supervisor import Supervisor
@@ -66,7 +67,7 @@ def _outputs():
     return out
 
 
-class RFDI_Supervisor(Fmi2Slave):
+class RFDI_Supervisor(TableAccess, Fmi2Slave):
     author = "apvsea-rfdi"
     description = ("RFDI + FTC supervisor of the APVSEA (Cheng & Huang): bond-graph residuals, adaptive "
                    "thresholds, doubt index / CUSUM, fault isolation, nominal / zero-gravity / stop control. SI units.")
@@ -88,58 +89,10 @@ class RFDI_Supervisor(Fmi2Slave):
         for name, kind, var, desc, get in _outputs():
             self.register_variable(kind(name, causality=C.output, variability=var, initial=I.exact,
                                         description=desc, getter=self._getter(get)))
-        self._tables()
+        self._build_tables(_fast_outputs(self))
 
-    def _tables(self):
-        """Per value reference: getter and setter of each Real and Integer variable."""
-        fast = _fast_outputs(self)
-        self._get_r, self._get_i, self._set_r, self._set_i = {}, {}, {}, {}
-        for vr, v in self.vars.items():
-            if isinstance(v, Real):
-                get, put, cast = self._get_r, self._set_r, float
-            elif isinstance(v, Integer):
-                get, put, cast = self._get_i, self._set_i, int
-            else:
-                continue
-            get[vr] = fast[v.name] if v.causality == C.output else (lambda g=v.getter, c=cast: c(g()))
-            if v.setter is not None:
-                put[vr] = v.setter
-
-    def get_real(self, vrs):
-        if self._sup is not None:
-            get = self._get_r
-            try:
-                return [get[vr]() for vr in vrs]
-            except KeyError:           # not a Real: pythonfmu's own error below
-                pass
-        return super().get_real(vrs)
-
-    def get_integer(self, vrs):
-        if self._sup is not None:
-            get = self._get_i
-            try:
-                return [get[vr]() for vr in vrs]
-            except KeyError:
-                pass
-        return super().get_integer(vrs)
-
-    def set_real(self, vrs, values):
-        put = self._set_r
-        for vr, value in zip(vrs, values):
-            f = put.get(vr)
-            if f is None:
-                super().set_real([vr], [value])       # raises pythonfmu's error
-            else:
-                f(value)
-
-    def set_integer(self, vrs, values):
-        put = self._set_i
-        for vr, value in zip(vrs, values):
-            f = put.get(vr)
-            if f is None:
-                super().set_integer([vr], [value])
-            else:
-                f(value)
+    def _ready(self) -> bool:
+        return self._sup is not None
 
     def _param_setter(self, prm):
         def set_(value):
