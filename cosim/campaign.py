@@ -142,7 +142,7 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
         false_alarms = 0
         delays, missed, faulty, correct_iso, correct_ftc = [], 0, 0, 0, 0
         confusion = {a: {b: 0 for b in labels} for a in CHOICES}
-        per_component = {c: {"runs": 0, "detected": 0, "isolated": 0} for c in COMPONENTS}
+        per_component = {c: {"runs": 0, "detected": 0, "isolated": 0, "delays": []} for c in COMPONENTS}
         for r in results:
             s = r["policies"][pol]
             t_f = r["fault_time"]
@@ -162,9 +162,14 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
                 continue
             pc["detected"] += 1
             delays.append(s["detected_at"] - t_f)
+            pc["delays"].append(s["detected_at"] - t_f)
             if iso == r["component"]:
                 correct_iso += 1
                 pc["isolated"] += 1
+        for pc in per_component.values():
+            dc = np.array(pc.pop("delays") or [math.nan])
+            pc.update(delay_median_s=float(np.median(dc)), delay_p95_s=float(np.percentile(dc, 95)),
+                      delay_max_s=float(np.max(dc)))
         d = np.array(delays) if delays else np.array([math.nan])
         out[pol] = {
             "runs": len(results),
@@ -181,6 +186,13 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
             "confusion": confusion,
         }
     return out
+
+
+def report_from_runs(runs_json: Path, out: Path) -> list[Path]:
+    """Recompute metrics and rewrite the report of a finished campaign from its runs.json."""
+    data = json.loads(Path(runs_json).read_text())
+    meta, results = data["meta"], data["runs"]
+    return write_report(results, metrics(results, tuple(meta["policies"])), Path(out), meta)
 
 
 def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Path]:
@@ -228,9 +240,11 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
              f"Parameter mismatch +-{100 * meta['mismatch']:.0f} % on {', '.join(MISMATCHED)}; "
              "definitions in cosim/campaign.py.", "", table(m), "",
              "## Per component (default policy: " + meta["default_policy"] + ")", "",
-             "| component | runs | detected | isolated right |", "|---|---|---|---|"]
+             "| component | runs | detected | isolated right | delay median [ms] | p95 [ms] | max [ms] |",
+             "|---|---|---|---|---|---|---|"]
     for c, v in m[meta["default_policy"]]["per_component"].items():
-        lines.append(f"| {c} | {v['runs']} | {v['detected']} | {v['isolated']} |")
+        lines.append(f"| {c} | {v['runs']} | {v['detected']} | {v['isolated']} | {1e3 * v['delay_median_s']:.0f} | "
+                     f"{1e3 * v['delay_p95_s']:.0f} | {1e3 * v['delay_max_s']:.0f} |")
     lines += ["", "![confusion](confusion.png)", "", "![delays](delays.png)", ""]
     paths[2].write_text("\n".join(lines))
     return paths
