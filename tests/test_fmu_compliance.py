@@ -1,0 +1,25 @@
+"""Every FMU that `apvsea build` writes passes `fmpy validate` with no problems."""
+import pytest
+
+from tests.conftest import fmpy_cli
+
+EXPECTED = {"APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_System.fmu", "APVSEA_System.ssp",
+            "APVSEA_FaultSource.fmu", "APVSEA_Plant_ME.fmu"}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    from fmus.build import build_all
+    return build_all(tmp_path_factory.mktemp("all"))
+
+
+def test_build_writes_every_artefact(built):
+    assert {p.name for p in built} == EXPECTED
+    assert all(p.stat().st_size > 0 for p in built)
+
+
+@pytest.mark.parametrize("name", sorted(n for n in EXPECTED if n.endswith(".fmu")))
+def test_fmpy_validate_is_clean(built, name):
+    (path,) = [p for p in built if p.name == name]
+    r = fmpy_cli("validate", str(path))
+    assert r.returncode == 0 and "No problems found" in r.stdout, r.stdout + r.stderr
