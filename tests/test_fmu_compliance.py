@@ -23,3 +23,11 @@ def test_fmpy_validate_is_clean(built, name):
     (path,) = [p for p in built if p.name == name]
     r = fmpy_cli("validate", str(path))
     assert r.returncode == 0 and "No problems found" in r.stdout, r.stdout + r.stderr
+
+
+def test_without_a_compiler_everything_but_the_compiled_plant_builds(tmp_path, monkeypatch):
+    from fmus.build import build_all
+    monkeypatch.setenv("CC", "no-such-compiler")
+    with pytest.warns(RuntimeWarning, match="APVSEA_Plant_ME.fmu not built: .*compiler"):
+        built = build_all(tmp_path)
+    assert {p.name for p in built} == EXPECTED - {"APVSEA_Plant_ME.fmu"}
