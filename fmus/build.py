@@ -29,6 +29,12 @@ def build_plant(dest: Path = FMU_DIR) -> Path:
     return _build(pkg / "apvsea_plant_slave.py", [pkg], Path(dest))
 
 
+def build_axis(dest: Path = FMU_DIR) -> Path:
+    """Write ``dest/APVSEA_Axis.fmu``, the single-axis model of the measured-data workflow."""
+    pkg = ROOT / "plant_model"
+    return _build(pkg / "axis_slave.py", [pkg], Path(dest))
+
+
 def build_supervisor(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/RFDI_Supervisor.fmu`` (FMI 2.0 co-simulation) and return its path."""
     return _build(ROOT / "rfdi_fmu" / "rfdi_supervisor_slave.py",
@@ -44,7 +50,7 @@ def build_all(dest: Path = FMU_DIR) -> list[Path]:
     from .build_me import BuildError, build_plant_me
     from .system import build_system_artifacts
     dest = Path(dest)
-    out = [build_plant(dest), build_supervisor(dest)]
+    out = [build_plant(dest), build_supervisor(dest), build_axis(dest)]
     out += build_system_artifacts(dest)
     try:
         out.append(build_plant_me(dest))

@@ -3,7 +3,7 @@ import pytest
 
 from tests.conftest import fmpy_cli
 
-EXPECTED = {"APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_System.fmu", "APVSEA_System.ssp",
+EXPECTED = {"APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Axis.fmu", "APVSEA_System.fmu", "APVSEA_System.ssp",
             "APVSEA_FaultSource.fmu", "APVSEA_Plant_ME.fmu"}
 
 
