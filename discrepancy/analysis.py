@@ -1,4 +1,5 @@
-"""What remains after a replay: noise floor, error by region of the state space, spectrum."""
+"""What remains after a replay: noise floor, error by region of the state space, spectrum
+(one channel at a time)."""
 from __future__ import annotations
 
 import numpy as np
@@ -13,7 +14,7 @@ LARGE_QUANTILE = 0.8
 
 
 def noise_floor(y: np.ndarray) -> float:
-    """Measurement noise std [m]: residual of a cubic Savitzky-Golay fit over 21 samples,
+    """Measurement noise std [unit of y]: residual of a cubic Savitzky-Golay fit over 21 samples,
     corrected for the fit's own share ``h_00`` of white noise (``sqrt(1 - h_00)``)."""
     n = min(21, len(y) - (1 - len(y) % 2))
     h00 = savgol_coeffs(n, 3)[n // 2]
@@ -23,7 +24,7 @@ def noise_floor(y: np.ndarray) -> float:
 
 def reversal_mask(v: np.ndarray, dt: float) -> np.ndarray:
     """Samples within :data:`REVERSAL_HALF_WIDTH_S` of a sign change of the velocity ``v``
-    [m/s]; speeds below 5 % of the rms speed count as neither sign."""
+    (any unit); speeds below 5 % of the rms speed count as neither sign."""
     vrms = float(np.sqrt(np.mean(v * v)))
     s = np.where(np.abs(v) > 0.05 * vrms, np.sign(v), 0.0)
     nz = np.flatnonzero(s)
@@ -38,20 +39,28 @@ def reversal_mask(v: np.ndarray, dt: float) -> np.ndarray:
     return mask
 
 
-def regions(rep: Replay, rec: Record) -> dict[str, dict[str, float]]:
-    """Where the residual concentrates: for each region its share of samples and
-    ``concentration`` = rms residual inside / rms overall (1 = no concentration)."""
+def large(signal: np.ndarray) -> np.ndarray:
+    """Samples where ``|signal - median|`` exceeds its :data:`LARGE_QUANTILE` quantile."""
+    d = np.abs(signal - np.median(signal))
+    return d > np.quantile(d, LARGE_QUANTILE)
+
+
+def axis_masks(rec: Record) -> dict[str, np.ndarray]:
+    """Regions of an axis record: velocity reversals, large |y|, large |v|."""
+    return {"velocity_reversals": reversal_mask(rec.v, rec.dt), "large_abs_y": large(rec.y),
+            "large_abs_v": np.abs(rec.v) > np.quantile(np.abs(rec.v), LARGE_QUANTILE)}
+
+
+def regions(rep: Replay, masks: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """Where the residual concentrates: for each region (a boolean mask over the record's
+    samples) its share of samples and ``concentration`` = rms residual inside / rms overall
+    (1 = no concentration)."""
     e = rep.residual.ravel()
     idx = rep.index.ravel()
-    v, y = rec.v[idx], rec.y[idx]
     total = float(np.sqrt(np.mean(e * e))) or 1e-300
-    masks = {
-        "velocity_reversals": reversal_mask(rec.v, rec.dt)[idx],
-        "large_abs_y": np.abs(y - np.median(y)) > np.quantile(np.abs(y - np.median(y)), LARGE_QUANTILE),
-        "large_abs_v": np.abs(v) > np.quantile(np.abs(v), LARGE_QUANTILE),
-    }
     out = {}
-    for name, mk in masks.items():
+    for name, full in masks.items():
+        mk = full[idx]
         share = float(np.mean(mk))
         rms = float(np.sqrt(np.mean(e[mk] ** 2))) if mk.any() else 0.0
         out[name] = {"share_of_samples": share, "concentration": rms / total}
@@ -59,15 +68,15 @@ def regions(rep: Replay, rec: Record) -> dict[str, dict[str, float]]:
 
 
 def spectrum(rep: Replay, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Welch power spectral density of the residual [m^2/Hz] against frequency [Hz],
+    """Welch power spectral density of the residual [unit^2/Hz] against frequency [Hz],
     segments of one window (so that window joints do not enter a segment)."""
     L = rep.residual.shape[1]
     f, p = welch(rep.residual, fs=1.0 / dt, nperseg=L, axis=1, detrend="linear")
     return f, p.mean(axis=0)
 
 
-def summary(rep: Replay, rec: Record) -> dict:
-    """RMSE [m], fit [%], regions and the residual's dominant frequency [Hz]."""
-    f, p = spectrum(rep, rec.dt)
-    return {"rmse": rep.rmse, "fit_pct": rep.fit_pct, "regions": regions(rep, rec),
+def summary(rep: Replay, dt: float, masks: dict[str, np.ndarray]) -> dict:
+    """RMSE [unit of the channel], fit [%], regions and the residual's dominant frequency [Hz]."""
+    f, p = spectrum(rep, dt)
+    return {"rmse": rep.rmse, "fit_pct": rep.fit_pct, "regions": regions(rep, masks),
             "spectrum_peak_hz": float(f[1:][np.argmax(p[1:])])}

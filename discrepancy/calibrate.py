@@ -1,8 +1,12 @@
-"""Least-squares fit of axis parameters through the windowed replay.
+"""Least-squares fit of model parameters through the windowed replay (any model).
 
-A :class:`Free` parameter is a nominal one (``effect is None``: ``m``, ``c``, ``k``) or an
-effect's.  Each is optimised as ``value / scale`` so that all unknowns are of order one; the
-bounds come from the declared physical ranges unless narrowed.  The covariance is
+A :class:`Free` parameter is a nominal one (``effect is None``: the axis's ``m``, ``c``, ``k``;
+the APVSEA's ``J_m``, ``k``, ...) or an effect's.  Each is optimised as ``value / scale`` so
+that all unknowns are of order one; the bounds come from the declared physical ranges (the
+model's :class:`Problem` knows them) unless narrowed.  The model itself enters only through
+a :class:`Problem`: how to set parameters, the declared ranges and the replay residuals of a
+batch of parameter sets (a batched problem gets its Jacobian from one batch of forward
+differences; otherwise scipy's own finite differences are used).  The covariance is
 ``s^2 (J^T J)^-1`` from the final Jacobian (white-residual form); callers inflate it by
 ``N / N_eff`` (:func:`effective_samples`) because the windowed residual is correlated in
 time, so that the reported uncertainties are not the optimistic white-noise ones.
@@ -10,12 +14,10 @@ time, so that the reported uncertainties are not the optimistic white-noise ones
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
-
-from plant_model.axis import BY_NAME, EFFECTS, Axis
-from discrepancy.replay import Record, replay
 
 
 @dataclass(frozen=True)
@@ -33,19 +35,33 @@ class Free:
     def label(self) -> str:
         return self.name if self.effect is None else f"{self.effect}.{self.name}"
 
-    def bounds(self) -> tuple[float, float]:
-        decl = BY_NAME[self.name] if self.effect is None else EFFECTS[self.effect].by_name[self.name]
-        lo = decl.low if self.low is None else max(decl.low, self.low)
-        hi = decl.high if self.high is None else min(decl.high, self.high)
-        return lo, hi
+    def narrowed(self, low: float, high: float) -> tuple[float, float]:
+        """The declared range ``[low, high]`` narrowed by this parameter's own bounds."""
+        return (low if self.low is None else max(low, self.low),
+                high if self.high is None else min(high, self.high))
+
+
+class Problem(Protocol):
+    """What :func:`fit` (and :mod:`discrepancy.effects`) need to know of a model."""
+
+    batched: bool
+
+    def bounds(self, free: Free) -> tuple[float, float]:
+        """Declared range of ``free``, narrowed by its own bounds."""
+
+    def with_values(self, model: Any, free: Sequence[Free], values) -> Any:
+        """``model`` with the ``free`` parameters set to ``values`` (their own units)."""
+
+    def residuals(self, models: Sequence[Any], rec: Any, length: int) -> list[np.ndarray]:
+        """Flat replay residual of ``rec`` for each of ``models`` (one batch)."""
 
 
 @dataclass(frozen=True)
 class Fit:
-    """Result: the fitted ``axis``, values and white-residual standard deviations by label,
-    ``rss`` [m^2] and ``n`` residual samples of the training record."""
+    """Result: the fitted ``model``, values and white-residual standard deviations by label,
+    ``rss`` (squared residual units) and ``n`` residual samples of the training record."""
 
-    axis: Axis
+    model: Any
     values: dict[str, float]
     sigma: dict[str, float]
     rss: float
@@ -56,21 +72,10 @@ class Fit:
         return float(np.sqrt(self.rss / self.n))
 
 
-def with_values(axis: Axis, free: list[Free], values: np.ndarray) -> Axis:
-    """``axis`` with the ``free`` parameters set to ``values`` (their own units)."""
-    params = dict(axis.params)
-    effects = {k: dict(v) for k, v in axis.effects.items()}
-    for f, val in zip(free, values):
-        if f.effect is None:
-            params[f.name] = float(val)
-        else:
-            effects.setdefault(f.effect, {})[f.name] = float(val)
-    return Axis.from_dict(params, effects)
-
-
 def effective_samples(residual: np.ndarray) -> float:
     """``N / (1 + 2 sum rho_k)`` for the ``(W, L)`` windowed residual, summing the
-    within-window autocorrelation ``rho_k`` up to its first drop below 0.05."""
+    within-window autocorrelation ``rho_k`` up to its first drop below 0.05.  (A
+    multi-channel replay stacks its channels' windows along the first axis.)"""
     W, L = residual.shape
     e = residual - residual.mean()
     var = float(np.mean(e * e))
@@ -85,23 +90,39 @@ def effective_samples(residual: np.ndarray) -> float:
     return float(np.clip(residual.size / tau, W, residual.size))
 
 
-def fit(axis: Axis, free: list[Free], x0: list[float], rec: Record, length: int,
-        max_nfev: int = 40) -> Fit:
-    """Minimise the windowed replay residual of ``rec`` over the ``free`` parameters.
+def fit(problem: Problem, model: Any, free: list[Free], x0: list[float], rec: Any, length: int,
+        max_nfev: int = 40, tol: float = 1e-6) -> Fit:
+    """Minimise the windowed replay residual of ``rec`` over the ``free`` parameters of
+    ``model`` (a model of ``problem``).
 
-    ``x0`` are starting values (clipped into the bounds).  Raises ``ValueError`` if the
-    record is shorter than one window.
+    ``x0`` are starting values (clipped into the bounds); ``tol`` the relative tolerance on
+    the cost and the parameters.  Raises ``ValueError`` if the record is shorter than one
+    window.
     """
     scale = np.array([f.scale for f in free])
-    lo = np.array([f.bounds()[0] for f in free]) / scale
-    hi = np.array([f.bounds()[1] for f in free]) / scale
+    lo = np.array([problem.bounds(f)[0] for f in free]) / scale
+    hi = np.array([problem.bounds(f)[1] for f in free]) / scale
     z0 = np.clip(np.asarray(x0, dtype=float) / scale, lo, hi)
+    last: dict = {}
 
     def fun(z):
-        return replay(with_values(axis, free, z * scale), rec, length).residual.ravel()
+        r = problem.residuals([problem.with_values(model, free, z * scale)], rec, length)[0]
+        last.update(z=z.copy(), r=r)
+        return r
 
-    res = least_squares(fun, z0, bounds=(lo, hi), method="trf", diff_step=1e-4,
-                        x_scale=1.0, max_nfev=max_nfev, ftol=1e-6, xtol=1e-6, gtol=1e-8)
+    def jac(z):
+        # forward differences as scipy's '2-point' (step 1e-4 max(1, |z|), away from a bound)
+        h = 1e-4 * np.maximum(1.0, np.abs(z))
+        h = np.where(z + h > hi, -h, h)
+        zs = [z + h[i] * np.eye(len(z))[i] for i in range(len(z))]
+        fresh = "z" not in last or not np.array_equal(last["z"], z)
+        rs = problem.residuals(([problem.with_values(model, free, z * scale)] if fresh else [])
+                               + [problem.with_values(model, free, zi * scale) for zi in zs], rec, length)
+        r0 = rs.pop(0) if fresh else last["r"]
+        return np.stack([(ri - r0) / hi_ for ri, hi_ in zip(rs, h)], axis=1)
+
+    res = least_squares(fun, z0, jac=jac if problem.batched else "2-point", bounds=(lo, hi), method="trf",
+                        diff_step=1e-4, x_scale=1.0, max_nfev=max_nfev, ftol=tol, xtol=tol, gtol=1e-8)
     x = res.x * scale
     r = res.fun
     n, p = r.size, len(free)
@@ -109,6 +130,6 @@ def fit(axis: Axis, free: list[Free], x0: list[float], rec: Record, length: int,
     J = res.jac / scale[None, :]          # d residual / d value
     cov = np.linalg.pinv(J.T @ J) * rss / max(n - p, 1)
     sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    fitted = with_values(axis, free, x)
+    fitted = problem.with_values(model, free, x)
     return Fit(fitted, {f.label: float(v) for f, v in zip(free, x)},
                {f.label: float(s) for f, s in zip(free, sig)}, rss, n)

@@ -11,6 +11,7 @@ import argparse
 import sys
 
 from plant_model.axis import Axis, AxisParameterError, load_axis
+from plant_model.parameters import ParameterError
 from discrepancy import DataError
 from discrepancy.data import parse_map, read_log
 from discrepancy.replay import WINDOW_S
@@ -28,12 +29,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="rename a file column to an expected name (repeatable)")
     p.add_argument("--window", type=float, default=WINDOW_S, metavar="SECONDS",
                    help=f"replay window [s] (default {WINDOW_S})")
+    p.add_argument("--no-fmu", action="store_true",
+                   help="apvsea: skip re-simulating the extended model through the plant FMU")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
 
 
 def run(args: argparse.Namespace) -> int:
     """Diagnose as ``args`` says; 0 on success, 2 on unusable input (message on stderr)."""
-    from discrepancy.diagnose import diagnose_axis
+    from discrepancy.diagnose import diagnose_apvsea, diagnose_axis
     from discrepancy.report import write
     try:
         if args.window <= 0:
@@ -42,21 +45,26 @@ def run(args: argparse.Namespace) -> int:
         log = read_log(args.data, args.model, rename)
         validation = read_log(args.validation, args.model, rename) if args.validation else None
         if args.model == "apvsea":
-            raise DataError("--model apvsea: the APVSEA plant model is not yet available for diagnosis; "
-                            "the log is valid. Use --model axis for a single-axis log (time,u,y)")
-        nominal = load_axis(args.params) if args.params else Axis.from_dict()
-        diag = diagnose_axis(log, nominal, validation, args.window)
+            from discrepancy.apvsea import Model, load_rig
+            nominal, rig = load_rig(args.params) if args.params else (Model.from_dict(), {})
+            diag = diagnose_apvsea(log, nominal, validation, args.window, rig=rig, confirm=not args.no_fmu)
+        else:
+            nominal = load_axis(args.params) if args.params else Axis.from_dict()
+            diag = diagnose_axis(log, nominal, validation, args.window)
         paths = write(diag, args.out)
-    except (DataError, AxisParameterError) as exc:
+    except (DataError, AxisParameterError, ParameterError) as exc:
         print(f"diagnose: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"diagnose: error: cannot write to {args.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     r = diag.report
-    causes = ", ".join(c["effect"] for c in r["causes"]) or "-"
-    print(f"verdict: {r['verdict']}; causes: {causes}; RMSE {r['gain']['rmse_baseline']:.4g} m -> "
-          f"{r['gain']['rmse_extended']:.4g} m ({r['gain']['rmse_reduction_pct']:.1f} %) on {r['gain']['on']}")
+    causes = ", ".join(f"{c['effect']} ({c['location']})" for c in r["causes"]) or "-"
+    unit = "m" if r["model"] == "axis" else "x noise"
+    print(f"verdict: {r['verdict']}; causes: {causes}; RMSE {r['gain']['rmse_baseline']:.4g} {unit} -> "
+          f"{r['gain']['rmse_extended']:.4g} {unit} ({r['gain']['rmse_reduction_pct']:.1f} %) on {r['gain']['on']}")
+    if "fmu" in r:
+        print(f"extended model through the plant FMU: {'confirmed' if r['fmu']['confirmed'] else 'NOT confirmed'}")
     print(f"report: {paths['report.md']}")
     return 0
 

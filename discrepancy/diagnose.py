@@ -1,10 +1,16 @@
-"""Diagnosis of a measured axis log: calibrate, analyse the residual, name the cause, measure the gain.
+"""Diagnosis of a measured log: calibrate, analyse the residual, name the cause, measure the gain.
 
-1. Calibrate the nominal parameters (``m``, ``c``, and ``k`` unless it is nominally 0, i.e. a
-   free axis) by least squares through the windowed replay on the training data; ``gain`` is
-   held (only ``m/gain``, ``c/gain``, ``k/gain`` are identifiable from ``u`` to ``y``).
+The steps are the same for both models (:func:`diagnose_axis`, :func:`diagnose_apvsea`,
+sharing :func:`run_steps`); what differs is the model's :class:`~discrepancy.calibrate.Problem`
+(:mod:`discrepancy.models`), the nominal parameters calibrated, and the report's channels.
+
+1. Calibrate the nominal parameters by least squares through the windowed replay on the
+   training data.  Axis: ``m``, ``c``, and ``k`` unless it is nominally 0 (a free axis);
+   ``gain`` is held (only ``m/gain``, ``c/gain``, ``k/gain`` are identifiable from ``u`` to
+   ``y``).  APVSEA: see :data:`APVSEA_CALIBRATED`.
 2. Compare the calibrated model's residual with the measurement noise floor: within
-   :data:`ADEQUATE_RATIO` of it, the model is adequate (verdict ``none``).
+   :data:`ADEQUATE_RATIO` of it, the model is adequate (verdict ``none``).  (APVSEA: the
+   residual of each channel is divided by its noise floor, so the floor is 1.)
 3. Otherwise rank and select library effects (:mod:`discrepancy.effects`).  Verdict
    ``explained`` when the selected effects remove at least :data:`MIN_EXCESS_EXPLAINED` of
    the residual variance above the noise on the training data *and* lower the RMSE on the
@@ -15,17 +21,19 @@
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
 from plant_model.axis import Axis
 from discrepancy import DataError
-from discrepancy.analysis import noise_floor, summary
-from discrepancy.calibrate import Fit, Free, effective_samples, fit
+from discrepancy.analysis import axis_masks, noise_floor, summary
+from discrepancy.calibrate import Fit, Free, Problem, effective_samples, fit
 from discrepancy.data import Log
-from discrepancy.effects import RULES, select
-from discrepancy.replay import WINDOW_S, Record, Replay, replay, window_length
+from discrepancy.effects import RULES, Evidence, select
+from discrepancy.models import AXIS
+from discrepancy.replay import WINDOW_S, Record, window_length
 
 ADEQUATE_RATIO = 1.5
 MIN_EXCESS_EXPLAINED = 0.9
@@ -36,13 +44,98 @@ HELDOUT_FRACTION = 0.3
 class Diagnosis:
     """Everything the report needs: records, fits, replays and the JSON-ready ``report``."""
 
-    train: Record
-    held: Record
-    nominal: Axis
+    train: Any
+    held: Any
+    nominal: Any
     baseline: Fit
     extended: Fit
-    replays: dict[str, Replay]
+    replays: dict[str, Any]
     report: dict
+    extra: dict = field(default_factory=dict)
+
+
+@dataclass
+class Steps:
+    """What :func:`run_steps` finds (see the module doc)."""
+
+    baseline: Fit
+    extended: Fit
+    ranking: list[Evidence]
+    chosen: list[Evidence]
+    verdict: str
+    n_eff: float
+    ratio: float
+    explained_excess: float
+    replays: dict[str, Any]
+
+
+def split(log: Log, validation: Log | None, make: Callable[[Log, str], Any], length: int,
+          window_s: float) -> tuple[Any, Any, str]:
+    """Training and held-out records (``make(log, label)``) and where the gain is measured."""
+    if validation is not None:
+        if abs(validation.dt - log.dt) > 1e-3 * log.dt:
+            raise DataError(f"{validation.path}: sampling step {validation.dt:g} s differs from "
+                            f"{log.path}'s {log.dt:g} s")
+        train, held = make(log, log.path), make(validation, validation.path)
+        gain_on = f"validation log {validation.path}"
+    else:
+        cut = int(round(len(log) * (1.0 - HELDOUT_FRACTION)))
+        train, held = make(log.segment(0, cut, log.path), log.path), make(log.segment(cut, len(log), log.path), log.path)
+        gain_on = f"final {100 * HELDOUT_FRACTION:.0f} % of {log.path} (t >= {log['time'][cut]:g} s)"
+    for rec in (train, held):
+        if len(rec) < 4 * length:
+            raise DataError(f"{rec.label}: {len(rec)} samples for this part, fewer than 4 windows of "
+                            f"{length} samples ({window_s:g} s); record a longer log")
+    return train, held, gain_on
+
+
+def run_steps(problem: Problem, nominal: Any, free: list[Free], train: Any, held: Any, length: int,
+              noise: float) -> Steps:
+    """Steps 1-4 of the module doc; ``noise`` is the noise std in the residual's unit."""
+    baseline = fit(problem, nominal, free, [nominal.params[f.name] for f in free], train, length)
+    base_rep = problem.replay(baseline.model, train, length)
+    n_eff = effective_samples(base_rep.residual)
+    ratio = baseline.rmse / max(noise, 1e-300)
+    adequate = ratio <= ADEQUATE_RATIO
+
+    extended, _, ranking, chosen = select(problem, baseline, free, train, length, n_eff, noise, ADEQUATE_RATIO,
+                                          anchors=(nominal,))
+    if adequate:
+        extended, chosen = baseline, []
+    noise_rss = baseline.n * noise ** 2
+    excess = max(baseline.rss - noise_rss, 1e-300)
+    explained_excess = float((baseline.rss - extended.rss) / excess)
+    reps = {"baseline_train": base_rep, "extended_train": problem.replay(extended.model, train, length),
+            "baseline_held": problem.replay(baseline.model, held, length),
+            "extended_held": problem.replay(extended.model, held, length)}
+    rmse_base, rmse_ext = reps["baseline_held"].rmse, reps["extended_held"].rmse
+    gain_pct = 100.0 * (1.0 - rmse_ext / rmse_base) if rmse_base > 0 else 0.0
+    if adequate:
+        verdict = "none"
+    elif chosen and explained_excess >= MIN_EXCESS_EXPLAINED and gain_pct > 0.0:
+        verdict = "explained"
+    else:
+        verdict = "unknown"
+    return Steps(baseline, extended, ranking, chosen, verdict, n_eff, ratio, explained_excess, reps)
+
+
+def common_report(model: str, s: Steps, train: Any, held: Any, length: int, gain_on: str) -> dict:
+    """The keys both models' reports share (``baseline``/``extended`` get their summaries later)."""
+    rmse_base, rmse_ext = s.replays["baseline_held"].rmse, s.replays["extended_held"].rmse
+    return {
+        "model": model,
+        "verdict": s.verdict,
+        "data": {"train": train.label, "train_samples": len(train), "held_out_samples": len(held),
+                 "dt_s": train.dt, "window_s": length * train.dt, "windows_train": len(train) // length},
+        "n_eff": s.n_eff,
+        "candidates": [e.to_json() for e in s.ranking],
+        "causes": [e.to_json() for e in s.chosen] if s.verdict == "explained" else [],
+        "partial_causes": [e.to_json() for e in s.chosen] if s.verdict == "unknown" else [],
+        "selected": [e.effect for e in s.chosen],
+        "gain": {"on": gain_on, "rmse_baseline": rmse_base, "rmse_extended": rmse_ext,
+                 "rmse_reduction_pct": 100.0 * (1.0 - rmse_ext / rmse_base) if rmse_base > 0 else 0.0},
+        "rules": {"adequate_ratio": ADEQUATE_RATIO, "min_excess_explained": MIN_EXCESS_EXPLAINED, **RULES},
+    }
 
 
 def _record(log: Log, label: str) -> Record:
@@ -53,77 +146,118 @@ def diagnose_axis(log: Log, nominal: Axis, validation: Log | None = None,
                   window_s: float = WINDOW_S) -> Diagnosis:
     """Run steps 1-4 (module doc) on ``log`` with the rig's ``nominal`` axis."""
     L = window_length(log.dt, window_s)
-    if validation is not None:
-        if abs(validation.dt - log.dt) > 1e-3 * log.dt:
-            raise DataError(f"{validation.path}: sampling step {validation.dt:g} s differs from "
-                            f"{log.path}'s {log.dt:g} s")
-        train, held = _record(log, log.path), _record(validation, validation.path)
-        gain_on = f"validation log {validation.path}"
-    else:
-        cut = int(round(len(log) * (1.0 - HELDOUT_FRACTION)))
-        train, held = _record(log.segment(0, cut, log.path), log.path), \
-            _record(log.segment(cut, len(log), log.path), log.path)
-        gain_on = f"final {100 * HELDOUT_FRACTION:.0f} % of {log.path} (t >= {log['time'][cut]:g} s)"
-    for rec in (train, held):
-        if len(rec) < 4 * L:
-            raise DataError(f"{rec.label}: {len(rec)} samples for this part, fewer than 4 windows of "
-                            f"{L} samples ({window_s:g} s); record a longer log")
-
+    train, held, gain_on = split(log, validation, _record, L, window_s)
     p0 = nominal.params
     free = [Free(None, "m", p0["m"]), Free(None, "c", p0["c"] if p0["c"] > 0 else p0["m"] / window_s)]
     if p0["k"] > 0:
         free.append(Free(None, "k", p0["k"]))
-    baseline = fit(nominal, free, [p0[f.name] for f in free], train, L)
-    base_rep = replay(baseline.axis, train, L)
-    n_eff = effective_samples(base_rep.residual)
     noise = noise_floor(train.y)
-    ratio = baseline.rmse / max(noise, 1e-300)
-    adequate = ratio <= ADEQUATE_RATIO
-
-    extended, _, ranking, chosen = select(baseline, free, train, L, n_eff, noise, ADEQUATE_RATIO)
-    if adequate:
-        extended, chosen = baseline, []
-    noise_rss = baseline.n * noise ** 2
-    excess = max(baseline.rss - noise_rss, 1e-300)
-    explained_excess = float((baseline.rss - extended.rss) / excess)
-
-    reps = {"baseline_train": base_rep, "extended_train": replay(extended.axis, train, L),
-            "baseline_held": replay(baseline.axis, held, L), "extended_held": replay(extended.axis, held, L)}
-    rmse_base, rmse_ext = reps["baseline_held"].rmse, reps["extended_held"].rmse
-    gain_pct = 100.0 * (1.0 - rmse_ext / rmse_base) if rmse_base > 0 else 0.0
-    if adequate:
-        verdict = "none"
-    elif chosen and explained_excess >= MIN_EXCESS_EXPLAINED and gain_pct > 0.0:
-        verdict = "explained"
-    else:
-        verdict = "unknown"
-
-    infl = np.sqrt(baseline.n / n_eff)
-    report = {
-        "model": "axis",
-        "verdict": verdict,
-        "data": {"train": train.label, "train_samples": len(train), "held_out_samples": len(held),
-                 "dt_s": train.dt, "window_s": L * train.dt, "windows_train": len(train) // L},
+    s = run_steps(AXIS, nominal, free, train, held, L, noise)
+    infl = np.sqrt(s.baseline.n / s.n_eff)
+    rep = s.replays
+    report = common_report("axis", s, train, held, L, gain_on)
+    report.update({
         "noise_rms": noise,
-        "n_eff": n_eff,
         "nominal": {"params": dict(nominal.params),
-                    "rmse_train": replay(nominal, train, L).rmse, "rmse": replay(nominal, held, L).rmse},
-        "baseline": {"params": dict(baseline.axis.params),
-                     "sigma": {k: v * infl for k, v in baseline.sigma.items()},
-                     "rmse_train": baseline.rmse, "ratio_to_noise": ratio,
-                     **summary(reps["baseline_held"], held),
-                     "train": summary(base_rep, train)},
-        "candidates": [e.to_json() for e in ranking],
-        "causes": [e.to_json() for e in chosen] if verdict == "explained" else [],
-        "partial_causes": [e.to_json() for e in chosen] if verdict == "unknown" else [],
-        "selected": [e.effect for e in chosen],
-        "extended": {"params": dict(extended.axis.params), "effects": extended.axis.effects,
-                     "rmse_train": extended.rmse, "excess_variance_explained": explained_excess,
-                     **summary(reps["extended_held"], held)},
-        "gain": {"on": gain_on, "rmse_baseline": rmse_base, "rmse_extended": rmse_ext,
-                 "rmse_reduction_pct": gain_pct},
-        "rules": {"adequate_ratio": ADEQUATE_RATIO, "min_excess_explained": MIN_EXCESS_EXPLAINED,
-                  **RULES},
-    }
-    return Diagnosis(train, held, nominal, baseline, extended, reps, report)
+                    "rmse_train": AXIS.replay(nominal, train, L).rmse, "rmse": AXIS.replay(nominal, held, L).rmse},
+        "baseline": {"params": dict(s.baseline.model.params),
+                     "sigma": {k: v * infl for k, v in s.baseline.sigma.items()},
+                     "rmse_train": s.baseline.rmse, "ratio_to_noise": s.ratio,
+                     **summary(rep["baseline_held"], held.dt, axis_masks(held)),
+                     "train": summary(rep["baseline_train"], train.dt, axis_masks(train))},
+        "extended": {"params": dict(s.extended.model.params), "effects": s.extended.model.effects,
+                     "rmse_train": s.extended.rmse, "excess_variance_explained": s.explained_excess,
+                     **summary(rep["extended_held"], held.dt, axis_masks(held))},
+    })
+    return Diagnosis(train, held, nominal, s.baseline, s.extended, rep, report)
 
+
+#: APVSEA parameters calibrated by default, with their bounds relative to the rig's value.
+#: ``W`` and ``l_c`` enter the model only as the gravity torque ``W l_c``: ``W`` is fitted with
+#: ``l_c`` held (the product is what the data determine).  The transmissions ``beta`` (screw
+#: lead) and ``alpha`` (pulley radius) are held: geometry known to about 0.1 % (the
+#: supervisor's own ``delta_beta``, ``delta_alpha``), and with ``x`` measured in metres they
+#: would only trade against the sensor scales.  With the torque known in N m and all three
+#: readings, the remaining seven are identifiable one by one (the motor balance gives
+#: ``J_m``, ``b_m`` and ``beta (k x + b x')``, the link balance ``I_o``, ``b_o``, ``W l_c``).
+APVSEA_CALIBRATED = ("J_m", "b_m", "k", "b", "I_o", "b_o", "W")
+APVSEA_BOUNDS = (0.1, 10.0)
+
+
+def apvsea_record(params: dict) -> Callable[[Log, str], Any]:
+    from discrepancy.apvsea import Record as ApvseaRecord
+    return lambda log, label: ApvseaRecord.from_columns(label, log.columns, log.dt, params)
+
+
+def apvsea_masks(rec: Any) -> dict[str, np.ndarray]:
+    """Regions of an APVSEA record: link-velocity reversals, large spring deflection
+    ``|x|``, large link angle ``|theta_o|``, large link speed ``|omega_o|``."""
+    from discrepancy.analysis import LARGE_QUANTILE, large, reversal_mask
+    return {"velocity_reversals": reversal_mask(rec.w_o, rec.dt), "large_deflection": large(rec.y["x"]),
+            "large_angle": large(rec.y["theta_o"]),
+            "large_speed": np.abs(rec.w_o) > np.quantile(np.abs(rec.w_o), LARGE_QUANTILE)}
+
+
+def channel_summaries(rep: Any, rec: Any) -> dict:
+    """Per channel (its SI unit) RMSE, fit %, regions, spectral peak."""
+    masks = apvsea_masks(rec)
+    return {c: summary(r, rec.dt, masks) for c, r in rep.channels.items()}
+
+
+def diagnose_apvsea(log: Log, nominal: Any, validation: Log | None = None, window_s: float = WINDOW_S,
+                    rig: dict | None = None, confirm: bool = True) -> Diagnosis:
+    """Steps 1-4 (module doc) on an APVSEA ``log`` with the rig's ``nominal``
+    :class:`discrepancy.apvsea.Model`; ``rig`` the rig file's raw entries (kept in the
+    extended parameter file).  With ``confirm``, the extended model is re-simulated through
+    the plant FMU with our master (:mod:`discrepancy.confirm`).  The supervisor's residual
+    band on the held-out data is measured by :mod:`discrepancy.band`."""
+    from discrepancy.band import residual_band
+    from discrepancy.models import APVSEA
+    L = window_length(log.dt, window_s)
+    train, held, gain_on = split(log, validation, apvsea_record(nominal.params), L, window_s)
+    lo, hi = APVSEA_BOUNDS
+    free = []
+    for name in APVSEA_CALIBRATED:
+        v = nominal.params[name]
+        if v > 0.0:
+            free.append(Free(None, name, v, low=lo * v, high=hi * v))
+    s = run_steps(APVSEA, nominal, free, train, held, L, 1.0)
+    infl = np.sqrt(s.baseline.n / s.n_eff)
+    rep = s.replays
+    nominal_held = APVSEA.replay(nominal, held, L)
+    report = common_report("apvsea", s, train, held, L, gain_on)
+    per = {name: channel_summaries(rep[name], held if name.endswith("held") else train) for name in rep}
+    nom = channel_summaries(nominal_held, held)
+
+    def rmse(ch):
+        return {c: v["rmse"] for c, v in ch.items()}
+
+    report["gain"].update({
+        "unit": "noise-weighted RMSE over theta_m, theta_o, x (1 = noise floor)",
+        "channels": {c: {"rmse_baseline": per["baseline_held"][c]["rmse"], "rmse_extended": per["extended_held"][c]["rmse"],
+                         "rmse_reduction_pct": 100.0 * (1.0 - per["extended_held"][c]["rmse"]
+                                                        / max(per["baseline_held"][c]["rmse"], 1e-300))}
+                     for c in per["baseline_held"]}})
+    report.update({
+        "noise_rms": dict(train.noise),
+        "units": {"theta_m": "rad", "theta_o": "rad", "x": "m"},
+        "nominal": {"params": {n: nominal.params[n] for n in APVSEA_CALIBRATED},
+                    "rmse": rmse(nom), "rmse_weighted": nominal_held.rmse},
+        "baseline": {"params": {f.name: s.baseline.model.params[f.name] for f in free},
+                     "calibrated": [f.name for f in free],
+                     "sigma": {k: v * infl for k, v in s.baseline.sigma.items()},
+                     "rmse": rmse(per["baseline_held"]), "rmse_weighted": rep["baseline_held"].rmse,
+                     "rmse_train_weighted": s.baseline.rmse, "ratio_to_noise": s.ratio,
+                     "channels": per["baseline_held"], "train": {"channels": per["baseline_train"]}},
+        "extended": {"params": {f.name: s.extended.model.params[f.name] for f in free},
+                     "effects": s.extended.model.effects,
+                     "rmse": rmse(per["extended_held"]), "rmse_weighted": rep["extended_held"].rmse,
+                     "rmse_train_weighted": s.extended.rmse, "excess_variance_explained": s.explained_excess,
+                     "channels": per["extended_held"]},
+    })
+    extra = {"rig": dict(rig or {}), "params_file": s.extended.model.to_file(rig)}
+    report["band"] = residual_band(held, nominal, s.baseline.model, s.extended.model)
+    if confirm:
+        from discrepancy.confirm import confirm_fmu
+        report["fmu"] = confirm_fmu(s.extended.model, held, extra["params_file"])
+    return Diagnosis(train, held, nominal, s.baseline, s.extended, rep, report, extra)

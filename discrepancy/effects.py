@@ -1,6 +1,8 @@
 """Candidate effects: how each is fitted, and the evidence that it explains the residual.
 
-Every effect of :data:`plant_model.axis.EFFECTS` is a candidate.  A candidate is fitted
+Every effect of a model's library is a candidate (the model's problem lists them:
+:mod:`discrepancy.models`, the axis's from :data:`plant_model.axis.EFFECTS`, the APVSEA's
+from :data:`plant_model.effects.EFFECTS`).  A candidate is fitted
 jointly with the nominal parameters (and any effect already accepted), from the best of a
 few starting values where its residual is not convex in the parameter (delay, play, limit).
 The evidence against the current model:
@@ -18,12 +20,11 @@ and, for the saturation, a limit that is actually reached.  Nothing is accepted 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
-from plant_model.axis import EFFECTS, Axis
-from discrepancy.calibrate import Fit, Free, fit
-from discrepancy.replay import Record, replay
+from discrepancy.calibrate import Fit, Free, Problem, fit
 
 RULES = {
     "max_delta_bic": -10.0,          # "very strong" evidence on the Kass-Raftery scale
@@ -36,16 +37,27 @@ RULES = {
 
 @dataclass(frozen=True)
 class Candidate:
-    """An effect with its fitted parameters, fixed parameters and starting points;
-    ``per_window`` counts the extra unknowns it brings to every replay window (the
-    backlash's unmeasured position in the play), penalised like parameters."""
+    """An effect at a ``location`` with its fitted parameters, fixed parameters and starting
+    points; ``per_window`` counts the extra unknowns it brings to every replay window (the
+    backlash's unmeasured position in the play), penalised like parameters;
+    ``active_fraction(params)``, if given, is the share of samples in which the fitted effect
+    acts (the saturation's limit reached), checked against ``min_saturated_fraction``;
+    ``from_anchor``: fit it from the anchors (see :func:`try_candidate`), not from the
+    calibrated model."""
 
     effect: str
+    location: str
     free: tuple[Free, ...]
     fixed: dict[str, float]
     starts: tuple[dict[str, float], ...]
     null_zero: tuple[str, ...]
     per_window: int = 0
+    active_fraction: Callable[[dict], float] | None = None
+    from_anchor: bool = False
+
+    @property
+    def key(self) -> tuple[str, str]:
+        return self.effect, self.location
 
 
 @dataclass
@@ -71,54 +83,33 @@ class Evidence:
                              "accepted": self.accepted, "reasons": self.reasons}}
 
 
-def candidates(rec: Record, axis: Axis) -> list[Candidate]:
-    """The library's candidates, scaled to the record: force scale ``std(gain u)`` [N],
-    position scale ``max|y|`` [m], travel ``ptp(y)`` [m], speed ``rms(v)`` [m/s]."""
-    fs = max(float(np.std(axis.params["gain"] * rec.u)), 1e-12)
-    ymax = max(float(np.max(np.abs(rec.y))), 1e-12)
-    travel = max(float(np.ptp(rec.y)), 1e-12)
-    vrms = max(float(np.sqrt(np.mean(rec.v ** 2))), 1e-12)
-    umax = max(float(np.max(np.abs(rec.u))), 1e-12)
-    dt = rec.dt
-    return [
-        Candidate("coulomb_friction", (Free("coulomb_friction", "Fc", fs),),
-                  # v_s: 1 % of the record's rms speed, sharp against the motion, smooth
-                  # enough for the implicit integrator at the sample step
-                  {"dFc": 0.0, "v_s": 0.01 * vrms}, ({"Fc": 0.05 * fs},), ("Fc",)),
-        Candidate("offset", (Free("offset", "F0", fs),), {}, ({"F0": 0.0},), ("F0",)),
-        Candidate("cubic_stiffness", (Free("cubic_stiffness", "k3", fs / ymax ** 3),), {},
-                  ({"k3": 0.0},), ("k3",)),
-        Candidate("backlash", (Free("backlash", "width", 1e-3 * travel, high=0.05 * travel),), {},
-                  tuple({"width": f * travel} for f in (0.0, *np.geomspace(1e-4, 2e-2, 10))), ("width",),
-                  per_window=1),
-        Candidate("sensor_delay", (Free("sensor_delay", "tau", dt, high=50 * dt),), {},
-                  tuple({"tau": f * dt} for f in (0.0, 0.5, 1, 2, 4, 8, 16)), ("tau",)),
-        Candidate("torque_saturation", (Free("torque_saturation", "u_max", umax, high=umax),), {},
-                  tuple({"u_max": float(np.quantile(np.abs(rec.u), q))}
-                        for q in (0.5, 0.7, 0.8, 0.9, 0.95, 0.99)), ()),
-    ]
-
-
-def try_candidate(cand: Candidate, current: Fit, current_free: list[Free], rec: Record,
-                  length: int, n_eff: float, baseline_excess: float) -> tuple[Fit, Evidence]:
+def try_candidate(problem: Problem, cand: Candidate, current: Fit, current_free: list[Free], rec: Any,
+                  length: int, n_eff: float, baseline_excess: float, anchors: tuple = ()) -> tuple[Fit, Evidence]:
     """Fit ``cand`` on top of ``current`` (all of ``current_free`` refitted too);
-    ``baseline_excess`` [m^2] is the calibrated nominal model's RSS above the noise."""
-    base = current.axis.with_effects({cand.effect: cand.fixed})
-    best_start, best_rss = cand.starts[0], np.inf
-    for start in cand.starts:
-        r = replay(base.with_effects({cand.effect: {**cand.fixed, **start}}), rec, length).residual
-        rss = float(np.sum(r * r))
-        if rss < best_rss:
-            best_start, best_rss = start, rss
+    ``baseline_excess`` (squared residual units) is the calibrated nominal model's RSS above
+    the noise.  The fit starts from the best of the candidate's starts on ``current``, or, for
+    a candidate marked ``from_anchor`` when ``anchors`` are given, on them instead (models
+    whose ``current_free`` values are the origin, e.g. the rig's nominal model: a calibration
+    without the effect may have moved its parameters far to mimic it, away from the effect's
+    basin, so the candidate is calibrated from where the nominal calibration started)."""
+    anchors = anchors if cand.from_anchor else ()
+    origins = ([(a, [a.params[f.name] for f in current_free]) for a in anchors]
+               or [(current.model, [current.values[f.label] for f in current_free])])
+    trials = [(problem.switch_on(model, cand, cand.fixed), values, start)
+              for model, values in origins for start in cand.starts]
+    models = [problem.switch_on(problem.with_values(base, current_free, values), cand, {**cand.fixed, **start})
+              for base, values, start in trials]
+    rss = [float(r @ r) for r in problem.residuals(models, rec, length)]
+    base, values, best_start = trials[int(np.argmin(rss))]
     free = list(current_free) + list(cand.free)
-    x0 = [current.values[f.label] for f in current_free] + [best_start[f.name] for f in cand.free]
-    res = fit(base, free, x0, rec, length)
+    res = fit(problem, base, free, list(values) + [best_start[f.name] for f in cand.free], rec, length,
+              tol=getattr(problem, "candidate_tol", 1e-6), max_nfev=getattr(problem, "candidate_nfev", 40))
     infl = np.sqrt(res.n / n_eff)
     params = {f.name: res.values[f.label] for f in cand.free}
     sigma = {f.name: res.sigma[f.label] * infl for f in cand.free}
     ratio = max(res.rss, 1e-300) / max(current.rss, 1e-300)
     dp = len(cand.free) + cand.per_window * (len(rec) // length)
-    ev = Evidence(cand.effect, EFFECTS[cand.effect].location, {**cand.fixed, **params}, sigma, res.rmse,
+    ev = Evidence(cand.effect, cand.location, {**cand.fixed, **params}, sigma, res.rmse,
                   1.0 - ratio, n_eff * np.log(ratio) + 2 * dp, n_eff * np.log(ratio) + dp * np.log(n_eff),
                   False)
     if ev.delta_bic > RULES["max_delta_bic"]:
@@ -126,35 +117,40 @@ def try_candidate(cand: Candidate, current: Fit, current_free: list[Free], rec: 
     if ev.variance_explained < RULES["min_variance_explained"]:
         ev.reasons.append(f"explains {100 * ev.variance_explained:.1f} % < "
                           f"{100 * RULES['min_variance_explained']:.0f} % of the residual variance")
-    share = (current.rss - res.rss) / max(baseline_excess, 1e-300)
-    if share < RULES["min_share_of_baseline"]:
-        ev.reasons.append(f"removes only {100 * share:.2f} % of the nominal model's excess residual")
+    if baseline_excess > 0.0:
+        share = (current.rss - res.rss) / baseline_excess
+        if share < RULES["min_share_of_baseline"]:
+            ev.reasons.append(f"removes only {100 * share:.2f} % of the nominal model's excess residual")
+    else:
+        ev.reasons.append("the calibrated nominal model has no residual above the noise")
     for name in cand.null_zero:
         z = abs(params[name]) / max(sigma[name], 1e-300)
         if z < RULES["min_z"]:
             ev.reasons.append(f"{name} = {params[name]:.3g} +- {sigma[name]:.2g} is not distinguishable from 0")
-    if cand.effect == "torque_saturation":
-        frac = float(np.mean(np.abs(rec.u) > params["u_max"]))
+    if cand.active_fraction is not None:
+        frac = cand.active_fraction(params)
         if frac < RULES["min_saturated_fraction"]:
             ev.reasons.append(f"the limit is reached by only {100 * frac:.2f} % of the samples")
     ev.accepted = not ev.reasons
     return res, ev
 
 
-def select(baseline: Fit, baseline_free: list[Free], rec: Record, length: int, n_eff: float,
-           noise: float, adequate_ratio: float,
-           max_effects: int = 3) -> tuple[Fit, list[Free], list[Evidence], list[Evidence]]:
+def select(problem: Problem, baseline: Fit, baseline_free: list[Free], rec: Any, length: int, n_eff: float,
+           noise: float, adequate_ratio: float, max_effects: int = 3,
+           anchors: tuple = ()) -> tuple[Fit, list[Free], list[Evidence], list[Evidence]]:
     """Greedy forward selection: add the accepted candidate with the lowest BIC, refit, repeat
     until none is accepted, the model is adequate (``rmse <= adequate_ratio * noise``, the
-    noise std [m]) or ``max_effects`` are in.  Returns the final fit, its free parameters,
-    the first-round ranking (best first) and the evidence of each selected effect."""
-    excess = max(baseline.rss - baseline.n * noise ** 2, 1e-300)
+    noise std in the residual's unit) or ``max_effects`` are in.  Returns the final fit, its
+    free parameters, the first-round ranking (best first) and the evidence of each selected
+    effect.  ``anchors`` (see :func:`try_candidate`) serve the first round only."""
+    excess = max(baseline.rss - baseline.n * noise ** 2, 0.0)
     current, free = baseline, list(baseline_free)
     ranking: list[Evidence] = []
     chosen: list[Evidence] = []
-    pool = candidates(rec, baseline.axis)
+    pool = problem.candidates(rec, baseline.model)
     for round_ in range(max_effects):
-        trials = [(c, *try_candidate(c, current, free, rec, length, n_eff, excess)) for c in pool]
+        trials = [(c, *try_candidate(problem, c, current, free, rec, length, n_eff, excess,
+                                     anchors if round_ == 0 else ())) for c in pool]
         trials.sort(key=lambda t: t[2].delta_bic)
         if round_ == 0:
             ranking = [t[2] for t in trials]
@@ -162,9 +158,14 @@ def select(baseline: Fit, baseline_free: list[Free], rec: Record, length: int, n
         if not ok:
             break
         cand, current, ev = ok[0]
-        chosen.append(ev)
         free += list(cand.free)
-        pool = [c for c in pool if c.effect != cand.effect]
+        if hasattr(problem, "candidate_tol"):     # ranked on a looser fit: finish it
+            current = fit(problem, current.model, free, [current.values[f.label] for f in free], rec, length)
+            ev.params.update({f.name: current.values[f.label] for f in cand.free})
+            ev.sigma.update({f.name: current.sigma[f.label] * np.sqrt(current.n / n_eff) for f in cand.free})
+            ev.rmse = current.rmse
+        chosen.append(ev)
+        pool = [c for c in pool if c.key != cand.key]
         if current.rmse <= adequate_ratio * noise:
             break
     return current, free, ranking, chosen

@@ -76,3 +76,41 @@ def closed_loop_log(axis: Axis, duration: float, dt: float, seed: int, amplitude
                               out0=state[2], return_state=True)
         reading[i + 1] = out[1]
     return {"time": np.arange(n) * dt, "u": u, "y": y_m, "r": r}
+
+
+def apvsea_closed_loop_log(truth: dict, rig: dict, duration: float, dt: float = 1e-3, seed: int = 0,
+                           ref_amplitude: float = 0.5, ref_frequency: float = 0.5,
+                           human: Callable[[float, float, float], float] | None = None,
+                           supervisor: dict | None = None) -> dict[str, np.ndarray]:
+    """Closed-loop APVSEA log of ``duration`` [s]: the plant with the ``truth`` parameters
+    (effects included) driven by the supervisor (configured by the ``rig`` parameters, so its
+    model is the rig's nominal one) tracking its internal sine reference
+    (``ref_amplitude`` [rad], ``ref_frequency`` [Hz]).  ``human(t, theta_o, omega_o)`` [N m],
+    evaluated once per sample from the true link state, is the torque of a person guiding the
+    link (unmeasured, as on the rig).  Fault decisions are switched off (``cusum_h`` at its
+    maximum): the log is of fault-free operation.  The sensor noise is seeded by ``seed``.
+    Returns ``time``, ``tau_m``, ``theta_m``, ``theta_o``, ``x``, ``theta_ref`` (SI; row ``n``'s
+    command acts over ``[t_n, t_n+1)``) and the true ``tau_h``.
+    """
+    from plant_model.plant import APVSEAPlant
+    from rfdi_fmu.settings import BY_NAME as SUPERVISOR_NAMES
+    from rfdi_fmu.supervisor import Supervisor
+    plant = APVSEAPlant({**rig, **truth, "seed": seed})
+    sup_params = {k: v for k, v in rig.items() if k in SUPERVISOR_NAMES}
+    sup_params.update({"ref_internal": 1, "ref_amplitude": ref_amplitude, "ref_frequency": ref_frequency,
+                       "policy": 3, "cusum_h": 1e6}, **(supervisor or {}))
+    sup = Supervisor(sup_params, dt)
+    n = int(round(duration / dt)) + 1
+    cols = {k: np.zeros(n) for k in ("tau_m", "theta_m", "theta_o", "x", "theta_ref", "tau_h")}
+    reading = plant.readings
+    for i in range(n):
+        t = i * dt
+        tau = sup.step(*reading, 0.0)
+        cols["theta_m"][i], cols["theta_o"][i], cols["x"][i] = reading
+        cols["tau_m"][i] = tau
+        cols["theta_ref"][i] = sup.theta_ref
+        th = human(t, float(plant.X[2]), float(plant.X[3])) if human else 0.0
+        cols["tau_h"][i] = th
+        if i + 1 < n:
+            reading = plant.step(dt, tau, th)
+    return {"time": np.arange(n) * dt, **cols}

@@ -1,0 +1,389 @@
+"""FMI-free APVSEA core for the measured-data workflow: batched simulation and windowed replay.
+
+The plant's own generated sub-step (:mod:`plant_model._equations`, linearly implicit
+midpoint rule from the bond graph) is executed on numpy arrays: the generated source is
+compiled once more with ``sin``/``cos``/``tanh``/``max``/``min`` bound to their numpy
+counterparts (and the Jacobian's Heaviside conditionals as comparisons), so every column of a
+state batch is one window (or one parameter set) and the physics is never typed twice.
+Parameters enter as the generated functions take them (``p``, all of
+:data:`plant_model.parameters.PARAMETERS` in order); an entry may be an array over the batch.
+
+Replay (as :mod:`discrepancy.replay` for the axis): the log is cut into windows; each starts
+from the measured state and its unknown initial state is fitted by Gauss-Newton on all three
+channels (variable projection):
+
+* rigid belt: ``(theta_m0, omega_m0, theta_o0, omega_o0)``, ``x0 = beta theta_m0 - alpha theta_o0``
+  (the rigid transmission conserves ``x - beta theta_m + alpha theta_o``, zero on the rig);
+* with backlash also ``x0`` (the moving plant's place in the play, ``delta0 = beta theta_m0 -
+  alpha theta_o0 - x0``), started from the potentiometer reading.
+
+Each Gauss-Newton update is the linear least-squares step from the simulated window and its
+finite-difference sensitivities; the window's replay is the linearised prediction of the
+iteration whose simulated start fitted best (without a line search the step can overshoot
+where the play is crossed).
+
+The torque command ``tau_m`` of a row acts over ``[t_n, t_n+1)`` (zero-order hold, as the
+supervisor's output does); saturation clips it, the potentiometer delay shifts the simulated
+``x`` (before a window's start ``x`` is extrapolated with the initial compression rate).
+Residuals are measured minus replayed readings, encoders taken at mid-count (floor
+quantisation), each channel divided by its noise floor so that the channels can be summed.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from plant_model import _equations
+from plant_model import effects as plant_effects
+from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, resolve
+from discrepancy.replay import Replay
+
+CHANNELS = ("theta_m", "theta_o", "x")
+UNITS = {"theta_m": "rad", "theta_o": "rad", "x": "m"}
+INDEX = {q.name: i for i, q in enumerate(PARAMETERS)}
+#: Savitzky-Golay window for the measured angular velocities [samples] (quadratic fit); wider
+#: than the axis's: the encoders are floor-quantised.
+SG_SAMPLES = 21
+
+
+def _numpy_equations() -> dict:
+    src = Path(_equations.__file__).read_text()
+    src = re.sub(r"\(1\.0 if (.+?) > 0 else 0\.0\)", r"(((\1) > 0)*1.0)", src)
+    ns: dict = {}
+    exec(compile(src, f"{_equations.__file__} (numpy)", "exec"), ns)
+    ns.update(sin=np.sin, cos=np.cos, tanh=np.tanh, max=np.maximum, min=np.minimum)
+    return ns
+
+
+_NP = _numpy_equations()
+SUBSTEP = {v: _NP[f"substep_{v}"] for v in ("rigid", "backlash")}
+RHS = {v: _NP[f"rhs_{v}"] for v in ("rigid", "backlash")}
+
+
+# ----------------------------------------------------------------------------- the model
+
+@dataclass(frozen=True)
+class Model:
+    """The APVSEA's parameters (all of :data:`PARAMETERS`, validated): nominal ones and the
+    effects switched on by their parameters (:mod:`plant_model.effects`)."""
+
+    params: dict
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, float] | None = None) -> "Model":
+        return cls(resolve(values))
+
+    def with_values(self, values: Mapping[str, float]) -> "Model":
+        """A copy with ``values`` (plant parameter names) changed and checked."""
+        return Model(resolve({**self.params, **values}))
+
+    @property
+    def variant(self) -> str:
+        return "backlash" if self.params["backlash"] > 0.0 else "rigid"
+
+    @property
+    def effects(self) -> dict[str, dict[str, float]]:
+        """Active effects as ``{"effect @ location": {param: value}}``."""
+        return {f"{e.name} @ {e.location}": {n: self.params[n] for n in e.params}
+                for e in plant_effects.active(self.params)}
+
+    def to_file(self, rig: Mapping[str, float] | None = None) -> dict[str, float]:
+        """A parameter file for ``apvsea build`` / ``simulate --params``: the rig's entries,
+        every nominal plant parameter, and the parameters of the active effects."""
+        out = {k: v for k, v in (rig or {}).items()}
+        out.update({n: self.params[n] for n in PLANT_NAMES})
+        for e in plant_effects.active(self.params):
+            out.update({n: self.params[n] for n in e.params})
+            if e.name == "coulomb_friction":
+                out["omega_s"] = self.params["omega_s"]
+        resolve(out)
+        return out
+
+
+def load_rig(path: str | Path) -> tuple[Model, dict]:
+    """Read a rig JSON of plant parameter names; return the model and the raw entries.
+    Raises :class:`ParameterError` naming the file and the entry."""
+    path = Path(path)
+    try:
+        raw = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ParameterError(f"{path}: cannot read the rig parameter file: {exc}") from None
+    if not isinstance(raw, dict):
+        raise ParameterError(f"{path}: expected a JSON object of plant parameter names to values")
+    try:
+        return Model.from_dict(raw), raw
+    except ParameterError as exc:
+        raise ParameterError(f"{path}: {exc}") from None
+
+
+def quanta(params: Mapping[str, float]) -> dict[str, float]:
+    """Sensor resolutions [rad, rad, m]: encoders ``2 pi / cpr``, potentiometer ``2 range / 2^bits``."""
+    return {"theta_m": 2 * math.pi / params["enc_m_cpr"], "theta_o": 2 * math.pi / params["enc_o_cpr"],
+            "x": 2 * params["pot_range"] / (1 << int(params["pot_bits"]))}
+
+
+def _ptuple(models: Sequence[Model], repeat: int) -> tuple:
+    """Generated-code parameter tuple for a batch: ``repeat`` columns per model; an entry
+    shared by all models stays a float."""
+    out = []
+    for q in PARAMETERS:
+        vals = [m.params[q.name] for m in models]
+        out.append(float(vals[0]) if all(v == vals[0] for v in vals) else np.repeat(np.asarray(vals, float), repeat))
+    return tuple(out)
+
+
+def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float, substeps: int = 1,
+             tau_h: np.ndarray | float = 0.0) -> np.ndarray:
+    """True outputs ``(theta_m, theta_o, x)`` of a batch, shape ``(3, B, L)``.
+
+    ``models``: one per ``B / len(models)`` consecutive columns (all of one belt variant);
+    ``X0`` ``(6, B)`` initial states; ``tau`` ``(B, L)`` torque commands [N m], row ``n`` held
+    over ``[t_n, t_n + dt)``; ``substeps`` sub-steps per sample.  The potentiometer delay is
+    applied to ``x`` (see module doc).
+    """
+    variants = {m.variant for m in models}
+    if len(variants) != 1:
+        raise ValueError("a batch mixes belt variants")
+    f = SUBSTEP[variants.pop()]
+    B, L = tau.shape
+    rep = B // len(models)
+    p = _ptuple(models, rep)
+    tmax = p[INDEX["tau_max"]]
+    tmax_arr = np.broadcast_to(np.asarray(tmax, float), (B,))
+    if np.any(tmax_arr > 0.0):
+        lim = np.where(tmax_arr > 0.0, tmax_arr, np.inf)[:, None]
+        tau = np.clip(tau, -lim, lim)
+    h = dt / substeps
+    X = [np.array(X0[i], dtype=float) for i in range(6)]
+    out = np.empty((3, B, L))
+    out[0, :, 0], out[1, :, 0], out[2, :, 0] = X[0], X[2], X[4]
+    th = np.broadcast_to(np.asarray(tau_h, float), (B, L)) if np.ndim(tau_h) else None
+    for n in range(L - 1):
+        u = (tau[:, n], th[:, n] if th is not None else float(tau_h), 0.0)
+        for _ in range(substeps):
+            X = f(X, u, p, h)
+        out[0, :, n + 1], out[1, :, n + 1], out[2, :, n + 1] = X[0], X[2], X[4]
+    delay = np.broadcast_to(np.asarray(p[INDEX["pot_delay"]], float), (B,))
+    if np.any(delay > 0.0):
+        beta = np.broadcast_to(np.asarray(p[INDEX["beta"]], float), (B,))
+        alpha = np.broadcast_to(np.asarray(p[INDEX["alpha"]], float), (B,))
+        rate0 = beta * X0[1] - alpha * X0[3]
+        for d in np.unique(delay[delay > 0.0]):
+            cols = np.flatnonzero(delay == d)
+            out[2, cols] = _delayed(out[2, cols], rate0[cols], d / dt, dt)
+    return out
+
+
+def _delayed(x: np.ndarray, rate0: np.ndarray, lag: float, dt: float) -> np.ndarray:
+    """``x(t - lag dt)`` by linear interpolation, extrapolated before the start with ``rate0``."""
+    j = int(math.floor(lag))
+    f = lag - j
+    pre = x[:, :1] + rate0[:, None] * dt * np.arange(-(j + 1), 0)[None, :]
+    ext = np.concatenate([pre, x], axis=1)
+    L = x.shape[1]
+    return (1.0 - f) * ext[:, 1:L + 1] + f * ext[:, 0:L]
+
+
+# ----------------------------------------------------------------------------- records
+
+@dataclass(frozen=True)
+class Record:
+    """A measured APVSEA log part: torque ``tau`` [N m], readings ``y[c]`` (encoders at
+    mid-count), angular velocities ``w_m``, ``w_o`` [rad/s] (Savitzky-Golay), channel noise
+    floors ``noise[c]`` (in the channel's unit), ``dt`` [s]."""
+
+    label: str
+    tau: np.ndarray
+    y: dict
+    w_m: np.ndarray
+    w_o: np.ndarray
+    noise: dict
+    dt: float
+
+    @classmethod
+    def from_columns(cls, label: str, cols: Mapping[str, np.ndarray], dt: float,
+                     params: Mapping[str, float]) -> "Record":
+        from discrepancy.analysis import noise_floor
+        q = quanta(params)
+        y = {"theta_m": np.asarray(cols["theta_m"], float) + 0.5 * q["theta_m"],
+             "theta_o": np.asarray(cols["theta_o"], float) + 0.5 * q["theta_o"],
+             "x": np.asarray(cols["x"], float)}
+        noise = {c: max(noise_floor(y[c]), q[c] / math.sqrt(12.0)) for c in CHANNELS}
+        n = min(SG_SAMPLES, len(y["x"]) - (1 - len(y["x"]) % 2))
+        w_m = savgol_filter(y["theta_m"], n, 2, deriv=1, delta=dt)
+        w_o = savgol_filter(y["theta_o"], n, 2, deriv=1, delta=dt)
+        return cls(label, np.asarray(cols["tau_m"], float), y, w_m, w_o, noise, dt)
+
+    def __len__(self) -> int:
+        return len(self.tau)
+
+    @property
+    def u(self) -> np.ndarray:
+        """The input (for rules shared with the axis)."""
+        return self.tau
+
+
+@dataclass(frozen=True)
+class MultiReplay:
+    """Replay of the three channels: one :class:`~discrepancy.replay.Replay` per channel
+    (its unit) and the noise floors that weight them."""
+
+    channels: dict
+    noise: dict
+
+    @property
+    def residual(self) -> np.ndarray:
+        """Noise-weighted residuals [1], channels stacked along the windows: ``(3 W, L)``."""
+        return np.concatenate([self.channels[c].residual / self.noise[c] for c in CHANNELS])
+
+    @property
+    def rmse(self) -> float:
+        """Root-mean-square noise-weighted residual [1] (1 = at the noise floor)."""
+        return float(np.sqrt(np.mean(self.residual ** 2)))
+
+    @property
+    def index(self) -> np.ndarray:
+        return self.channels["theta_m"].index
+
+
+# ----------------------------------------------------------------------------- replay
+
+def substeps_of(model: Model, dt: float) -> int:
+    """Sub-steps per sample: the plant's own (``h <= h_int``) with backlash, whose stiff belt
+    contact makes the result depend on the step; one for the rigid belt (the difference to
+    the plant's step is far below the sensor noise there)."""
+    if model.variant == "backlash":
+        return max(1, math.ceil(dt / model.params["h_int"] - 1e-9))
+    return 1
+
+
+def replay(models: Sequence[Model], rec: Record, length: int, iterations: int | None = None) -> list[MultiReplay]:
+    """Windowed replay of ``rec`` through each of ``models`` (one batch); see the module doc.
+    ``iterations`` Gauss-Newton updates of the windows' initial states (default 2, 3 with
+    backlash: the play makes the start non-smooth)."""
+    W = len(rec) // length
+    if W < 1:
+        raise ValueError(f"record {rec.label!r} has {len(rec)} samples, fewer than one window ({length})")
+    groups: dict[str, list[int]] = {}
+    for i, m in enumerate(models):
+        groups.setdefault(m.variant, []).append(i)
+    out: list = [None] * len(models)
+    for variant, idx in groups.items():
+        ms = [models[i] for i in idx]
+        its = iterations if iterations is not None else (3 if variant == "backlash" else 2)
+        for i, r in zip(idx, _replay_group(ms, rec, length, W, its, substeps_of(ms[0], rec.dt))):
+            out[i] = r
+    return out
+
+
+def _replay_group(models, rec: Record, L: int, W: int, iterations: int, substeps: int):
+    n = W * L
+    M = len(models)
+    backlash = models[0].variant == "backlash"
+    Y = np.stack([rec.y[c][:n].reshape(W, L) for c in CHANNELS])              # (3, W, L)
+    wts = np.array([1.0 / rec.noise[c] for c in CHANNELS])
+    tau = rec.tau[:n].reshape(W, L)
+    # initial unknowns z: (M, W, nz)
+    z0 = [Y[0, :, 0], rec.w_m[:n:L], Y[1, :, 0], rec.w_o[:n:L]]
+    steps = [1e-6 * max(float(np.ptp(rec.y["theta_m"])), 1e-9),
+             1e-4 * max(float(np.std(rec.w_m)), 1e-9),
+             1e-6 * max(float(np.ptp(rec.y["theta_o"])), 1e-9),
+             1e-4 * max(float(np.std(rec.w_o)), 1e-9)]
+    if backlash:
+        z0.append(Y[2, :, 0])
+        steps.append(1e-3 * max(rec.noise["x"], 1e-12))
+    nz = len(z0)
+    z = np.broadcast_to(np.stack(z0, axis=-1), (M, W, nz)).copy()
+    steps = np.array(steps)
+    beta = np.array([m.params["beta"] for m in models])[:, None]
+    alpha = np.array([m.params["alpha"] for m in models])[:, None]
+    runs = nz + 1
+    U = np.tile(tau, (M * runs, 1))
+    best = None
+    for _ in range(iterations):
+        Z = np.repeat(z[:, None], runs, axis=1)                               # (M, runs, W, nz)
+        for k in range(nz):
+            Z[:, k + 1, :, k] += steps[k]
+        th_m, w_m, th_o, w_o = (Z[..., k] for k in range(4))
+        kin = beta[:, :, None] * th_m - alpha[:, :, None] * th_o
+        xs = Z[..., 4] if backlash else kin
+        X0 = np.stack([th_m, w_m, th_o, w_o, xs, kin - xs]).reshape(6, -1)
+        sims = simulate(models, X0, U, rec.dt, substeps).reshape(3, M, runs, W, L)
+        base = sims[:, :, 0]                                                  # (3, M, W, L)
+        S = (sims[:, :, 1:] - base[:, :, None]) / steps[None, None, :, None, None]   # (3, M, nz, W, L)
+        e = (Y[:, None] - base) * wts[:, None, None, None]                    # weighted (3, M, W, L)
+        Sw = S * wts[:, None, None, None, None]
+        A = np.einsum("cmiwl,cmjwl->mwij", Sw, Sw)
+        b = np.einsum("cmiwl,cmwl->mwi", Sw, e)
+        ridge = 1e-12 * np.trace(A, axis1=2, axis2=3)[..., None, None] * np.eye(nz) + 1e-300 * np.eye(nz)
+        c = np.linalg.solve(A + ridge, b[..., None])[..., 0]                  # (M, W, nz)
+        z = z + c
+        pred = base + np.einsum("cmiwl,mwi->cmwl", S, c)
+        cost = np.einsum("cmwl,cmwl->mw", e, e)
+        if best is None:
+            best, best_cost = pred, cost
+        else:   # Gauss-Newton without a line search may overshoot where the play is crossed
+            better = cost < best_cost
+            best = np.where(better[None, :, :, None], pred, best)
+            best_cost = np.where(better, cost, best_cost)
+    pred = best
+    index = np.arange(n).reshape(W, L)
+    return [MultiReplay({ch: Replay(Y[j], pred[j, i], index) for j, ch in enumerate(CHANNELS)},
+                        dict(rec.noise)) for i in range(M)]
+
+
+# ----------------------------------------------------------------------------- equation error
+
+#: Savitzky-Golay window [samples] (cubic) of the equation-error estimate's derivatives.
+EE_SAMPLES = 31
+EE_PARAMETERS = ("J_m", "b_m", "k", "b", "I_o", "b_o", "W")
+
+
+def equation_error(rec: Record, model: Model) -> Model:
+    """``model`` with :data:`EE_PARAMETERS` from linear least squares on the two torque
+    balances of the bond graph's 1-junctions, with the spring force ``F = k x + b x'`` from the
+    potentiometer (the ARR1 / ARR4 relations, :mod:`rfdi_fmu.arr`)::
+
+        tau_m = J_m theta_m'' + b_m theta_m' + beta (k x + b x')          (motor side)
+        0 = I_o theta_o'' + b_o theta_o' + W l_c sin theta_o - alpha (k x + b x')   (link side)
+
+    every signal smoothed by the same Savitzky-Golay filter (:data:`EE_SAMPLES`), the torque
+    taken at mid-period (zero-order hold), the link balance weighted by ``std(tau_m) / (W l_c)``.
+    Neither balance contains the belt's play, so the estimate is a starting point that a
+    backlash cannot pull away (the windowed replay's calibration can); a parameter that comes
+    out outside its declared range keeps the model's value."""
+    p = model.params
+    n = min(EE_SAMPLES, len(rec) - (1 - len(rec) % 2))
+
+    def sg(y, d):
+        return savgol_filter(y, n, 3, deriv=d, delta=rec.dt)
+
+    tau = sg(np.concatenate([[rec.tau[0]], 0.5 * (rec.tau[1:] + rec.tau[:-1])]), 0)
+    th_m, th_o, x = rec.y["theta_m"], rec.y["theta_o"], rec.y["x"]
+    a_m, w_m, a_o, w_o = sg(th_m, 2), sg(th_m, 1), sg(th_o, 2), sg(th_o, 1)
+    xs, xd, s_o = sg(x, 0), sg(x, 1), sg(np.sin(th_o), 0)
+    z = np.zeros_like(tau)
+    beta, alpha, l_c = p["beta"], p["alpha"], p["l_c"]
+    wl = max(float(np.std(tau)), 1e-12) / max(p["W"] * l_c, 1e-12)
+    A = np.block([[np.column_stack([a_m, w_m, beta * xs, beta * xd, z, z, z])],
+                  [wl * np.column_stack([z, z, -alpha * xs, -alpha * xd, a_o, w_o, l_c * s_o])]])
+    rhs = np.concatenate([tau, z])
+    scale = np.array([max(abs(p[k]), 1e-30) for k in EE_PARAMETERS])
+    coef = np.linalg.lstsq(A * scale, rhs, rcond=None)[0] * scale
+    values = {}
+    for name, v in zip(EE_PARAMETERS, coef):
+        try:
+            values[name] = BY_NAME[name].check(v)
+        except ParameterError:
+            continue
+    try:
+        return model.with_values(values)
+    except ParameterError:
+        return model

@@ -1,0 +1,180 @@
+"""Hidden-effect tests of ``diagnose --model apvsea``: synthesise, diagnose blind, check the cause.
+
+Each log is a 6 s closed-loop run at 1 kHz of the APVSEA plant (:class:`plant_model.plant.APVSEAPlant`,
+encoders floor-quantised, 12-bit potentiometer with noise) under the RFDI supervisor tracking
+its internal sine (amplitude and frequency drawn from the seed), with nominal parameters drawn
++-10 % around the defaults and a rig file whose nominal parameters are off by 2-5 %.  The
+diagnosis runs through the CLI without the FMU confirmation (``--no-fmu``) except in the test
+that checks that confirmation.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from plant_model.parameters import defaults, resolve
+from discrepancy.cli import main
+from discrepancy.data import write_log
+from discrepancy.synthetic import apvsea_closed_loop_log
+from tests.test_diagnose_axis import _rows, _write
+
+DT = 1e-3
+DURATION = 6.0
+NOMINAL = ("J_m", "b_m", "k", "b", "I_o", "b_o", "W")
+COLUMNS = ("time", "tau_m", "theta_m", "theta_o", "x", "theta_ref")
+
+
+def _setup(seed: int):
+    rng = np.random.default_rng(seed)
+    d = defaults()
+    truth = {k: d[k] * (1.0 + rng.uniform(-0.1, 0.1)) for k in NOMINAL}
+    rig = {k: v * (1.0 + rng.choice([-1, 1]) * rng.uniform(0.02, 0.05)) for k, v in truth.items()}
+    ref = {"ref_amplitude": rng.uniform(0.45, 0.7), "ref_frequency": rng.uniform(0.3, 0.5)}
+    return rng, truth, rig, ref
+
+
+def _hidden(effect: str, rng: np.random.Generator, pilot: dict) -> dict:
+    """Random parameters of ``effect``, sized from a pilot run without it."""
+    if effect == "tau_c_link":
+        return {"tau_c_link": rng.uniform(0.08, 0.2)}
+    if effect == "F_c_screw":
+        return {"F_c_screw": rng.uniform(10.0, 25.0)}
+    if effect == "k3":
+        xmax = float(np.max(np.abs(pilot["x"])))
+        return {"k3": rng.uniform(0.15, 0.4) * defaults()["k"] / xmax ** 2}
+    if effect == "backlash":
+        return {"backlash": rng.uniform(0.004, 0.008)}
+    if effect == "pot_delay":
+        return {"pot_delay": rng.uniform(0.002, 0.006)}
+    if effect == "tau_max":
+        train = np.abs(pilot["tau_m"][:int(0.7 * len(pilot["tau_m"]))])
+        return {"tau_max": float(np.quantile(train, rng.uniform(0.9, 0.96)))}
+    raise AssertionError(effect)
+
+
+def _diagnose(tmp_path: Path, seed: int, effect: str | None = None, human=None, fmu: bool = False):
+    """Write a synthetic log and rig, run the CLI blind; return (report, hidden effect params)."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    rng, truth, rig, ref = _setup(seed)
+    hidden = {}
+    if effect:
+        pilot = apvsea_closed_loop_log(truth, rig, DURATION, DT, seed, **ref)
+        hidden = _hidden(effect, rng, pilot)
+    log = apvsea_closed_loop_log({**truth, **hidden}, rig, DURATION, DT, seed, human=human, **ref)
+    write_log(tmp_path / "log.csv", {k: log[k] for k in COLUMNS})
+    (tmp_path / "rig.json").write_text(json.dumps(rig))
+    rc = main(["diagnose", str(tmp_path / "log.csv"), "--model", "apvsea", "--params", str(tmp_path / "rig.json"),
+               "--out", str(tmp_path / "out")] + ([] if fmu else ["--no-fmu"]))
+    assert rc == 0
+    return json.loads((tmp_path / "out" / "report.json").read_text()), hidden
+
+
+CASES = {  # hidden parameter -> (effect, location)
+    "tau_c_link": ("coulomb_friction", "output-link joint"),
+    "F_c_screw": ("coulomb_friction", "ball-screw nut"),
+    "k3": ("cubic_stiffness", "series spring"),
+    "backlash": ("backlash", "timing belt 02"),
+    "pot_delay": ("sensor_delay", "potentiometer"),
+    "tau_max": ("torque_saturation", "motor 01"),
+}
+
+
+@pytest.mark.parametrize("name,seed", [(n, 20 + i) for i, n in enumerate(CASES)])
+def test_hidden_effect_is_named_with_a_gain(tmp_path, name, seed):
+    report, hidden = _diagnose(tmp_path, seed, name)
+    effect, location = CASES[name]
+    assert report["model"] == "apvsea"
+    assert report["verdict"] == "explained", report["candidates"]
+    cause = report["causes"][0]
+    assert (cause["effect"], cause["location"]) == (effect, location)
+    assert cause["params"][name] == pytest.approx(hidden[name], rel=0.2)
+    assert report["gain"]["rmse_reduction_pct"] > 10.0
+    assert report["extended"]["rmse_weighted"] < report["baseline"]["rmse_weighted"]
+    for key in ("model", "verdict", "baseline", "causes", "extended", "gain", "band"):
+        assert key in report
+    assert set(report["baseline"]["rmse"]) == {"theta_m", "theta_o", "x"}
+    ext = json.loads((tmp_path / "out" / report["extended"]["params_file"]).read_text())
+    resolve(ext)                                   # a parameter file `apvsea simulate --params` takes
+    assert ext[name] == pytest.approx(cause["params"][name])
+    for png in ("replay.png", "residual_vs_state.png", "spectrum.png", "candidates.png"):
+        assert (tmp_path / "out" / png).stat().st_size > 1000
+    assert "verdict **explained**" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_no_effect_gives_none_and_is_deterministic(tmp_path):
+    report, _ = _diagnose(tmp_path / "a", 3)
+    assert report["verdict"] == "none"
+    assert report["causes"] == []
+    assert report["baseline"]["ratio_to_noise"] < 1.5
+    # the calibration moved the rig's 2-5 % errors back towards the truth
+    _, truth, rig, _ = _setup(3)
+    for name in ("J_m", "k", "I_o", "W"):
+        assert abs(report["baseline"]["params"][name] / truth[name] - 1.0) < abs(rig[name] / truth[name] - 1.0)
+    again, _ = _diagnose(tmp_path / "b", 3)
+    same = json.dumps(again).replace(str(tmp_path / "b"), "DIR")
+    assert same == json.dumps(report).replace(str(tmp_path / "a"), "DIR")
+
+
+def test_effect_outside_the_library_names_no_confident_cause(tmp_path):
+    # a position-periodic torque ripple on the link (period 0.25 rad), through the human-torque input
+    ripple = lambda t, th, w: 0.08 * math.sin(2.0 * math.pi * th / 0.25)  # noqa: E731
+    report, _ = _diagnose(tmp_path, 7, human=ripple)
+    assert report["baseline"]["ratio_to_noise"] > 3.0        # the residual is clearly structured
+    assert report["verdict"] == "unknown"
+    assert report["causes"] == []
+
+
+def test_extended_model_is_confirmed_through_the_plant_fmu_and_tightens_the_band(tmp_path):
+    report, hidden = _diagnose(tmp_path, 21, "F_c_screw", fmu=True)
+    assert report["verdict"] == "explained"
+    fmu = report["fmu"]
+    assert fmu["confirmed"]
+    for ch in fmu["channels"].values():
+        assert ch["max_abs_diff_true"] <= ch["tolerance_true"]
+    # ARR4 (motor torque balance) carries the screw friction: its band must get much tighter
+    arr4 = report["band"]["arrs"]["ARR4"]
+    assert arr4["p99_reduction_pct"]["effects"] > 50.0
+    assert arr4["extended"]["p99"] < arr4["calibrated"]["p99"]
+
+
+HEADER = "time,tau_m,theta_m,theta_o,x\n"
+
+
+@pytest.mark.parametrize("name,text,needles", [
+    ("missing", "time,tau_m,theta_m,theta_o\n" + _rows(200, lambda i: f"{i * 1e-3},0,0,0\n"), ["'x'", "missing"]),
+    ("degrees", HEADER + _rows(200, lambda i: f"{i * 1e-3},0,0,{i * 0.5},0\n"), ["'theta_o'", "degrees", "line"]),
+    ("millimetres", HEADER + _rows(200, lambda i: f"{i * 1e-3},0,0,0,{1.5 + 0.01 * i}\n"),
+     ["'x'", "millimetres", "line 2"]),
+    ("gap", HEADER + _rows(200, lambda i: f"{i * 1e-3},{'nan' if 40 <= i < 43 else 0},0,0,0\n"),
+     ["'tau_m'", "lines 42-44", "gap"]),
+    ("irregular", HEADER + _rows(200, lambda i: f"{(i + (0.5 if i >= 120 else 0)) * 1e-3},0,0,0,0\n"),
+     ["'time'", "line 122", "not uniformly"]),
+    ("text", HEADER + _rows(200, lambda i: f"{i * 1e-3},0,{'abc' if i == 7 else 0},0,0\n"),
+     ["'theta_m'", "line 9", "not a number"]),
+])
+def test_bad_input_gives_a_clear_message(tmp_path, capsys, name, text, needles):
+    path = _write(tmp_path / f"{name}.csv", text)
+    rc = main(["diagnose", str(path), "--model", "apvsea", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, err
+
+
+def test_bad_rig_file_and_short_log_give_a_clear_message(tmp_path, capsys):
+    log = _write(tmp_path / "log.csv", HEADER + _rows(300, lambda i: f"{i * 1e-3},0,0,0,0\n"))
+    rig = _write(tmp_path / "rig.json", json.dumps({"J_m": -1.0}))
+    rc = main(["diagnose", str(log), "--model", "apvsea", "--params", str(rig), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "'J_m'" in err and "rig.json" in err
+    rig = _write(tmp_path / "rig2.json", json.dumps({"J_mm": 1e-5}))
+    rc = main(["diagnose", str(log), "--model", "apvsea", "--params", str(rig), "--out", str(tmp_path / "o")])
+    assert rc == 2 and "'J_mm'" in capsys.readouterr().err
+    rc = main(["diagnose", str(log), "--model", "apvsea", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "fewer than 4 windows" in err and "Traceback" not in err
