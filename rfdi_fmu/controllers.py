@@ -29,13 +29,21 @@ import math
 
 
 class SineReference:
-    """``theta_ref(t) = A sin(2 pi f t)`` [rad] and its rate [rad/s]."""
+    """``theta_ref(t) = A s(t) sin(2 pi f t)`` [rad] and its rate [rad/s], with a soft start
+    ``s(t) = 3 u^2 - 2 u^3``, ``u = min(t / ramp, 1)``: reference and rate start at zero, so
+    the link is not kicked by a step in demanded velocity (a plain sine asks for
+    ``A 2 pi f`` rad/s at t = 0: 0.44 N m of torque at once with the default gains)."""
 
-    def __init__(self, amplitude: float, frequency: float):
-        self.a, self.w = amplitude, 2.0 * math.pi * frequency
+    def __init__(self, amplitude: float, frequency: float, ramp: float = 0.0):
+        self.a, self.w, self.ramp = amplitude, 2.0 * math.pi * frequency, ramp
 
     def __call__(self, t: float) -> tuple[float, float]:
-        return self.a * math.sin(self.w * t), self.a * self.w * math.cos(self.w * t)
+        sin, cos = math.sin(self.w * t), math.cos(self.w * t)
+        if self.ramp <= 0.0 or t >= self.ramp:
+            return self.a * sin, self.a * self.w * cos
+        u = max(t, 0.0) / self.ramp
+        s, ds = u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u) / self.ramp
+        return self.a * s * sin, self.a * (ds * sin + s * self.w * cos)
 
 
 class CompressionPID:

@@ -93,6 +93,8 @@ TUNABLES: tuple[Parameter, ...] = (
        "section 5.3", group=_R, integer=True),
     _P("ref_amplitude", "rad", 0.5, 0.0, 3.2, "internal sine reference: amplitude", "section 5.3", group=_R),
     _P("ref_frequency", "Hz", 0.5, 0.0, 100.0, "internal sine reference: frequency", "section 5.3", group=_R),
+    _P("ref_ramp", "s", 0.5, 0.0, 100.0, "internal sine reference: soft-start time (0 = plain sine)",
+       "no velocity step at t = 0", group=_R),
 )
 
 SHARED: tuple[Parameter, ...] = tuple(p for p in PLANT_PARAMETERS if p.group == "plant") + tuple(

@@ -72,7 +72,7 @@ class Supervisor:
         self.decision = Decision(p, len(ARRS))
         self.isolator = Isolator(round(p["isolation_window"] / self.period))
         self.pid = ctl.CompressionPID(p, self.period)
-        self.reference = ctl.SineReference(p["ref_amplitude"], p["ref_frequency"])
+        self.reference = ctl.SineReference(p["ref_amplitude"], p["ref_frequency"], p["ref_ramp"])
         self.rates = Differentiator(2, p["ctrl_cutoff"], self.period, ("foh",) * 4)
         cpr = (p["enc_m_cpr"], p["enc_o_cpr"])
         self.half_count = (math.pi / cpr[0], math.pi / cpr[1], 0.0)
