@@ -43,9 +43,16 @@ def _cmd_plant(args) -> int:
 
 
 def _fmu_dir(path: str) -> Path:
-    """The FMU folder, building the FMUs first if one is missing."""
+    """The FMU folder, (re)building the FMUs first if one is missing or older than the
+    project's sources.  A stale FMU is not only outdated: pythonfmu FMUs share the host's
+    ``sys.modules``, so an old FMU would run the host's newer packages against its old
+    model description."""
     d = Path(path)
-    if not all((d / n).exists() for n in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")):
+    fmus = [d / n for n in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")]
+    root = Path(__file__).resolve().parent.parent
+    newest = max(f.stat().st_mtime for pkg in ("plant_model", "rfdi_fmu", "cosim", "fmus")
+                 for f in (root / pkg).glob("*.py"))
+    if not all(f.exists() and f.stat().st_mtime >= newest for f in fmus):
         from fmus import build
         print(f"building the FMUs into {d}", file=sys.stderr)
         build.build_all(d)
