@@ -92,7 +92,7 @@ def try_candidate(problem: Problem, cand: Candidate, current: Fit, current_free:
     whose ``current_free`` values are the origin, e.g. the rig's nominal model: a calibration
     without the effect may have moved its parameters far to mimic it, away from the effect's
     basin, so the candidate is calibrated from where the nominal calibration started)."""
-    anchors = anchors if cand.from_anchor else ()
+    anchors = anchors if (cand.from_anchor or getattr(problem, "from_anchor", False)) else ()
     origins = ([(a, [a.params[f.name] for f in current_free]) for a in anchors]
                or [(current.model, [current.values[f.label] for f in current_free])])
     trials = [(problem.switch_on(model, cand, cand.fixed), values, start)

@@ -93,7 +93,11 @@ class ApvseaProblem:
     #: the selected one is then refitted to the default 1e-6 (the rules' margins are far
     #: wider than the difference).
     candidate_tol = 1e-4
-    candidate_nfev = 12
+    candidate_nfev = 20
+    #: Every candidate is calibrated from the rig's values, as the nominal model was: the
+    #: rigid calibration can wander far to mimic a missing effect (the link inertia tenfold
+    #: for a screw friction in a 20 s log), and from there the effect's fit stalls.
+    from_anchor = True
 
     def bounds(self, free: Free) -> tuple[float, float]:
         decl = PLANT_BY_NAME[free.name]
