@@ -140,7 +140,7 @@ def test_bad_input_gives_a_clear_message(tmp_path, capsys, name, text, model, ne
         assert needle in err, err
 
 
-def test_map_renames_columns_and_apvsea_is_not_yet_available(tmp_path, capsys):
+def test_malformed_map_too_short_apvsea_log_and_bad_rig_are_refused(tmp_path, capsys):
     text = "t,force,pos\n" + _rows(200, lambda i: f"{i * 1e-3},0,0\n")
     path = _write(tmp_path / "renamed.csv", text)
     rc = main(["diagnose", str(path), "--model", "axis", "--map", "t=time", "--map", "force=u",
@@ -148,7 +148,7 @@ def test_map_renames_columns_and_apvsea_is_not_yet_available(tmp_path, capsys):
     assert rc == 2 and "COLUMN=NAME" in capsys.readouterr().err
     apv = _write(tmp_path / "apv.csv", "time,tau_m,theta_m,theta_o,x\n" + _rows(200, lambda i: f"{i * 1e-3},0,0,0,0\n"))
     rc = main(["diagnose", str(apv), "--model", "apvsea", "--out", str(tmp_path / "out")])
-    assert rc == 2 and "not yet available" in capsys.readouterr().err
+    assert rc == 2 and "fewer than 4 windows" in capsys.readouterr().err
     bad_rig = _write(tmp_path / "rig.json", json.dumps({"m": -1}))
     rc = main(["diagnose", str(path), "--model", "axis", "--map", "t=time", "--map", "force=u", "--map",
                "pos=y", "--params", str(bad_rig), "--out", str(tmp_path / "out")])
