@@ -14,7 +14,7 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
 
 from plant_model.faults import FAULT_INPUTS
-from plant_model.fmi_tables import TableAccess
+from plant_model.slave_base import TableAccess
 from plant_model.parameters import PARAMETERS, ParameterError
 from plant_model.plant import APVSEAPlant, InputError
 
@@ -45,12 +45,7 @@ class APVSEA_Plant(TableAccess, Fmi2Slave):
         super().__init__(**kwargs)
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=6.0, step_size=1e-3)
         self._plant = None
-        for prm in PARAMETERS:
-            setattr(self, prm.name, prm.default)
-            kind = Integer if prm.integer else Real
-            self.register_variable(kind(
-                prm.name, causality=C.parameter, variability=V.fixed, start=prm.default,
-                description=f"{prm.description} [{prm.unit}]", setter=self._param_setter(prm)))
+        self._register_parameters(PARAMETERS, self._param_setter)
         self.theta_o_start = 0.0
         self.register_variable(Real("theta_o_start", causality=C.parameter, variability=V.fixed,
                                     description="initial output-link angle, at static equilibrium [rad]",

@@ -1,10 +1,12 @@
-"""Fast FMI get/set for the project's pythonfmu slaves (a mixin; no physics).
+"""What the project's pythonfmu slaves share (a mixin; no physics): declared parameters as
+FMU parameters, and fast FMI get/set.
 
 pythonfmu's ``Fmi2Slave.get_real`` and friends loop over the value references with an
 ``isinstance`` check and a getter lambda per variable.  :class:`TableAccess` looks the
 getters and setters up in tables built once per instance; a value reference that is not of
 the asked type falls through to pythonfmu's own code, so the errors stay the same.
 """
+from pythonfmu import Fmi2Causality, Fmi2Variability
 from pythonfmu.variables import Integer, Real
 
 
@@ -14,6 +16,17 @@ class TableAccess:
 
     def _ready(self) -> bool:
         raise NotImplementedError
+
+    def _register_parameters(self, parameters, make_setter) -> None:
+        """Each declared parameter (``name``, ``unit``, ``default``, ``description``,
+        ``integer``) as a fixed FMU parameter starting at its default; ``make_setter(prm)``
+        gives the setter that checks the value."""
+        for prm in parameters:
+            setattr(self, prm.name, prm.default)
+            kind = Integer if prm.integer else Real
+            self.register_variable(kind(
+                prm.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                start=prm.default, description=f"{prm.description} [{prm.unit}]", setter=make_setter(prm)))
 
     def _build_tables(self, fast: dict) -> None:
         """Per value reference: the getter (``fast[name]`` when given, else the registered

@@ -16,7 +16,7 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
 
-from plant_model.fmi_tables import TableAccess
+from plant_model.slave_base import TableAccess
 from rfdi_fmu.residuals import ARRS
 from rfdi_fmu.settings import PARAMETERS, ParameterError
 from rfdi_fmu.supervisor import Supervisor
@@ -76,12 +76,7 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
         super().__init__(**kwargs)
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=6.0, step_size=1e-3)
         self._sup = None
-        for prm in PARAMETERS:
-            setattr(self, prm.name, prm.default)
-            kind = Integer if prm.integer else Real
-            self.register_variable(kind(
-                prm.name, causality=C.parameter, variability=V.fixed, start=prm.default,
-                description=f"{prm.description} [{prm.unit}]", setter=self._param_setter(prm)))
+        self._register_parameters(PARAMETERS, self._param_setter)
         for name, desc in INPUTS:
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=C.input, variability=V.continuous, start=0.0,
