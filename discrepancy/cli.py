@@ -30,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--window", type=float, default=WINDOW_S, metavar="SECONDS",
                    help=f"replay window [s] (default {WINDOW_S})")
     p.add_argument("--no-fmu", action="store_true",
-                   help="apvsea: skip re-simulating the extended model through the plant FMU")
+                   help="skip re-running the extended model through its FMU (plant or axis)")
     p.add_argument("--out", metavar="DIR", required=True, help="output directory")
 
 
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
             diag = diagnose_apvsea(log, nominal, validation, args.window, rig=rig, confirm=not args.no_fmu)
         else:
             nominal = load_axis(args.params) if args.params else Axis.from_dict()
-            diag = diagnose_axis(log, nominal, validation, args.window)
+            diag = diagnose_axis(log, nominal, validation, args.window, confirm=not args.no_fmu)
         paths = write(diag, args.out)
     except (DataError, AxisParameterError, ParameterError) as exc:
         print(f"diagnose: error: {exc}", file=sys.stderr)
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"verdict: {r['verdict']}; causes: {causes}; RMSE {r['gain']['rmse_baseline']:.4g} {unit} -> "
           f"{r['gain']['rmse_extended']:.4g} {unit} ({r['gain']['rmse_reduction_pct']:.1f} %) on {r['gain']['on']}")
     if "fmu" in r:
-        print(f"extended model through the plant FMU: {'confirmed' if r['fmu']['confirmed'] else 'NOT confirmed'}")
+        print(f"extended model through {r['fmu']['fmu']}: {'confirmed' if r['fmu']['confirmed'] else 'NOT confirmed'}")
     print(f"report: {paths['report.md']}")
     return 0
 

@@ -93,3 +93,39 @@ def confirm_fmu(model: Model, rec, params_file: dict, seconds: float = CONFIRM_S
                               "agree": bool(agree)}
     out["confirmed"] = bool(ok)
     return out
+
+
+#: The axis FMU must reproduce the FMI-free core to this [m] (both run the same update).
+AXIS_TOLERANCE = 1e-9
+
+
+def axis_fmu() -> Path:
+    """``APVSEA_Axis.fmu`` built into a temporary folder (once per process)."""
+    if "axis" not in _BUILT:
+        from fmus.build import build_axis
+        _BUILT["axis"] = build_axis(Path(tempfile.mkdtemp(prefix="diagnose_axis_fmu_")))
+    return _BUILT["axis"]
+
+
+def confirm_axis_fmu(axis, rec, seconds: float = CONFIRM_S) -> dict:
+    """Run the extended ``axis`` in ``APVSEA_Axis.fmu`` with our master on the first
+    ``seconds`` of ``rec``'s input, from its first measured position and velocity estimate,
+    against :meth:`plant_model.axis.Axis.run` from the same state; JSON-ready comparison."""
+    from cosim import System, simulate_system
+    dt = rec.dt
+    n = int(min(len(rec), round(seconds / dt) + 1))
+    u = rec.u[:n]
+    y0, v0 = float(rec.y[0]), float(rec.v[0])
+    start = dict(axis.params, y0=y0, v0=v0)
+    for name, values in axis.effects.items():
+        start[f"{name}_on"] = 1
+        start.update({f"{name}_{k}": v for k, v in values.items()})
+    fmu = axis_fmu()
+    system = System(components={"axis": fmu}, parameters={"axis": start}, step=dt, name="diagnose_axis_confirm")
+    res = simulate_system(system, stop_time=(n - 1) * dt, algorithm="jacobi",
+                          manipulators=[InputProfile("axis.u", u)], record=["axis.y"], progress=False)[:n]
+    core = axis.run(axis.delayed_input(u, dt), dt, y0, v0)[:len(res)]
+    diff = float(np.max(np.abs(res["axis.y"] - core)))
+    return {"fmu": fmu.name, "master": "cosim.simulate_system (one-component system, jacobi)",
+            "seconds": (len(res) - 1) * dt, "y0": y0, "v0": v0, "max_abs_diff_y": diff,
+            "tolerance": AXIS_TOLERANCE, "confirmed": bool(diff <= AXIS_TOLERANCE)}

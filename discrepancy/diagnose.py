@@ -143,8 +143,10 @@ def _record(log: Log, label: str) -> Record:
 
 
 def diagnose_axis(log: Log, nominal: Axis, validation: Log | None = None,
-                  window_s: float = WINDOW_S) -> Diagnosis:
-    """Run steps 1-4 (module doc) on ``log`` with the rig's ``nominal`` axis."""
+                  window_s: float = WINDOW_S, confirm: bool = True) -> Diagnosis:
+    """Run steps 1-4 (module doc) on ``log`` with the rig's ``nominal`` axis.  With
+    ``confirm``, the extended axis is re-run through ``APVSEA_Axis.fmu`` with our master
+    (:func:`discrepancy.confirm.confirm_axis_fmu`)."""
     L = window_length(log.dt, window_s)
     train, held, gain_on = split(log, validation, _record, L, window_s)
     p0 = nominal.params
@@ -169,6 +171,9 @@ def diagnose_axis(log: Log, nominal: Axis, validation: Log | None = None,
                      "rmse_train": s.extended.rmse, "excess_variance_explained": s.explained_excess,
                      **summary(rep["extended_held"], held.dt, axis_masks(held))},
     })
+    if confirm:
+        from discrepancy.confirm import confirm_axis_fmu
+        report["fmu"] = confirm_axis_fmu(s.extended.model, held)
     return Diagnosis(train, held, nominal, s.baseline, s.extended, rep, report)
 
 

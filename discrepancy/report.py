@@ -164,8 +164,13 @@ def markdown(r: dict) -> str:
     lines += _candidates_and_cause(r, with_location=False)
     lines += ["", "## Gain", "",
               f"RMSE on {g['on']}: {_fmt(g['rmse_baseline'])} m (calibrated nominal) -> "
-              f"{_fmt(g['rmse_extended'])} m (extended): **{g['rmse_reduction_pct']:.1f} %** reduction.",
-              "", f"Extended model parameters: `{e['params_file']}`.", "",
+              f"{_fmt(g['rmse_extended'])} m (extended): **{g['rmse_reduction_pct']:.1f} %** reduction.", ""]
+    if "fmu" in r:
+        f = r["fmu"]
+        lines += [f"Extended model through `{f['fmu']}` ({f['master']}, {f['seconds']:.2f} s of the held-out "
+                  f"input from its first state): **{'confirmed' if f['confirmed'] else 'NOT confirmed'}** "
+                  f"against the FMI-free core, max |difference| {_fmt(f['max_abs_diff_y'])} m.", ""]
+    lines += [f"Extended model parameters: `{e['params_file']}`.", "",
               "Rules: " + ", ".join(f"{k} = {v}" for k, v in r["rules"].items()) + ".", ""]
     return "\n".join(lines)
 

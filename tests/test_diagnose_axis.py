@@ -166,6 +166,7 @@ def test_emps_real_data_names_coulomb_friction_and_offset(tmp_path, capsys):
     named = [c["effect"] for c in report["causes"]]
     assert report["verdict"] == "explained"
     assert named[0] == "coulomb_friction" and "offset" in named
+    assert report["fmu"]["confirmed"] and report["fmu"]["fmu"] == "APVSEA_Axis.fmu"   # through the FMU
     params = {c["effect"]: c["params"] for c in report["causes"]}
     # the benchmark's IDIM-LS estimates (EMPS_Description.pdf): Fc = 20.4 N, offset = -3.16 N
     assert params["coulomb_friction"]["Fc"] == pytest.approx(20.4, rel=0.15)
