@@ -41,7 +41,7 @@ from sympy.printing.c import C99CodePrinter
 
 from .apvsea_plant_slave import OUTPUTS
 from .bondgraph import BELT_VARIANTS, apvsea, derive
-from .codegen import INPUTS, STATES
+from .codegen import INPUTS, STATES, substep
 from .faults import FAULT_INPUTS
 from .parameters import PARAMETERS
 
@@ -309,25 +309,17 @@ def _antiderivative(law, q, Q):
 
 
 def _substep(name: str, rates, jac) -> str:
-    """The linearly implicit midpoint sub-step, built as plant_model.codegen._substep builds it."""
-    n = len(STATES)
-    h = sp.Symbol("h")
-    js = {(i, j): sp.Symbol(f"_J{i}{j}") for i in range(n) for j in range(n)
-          if jac[i, j] != 0 and not jac[i, j].is_Number}
-    Js = sp.Matrix(n, n, lambda i, j: js.get((i, j), jac[i, j]))
-    bs = [sp.Symbol(f"_b{i}") for i in range(n)]
-    k = (sp.eye(n) - h / 2 * Js).LUsolve(sp.Matrix(bs))
-    exprs = list(rates) + [jac[i, j] for (i, j) in js]
-    reps, red = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), optimizations="basic")
+    """:func:`plant_model.codegen.substep` as C, updating X in place."""
+    st = substep(rates, jac)
+    used = _used(list(rates) + [e for e in jac if e != 0 and not e.is_Number]) | set(STATES)
     lines = [f"/* X after one sub-step h [s] of the linearly implicit midpoint rule ({name} belt), in place. */",
              f"static void substep_{name}(double *X, const double *u, const double *p, double h)", "{"]
-    lines += _unpack(_used(exprs) | set(STATES))
-    lines += [f"    const double {a} = {_c(e)};" for a, e in reps]
-    lines += [f"    const double {b} = h*({_c(e)});" for b, e in zip(bs, red[:n])]
-    lines += [f"    const double {js[ij]} = {_c(e)};" for ij, e in zip(js, red[n:])]
-    reps2, red2 = sp.cse(list(k), symbols=sp.numbered_symbols("_s"), optimizations="basic")
-    lines += [f"    const double {a} = {_c(e)};" for a, e in reps2]
-    lines += [f"    X[{i}] = {s} + {_c(e)};" for i, (s, e) in enumerate(zip(STATES, red2))]
+    lines += _unpack(used)
+    lines += [f"    const double {a} = {_c(e)};" for a, e in st.pre]
+    lines += [f"    const double {b} = h*({_c(e)});" for b, e in st.b]
+    lines += [f"    const double {j} = {_c(e)};" for j, e in st.J]
+    lines += [f"    const double {a} = {_c(e)};" for a, e in st.solve]
+    lines += [f"    X[{i}] = {x} + {_c(e)};" for i, (x, e) in enumerate(zip(STATES, st.k))]
     lines.append("}")
     return "\n".join(lines) + "\n"
 

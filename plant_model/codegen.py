@@ -8,6 +8,7 @@ compares.  Run ``python -m plant_model.codegen`` after changing the graph.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import sympy as sp
@@ -61,12 +62,25 @@ def _function(name: str, exprs: list, doc: str, flat: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _substep(name: str, rates: list, jac: sp.Matrix, doc: str) -> str:
-    """One linearly implicit midpoint sub-step as straight-line code: the Jacobian's
-    structurally non-zero entries and h f are computed, then (I - h/2 J) k = h f is solved by
-    an LU factorisation done symbolically on that sparsity pattern (no pivoting: the diagonal
-    of I - h/2 J is >= 1 for this graph, every diagonal Jacobian entry being a damping rate <= 0)."""
-    pr = _Printer()
+@dataclass(frozen=True)
+class Substep:
+    """One linearly implicit midpoint sub-step, symbolically: ``pre`` (common subexpressions
+    of the rates and Jacobian entries), ``b`` (``(symbol, e)``: ``b = h e``, e a rate), ``J``
+    (``(symbol, entry)`` for the structurally non-zero, non-constant Jacobian entries),
+    ``solve`` (common subexpressions of the solution) and ``k`` (the increment of each state)."""
+
+    pre: list
+    b: list
+    J: list
+    solve: list
+    k: list
+
+
+def substep(rates: list, jac: sp.Matrix) -> Substep:
+    """(I - h/2 J) k = h f solved by an LU factorisation done symbolically on the Jacobian's
+    sparsity pattern (no pivoting: the diagonal of I - h/2 J is >= 1 for this graph, every
+    diagonal Jacobian entry being a damping rate <= 0).  Printed as Python here and as C by
+    :mod:`plant_model.ccodegen`."""
     n = len(STATES)
     h = sp.Symbol("h")
     js = {(i, j): sp.Symbol(f"_J{i}{j}") for i in range(n) for j in range(n)
@@ -74,18 +88,25 @@ def _substep(name: str, rates: list, jac: sp.Matrix, doc: str) -> str:
     Js = sp.Matrix(n, n, lambda i, j: js.get((i, j), jac[i, j]))
     bs = [sp.Symbol(f"_b{i}") for i in range(n)]
     k = (sp.eye(n) - h / 2 * Js).LUsolve(sp.Matrix(bs))
-    exprs = list(rates) + [jac[i, j] for (i, j) in js]
-    reps, red = sp.cse(exprs, symbols=sp.numbered_symbols("_c"), optimizations="basic")
+    reps, red = sp.cse(list(rates) + [jac[i, j] for (i, j) in js], symbols=sp.numbered_symbols("_c"),
+                       optimizations="basic")
+    reps2, red2 = sp.cse(list(k), symbols=sp.numbered_symbols("_s"), optimizations="basic")
+    return Substep(reps, list(zip(bs, red[:n])), list(zip(js.values(), red[n:])), reps2, red2)
+
+
+def _substep(name: str, rates: list, jac: sp.Matrix, doc: str) -> str:
+    """:func:`substep` as straight-line Python."""
+    pr = _Printer()
+    st = substep(rates, jac)
     lines = [f"def {name}(X, u, p, h):", f'    """{doc}"""',
              f"    {', '.join(STATES)} = X",
              f"    {', '.join(INPUTS)} = u",
              f"    {', '.join(q.name for q in PARAMETERS)} = p"]
-    lines += [f"    {a} = {pr.doprint(e)}" for a, e in reps]
-    lines += [f"    {b} = h*({pr.doprint(e)})" for b, e in zip(bs, red[:n])]
-    lines += [f"    {js[ij]} = {pr.doprint(e)}" for ij, e in zip(js, red[n:])]
-    reps2, red2 = sp.cse(list(k), symbols=sp.numbered_symbols("_s"), optimizations="basic")
-    lines += [f"    {a} = {pr.doprint(e)}" for a, e in reps2]
-    lines.append(f"    return [{', '.join(f'{x} + {pr.doprint(e)}' for x, e in zip(STATES, red2))}]")
+    lines += [f"    {a} = {pr.doprint(e)}" for a, e in st.pre]
+    lines += [f"    {b} = h*({pr.doprint(e)})" for b, e in st.b]
+    lines += [f"    {j} = {pr.doprint(e)}" for j, e in st.J]
+    lines += [f"    {a} = {pr.doprint(e)}" for a, e in st.solve]
+    lines.append(f"    return [{', '.join(f'{x} + {pr.doprint(e)}' for x, e in zip(STATES, st.k))}]")
     return "\n".join(lines) + "\n"
 
 
