@@ -148,12 +148,8 @@ def plot(result: np.ndarray, scenario: FaultScenario, out: Path) -> list[Path]:
         ax.set_ylabel(f"ARR{i}")
         mark(ax)
         ax.legend(loc="upper left", fontsize=7)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{scenario.name}: residuals and adaptive thresholds ({scenario.paper})")
-    fig.tight_layout()
-    paths.append(out / "residuals.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    paths.append(_finish(fig, axes, f"{scenario.name}: residuals and adaptive thresholds ({scenario.paper})",
+                         out / "residuals.png"))
 
     fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7))
     for i in range(1, N_ARR + 1):
@@ -168,12 +164,7 @@ def plot(result: np.ndarray, scenario: FaultScenario, out: Path) -> list[Path]:
     axes[2].legend(loc="upper left", fontsize=7)
     for ax in axes:
         mark(ax)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{scenario.name}: alarm indices, doubt indices, supervision")
-    fig.tight_layout()
-    paths.append(out / "alarms.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    paths.append(_finish(fig, axes, f"{scenario.name}: alarm indices, doubt indices, supervision", out / "alarms.png"))
 
     fig, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 5.5))
     axes[0].plot(t, result["supervisor.theta_ref_used"], "k--", lw=0.8, label="theta_ref")
@@ -187,13 +178,19 @@ def plot(result: np.ndarray, scenario: FaultScenario, out: Path) -> list[Path]:
     axes[1].legend(loc="upper left", fontsize=7)
     for ax in axes:
         mark(ax)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{scenario.name}: tracking and fault-tolerant control")
-    fig.tight_layout()
-    paths.append(out / "control.png")
-    fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
+    paths.append(_finish(fig, axes, f"{scenario.name}: tracking and fault-tolerant control", out / "control.png"))
     return paths
+
+
+def _finish(fig, axes, title: str, path: Path) -> Path:
+    """Time axis label, title, save as PNG, close; return the path."""
+    import matplotlib.pyplot as plt
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def write(result: np.ndarray, scenario: FaultScenario, out: Path) -> tuple[dict, list[Path]]:
