@@ -43,6 +43,7 @@ from scipy.signal import savgol_filter
 from plant_model import _equations
 from plant_model import effects as plant_effects
 from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, resolve
+from plant_model.plant import substeps as plant_substeps
 from discrepancy.replay import Replay
 
 CHANNELS = ("theta_m", "theta_o", "x")
@@ -256,11 +257,11 @@ class MultiReplay:
 # ----------------------------------------------------------------------------- replay
 
 def substeps_of(model: Model, dt: float) -> int:
-    """Sub-steps per sample: the plant's own (``h <= h_int``) with backlash, whose stiff belt
-    contact makes the result depend on the step; one for the rigid belt (the difference to
-    the plant's step is far below the sensor noise there)."""
+    """Sub-steps per sample: the plant's own with backlash (:func:`plant_model.plant.substeps`,
+    whose stiff belt contact makes the result depend on the step); one for the rigid belt
+    (the difference to the plant's step is far below the sensor noise there)."""
     if model.variant == "backlash":
-        return max(1, math.ceil(dt / model.params["h_int"] - 1e-9))
+        return plant_substeps(model.params, dt, "backlash")
     return 1
 
 

@@ -13,13 +13,13 @@ resolution and noise.
 """
 from __future__ import annotations
 
-import math
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from plant_model.plant import APVSEAPlant
+from plant_model.plant import substeps as plant_substeps
 from discrepancy.apvsea import CHANNELS, Model, quanta, simulate
 
 #: Duration of the comparison [s].
@@ -69,7 +69,7 @@ def confirm_fmu(model: Model, rec, params_file: dict, seconds: float = CONFIRM_S
                           manipulators=[InputProfile("plant.tau_m", tau)], record=names, progress=False)
     res = res[:n]
     plant = APVSEAPlant(model.params, theta0)
-    substeps = max(1, math.ceil(dt / model.params["h_int"] - 1e-9))
+    substeps = plant_substeps(model.params, dt, model.variant)
     core = simulate([model], plant.X[:, None], tau[None, :], dt, substeps)[:, 0, :len(res)]
     undelayed = simulate([model.with_values({"pot_delay": 0.0})], plant.X[:, None], tau[None, :], dt,
                          substeps)[:, 0, :len(res)]

@@ -4,7 +4,8 @@ The state is ``X = (theta_m [rad], omega_m [rad/s], theta_o [rad], omega_o [rad/
 delta [m])`` (``delta``: belt-02 contact stretch, used only with backlash).  The state
 equations are generated from the bond graph (:mod:`plant_model.codegen`).
 
-Integration: fixed internal sub-steps ``h <= h_int`` of the linearly implicit midpoint rule
+Integration: fixed internal sub-steps ``h <= h_int`` (:func:`substeps`; with backlash also a
+couple of belt-contact time constants) of the linearly implicit midpoint rule
 (one-stage Rosenbrock method, gamma = 1/2):
 
     (I - h/2 J(X_n)) k = h f(X_n, u),   X_{n+1} = X_n + k
@@ -31,6 +32,36 @@ _FUNCS = {v: (getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f
               getattr(eqs, f"substep_{v}")) for v in ("rigid", "broken", "backlash")}
 FAULT_NAMES = tuple(f.name for f in BY_COMPONENT.values())
 _FAULT_MODES = tuple((f.name, frozenset(f.modes)) for f in BY_COMPONENT.values())
+
+
+#: With backlash the sub-step is also kept to ``CONTACT_STEP`` contact time constants
+#: ``b / (k + k_belt)`` (about 46 us with the defaults): there the midpoint rule's
+#: amplification of the contact mode, ``(1 + z/2) / (1 - z/2)`` at ``z = -h (k + k_belt) / b``,
+#: is 0, so the belt does not ring across the edge of the play.  At ``h`` = 0.5 ms (``z``
+#: about -11) it rang: the stretch kept falling back into the play while the spring was
+#: loaded, and the motor angle and compression were off by 45 noise floors within 0.25 s.
+CONTACT_STEP = 2.0
+
+
+def substeps(params: Mapping[str, float], dt: float, variant: str) -> int:
+    """Fixed internal sub-steps for a step of ``dt`` [s]: ``h = dt / n <= h_int`` [s], and with
+    the ``"backlash"`` belt (and ``b > 0``) also ``h <= CONTACT_STEP * b / (k + k_belt)`` [s]."""
+    h = params["h_int"]
+    if variant == "backlash" and params["b"] > 0.0:
+        h = min(h, CONTACT_STEP * params["b"] / (params["k"] + params["k_belt"]))
+    return max(1, math.ceil(dt / h - 1e-9))
+
+
+def belt_stretch_at_rest(params: Mapping[str, float], x: float) -> float:
+    """Belt-02 stretch ``delta`` [m] carrying the spring force ``F = k x + k3 x^3`` [N] at rest:
+    ``sign(F) (alpha backlash / 2 + |F| / k_belt)``, the play taken up on the loaded side (0
+    without backlash or without load)."""
+    if params["backlash"] <= 0.0:
+        return 0.0
+    force = params["k"] * x + params["k3"] * x * x * x
+    if force == 0.0:
+        return 0.0
+    return math.copysign(0.5 * params["alpha"] * params["backlash"] + abs(force) / params["k_belt"], force)
 
 
 class InputError(ValueError):
@@ -60,15 +91,17 @@ class APVSEAPlant:
     # ------------------------------------------------------------------ set-up
     def equilibrium(self, theta_o: float) -> np.ndarray:
         """Static state at link angle ``theta_o`` [rad]: the spring carries the gravity torque,
-        alpha (k x + k3 x^3) = W l_c sin(theta_o), the motor angle follows from x."""
+        alpha (k x + k3 x^3) = W l_c sin(theta_o); with backlash belt 02 carries the same force
+        (:func:`belt_stretch_at_rest`); the motor angle follows from x and the stretch."""
         p = self.params
         torque = p["W"] * p["l_c"] * math.sin(theta_o)
         x = torque / (p["alpha"] * p["k"])
         for _ in range(50):   # Newton on k x + k3 x^3 = torque / alpha
             g = p["k"] * x + p["k3"] * x ** 3 - torque / p["alpha"]
             x -= g / (p["k"] + 3 * p["k3"] * x * x)
-        theta_m = (x + p["alpha"] * theta_o) / p["beta"]
-        return np.array([theta_m, 0.0, theta_o, 0.0, x, 0.0])
+        delta = belt_stretch_at_rest(p, x)
+        theta_m = (x + delta + p["alpha"] * theta_o) / p["beta"]
+        return np.array([theta_m, 0.0, theta_o, 0.0, x, delta])
 
     def variant(self) -> str:
         if self.fault_timing_belt:
@@ -116,7 +149,7 @@ class APVSEAPlant:
             p = p[:5] + (1.0,) + p[6:]
         self.tau_act = self.applied_torque(tau_m)
         u = (self.tau_act, tau_h, tau_ext)
-        n = max(1, math.ceil(dt / self.params["h_int"] - 1e-9))
+        n = substeps(self.params, dt, variant)
         h = dt / n
         X = self.X
         for _ in range(n):

@@ -105,13 +105,7 @@ def runs(tmp_path_factory):
     return out
 
 
-BACKLASH_GAP = pytest.mark.xfail(strict=False, reason=(
-    "known gap: the backlash is named alone with its width within ~20 %, but the windowed replay "
-    "leaves some windows unconverged in the play (one start per window), so it explains ~86 % of "
-    "the excess residual, under the 90 % rule: verdict unknown with backlash as the partial cause"))
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=BACKLASH_GAP) if n == "backlash" else n for n in CASES])
+@pytest.mark.parametrize("name", CASES)
 def test_hidden_effect_is_named_with_a_gain(runs, name):
     report, hidden, path = runs[name]
     effect, location = CASES[name]
@@ -133,12 +127,14 @@ def test_hidden_effect_is_named_with_a_gain(runs, name):
     assert "verdict **explained**" in (path / "out" / "report.md").read_text()
 
 
-def test_backlash_is_the_only_candidate_taken_even_when_not_fully_explained(runs):
+def test_backlash_is_named_alone_and_its_width_is_close(runs):
+    """The play is a per-window unknown; with the belt contact resolved in time (the plant's
+    sub-step rule) the fitted width lands within a few per cent and nothing else is taken."""
     report, hidden, _ = runs["backlash"]
-    named = report["causes"] or report["partial_causes"]
-    assert [(c["effect"], c["location"]) for c in named] == [("backlash", "timing belt 02")]
-    assert named[0]["params"]["backlash"] == pytest.approx(hidden["backlash"], rel=0.25)
-    assert report["gain"]["rmse_reduction_pct"] > 10.0
+    assert [(c["effect"], c["location"]) for c in report["causes"]] == [("backlash", "timing belt 02")]
+    assert report["partial_causes"] == []
+    assert report["causes"][0]["params"]["backlash"] == pytest.approx(hidden["backlash"], rel=0.05)
+    assert report["extended"]["rmse_train_weighted"] < 1.5                 # down to the noise floor
 
 
 def test_no_effect_gives_none_and_is_deterministic(runs):

@@ -65,3 +65,65 @@ def test_generated_substep_equals_a_dense_linear_solve():
             J = np.array(jac(X, u, p)).reshape(6, 6)
             ref = X + np.linalg.solve(np.eye(6) - 0.5 * h * J, h * np.array(rhs(X, u, p)))
             assert np.allclose(substep(X, u, p, h), ref, rtol=1e-9, atol=1e-14), variant
+
+
+def _wobble(t, hold):
+    return hold + 0.03 * math.sin(2 * math.pi * 3.0 * t)
+
+
+def _run_backlash(stop, **extra):
+    pl = APVSEAPlant({"backlash": 0.004, **extra}, theta_o0=0.1)
+    hold = pl.params["beta"] * pl.params["k"] * pl.X[4]
+    X0, out = pl.X.copy(), []
+    for i in range(int(round(stop / DT))):
+        pl.step(DT, _wobble(i * DT, hold))
+        out.append(pl.X.copy())
+    return pl, X0, hold, np.array(out)
+
+
+def test_backlash_contact_is_resolved_at_the_default_step(monkeypatch):
+    """Gravity loads belt 02 and the torque wobble reverses it: against solve_ivp the default
+    step keeps the compression and the link angle far under one sensor count, because the
+    sub-step follows the contact time constant (``plant.substeps``); with only ``h_int`` =
+    0.5 ms the belt rings across the edge of the play and the compression is tens of
+    potentiometer counts off."""
+    import plant_model.plant as plant_mod
+    stop = 0.6
+    pl, X0, hold, ours = _run_backlash(stop)
+    assert plant_mod.substeps(pl.params, DT, "backlash") == 11      # 2 b / (k + k_belt) = 0.1 ms
+    rhs = _FUNCS["backlash"][0]
+    X, ref = X0.copy(), []
+    for i in range(int(round(stop / DT))):
+        u = (_wobble(i * DT, hold), 0.0, 0.0)
+        s = solve_ivp(lambda t, y: rhs(y, u, pl._p), (i * DT, (i + 1) * DT), X, method="LSODA",
+                      rtol=1e-10, atol=1e-13)
+        X = s.y[:, -1]
+        ref.append(X.copy())
+    ref = np.array(ref)
+    half = 0.5 * pl.params["alpha"] * pl.params["backlash"]
+    inside = np.abs(ref[:, 5]) < half
+    assert 0.05 < inside.mean() < 0.7 and np.count_nonzero(np.diff(inside.astype(int))) >= 3
+    q_pot = 2 * pl.params["pot_range"] / 2 ** pl.params["pot_bits"]
+    q_enc_o = 2 * math.pi / pl.params["enc_o_cpr"]
+    err = np.abs(ours - ref).max(axis=0)
+    assert err[4] < 0.01 * q_pot, err          # measured 4e-4 counts
+    assert err[2] < 0.01 * q_enc_o, err
+    monkeypatch.setattr(plant_mod, "CONTACT_STEP", 1e9)               # h_int alone
+    _, _, _, coarse = _run_backlash(stop)
+    assert np.abs(coarse - ref).max(axis=0)[4] > 5 * q_pot        # measured 12 counts
+
+
+def test_backlash_equilibrium_is_at_rest_with_the_play_taken_up():
+    """The static start with backlash: belt 02 carries the spring force on the loaded side,
+    so nothing moves when the motor holds the static torque."""
+    from plant_model.plant import belt_stretch_at_rest
+    for theta in (0.4, -0.4):
+        pl = APVSEAPlant({"backlash": 0.01, "k3": 1e9}, theta_o0=theta)
+        p, X = pl.params, pl.X
+        half = 0.5 * p["alpha"] * p["backlash"]
+        assert abs(X[5]) > half and math.copysign(1.0, X[5]) == math.copysign(1.0, theta)
+        assert X[5] == belt_stretch_at_rest(p, X[4])
+        np.testing.assert_allclose(X[4] + X[5], p["beta"] * X[0] - p["alpha"] * X[2], rtol=0, atol=1e-15)
+        rates = _FUNCS["backlash"][0](X, (p["beta"] * pl.spring_force(), 0.0, 0.0), pl._p)
+        assert np.abs(rates).max() < 1e-6, rates
+    assert belt_stretch_at_rest(APVSEAPlant({"backlash": 0.01}).params, 0.0) == 0.0

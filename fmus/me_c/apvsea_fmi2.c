@@ -116,6 +116,20 @@ static int variant(const Model *m)
     return m->p[P_backlash] > 0.0 ? V_backlash : V_rigid;
 }
 
+/* fixed sub-steps of a communication step h: h / n <= h_int, and with backlash also
+   <= CONTACT_STEP b / (k + k_belt) so the belt contact does not ring (plant_model.plant.substeps) */
+#define CONTACT_STEP 2.0
+static long substep_count(const Model *m, int v, double h)
+{
+    double hmax = m->p[P_h_int];
+    if (v == V_backlash && m->p[P_b] > 0.0) {
+        const double hc = CONTACT_STEP * m->p[P_b] / (m->p[P_k] + m->p[P_k_belt]);
+        if (hc < hmax) hmax = hc;
+    }
+    const double ratio = ceil(h / hmax - 1e-9);
+    return ratio < 1.0 ? 1 : (long)ratio;
+}
+
 /* parameters as the equations see them: broken belt without damper sheds the force at once */
 static void effective_params(const Model *m, double *p)
 {
@@ -226,6 +240,16 @@ static fmi2Status check_params(Model *m)
 static void prepare(Model *m)
 {
     equilibrium(m->theta_o_start, m->p, m->X);
+    if (m->p[P_backlash] > 0.0) {
+        /* belt 02 carries the spring force at rest, the play taken up on the loaded side
+           (plant_model.plant.belt_stretch_at_rest); the motor angle follows */
+        const double F = m->p[P_k] * m->X[4] + m->p[P_k3] * m->X[4] * m->X[4] * m->X[4];
+        if (F != 0.0) {
+            const double d = copysign(0.5 * m->p[P_alpha] * m->p[P_backlash] + fabs(F) / m->p[P_k_belt], F);
+            m->X[5] = d;
+            m->X[0] = (m->X[4] + d + m->p[P_alpha] * m->X[2]) / m->p[P_beta];
+        }
+    }
     memset(m->fault, 0, sizeof m->fault);
     seed_rng(m, (uint64_t)m->p[P_seed]);
     m->n_hist = 0;
@@ -694,8 +718,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     u[0] = m->tau_act;
     u[1] = m->u[1];
     u[2] = m->u[2];
-    const double ratio = ceil(h / m->p[P_h_int] - 1e-9);
-    const long n = ratio < 1.0 ? 1 : (long)ratio;
+    const long n = substep_count(m, v, h);
     const double hs = h / n;
     for (long i = 0; i < n; i++) SUBSTEP[v](m->X, u, p, hs);
     for (int i = 0; i < N_X; i++)
