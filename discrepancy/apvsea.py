@@ -43,6 +43,7 @@ from scipy.signal import savgol_filter
 from plant_model import _equations
 from plant_model import effects as plant_effects
 from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, resolve
+from plant_model.plant import contact_mode, contact_substeps
 from plant_model.plant import substeps as plant_substeps
 from discrepancy.replay import Replay
 
@@ -146,13 +147,17 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
 
     ``models``: one per ``B / len(models)`` consecutive columns (all of one belt variant);
     ``X0`` ``(6, B)`` initial states; ``tau`` ``(B, L)`` torque commands [N m], row ``n`` held
-    over ``[t_n, t_n + dt)``; ``substeps`` sub-steps per sample.  The potentiometer delay is
-    applied to ``x`` (see module doc).
+    over ``[t_n, t_n + dt)``; ``substeps`` sub-steps per sample.  With backlash, the columns
+    whose belt enters or leaves the play during a sample's sub-steps retake that sample with
+    the plant's contact sub-steps (:func:`plant_model.plant.contact_substeps`, the largest
+    over ``models``), as :class:`~plant_model.plant.APVSEAPlant` does.  The potentiometer
+    delay is applied to ``x`` (see module doc).
     """
     variants = {m.variant for m in models}
     if len(variants) != 1:
         raise ValueError("a batch mixes belt variants")
-    f = SUBSTEP[variants.pop()]
+    variant = variants.pop()
+    f = SUBSTEP[variant]
     B, L = tau.shape
     rep = B // len(models)
     p = _ptuple(models, rep)
@@ -162,14 +167,26 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
         lim = np.where(tmax_arr > 0.0, tmax_arr, np.inf)[:, None]
         tau = np.clip(tau, -lim, lim)
     h = dt / substeps
+    fine = max([substeps] + [contact_substeps(m.params, dt) for m in models]) if variant == "backlash" else substeps
+    half = 0.5 * np.asarray(p[INDEX["alpha"]]) * np.asarray(p[INDEX["backlash"]])
     X = [np.array(X0[i], dtype=float) for i in range(6)]
     out = np.empty((3, B, L))
     out[0, :, 0], out[1, :, 0], out[2, :, 0] = X[0], X[2], X[4]
     th = np.broadcast_to(np.asarray(tau_h, float), (B, L)) if np.ndim(tau_h) else None
     for n in range(L - 1):
         u = (tau[:, n], th[:, n] if th is not None else float(tau_h), 0.0)
-        for _ in range(substeps):
-            X = f(X, u, p, h)
+        Xn = X
+        if fine > substeps:
+            mode = contact_mode(X[5], half)
+            switched = np.zeros(B, dtype=bool)
+            for _ in range(substeps):
+                X = f(X, u, p, h)
+                switched |= contact_mode(X[5], half) != mode
+            if switched.any():
+                X = _retake(f, Xn, X, u, p, dt / fine, fine, np.flatnonzero(switched))
+        else:
+            for _ in range(substeps):
+                X = f(X, u, p, h)
         out[0, :, n + 1], out[1, :, n + 1], out[2, :, n + 1] = X[0], X[2], X[4]
     delay = np.broadcast_to(np.asarray(p[INDEX["pot_delay"]], float), (B,))
     if np.any(delay > 0.0):
@@ -180,6 +197,20 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
             cols = np.flatnonzero(delay == d)
             out[2, cols] = _delayed(out[2, cols], rate0[cols], d / dt, dt)
     return out
+
+
+def _retake(f, X0: list, X: list, u: tuple, p: tuple, h: float, n: int, cols: np.ndarray) -> list:
+    """``X`` with the columns ``cols`` re-integrated from ``X0`` in ``n`` sub-steps of ``h``."""
+    def pick(v):
+        return v[cols] if isinstance(v, np.ndarray) and v.ndim else v
+    Y = [x[cols] for x in X0]
+    uc, pc = tuple(pick(v) for v in u), tuple(pick(v) for v in p)
+    for _ in range(n):
+        Y = f(Y, uc, pc, h)
+    X = [np.array(x, dtype=float) for x in X]
+    for i in range(6):
+        X[i][cols] = Y[i]
+    return X
 
 
 def _delayed(x: np.ndarray, rate0: np.ndarray, lag: float, dt: float) -> np.ndarray:
@@ -258,10 +289,10 @@ class MultiReplay:
 
 def substeps_of(model: Model, dt: float) -> int:
     """Sub-steps per sample: the plant's own with backlash (:func:`plant_model.plant.substeps`,
-    whose stiff belt contact makes the result depend on the step); one for the rigid belt
-    (the difference to the plant's step is far below the sensor noise there)."""
+    steps across the play's edges retaken as the plant does, see :func:`simulate`); one for
+    the rigid belt (the difference to the plant's step is far below the sensor noise there)."""
     if model.variant == "backlash":
-        return plant_substeps(model.params, dt, "backlash")
+        return plant_substeps(model.params, dt)
     return 1
 
 

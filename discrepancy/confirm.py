@@ -69,7 +69,7 @@ def confirm_fmu(model: Model, rec, params_file: dict, seconds: float = CONFIRM_S
                           manipulators=[InputProfile("plant.tau_m", tau)], record=names, progress=False)
     res = res[:n]
     plant = APVSEAPlant(model.params, theta0)
-    substeps = plant_substeps(model.params, dt, model.variant)
+    substeps = plant_substeps(model.params, dt)
     core = simulate([model], plant.X[:, None], tau[None, :], dt, substeps)[:, 0, :len(res)]
     undelayed = simulate([model.with_values({"pot_delay": 0.0})], plant.X[:, None], tau[None, :], dt,
                          substeps)[:, 0, :len(res)]

@@ -4,8 +4,9 @@ The state is ``X = (theta_m [rad], omega_m [rad/s], theta_o [rad], omega_o [rad/
 delta [m])`` (``delta``: belt-02 contact stretch, used only with backlash).  The state
 equations are generated from the bond graph (:mod:`plant_model.codegen`).
 
-Integration: fixed internal sub-steps ``h <= h_int`` (:func:`substeps`; with backlash also a
-couple of belt-contact time constants) of the linearly implicit midpoint rule
+Integration: fixed internal sub-steps ``h <= h_int`` (:func:`substeps`; a step across an edge
+of the backlash play is retaken with sub-steps of two belt-contact time constants,
+:data:`CONTACT_STEP`) of the linearly implicit midpoint rule
 (one-stage Rosenbrock method, gamma = 1/2):
 
     (I - h/2 J(X_n)) k = h f(X_n, u),   X_{n+1} = X_n + k
@@ -34,22 +35,37 @@ FAULT_NAMES = tuple(f.name for f in BY_COMPONENT.values())
 _FAULT_MODES = tuple((f.name, frozenset(f.modes)) for f in BY_COMPONENT.values())
 
 
-#: With backlash the sub-step is also kept to ``CONTACT_STEP`` contact time constants
-#: ``b / (k + k_belt)`` (about 46 us with the defaults): there the midpoint rule's
-#: amplification of the contact mode, ``(1 + z/2) / (1 - z/2)`` at ``z = -h (k + k_belt) / b``,
-#: is 0, so the belt does not ring across the edge of the play.  At ``h`` = 0.5 ms (``z``
-#: about -11) it rang: the stretch kept falling back into the play while the spring was
-#: loaded, and the motor angle and compression were off by 45 noise floors within 0.25 s.
+#: Steps across an edge of belt 02's play are retaken with sub-steps of at most
+#: ``CONTACT_STEP`` contact time constants ``b / (k + k_belt)`` (about 46 us with the
+#: defaults), where the midpoint rule's amplification of the contact mode,
+#: ``(1 + z/2) / (1 - z/2)`` at ``z = -h (k + k_belt) / b``, is 0.  With ``h`` = 0.5 ms
+#: (``z`` about -11, amplification -0.7) across the edges the belt rang: the stretch kept
+#: falling back into the play while the spring was loaded, and the motor angle and the
+#: compression were 45 noise floors off within 0.25 s.  Inside the play and in lasting
+#: contact the ``h_int`` sub-steps are accurate (the ringing needs the switching).
 CONTACT_STEP = 2.0
 
 
-def substeps(params: Mapping[str, float], dt: float, variant: str) -> int:
-    """Fixed internal sub-steps for a step of ``dt`` [s]: ``h = dt / n <= h_int`` [s], and with
-    the ``"backlash"`` belt (and ``b > 0``) also ``h <= CONTACT_STEP * b / (k + k_belt)`` [s]."""
-    h = params["h_int"]
-    if variant == "backlash" and params["b"] > 0.0:
-        h = min(h, CONTACT_STEP * params["b"] / (params["k"] + params["k_belt"]))
-    return max(1, math.ceil(dt / h - 1e-9))
+def substeps(params: Mapping[str, float], dt: float) -> int:
+    """Fixed internal sub-steps of a step of ``dt`` [s]: ``h = dt / n <= h_int`` [s]."""
+    return max(1, math.ceil(dt / params["h_int"] - 1e-9))
+
+
+def contact_substeps(params: Mapping[str, float], dt: float) -> int:
+    """Sub-steps of a step of ``dt`` [s] in which belt 02 enters or leaves its play (backlash):
+    also ``h <= CONTACT_STEP * b / (k + k_belt)`` [s] (with ``b > 0``); never fewer than
+    :func:`substeps`."""
+    n = substeps(params, dt)
+    if params["b"] > 0.0:
+        hc = CONTACT_STEP * params["b"] / (params["k"] + params["k_belt"])
+        n = max(n, math.ceil(dt / hc - 1e-9))
+    return n
+
+
+def contact_mode(delta, half):
+    """Belt-02 contact mode of the stretch ``delta`` [m] for the half play ``half`` [m]:
+    -1 / +1 in contact on either side, 0 inside the play (works on numpy arrays too)."""
+    return (delta > half) * 1 - (delta < -half) * 1
 
 
 def belt_stretch_at_rest(params: Mapping[str, float], x: float) -> float:
@@ -149,16 +165,37 @@ class APVSEAPlant:
             p = p[:5] + (1.0,) + p[6:]
         self.tau_act = self.applied_torque(tau_m)
         u = (self.tau_act, tau_h, tau_ext)
-        n = substeps(self.params, dt, variant)
+        n = substeps(self.params, dt)
         h = dt / n
-        X = self.X
-        for _ in range(n):
-            X = substep(X, u, p, h)
+        if variant == "backlash":
+            X = self._backlash_step(u, p, dt, n)
+        else:
+            X = self.X
+            for _ in range(n):
+                X = substep(X, u, p, h)
         if not all(map(math.isfinite, X)):
             raise FloatingPointError(f"plant state not finite at t = {self.time + dt:.6f} s: {X}")
         self.X = np.array(X)
         self.time += dt
         return self._sample(dt)
+
+    def _backlash_step(self, u, p, dt: float, n: int):
+        """The step with belt 02's play: ``n`` sub-steps, retaken from the start with
+        :func:`contact_substeps` if the belt entered or left its play at any of them (see
+        :data:`CONTACT_STEP`)."""
+        substep = _FUNCS["backlash"][3]
+        half = 0.5 * self.params["alpha"] * self.params["backlash"]
+        mode = contact_mode(self.X[5], half)
+        X, h, switched = self.X, dt / n, False
+        for _ in range(n):
+            X = substep(X, u, p, h)
+            switched = switched or contact_mode(X[5], half) != mode
+        nf = contact_substeps(self.params, dt)
+        if switched and nf > n:
+            X, h = self.X, dt / nf
+            for _ in range(nf):
+                X = substep(X, u, p, h)
+        return X
 
     def _sample(self, dt: float) -> tuple:
         X = self.X

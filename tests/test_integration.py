@@ -84,13 +84,13 @@ def _run_backlash(stop, **extra):
 def test_backlash_contact_is_resolved_at_the_default_step(monkeypatch):
     """Gravity loads belt 02 and the torque wobble reverses it: against solve_ivp the default
     step keeps the compression and the link angle far under one sensor count, because the
-    sub-step follows the contact time constant (``plant.substeps``); with only ``h_int`` =
+    steps across the edge of the play are retaken with contact sub-steps; with only ``h_int`` =
     0.5 ms the belt rings across the edge of the play and the compression is tens of
     potentiometer counts off."""
     import plant_model.plant as plant_mod
     stop = 0.6
     pl, X0, hold, ours = _run_backlash(stop)
-    assert plant_mod.substeps(pl.params, DT, "backlash") == 11      # 2 b / (k + k_belt) = 0.1 ms
+    assert plant_mod.contact_substeps(pl.params, DT) == 11         # 2 b / (k + k_belt) = 0.1 ms
     rhs = _FUNCS["backlash"][0]
     X, ref = X0.copy(), []
     for i in range(int(round(stop / DT))):
@@ -106,8 +106,8 @@ def test_backlash_contact_is_resolved_at_the_default_step(monkeypatch):
     q_pot = 2 * pl.params["pot_range"] / 2 ** pl.params["pot_bits"]
     q_enc_o = 2 * math.pi / pl.params["enc_o_cpr"]
     err = np.abs(ours - ref).max(axis=0)
-    assert err[4] < 0.01 * q_pot, err          # measured 4e-4 counts
-    assert err[2] < 0.01 * q_enc_o, err
+    assert err[4] < 0.05 * q_pot, err          # measured 0.014 counts (the h_int steps between edges)
+    assert err[2] < 0.02 * q_enc_o, err        # measured 0.005 counts
     monkeypatch.setattr(plant_mod, "CONTACT_STEP", 1e9)               # h_int alone
     _, _, _, coarse = _run_backlash(stop)
     assert np.abs(coarse - ref).max(axis=0)[4] > 5 * q_pot        # measured 12 counts

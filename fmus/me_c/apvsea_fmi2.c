@@ -116,18 +116,30 @@ static int variant(const Model *m)
     return m->p[P_backlash] > 0.0 ? V_backlash : V_rigid;
 }
 
-/* fixed sub-steps of a communication step h: h / n <= h_int, and with backlash also
-   <= CONTACT_STEP b / (k + k_belt) so the belt contact does not ring (plant_model.plant.substeps) */
-#define CONTACT_STEP 2.0
-static long substep_count(const Model *m, int v, double h)
+/* fixed sub-steps of a communication step h: h / n <= h_int (plant_model.plant.substeps) */
+static long substep_count(const Model *m, double h)
 {
-    double hmax = m->p[P_h_int];
-    if (v == V_backlash && m->p[P_b] > 0.0) {
-        const double hc = CONTACT_STEP * m->p[P_b] / (m->p[P_k] + m->p[P_k_belt]);
-        if (hc < hmax) hmax = hc;
-    }
-    const double ratio = ceil(h / hmax - 1e-9);
+    const double ratio = ceil(h / m->p[P_h_int] - 1e-9);
     return ratio < 1.0 ? 1 : (long)ratio;
+}
+
+/* sub-steps of a step across an edge of belt 02's play: also h / n <= CONTACT_STEP b / (k + k_belt)
+   (plant_model.plant.contact_substeps) */
+#define CONTACT_STEP 2.0
+static long contact_substep_count(const Model *m, double h)
+{
+    long n = substep_count(m, h);
+    if (m->p[P_b] > 0.0) {
+        const double hc = CONTACT_STEP * m->p[P_b] / (m->p[P_k] + m->p[P_k_belt]);
+        const double ratio = ceil(h / hc - 1e-9);
+        if (ratio > (double)n) n = (long)ratio;
+    }
+    return n;
+}
+
+static int contact_mode(double delta, double half)
+{
+    return (delta > half) - (delta < -half);
 }
 
 /* parameters as the equations see them: broken belt without damper sheds the force at once */
@@ -718,9 +730,28 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     u[0] = m->tau_act;
     u[1] = m->u[1];
     u[2] = m->u[2];
-    const long n = substep_count(m, v, h);
-    const double hs = h / n;
-    for (long i = 0; i < n; i++) SUBSTEP[v](m->X, u, p, hs);
+    const long n = substep_count(m, h);
+    if (v == V_backlash) {
+        /* a step across an edge of the play is retaken with contact sub-steps
+           (plant_model.plant.APVSEAPlant._backlash_step) */
+        double X0[N_X];
+        memcpy(X0, m->X, sizeof X0);
+        const double half = 0.5 * m->p[P_alpha] * m->p[P_backlash];
+        const int mode = contact_mode(X0[5], half);
+        int switched = 0;
+        for (long i = 0; i < n; i++) {
+            SUBSTEP[v](m->X, u, p, h / n);
+            switched = switched || contact_mode(m->X[5], half) != mode;
+        }
+        const long nf = contact_substep_count(m, h);
+        if (switched && nf > n) {
+            memcpy(m->X, X0, sizeof X0);
+            for (long i = 0; i < nf; i++) SUBSTEP[v](m->X, u, p, h / nf);
+        }
+    } else {
+        const double hs = h / n;
+        for (long i = 0; i < n; i++) SUBSTEP[v](m->X, u, p, hs);
+    }
     for (int i = 0; i < N_X; i++)
         if (!isfinite(m->X[i])) {
             m->phase = PH_ERROR;
