@@ -141,9 +141,10 @@ class ApvseaProblem:
                 tuple({"k3": f * p["k"] / xmax ** 2} for f in (0.0, 0.1, 0.3, 1.0)), ("k3",)),
             "backlash": lambda loc: Candidate(
                 "backlash", loc, (Free("backlash", "backlash", 1e-3, high=0.1),), {},
-                # the residual's basin in the play is narrow (about +-30 %): a dense grid; the
-                # rigid calibration mimics the play by a soft spring damper (b falls tenfold),
-                # which hides the basin: fitted from the rig's values instead
+                # the residual is V-shaped in the width (from the true nominal values: 6x the
+                # noise at half or 1.5 times the width, 1x at it), not smooth at its bottom:
+                # a dense grid of starts; fitted from the rig's values (from_anchor), as the
+                # rigid calibration may have bent the spring and damper to mimic the play
                 tuple({"backlash": w} for w in np.geomspace(1e-4, 3e-2, 16)), ("backlash",), per_window=1,
                 from_anchor=True),
             "pot_delay": lambda loc: Candidate(
