@@ -15,7 +15,6 @@ message on stderr and exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -131,13 +130,11 @@ def _cmd_campaign(args) -> int:
 def _read_params(path: str | None) -> dict:
     if not path:
         return {}
+    from plant_model.parameters import ParameterError, read_parameter_file, resolve
     try:
-        data = json.loads(Path(path).read_text())
-    except json.JSONDecodeError as e:
-        raise UserError(f"{path}: not valid JSON ({e})") from None
-    if not isinstance(data, dict):
-        raise UserError(f"{path}: expected a JSON object of parameter names to values")
-    from plant_model.parameters import resolve
+        data = read_parameter_file(path)
+    except ParameterError as e:
+        raise UserError(str(e)) from None
     resolve(data)          # refuses unknown or out-of-range parameters by name
     return data
 

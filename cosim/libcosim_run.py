@@ -21,7 +21,7 @@ import numpy as np
 
 from .execution import GRID_TOLERANCE
 from .scenario import Event, Scenario
-from .system import System, convert_value, load_system, split_name
+from .system import convert_value, load_system, split_name
 
 _NS = 1_000_000_000
 _RESULT = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_}

@@ -19,7 +19,7 @@ def test_input(stop_time: float, params: dict, fault: str = "none", fault_time: 
     """Structured input array: ``time`` [s], ``tau_m`` [N m] and the fault column."""
     if fault != "none" and fault not in BY_COMPONENT and fault != "external_force":
         raise ValueError(f"fault {fault!r}: expected none, external_force or one of {', '.join(BY_COMPONENT)}")
-    p = resolve(params)
+    resolve(params)            # refuses an unknown or out-of-range parameter by name
     t = np.round(np.arange(0.0, stop_time + step / 2, step), 9)
     names = [("time", "f8"), ("tau_m", "f8")]
     if fault == "external_force":

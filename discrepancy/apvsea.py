@@ -30,7 +30,6 @@ quantisation), each channel divided by its noise floor so that the channels can 
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import dataclass
@@ -42,7 +41,7 @@ from scipy.signal import savgol_filter
 
 from plant_model import _equations
 from plant_model import effects as plant_effects
-from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, resolve
+from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, read_parameter_file, resolve
 from plant_model.plant import contact_mode, contact_substeps
 from plant_model.plant import substeps as plant_substeps
 from discrepancy.replay import Replay
@@ -112,13 +111,7 @@ class Model:
 def load_rig(path: str | Path) -> tuple[Model, dict]:
     """Read a rig JSON of plant parameter names; return the model and the raw entries.
     Raises :class:`ParameterError` naming the file and the entry."""
-    path = Path(path)
-    try:
-        raw = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ParameterError(f"{path}: cannot read the rig parameter file: {exc}") from None
-    if not isinstance(raw, dict):
-        raise ParameterError(f"{path}: expected a JSON object of plant parameter names to values")
+    raw = read_parameter_file(path, "plant parameter")
     try:
         return Model.from_dict(raw), raw
     except ParameterError as exc:

@@ -34,33 +34,20 @@ from typing import Mapping
 
 import numpy as np
 
+from plant_model.parameters import Parameter as _Parameter
+from plant_model.parameters import ParameterError, read_parameter_file
 
-class AxisParameterError(ValueError):
+
+class AxisParameterError(ParameterError):
     """An axis or effect parameter is unknown, not a number, or outside its physical range."""
 
 
-@dataclass(frozen=True)
-class Parameter:
-    """One declared parameter: SI unit, default value, physical range ``[low, high]``."""
-
-    name: str
-    unit: str
-    default: float
-    low: float
-    high: float
-    description: str
+class Parameter(_Parameter):
+    """A declared axis parameter (:class:`plant_model.parameters.Parameter`) whose check
+    raises :class:`AxisParameterError` and names the axis."""
 
     def check(self, value, owner: str = "axis") -> float:
-        """Return ``value`` as float or raise :class:`AxisParameterError` naming it."""
-        try:
-            v = float(value)
-        except (TypeError, ValueError):
-            raise AxisParameterError(f"{owner} parameter {self.name!r}: {value!r} is not a number") from None
-        if not math.isfinite(v) or v < self.low or v > self.high:
-            raise AxisParameterError(
-                f"{owner} parameter {self.name!r} [{self.unit}] = {v:g} is outside its physical range "
-                f"[{self.low:g}, {self.high:g}]: {self.description}")
-        return v
+        return super().check(value, owner, AxisParameterError)
 
 
 PARAMETERS: tuple[Parameter, ...] = (
@@ -247,13 +234,7 @@ def load_axis(path: str | Path) -> Axis:
     Missing nominal parameters take their defaults; raises :class:`AxisParameterError`
     naming the file and the faulty entry.
     """
-    path = Path(path)
-    try:
-        raw = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise AxisParameterError(f"{path}: cannot read the axis parameter file: {exc}") from None
-    if not isinstance(raw, dict):
-        raise AxisParameterError(f"{path}: expected a JSON object of axis parameters m, c, k, gain")
+    raw = read_parameter_file(path, "axis parameter", AxisParameterError)
     effects = raw.pop("effects", {}) or {}
     try:
         return Axis.from_dict(raw, effects)

@@ -8,7 +8,7 @@ the defaults are those of a small ball-screw series-elastic actuator of the APVS
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable, Mapping
 
 
@@ -16,13 +16,32 @@ class ParameterError(ValueError):
     """A parameter value is outside its physical range, not a number, or unknown."""
 
 
+def read_parameter_file(path, what: str = "parameter", error: type[ParameterError] | None = None) -> dict:
+    """The JSON object in the file ``path`` (names to values, not yet checked); ``error``
+    (default :class:`ParameterError`) names the file when it cannot be read, is not JSON or
+    not an object; ``what`` says what the file holds (``"rig parameter"``, ``"axis parameter"``)."""
+    import json
+    from pathlib import Path
+    error = error or ParameterError
+    try:
+        raw = json.loads(Path(path).read_text())
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} file: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: the {what} file is not valid JSON ({exc})") from None
+    if not isinstance(raw, dict):
+        raise error(f"{path}: expected a JSON object of {what} names to values, got {type(raw).__name__}")
+    return raw
+
+
 @dataclass(frozen=True)
 class Parameter:
-    """One declared parameter.
+    """One declared parameter (of the APVSEA plant here, of the single axis in
+    :mod:`plant_model.axis`).
 
-    ``low``/``high`` bound the physical range (inclusive unless ``low_open``); ``group`` is
-    ``plant`` (model parameters shared with the supervisor), ``sensor``, ``effect`` or
-    ``numerics``; ``integer`` marks a count.
+    ``low``/``high`` bound the physical range (inclusive unless ``low_open``); ``source`` says
+    where the default comes from; ``group`` is ``plant`` (model parameters shared with the
+    supervisor), ``sensor``, ``effect`` or ``numerics``; ``integer`` marks a count.
     """
 
     name: str
@@ -31,28 +50,31 @@ class Parameter:
     low: float
     high: float
     description: str
-    source: str
+    source: str = ""
     group: str = "plant"
     low_open: bool = False
     integer: bool = False
 
-    def check(self, value) -> float:
-        """Return ``value`` as float (int for counts) or raise :class:`ParameterError` naming it."""
+    def check(self, value, owner: str = "", error: type[ParameterError] | None = None) -> float:
+        """Return ``value`` as float (int for counts) or raise ``error`` (default
+        :class:`ParameterError`) naming the parameter, prefixed by ``owner`` (e.g. ``"axis"``)."""
+        error = error or ParameterError
+        who = f"{owner} parameter {self.name!r}" if owner else f"parameter {self.name!r}"
         try:
             v = float(value)
         except (TypeError, ValueError):
-            raise ParameterError(f"parameter {self.name!r}: {value!r} is not a number") from None
+            raise error(f"{who}: {value!r} is not a number") from None
         if not math.isfinite(v):
-            raise ParameterError(f"parameter {self.name!r} [{self.unit}]: {v} is not finite")
+            raise error(f"{who} [{self.unit}]: {v} is not finite")
         too_low = v <= self.low if self.low_open else v < self.low
         if too_low or v > self.high:
             lo = "(" if self.low_open else "["
-            raise ParameterError(
-                f"parameter {self.name!r} [{self.unit}] = {v:g} is outside its physical range "
+            raise error(
+                f"{who} [{self.unit}] = {v:g} is outside its physical range "
                 f"{lo}{self.low:g}, {self.high:g}]: {self.description}")
         if self.integer:
             if v != int(v):
-                raise ParameterError(f"parameter {self.name!r}: {v:g} is not an integer")
+                raise error(f"{who}: {v:g} is not an integer")
             return int(v)
         return v
 

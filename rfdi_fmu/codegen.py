@@ -31,8 +31,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from plant_model.parameters import PARAMETERS
 
-from .arr import (ARR_SPECS, BOUNDED, FAULT_EQUATIONS, INPUT_CMD, MEASURED, TORQUE_GAIN, derive_arrs,
-                  measured, signature_matrix, t, uncertain_parameters)
+from .arr import (BOUNDED, FAULT_EQUATIONS, TORQUE_GAIN, derive_arrs, measured, signature_matrix, t,
+                  uncertain_parameters)
 
 CHANNELS = ("theta_m", "theta_o", "x", "sin_theta_o", "tau_cmd")
 FILTER_ORDER = 3

@@ -31,3 +31,31 @@ def test_backlash_needs_damper():
 def test_plant_parameter_names_match_design():
     for name in ("J_m", "b_m", "beta", "alpha", "k", "b", "I_o", "b_o", "W", "l_c"):
         assert BY_NAME[name].group == "plant"
+
+
+@pytest.mark.parametrize("content,needle", [(None, "cannot read"), ("{k: 1", "not valid JSON"),
+                                            ("[1, 2]", "got list"), (b"\xff\xfe{", "not valid JSON")])
+def test_parameter_files_that_cannot_be_read_are_refused_naming_the_file(tmp_path, content, needle):
+    """The one reader behind rig files (``diagnose --params``), axis files and
+    ``apvsea simulate --params``: the file's path and what is wrong, never a traceback."""
+    from plant_model.axis import AxisParameterError, load_axis
+    from discrepancy.apvsea import load_rig
+    from plant_model.parameters import read_parameter_file
+    path = tmp_path / "rig.json"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    for reader, error in ((read_parameter_file, ParameterError), (load_rig, ParameterError),
+                          (load_axis, AxisParameterError)):
+        with pytest.raises(error) as exc:
+            reader(path)
+        assert str(path) in str(exc.value) and needle in str(exc.value), str(exc.value)
+
+
+def test_apvsea_simulate_with_a_missing_params_file_says_so(tmp_path, capsys):
+    from cosim.cli import main
+    rc = main(["simulate", "--scenario", "motor_encoder", "--params", str(tmp_path / "nope.json"),
+               "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc != 0 and "nope.json" in err and "cannot read" in err and "Traceback" not in err
