@@ -43,9 +43,8 @@ def _cmd_plant(args) -> int:
 
 def _fmu_dir(path: str) -> Path:
     """The FMU folder, (re)building the FMUs first if one is missing or older than the
-    project's sources.  A stale FMU is not only outdated: pythonfmu FMUs share the host's
-    ``sys.modules``, so an old FMU would run the host's newer packages against its old
-    model description."""
+    project's sources (an old FMU runs its own old code: its packages are bundled under
+    tagged names, :mod:`fmus.isolate`)."""
     d = Path(path)
     fmus = [d / n for n in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")]
     root = Path(__file__).resolve().parent.parent

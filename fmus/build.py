@@ -2,25 +2,21 @@
 
 Each slave script is a thin FMI layer; the package it wraps is bundled into the FMU's
 resources so the FMU runs in any Python host that has numpy (pythonfmu does not bundle
-third-party dependencies).
+third-party dependencies), under names tagged with the sources' hash so that it never runs
+a host's package of the same name (:mod:`fmus.isolate`).
 """
 from __future__ import annotations
 
-import contextlib
-import io
 from pathlib import Path
 
-from pythonfmu.builder import FmuBuilder
+from .isolate import build_fmu
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = Path("fmus")
 
 
 def _build(script: Path, packages: list[Path], dest: Path) -> Path:
-    dest.mkdir(parents=True, exist_ok=True)
-    with contextlib.redirect_stdout(io.StringIO()):
-        out = FmuBuilder.build_FMU(script, dest=dest, project_files=packages)
-    return Path(out)
+    return build_fmu(script, packages, Path(dest))
 
 
 def build_plant(dest: Path = FMU_DIR) -> Path:

@@ -23,8 +23,6 @@ ignores parameter bindings: a scenario in the SSP (bindings of the source's
 """
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import shutil
 import tempfile
@@ -32,7 +30,7 @@ import zipfile
 from pathlib import Path
 
 from fmpy import read_model_description
-from pythonfmu.builder import FmuBuilder
+from .isolate import build_fmu
 
 ROOT = Path(__file__).resolve().parent.parent
 SENSORS = ("theta_m", "theta_o", "x")
@@ -132,10 +130,9 @@ def build_system_fmu(dest, plant_fmu, supervisor_fmu, algorithm: str = "gauss-se
                   "connections": CONNECTIONS, "algorithm": algorithm, "order": list(order),
                   "parameters": parameters, "variables": _interface(files, CONNECTIONS, parameters)}
         (tmp / "system.json").write_text(json.dumps(config, indent=1), encoding="utf-8")
-        with contextlib.redirect_stdout(io.StringIO()):
-            out = FmuBuilder.build_FMU(ROOT / "fmus" / "apvsea_system_slave.py", dest=dest,
-                                       project_files=[ROOT / "cosim", *files.values(), tmp / "system.json"],
-                                       canHandleVariableCommunicationStepSize=False)
+        out = build_fmu(ROOT / "fmus" / "apvsea_system_slave.py", [ROOT / "cosim"], dest,
+                        extra_files=[*files.values(), tmp / "system.json"],
+                        canHandleVariableCommunicationStepSize=False)
     return Path(out)
 
 
@@ -143,8 +140,7 @@ def build_fault_source(dest) -> Path:
     """Write ``dest/APVSEA_FaultSource.fmu`` (the SSP's scenario component)."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    with contextlib.redirect_stdout(io.StringIO()):
-        return Path(FmuBuilder.build_FMU(ROOT / "fmus" / "apvsea_fault_source.py", dest=dest))
+    return build_fmu(ROOT / "fmus" / "apvsea_fault_source.py", [], dest)
 
 
 def scenario_parameters(events) -> dict:
