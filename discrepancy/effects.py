@@ -14,12 +14,16 @@ The evidence against the current model:
 * the fitted parameters with standard deviations inflated by ``sqrt(N / N_eff)``.
 
 A candidate is accepted only if all :data:`RULES` hold: strong information-criterion
-support, a material share of the residual, parameters distinguishable from "effect off",
+support, a material share of the residual (5 % of the current training RSS, and 1 % of the
+calibrated nominal model's excess over the noise unless the effect makes the model adequate:
+a second effect that takes a much improved model down to the noise floor is not refused for
+being small against the first, one that only mops up part of a small remainder is),
+parameters distinguishable from "effect off",
 and, for the saturation, a limit that is actually reached.  Nothing is accepted by default.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -29,7 +33,8 @@ from discrepancy.calibrate import Fit, Free, Problem, fit
 RULES = {
     "max_delta_bic": -10.0,          # "very strong" evidence on the Kass-Raftery scale
     "min_variance_explained": 0.05,  # of the current model's training RSS
-    "min_share_of_baseline": 0.01,   # of the calibrated nominal model's excess RSS over noise
+    "min_share_of_baseline": 0.01,   # of the calibrated nominal model's excess RSS over noise,
+                                     # unless the effect makes the model adequate
     "min_z": 3.0,                    # |parameter| / sigma for parameters whose null is 0
     "min_saturated_fraction": 0.005, # share of samples with |u| > u_max
 }
@@ -84,10 +89,11 @@ class Evidence:
 
 
 def try_candidate(problem: Problem, cand: Candidate, current: Fit, current_free: list[Free], rec: Any,
-                  length: int, n_eff: float, baseline_excess: float, anchors: tuple = ()) -> tuple[Fit, Evidence]:
+                  length: int, n_eff: float, baseline_excess: float, anchors: tuple = (),
+                  adequate_rmse: float = 0.0) -> tuple[Fit, Evidence]:
     """Fit ``cand`` on top of ``current`` (all of ``current_free`` refitted too);
     ``baseline_excess`` (squared residual units) is the calibrated nominal model's RSS above
-    the noise.  The fit starts from the best of the candidate's starts on ``current``, or, for
+    the noise; ``adequate_rmse`` the training RMSE at which a model is adequate.  The fit starts from the best of the candidate's starts on ``current``, or, for
     a candidate marked ``from_anchor`` when ``anchors`` are given, on them instead (models
     whose ``current_free`` values are the origin, e.g. the rig's nominal model: a calibration
     without the effect may have moved its parameters far to mimic it, away from the effect's
@@ -119,7 +125,7 @@ def try_candidate(problem: Problem, cand: Candidate, current: Fit, current_free:
                           f"{100 * RULES['min_variance_explained']:.0f} % of the residual variance")
     if baseline_excess > 0.0:
         share = (current.rss - res.rss) / baseline_excess
-        if share < RULES["min_share_of_baseline"]:
+        if share < RULES["min_share_of_baseline"] and not res.rmse <= adequate_rmse:
             ev.reasons.append(f"removes only {100 * share:.2f} % of the nominal model's excess residual")
     else:
         ev.reasons.append("the calibrated nominal model has no residual above the noise")
@@ -142,15 +148,16 @@ def select(problem: Problem, baseline: Fit, baseline_free: list[Free], rec: Any,
     until none is accepted, the model is adequate (``rmse <= adequate_ratio * noise``, the
     noise std in the residual's unit) or ``max_effects`` are in.  Returns the final fit, its
     free parameters, the first-round ranking (best first) and the evidence of each selected
-    effect.  ``anchors`` (see :func:`try_candidate`) serve the first round only."""
+    effect (its parameters and uncertainties those of the final fit, its other evidence that
+    of the round in which it was selected).  ``anchors`` (see :func:`try_candidate`) serve the first round only."""
     excess = max(baseline.rss - baseline.n * noise ** 2, 0.0)
     current, free = baseline, list(baseline_free)
     ranking: list[Evidence] = []
-    chosen: list[Evidence] = []
+    chosen: list[tuple[Candidate, Evidence]] = []
     pool = problem.candidates(rec, baseline.model)
     for round_ in range(max_effects):
         trials = [(c, *try_candidate(problem, c, current, free, rec, length, n_eff, excess,
-                                     anchors if round_ == 0 else ())) for c in pool]
+                                     anchors if round_ == 0 else (), adequate_ratio * noise)) for c in pool]
         trials.sort(key=lambda t: t[2].delta_bic)
         if round_ == 0:
             ranking = [t[2] for t in trials]
@@ -164,8 +171,11 @@ def select(problem: Problem, baseline: Fit, baseline_free: list[Free], rec: Any,
             ev.params.update({f.name: current.values[f.label] for f in cand.free})
             ev.sigma.update({f.name: current.sigma[f.label] * np.sqrt(current.n / n_eff) for f in cand.free})
             ev.rmse = current.rmse
-        chosen.append(ev)
+        chosen.append((cand, replace(ev, params=dict(ev.params), sigma=dict(ev.sigma), reasons=list(ev.reasons))))
         pool = [c for c in pool if c.key != cand.key]
         if current.rmse <= adequate_ratio * noise:
             break
-    return current, free, ranking, chosen
+    for cand, ev in chosen:       # every selected effect's parameters as the final model has them
+        ev.params.update({f.name: current.values[f.label] for f in cand.free})
+        ev.sigma.update({f.name: current.sigma[f.label] * np.sqrt(current.n / n_eff) for f in cand.free})
+    return current, free, ranking, [ev for _, ev in chosen]

@@ -59,14 +59,16 @@ def _hidden(effect: str, rng: np.random.Generator, pilot: dict) -> dict:
     raise AssertionError(effect)
 
 
-def _diagnose(tmp_path: Path, seed: int, effect: str | None = None, human=None, fmu: bool = False):
-    """Write a synthetic log and rig, run the CLI blind; return (report, hidden effect params)."""
+def _diagnose(tmp_path: Path, seed: int, effect: str | tuple | None = None, human=None, fmu: bool = False):
+    """Write a synthetic log and rig (``effect``: a hidden parameter of :func:`_hidden`, or
+    several), run the CLI blind; return (report, hidden effect params)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     rng, truth, rig, ref = _setup(seed)
     hidden = {}
     if effect:
         pilot = apvsea_closed_loop_log(truth, rig, DURATION, DT, seed, **ref)
-        hidden = _hidden(effect, rng, pilot)
+        for e in (effect,) if isinstance(effect, str) else effect:
+            hidden.update(_hidden(e, rng, pilot))
     log = apvsea_closed_loop_log({**truth, **hidden}, rig, DURATION, DT, seed, human=human, **ref)
     write_log(tmp_path / "log.csv", {k: log[k] for k in COLUMNS})
     (tmp_path / "rig.json").write_text(json.dumps(rig))
@@ -97,7 +99,8 @@ def runs(tmp_path_factory):
     """Every diagnosis of this module, keyed by case, computed two at a time (longest first)."""
     base = tmp_path_factory.mktemp("apvsea")
     jobs = {"backlash": (SEEDS["backlash"], "backlash"), "F_c_screw": (SEEDS["F_c_screw"], "F_c_screw", None, True),
-            "ripple": (7, None, ripple), "none_a": (3,), "none_b": (3,)}
+            "ripple": (7, None, ripple), "none_a": (3,), "none_b": (3,),
+            "two": (26, ("tau_c_link", "pot_delay"))}
     jobs.update({n: (SEEDS[n], n) for n in CASES if n not in jobs})
     with ProcessPoolExecutor(max_workers=2, mp_context=get_context("fork")) as pool:
         futures = {k: pool.submit(_diagnose, base / k, *args) for k, args in jobs.items()}
@@ -135,6 +138,23 @@ def test_backlash_is_named_alone_and_its_width_is_close(runs):
     assert report["partial_causes"] == []
     assert report["causes"][0]["params"]["backlash"] == pytest.approx(hidden["backlash"], rel=0.05)
     assert report["extended"]["rmse_train_weighted"] < 1.5                 # down to the noise floor
+
+
+def test_two_hidden_effects_are_both_named(runs):
+    """Link friction and a potentiometer delay together: the friction dominates (the nominal
+    model is 32x the noise, 3.2x with the friction alone); the delay, a small share of the
+    original residual, is still taken because it brings the model down to the noise floor."""
+    report, hidden, _ = runs["two"]
+    assert report["verdict"] == "explained"
+    named = {(c["effect"], c["location"]): c["params"] for c in report["causes"]}
+    assert set(named) == {("coulomb_friction", "output-link joint"), ("sensor_delay", "potentiometer")}
+    assert named[("coulomb_friction", "output-link joint")]["tau_c_link"] == pytest.approx(hidden["tau_c_link"], rel=0.05)
+    assert named[("sensor_delay", "potentiometer")]["pot_delay"] == pytest.approx(hidden["pot_delay"], rel=0.05)
+    for cause in report["causes"]:          # the causes carry the final model's values
+        key = f"{cause['effect']} @ {cause['location']}"
+        for name, value in report["extended"]["effects"][key].items():
+            assert cause["params"][name] == pytest.approx(value, rel=1e-12)
+    assert report["extended"]["rmse_train_weighted"] < 1.5
 
 
 def test_no_effect_gives_none_and_is_deterministic(runs):
