@@ -3,14 +3,14 @@ from math import sin, cos, tanh
 
 STATES = ('theta_m', 'omega_m', 'theta_o', 'omega_o', 'x', 'delta')
 INPUTS = ('tau_act', 'tau_h', 'tau_ext')
-PARAMETERS = ('J_m', 'b_m', 'beta', 'alpha', 'k', 'b', 'I_o', 'b_o', 'W', 'l_c', 'enc_m_cpr', 'enc_o_cpr', 'pot_range', 'pot_bits', 'pot_noise', 'seed', 'tau_c_link', 'F_c_screw', 'omega_s', 'k3', 'backlash', 'k_belt', 'pot_delay', 'tau_max', 'h_int')
+PARAMETERS = ('J_m', 'b_m', 'beta', 'alpha', 'k', 'b', 'I_o', 'b_o', 'W', 'l_c', 'enc_m_cpr', 'enc_o_cpr', 'pot_range', 'pot_bits', 'pot_noise', 'seed', 'pot_spike_rate', 'pot_spike_amp', 'tau_c_link', 'F_c_screw', 'omega_s', 'k3', 'backlash', 'k_belt', 'pot_delay', 'tau_max', 'h_int')
 
 
 def rhs_rigid(X, u, p):
     """dX/dt [SI] of the rigid-belt APVSEA, X = theta_m, omega_m, theta_o, omega_o, x, delta."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(omega_s)
     _c1 = beta*omega_m
     _c2 = -_c1 + alpha*omega_o
@@ -22,7 +22,7 @@ def jac_rigid(X, u, p):
     """d(rhs_rigid)/dX, 36 entries, row-major."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = (beta)*(beta)
     _c2 = 1.0/(omega_s)
@@ -38,7 +38,7 @@ def force_rigid(X, u, p):
     """Spring force F = k x + k3 x^3 + b dx/dt [N]."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     return -b*(alpha*omega_o - beta*omega_m) + k*x + k3*x**3
 
 
@@ -46,7 +46,7 @@ def substep_rigid(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (rigid belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = beta*omega_m
     _c2 = 1.0/(omega_s)
@@ -112,7 +112,7 @@ def rhs_broken(X, u, p):
     """dX/dt [SI] of the broken-belt APVSEA, X = theta_m, omega_m, theta_o, omega_o, x, delta."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(omega_s)
     return [omega_m, -(F_c_screw*beta*tanh(_c0*beta*omega_m/alpha) + b_m*omega_m - tau_act)/J_m, omega_o, -(W*l_c*sin(theta_o) + b_o*omega_o + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o, -x*(k + k3*(x)*(x))/b, 0]
 
@@ -121,7 +121,7 @@ def jac_broken(X, u, p):
     """d(rhs_broken)/dX, 36 entries, row-major."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(omega_s)
     _c1 = _c0/alpha
     _c2 = 1.0/(I_o)
@@ -132,7 +132,7 @@ def force_broken(X, u, p):
     """Spring force F = k x + k3 x^3 + b dx/dt [N]."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     return 0
 
 
@@ -140,7 +140,7 @@ def substep_broken(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (broken belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = 1.0/(omega_s)
     _c2 = _c1/alpha
@@ -171,7 +171,7 @@ def rhs_backlash(X, u, p):
     """dX/dt [SI] of the backlash-belt APVSEA, X = theta_m, omega_m, theta_o, omega_o, x, delta."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(omega_s)
     _c1 = beta*omega_m
     _c2 = (1/2)*alpha*backlash
@@ -186,7 +186,7 @@ def jac_backlash(X, u, p):
     """d(rhs_backlash)/dX, 36 entries, row-major."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = 1.0/(omega_s)
     _c2 = _c1/alpha
@@ -203,7 +203,7 @@ def force_backlash(X, u, p):
     """Spring force F = k x + k3 x^3 + b dx/dt [N]."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = (1/2)*alpha*backlash
     return k_belt*(max(0, -_c0 + delta) + min(0, _c0 + delta))
 
@@ -212,7 +212,7 @@ def substep_backlash(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (backlash belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
     tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = beta*omega_m
     _c2 = 1.0/(omega_s)

@@ -120,6 +120,11 @@ PARAMETERS: tuple[Parameter, ...] = (
        "about 0.4 LSB of the 12-bit channel", group="sensor"),
     _P("seed", "1", 0, 0, 2**31 - 1, "seed of the sensor noise generator",
        "any", group="sensor", integer=True),
+    _P("pot_spike_rate", "1/s", 0.0, 0.0, 1000.0,
+       "mean rate of single-sample spikes on the potentiometer reading (0 = off)",
+       "EMI / ADC glitches on a long sensor cable; off by default", group="sensor"),
+    _P("pot_spike_amp", "m", 0.0, 0.0, 1.0, "size of a potentiometer spike, added with random sign",
+       "a few 10 to 100 LSB; off by default", group="sensor"),
     # --- optional physical effects: all off (zero) by default ---
     _P("tau_c_link", "N m", 0.0, 0.0, 100.0, "Coulomb friction torque of the output-link joint (0 = off)",
        "effect coulomb_friction, off by default", group="effect"),

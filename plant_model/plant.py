@@ -100,7 +100,8 @@ class APVSEAPlant:
         self.tau_act = 0.0
         self.enc_m = Encoder(p["enc_m_cpr"])
         self.enc_o = Encoder(p["enc_o_cpr"])
-        self.pot = Potentiometer(p["pot_range"], p["pot_bits"], p["pot_noise"], p["pot_delay"], p["seed"])
+        self.pot = Potentiometer(p["pot_range"], p["pot_bits"], p["pot_noise"], p["pot_delay"], p["seed"],
+                                 p["pot_spike_rate"], p["pot_spike_amp"])
         self.readings = (0.0, 0.0, 0.0)
         self._sample(1e-3)
 

@@ -26,18 +26,58 @@ class Encoder:
         return self.last
 
 
+class Xoshiro:
+    """xoshiro256** seeded by splitmix64, uniform in (0, 1]: the generator of the C FMU
+    (``fmus/me_c/apvsea_fmi2.c``), so both plants draw the same spikes."""
+
+    _M = (1 << 64) - 1
+
+    def __init__(self, seed: int):
+        m, s = self._M, []
+        for _ in range(4):
+            seed = (seed + 0x9E3779B97F4A7C15) & m
+            z = seed
+            z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
+            z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
+            s.append(z ^ (z >> 31))
+        self.s = s
+
+    def uniform(self) -> float:
+        m = self._M
+        s0, s1, s2, s3 = self.s
+        x = (s1 * 5) & m
+        r = ((((x << 7) | (x >> 57)) & m) * 9) & m
+        t = (s1 << 17) & m
+        s2 ^= s0
+        s3 ^= s1
+        s1 ^= s2
+        s0 ^= s3
+        s2 ^= t
+        s3 = ((s3 << 45) | (s3 >> 19)) & m
+        self.s = [s0, s1, s2, s3]
+        return ((r >> 11) + 1) * 2.0 ** -53
+
+
+#: Offset of the spike generator's seed from the noise seed ("SPIKE").
+SPIKE_SEED = 0x5350494B45
+
+
 class Potentiometer:
     """Linear potentiometer on the spring, read by a ``bits``-bit ADC over +-``range`` [m].
 
-    reading = clip(round((x(t - delay) + n) / q) q, -range, range), q = 2 range / 2^bits,
+    reading = clip(round((x(t - delay) + n + s) / q) q, -range, range), q = 2 range / 2^bits,
     n ~ N(0, noise^2) from a seeded generator (same seed, same readings).  ``delay`` [s] is
-    realised on the sample history by linear interpolation.  Mode 1 reads -range (wiper open),
-    mode 2 holds the last reading.
+    realised on the sample history by linear interpolation.  ``s`` is a spike: in each sample,
+    with probability ``spike_rate * step`` [1/s * s], ``+-spike_amp`` [m] (either sign equally
+    likely) from a :class:`Xoshiro` stream seeded by ``seed ^ SPIKE_SEED`` (the C FMU's, so
+    that both give the same spikes).  Mode 1 reads -range (wiper open), mode 2 holds the last
+    reading.
     """
 
     _BLOCK = 4096
 
-    def __init__(self, range_: float, bits: int, noise: float, delay: float, seed: int):
+    def __init__(self, range_: float, bits: int, noise: float, delay: float, seed: int,
+                 spike_rate: float = 0.0, spike_amp: float = 0.0):
         self.range = range_
         self.q = 2.0 * range_ / (1 << int(bits))
         self.noise = noise
@@ -47,6 +87,15 @@ class Potentiometer:
         self._i = 0
         self._hist: list[float] = []
         self.last = 0.0
+        self.spike_rate, self.spike_amp = spike_rate, spike_amp
+        self._spikes = Xoshiro(int(seed) ^ SPIKE_SEED) if spike_rate > 0.0 and spike_amp > 0.0 else None
+
+    def _spike(self, step: float) -> float:
+        if self._spikes is None:
+            return 0.0
+        u = self._spikes.uniform()
+        prob = min(self.spike_rate * step, 1.0)
+        return self.spike_amp if u <= 0.5 * prob else (-self.spike_amp if u <= prob else 0.0)
 
     def _delayed(self, x: float, step: float) -> float:
         if self.delay <= 0.0:
@@ -74,8 +123,9 @@ class Potentiometer:
     def read(self, x: float, mode: int, step: float) -> float:
         xd = self._delayed(x, step)
         n = self._noise() * self.noise
+        spike = self._spike(step)
         if mode == 0:
-            v = round((xd + n) / self.q) * self.q
+            v = round((xd + n + spike) / self.q) * self.q
             self.last = min(max(v, -self.range), self.range)
         elif mode == 1:
             self.last = -self.range

@@ -103,3 +103,24 @@ def test_torque_saturation_clips_the_applied_torque():
     assert np.abs(r[:, 9]).max() == pytest.approx(0.01)
     _, free = run({}, 0.2, lambda t, pl: 0.05 * math.sin(20 * t))
     assert np.abs(free[:, 9]).max() > 0.04
+
+
+def test_potentiometer_spikes_have_the_declared_rate_size_and_seed():
+    """Single-sample spikes of +-pot_spike_amp at pot_spike_rate [1/s], either sign, seeded;
+    off by default, and switching them on leaves the Gaussian noise sequence as it was."""
+    from plant_model.sensors import Potentiometer
+    amp, rate, n = 1e-4, 50.0, 40000
+    pot = Potentiometer(0.01, 12, 2e-6, 0.0, 5, spike_rate=rate, spike_amp=amp)
+    quiet = Potentiometer(0.01, 12, 2e-6, 0.0, 5)
+    r = np.array([pot.read(1e-3, 0, 1e-3) for _ in range(n)])
+    r0 = np.array([quiet.read(1e-3, 0, 1e-3) for _ in range(n)])
+    d = r - r0
+    hits = np.abs(d) > 0.5 * amp
+    assert abs(hits.sum() - rate * n * 1e-3) < 4 * math.sqrt(rate * n * 1e-3)
+    assert np.all(np.abs(np.abs(d[hits]) - amp) <= pot.q)            # the declared size, quantised
+    assert abs(np.mean(d[hits] > 0) - 0.5) < 0.1
+    np.testing.assert_array_equal(r[~hits], r0[~hits])                # the noise is untouched
+    again = Potentiometer(0.01, 12, 2e-6, 0.0, 5, spike_rate=rate, spike_amp=amp)
+    np.testing.assert_array_equal(r, [again.read(1e-3, 0, 1e-3) for _ in range(n)])
+    assert APVSEAPlant().pot._spikes is None             # off by default (same stream as the C
+    # FMU's: tests/test_me_fmu.py::test_potentiometer_spikes_are_the_python_plants)

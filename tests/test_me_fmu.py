@@ -332,3 +332,15 @@ def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu,
                 assert (py[key] is None) == (c[key] is None), (sc.name, key, py, c)
                 if py[key] is not None:
                     assert abs(py[key] - c[key]) <= 5 * STEP + 1e-12, (sc.name, key, py, c)
+
+
+def test_potentiometer_spikes_are_the_python_plants(me_fmu, plant_fmu):
+    """Spikes come from the same xoshiro256** stream in both plants: with the Gaussian noise
+    off, the CS interface reads exactly what the pythonfmu plant reads, spikes included."""
+    u = staircase(stop=1.0)
+    start = dict(theta_o_start=0.4, pot_noise=0.0, pot_spike_rate=40.0, pot_spike_amp=60 * Q_POT, seed=11)
+    c, py = run_cs(me_fmu, u, 1.0, **start), run_cs(plant_fmu, u, 1.0, **start)
+    np.testing.assert_array_equal(c["x"], py["x"])
+    jumps = np.abs(py["x"] - np.round(py["x_true"] / Q_POT) * Q_POT)
+    n = int(np.count_nonzero(jumps > 30 * Q_POT))
+    assert 20 <= n <= 65, n                       # 40 /s over 1 s (Poisson: 40 +- 19 at 3 sigma)

@@ -15,8 +15,9 @@
  *  - CS: fixed sub-steps h <= h_int of the generated linearly implicit midpoint rule (the
  *    Python plant's integrator), sensors sampled at every communication point;
  *  - the potentiometer's noise is N(0, pot_noise^2) from a seeded xoshiro256** generator with
- *    Box-Muller (same seed, same readings; not numpy's sequence), its delay line is that of
- *    plant_model.sensors.Potentiometer.
+ *    Box-Muller (same seed, same readings; not numpy's sequence), its spikes come from a
+ *    second xoshiro256** stream, the same as plant_model.sensors.Xoshiro's (same spikes as
+ *    the Python plant), its delay line is that of plant_model.sensors.Potentiometer.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -51,6 +52,7 @@ typedef struct {
     long samples;               /* ME: sample events since the start */
     int ready;                  /* initial state computed for the current parameters */
     uint64_t rng[4];
+    uint64_t rng_spike[4];      /* potentiometer spikes (plant_model.sensors.Xoshiro) */
     double *hist;               /* potentiometer delay line */
     int n_hist, cap_hist;
 } Model;
@@ -84,28 +86,50 @@ static fmi2Status fail(Model *m, const char *fmt, ...)
 
 static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
 
-static void seed_rng(Model *m, uint64_t seed)
+static void seed_state(uint64_t *state, uint64_t seed)
 {
     for (int i = 0; i < 4; i++) {          /* splitmix64 */
         uint64_t z = (seed += 0x9e3779b97f4a7c15ULL);
         z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
         z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-        m->rng[i] = z ^ (z >> 31);
+        state[i] = z ^ (z >> 31);
     }
 }
 
-static double uniform(Model *m)           /* xoshiro256**, in (0, 1] */
+/* offset of the spike generator's seed (plant_model.sensors.SPIKE_SEED, "SPIKE") */
+#define SPIKE_SEED 0x5350494B45ULL
+
+static void seed_rng(Model *m, uint64_t seed)
 {
-    uint64_t *s = m->rng;
+    seed_state(m->rng, seed);
+    seed_state(m->rng_spike, seed ^ SPIKE_SEED);
+}
+
+static double uniform_of(uint64_t *s)     /* xoshiro256**, in (0, 1] */
+{
     const uint64_t r = rotl(s[1] * 5, 7) * 9, t = s[1] << 17;
     s[2] ^= s[0]; s[3] ^= s[1]; s[1] ^= s[2]; s[0] ^= s[3]; s[2] ^= t; s[3] = rotl(s[3], 45);
     return ((r >> 11) + 1) * 0x1.0p-53;
 }
 
+static double uniform(Model *m) { return uniform_of(m->rng); }
+
 static double gaussian(Model *m)
 {
     const double u1 = uniform(m), u2 = uniform(m);
     return sqrt(-2.0 * log(u1)) * cos(2.0 * M_PI * u2);
+}
+
+/* a potentiometer spike: +-pot_spike_amp with probability pot_spike_rate * step
+   (plant_model.sensors.Potentiometer._spike, the same stream) */
+static double spike(Model *m, double step)
+{
+    const double rate = m->p[P_pot_spike_rate], amp = m->p[P_pot_spike_amp];
+    if (!(rate > 0.0 && amp > 0.0)) return 0.0;
+    const double u = uniform_of(m->rng_spike);
+    double prob = rate * step;
+    if (prob > 1.0) prob = 1.0;
+    return u <= 0.5 * prob ? amp : (u <= prob ? -amp : 0.0);
 }
 
 /* ------------------------------------------------------------------ plant logic */
@@ -199,8 +223,9 @@ static void sample(Model *m, double step)
     }
     const double xd = delayed(m, m->X[X_x], step);
     const double n = gaussian(m) * m->p[P_pot_noise];
+    const double s = spike(m, step);
     const int f = m->fault[F_potentiometer];
-    if (f == 0) m->readings[2] = potentiometer_law(xd + n, m->p[P_pot_range], m->p[P_pot_bits]);
+    if (f == 0) m->readings[2] = potentiometer_law(xd + n + s, m->p[P_pot_range], m->p[P_pot_bits]);
     else if (f == 1) m->readings[2] = -m->p[P_pot_range];
 }
 

@@ -3,10 +3,10 @@
 #include <math.h>
 
 #define N_X 6
-#define N_P 25
+#define N_P 27
 #define N_U 3
 #define N_FAULTS 5
-#define N_VARS 53
+#define N_VARS 55
 #define P_J_m 0
 #define P_b_m 1
 #define P_beta 2
@@ -23,15 +23,17 @@
 #define P_pot_bits 13
 #define P_pot_noise 14
 #define P_seed 15
-#define P_tau_c_link 16
-#define P_F_c_screw 17
-#define P_omega_s 18
-#define P_k3 19
-#define P_backlash 20
-#define P_k_belt 21
-#define P_pot_delay 22
-#define P_tau_max 23
-#define P_h_int 24
+#define P_pot_spike_rate 16
+#define P_pot_spike_amp 17
+#define P_tau_c_link 18
+#define P_F_c_screw 19
+#define P_omega_s 20
+#define P_k3 21
+#define P_backlash 22
+#define P_k_belt 23
+#define P_pot_delay 24
+#define P_tau_max 25
+#define P_h_int 26
 #define F_motor_encoder 0
 #define F_link_encoder 1
 #define F_potentiometer 2
@@ -43,14 +45,14 @@
 #define X_omega_o 3
 #define X_x 4
 #define X_delta 5
-static const char *const PARAM_NAME[] = {"J_m", "b_m", "beta", "alpha", "k", "b", "I_o", "b_o", "W", "l_c", "enc_m_cpr", "enc_o_cpr", "pot_range", "pot_bits", "pot_noise", "seed", "tau_c_link", "F_c_screw", "omega_s", "k3", "backlash", "k_belt", "pot_delay", "tau_max", "h_int"};
-static const char *const PARAM_UNIT[] = {"kg m^2", "N m s/rad", "m/rad", "m/rad", "N/m", "N s/m", "kg m^2", "N m s/rad", "N", "m", "1/rev", "1/rev", "m", "1", "m", "1", "N m", "N", "rad/s", "N/m^3", "rad", "N/m", "s", "N m", "s"};
-static const char *const PARAM_DESC[] = {"motor-01 side inertia: rotor, pulleys of timing belt 01, ball screw", "motor-side viscous friction (bearings, screw)", "timing belt 01 + ball screw: nut travel per motor radian (lead 4 mm, belt 01 1:1)", "timing belt 02: belt travel per output-link radian (link pulley radius 30 mm)", "linear stiffness of the series spring", "viscous damping parallel to the spring", "output-link inertia about its joint, including the reflected moving plant (alpha^2 m_p)", "viscous friction of the output-link joint", "weight of the output link and its load", "distance from the joint to the centroid of link and load", "motor-01 encoder counts per revolution (2000 lines, x4)", "output-link encoder counts per revolution (4096 lines, x4)", "potentiometer measuring range, +- this deflection", "ADC resolution of the potentiometer channel", "standard deviation of the potentiometer's white noise", "seed of the sensor noise generator", "Coulomb friction torque of the output-link joint (0 = off)", "Coulomb friction force at the ball-screw nut (0 = off)", "velocity scale of the smooth sign tanh(omega/omega_s) of Coulomb friction (link-angle equivalent)", "cubic stiffening of the spring, F = k x + k3 x^3 (0 = off)", "total backlash of timing belt 02, in output-link angle (0 = off)", "contact stiffness of timing belt 02 once the backlash is taken up (used only with backlash > 0)", "delay of the potentiometer channel (0 = off)", "motor torque saturation |tau| <= tau_max (0 = off)", "internal fixed integration sub-step (rounded to divide the step)"};
-static const double PARAM_DEFAULT[] = {4e-05, 0.0001, 0.0006366197723675814, 0.03, 25000.0, 100.0, 0.025, 0.02, 14.7, 0.15, 8000.0, 16384.0, 0.01, 12.0, 2e-06, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 2000000.0, 0.0, 0.0, 0.0005};
-static const double PARAM_LOW[] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-static const double PARAM_HIGH[] = {1.0, 1.0, 0.1, 1.0, 100000000.0, 1000000.0, 100.0, 100.0, 10000.0, 10.0, 16777216.0, 16777216.0, 1.0, 32.0, 0.01, 2147483647.0, 100.0, 10000.0, 10.0, 100000000000000.0, 0.5, 10000000000.0, 1.0, 100.0, 0.01};
-static const int PARAM_LOW_OPEN[] = {1, 0, 1, 1, 1, 0, 1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1};
-static const int PARAM_INTEGER[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+static const char *const PARAM_NAME[] = {"J_m", "b_m", "beta", "alpha", "k", "b", "I_o", "b_o", "W", "l_c", "enc_m_cpr", "enc_o_cpr", "pot_range", "pot_bits", "pot_noise", "seed", "pot_spike_rate", "pot_spike_amp", "tau_c_link", "F_c_screw", "omega_s", "k3", "backlash", "k_belt", "pot_delay", "tau_max", "h_int"};
+static const char *const PARAM_UNIT[] = {"kg m^2", "N m s/rad", "m/rad", "m/rad", "N/m", "N s/m", "kg m^2", "N m s/rad", "N", "m", "1/rev", "1/rev", "m", "1", "m", "1", "1/s", "m", "N m", "N", "rad/s", "N/m^3", "rad", "N/m", "s", "N m", "s"};
+static const char *const PARAM_DESC[] = {"motor-01 side inertia: rotor, pulleys of timing belt 01, ball screw", "motor-side viscous friction (bearings, screw)", "timing belt 01 + ball screw: nut travel per motor radian (lead 4 mm, belt 01 1:1)", "timing belt 02: belt travel per output-link radian (link pulley radius 30 mm)", "linear stiffness of the series spring", "viscous damping parallel to the spring", "output-link inertia about its joint, including the reflected moving plant (alpha^2 m_p)", "viscous friction of the output-link joint", "weight of the output link and its load", "distance from the joint to the centroid of link and load", "motor-01 encoder counts per revolution (2000 lines, x4)", "output-link encoder counts per revolution (4096 lines, x4)", "potentiometer measuring range, +- this deflection", "ADC resolution of the potentiometer channel", "standard deviation of the potentiometer's white noise", "seed of the sensor noise generator", "mean rate of single-sample spikes on the potentiometer reading (0 = off)", "size of a potentiometer spike, added with random sign", "Coulomb friction torque of the output-link joint (0 = off)", "Coulomb friction force at the ball-screw nut (0 = off)", "velocity scale of the smooth sign tanh(omega/omega_s) of Coulomb friction (link-angle equivalent)", "cubic stiffening of the spring, F = k x + k3 x^3 (0 = off)", "total backlash of timing belt 02, in output-link angle (0 = off)", "contact stiffness of timing belt 02 once the backlash is taken up (used only with backlash > 0)", "delay of the potentiometer channel (0 = off)", "motor torque saturation |tau| <= tau_max (0 = off)", "internal fixed integration sub-step (rounded to divide the step)"};
+static const double PARAM_DEFAULT[] = {4e-05, 0.0001, 0.0006366197723675814, 0.03, 25000.0, 100.0, 0.025, 0.02, 14.7, 0.15, 8000.0, 16384.0, 0.01, 12.0, 2e-06, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 2000000.0, 0.0, 0.0, 0.0005};
+static const double PARAM_LOW[] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+static const double PARAM_HIGH[] = {1.0, 1.0, 0.1, 1.0, 100000000.0, 1000000.0, 100.0, 100.0, 10000.0, 10.0, 16777216.0, 16777216.0, 1.0, 32.0, 0.01, 2147483647.0, 1000.0, 1.0, 100.0, 10000.0, 10.0, 100000000000000.0, 0.5, 10000000000.0, 1.0, 100.0, 0.01};
+static const int PARAM_LOW_OPEN[] = {1, 0, 1, 1, 1, 0, 1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1};
+static const int PARAM_INTEGER[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
 static const char *const FAULT_NAME[] = {"fault_motor_encoder", "fault_link_encoder", "fault_potentiometer", "fault_timing_belt", "fault_cable"};
 static const int FAULT_MAX_MODE[] = {2, 2, 2, 1, 1};
 static const double STATE_NOMINAL[] = {1.0, 10.0, 1.0, 1.0, 0.001, 1e-05};
@@ -75,15 +77,17 @@ static const VarInfo VARS[N_VARS] = {
     {"pot_bits", 1, K_PARAM, 13},
     {"pot_noise", 0, K_PARAM, 14},
     {"seed", 1, K_PARAM, 15},
-    {"tau_c_link", 0, K_PARAM, 16},
-    {"F_c_screw", 0, K_PARAM, 17},
-    {"omega_s", 0, K_PARAM, 18},
-    {"k3", 0, K_PARAM, 19},
-    {"backlash", 0, K_PARAM, 20},
-    {"k_belt", 0, K_PARAM, 21},
-    {"pot_delay", 0, K_PARAM, 22},
-    {"tau_max", 0, K_PARAM, 23},
-    {"h_int", 0, K_PARAM, 24},
+    {"pot_spike_rate", 0, K_PARAM, 16},
+    {"pot_spike_amp", 0, K_PARAM, 17},
+    {"tau_c_link", 0, K_PARAM, 18},
+    {"F_c_screw", 0, K_PARAM, 19},
+    {"omega_s", 0, K_PARAM, 20},
+    {"k3", 0, K_PARAM, 21},
+    {"backlash", 0, K_PARAM, 22},
+    {"k_belt", 0, K_PARAM, 23},
+    {"pot_delay", 0, K_PARAM, 24},
+    {"tau_max", 0, K_PARAM, 25},
+    {"h_int", 0, K_PARAM, 26},
     {"theta_o_start", 0, K_THETA_O_START, 0},
     {"sample_period", 0, K_SAMPLE_PERIOD, 0},
     {"tau_m", 0, K_INPUT, 0},
@@ -140,10 +144,10 @@ static void rhs_rigid(const double *X, const double *u, const double *p, const i
     const double b_o = p[7];
     const double W = p[8];
     const double l_c = p[9];
-    const double tau_c_link = p[16];
-    const double F_c_screw = p[17];
-    const double omega_s = p[18];
-    const double k3 = p[19];
+    const double tau_c_link = p[18];
+    const double F_c_screw = p[19];
+    const double omega_s = p[20];
+    const double k3 = p[21];
     (void)m;
     const double _c0 = 1.0/(omega_s);
     const double _c1 = beta*omega_m;
@@ -191,10 +195,10 @@ static void substep_rigid(double *X, const double *u, const double *p, double h)
     const double b_o = p[7];
     const double W = p[8];
     const double l_c = p[9];
-    const double tau_c_link = p[16];
-    const double F_c_screw = p[17];
-    const double omega_s = p[18];
-    const double k3 = p[19];
+    const double tau_c_link = p[18];
+    const double F_c_screw = p[19];
+    const double omega_s = p[20];
+    const double k3 = p[21];
     const double _c0 = 1.0/(J_m);
     const double _c1 = beta*omega_m;
     const double _c2 = 1.0/(omega_s);
@@ -272,7 +276,7 @@ static double force_rigid(const double *X, const double *u, const double *p)
     const double alpha = p[3];
     const double k = p[4];
     const double b = p[5];
-    const double k3 = p[19];
+    const double k3 = p[21];
     const double r = -b*(alpha*omega_o - beta*omega_m) + k*x + k3*pow(x, 3);
     return r;
 }
@@ -290,7 +294,7 @@ static double energy_rigid(const double *X, const double *u, const double *p)
     const double I_o = p[6];
     const double W = p[8];
     const double l_c = p[9];
-    const double k3 = p[19];
+    const double k3 = p[21];
     const double _c0 = W*l_c;
     const double r = (1.0/2.0)*I_o*(omega_o)*(omega_o) + (1.0/2.0)*J_m*(omega_m)*(omega_m) - _c0*cos(theta_o) + _c0 + (1.0/2.0)*k*(x)*(x) + (1.0/4.0)*k3*pow(x, 4);
     return r;
@@ -316,10 +320,10 @@ static void rhs_broken(const double *X, const double *u, const double *p, const 
     const double b_o = p[7];
     const double W = p[8];
     const double l_c = p[9];
-    const double tau_c_link = p[16];
-    const double F_c_screw = p[17];
-    const double omega_s = p[18];
-    const double k3 = p[19];
+    const double tau_c_link = p[18];
+    const double F_c_screw = p[19];
+    const double omega_s = p[20];
+    const double k3 = p[21];
     (void)m;
     const double _c0 = 1.0/(omega_s);
     dX[0] = omega_m;
@@ -364,10 +368,10 @@ static void substep_broken(double *X, const double *u, const double *p, double h
     const double b_o = p[7];
     const double W = p[8];
     const double l_c = p[9];
-    const double tau_c_link = p[16];
-    const double F_c_screw = p[17];
-    const double omega_s = p[18];
-    const double k3 = p[19];
+    const double tau_c_link = p[18];
+    const double F_c_screw = p[19];
+    const double omega_s = p[20];
+    const double k3 = p[21];
     const double _c0 = 1.0/(J_m);
     const double _c1 = 1.0/(omega_s);
     const double _c2 = _c1/alpha;
@@ -422,7 +426,7 @@ static double energy_broken(const double *X, const double *u, const double *p)
     const double I_o = p[6];
     const double W = p[8];
     const double l_c = p[9];
-    const double k3 = p[19];
+    const double k3 = p[21];
     const double _c0 = W*l_c;
     const double r = (1.0/2.0)*I_o*(omega_o)*(omega_o) + (1.0/2.0)*J_m*(omega_m)*(omega_m) - _c0*cos(theta_o) + _c0 + (1.0/2.0)*k*(x)*(x) + (1.0/4.0)*k3*pow(x, 4);
     return r;
@@ -449,12 +453,12 @@ static void rhs_backlash(const double *X, const double *u, const double *p, cons
     const double b_o = p[7];
     const double W = p[8];
     const double l_c = p[9];
-    const double tau_c_link = p[16];
-    const double F_c_screw = p[17];
-    const double omega_s = p[18];
-    const double k3 = p[19];
-    const double backlash = p[20];
-    const double k_belt = p[21];
+    const double tau_c_link = p[18];
+    const double F_c_screw = p[19];
+    const double omega_s = p[20];
+    const double k3 = p[21];
+    const double backlash = p[22];
+    const double k_belt = p[23];
     const double m0 = (double)m[0];
     const double m1 = (double)m[1];
     const double _c0 = 1.0/(omega_s);
@@ -484,7 +488,7 @@ static void indicators_backlash(const double *X, const double *u, const double *
     (void)u;
     const double delta = X[5];
     const double alpha = p[3];
-    const double backlash = p[20];
+    const double backlash = p[22];
     const double _c0 = (1.0/2.0)*alpha*backlash;
     z[0] = -_c0 + delta;
     z[1] = _c0 + delta;
@@ -514,12 +518,12 @@ static void substep_backlash(double *X, const double *u, const double *p, double
     const double b_o = p[7];
     const double W = p[8];
     const double l_c = p[9];
-    const double tau_c_link = p[16];
-    const double F_c_screw = p[17];
-    const double omega_s = p[18];
-    const double k3 = p[19];
-    const double backlash = p[20];
-    const double k_belt = p[21];
+    const double tau_c_link = p[18];
+    const double F_c_screw = p[19];
+    const double omega_s = p[20];
+    const double k3 = p[21];
+    const double backlash = p[22];
+    const double k_belt = p[23];
     const double _c0 = 1.0/(J_m);
     const double _c1 = beta*omega_m;
     const double _c2 = 1.0/(omega_s);
@@ -595,8 +599,8 @@ static double force_backlash(const double *X, const double *u, const double *p)
     (void)u;
     const double delta = X[5];
     const double alpha = p[3];
-    const double backlash = p[20];
-    const double k_belt = p[21];
+    const double backlash = p[22];
+    const double k_belt = p[23];
     const double _c0 = (1.0/2.0)*alpha*backlash;
     const double r = k_belt*(fmax(0, -_c0 + delta) + fmin(0, _c0 + delta));
     return r;
@@ -617,9 +621,9 @@ static double energy_backlash(const double *X, const double *u, const double *p)
     const double I_o = p[6];
     const double W = p[8];
     const double l_c = p[9];
-    const double k3 = p[19];
-    const double backlash = p[20];
-    const double k_belt = p[21];
+    const double k3 = p[21];
+    const double backlash = p[22];
+    const double k_belt = p[23];
     const double _c0 = W*l_c;
     const double _c1 = (1.0/2.0)*alpha*backlash;
     const double _c2 = (1.0/2.0)*k_belt;
@@ -637,7 +641,7 @@ static void equilibrium(double theta_o, const double *p, double *X)
     const double I_o = p[6];
     const double W = p[8];
     const double l_c = p[9];
-    const double k3 = p[19];
+    const double k3 = p[21];
     double x = W*l_c*sin(theta_o)/(alpha*k);
     for (int i = 0; i < 50; i++) {
         const double g = (-W*l_c*sin(theta_o) + alpha*(k*x + k3*pow(x, 3)))/I_o;
@@ -687,4 +691,4 @@ static const ScalarFn FORCE[N_VARIANTS] = {force_rigid, force_broken, force_back
 static const ScalarFn ENERGY[N_VARIANTS] = {energy_rigid, energy_broken, energy_backlash};
 static const IndicatorFn INDICATORS[N_VARIANTS] = {indicators_rigid, indicators_broken, indicators_backlash};
 static const int *const Z_SIDE[N_VARIANTS] = {Z_SIDE_rigid, Z_SIDE_broken, Z_SIDE_backlash};
-#define MODEL_GUID "{8ca1a843-4bea-597e-9e64-b992387350b3}"
+#define MODEL_GUID "{db09e1e5-e404-563f-8564-269dac0b27d8}"

@@ -1,11 +1,12 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{8ca1a843-4bea-597e-9e64-b992387350b3}"
+<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{db09e1e5-e404-563f-8564-269dac0b27d8}"
   description="APVSEA actuator (Cheng &amp; Huang), compiled from its bond graph: Model Exchange (sensors sampled at time events, backlash contact edges as state events) and Co-Simulation (linearly implicit midpoint rule). SI units."
   generationTool="apvsea-rfdi plant_model/ccodegen.py" variableNamingConvention="structured"
   numberOfEventIndicators="2">
   <ModelExchange modelIdentifier="APVSEA_Plant_ME" canGetAndSetFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
   <CoSimulation modelIdentifier="APVSEA_Plant_ME" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
   <UnitDefinitions>
+    <Unit name="1/s"/>
     <Unit name="J"/>
     <Unit name="N"/>
     <Unit name="N m"/>
@@ -72,143 +73,147 @@
     <ScalarVariable name="seed" valueReference="15" description="seed of the sensor noise generator" causality="parameter" variability="fixed" initial="exact">
       <Integer min="0" max="2147483647" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_c_link" valueReference="16" description="Coulomb friction torque of the output-link joint (0 = off)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="pot_spike_rate" valueReference="16" description="mean rate of single-sample spikes on the potentiometer reading (0 = off)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="1/s" min="0.0" max="1000.0" start="0.0"/>
+    </ScalarVariable>
+    <ScalarVariable name="pot_spike_amp" valueReference="17" description="size of a potentiometer spike, added with random sign" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" min="0.0" max="1.0" start="0.0"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_c_link" valueReference="18" description="Coulomb friction torque of the output-link joint (0 = off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N m" min="0.0" max="100.0" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="F_c_screw" valueReference="17" description="Coulomb friction force at the ball-screw nut (0 = off)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="F_c_screw" valueReference="19" description="Coulomb friction force at the ball-screw nut (0 = off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N" min="0.0" max="10000.0" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_s" valueReference="18" description="velocity scale of the smooth sign tanh(omega/omega_s) of Coulomb friction (link-angle equivalent)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="omega_s" valueReference="20" description="velocity scale of the smooth sign tanh(omega/omega_s) of Coulomb friction (link-angle equivalent)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad/s" min="0.0" max="10.0" start="0.01"/>
     </ScalarVariable>
-    <ScalarVariable name="k3" valueReference="19" description="cubic stiffening of the spring, F = k x + k3 x^3 (0 = off)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k3" valueReference="21" description="cubic stiffening of the spring, F = k x + k3 x^3 (0 = off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/m^3" min="0.0" max="100000000000000.0" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="backlash" valueReference="20" description="total backlash of timing belt 02, in output-link angle (0 = off)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="backlash" valueReference="22" description="total backlash of timing belt 02, in output-link angle (0 = off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" min="0.0" max="0.5" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="k_belt" valueReference="21" description="contact stiffness of timing belt 02 once the backlash is taken up (used only with backlash &gt; 0)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="k_belt" valueReference="23" description="contact stiffness of timing belt 02 once the backlash is taken up (used only with backlash &gt; 0)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N/m" min="0.0" max="10000000000.0" start="2000000.0"/>
     </ScalarVariable>
-    <ScalarVariable name="pot_delay" valueReference="22" description="delay of the potentiometer channel (0 = off)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="pot_delay" valueReference="24" description="delay of the potentiometer channel (0 = off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" max="1.0" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_max" valueReference="23" description="motor torque saturation |tau| &lt;= tau_max (0 = off)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="tau_max" valueReference="25" description="motor torque saturation |tau| &lt;= tau_max (0 = off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N m" min="0.0" max="100.0" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="h_int" valueReference="24" description="internal fixed integration sub-step (rounded to divide the step)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="h_int" valueReference="26" description="internal fixed integration sub-step (rounded to divide the step)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" max="0.01" start="0.0005"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_o_start" valueReference="25" description="initial output-link angle, at static equilibrium" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="theta_o_start" valueReference="27" description="initial output-link angle, at static equilibrium" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sample_period" valueReference="26" description="sensor sampling period of the Model Exchange interface (time events); Co-Simulation samples at every communication point" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sample_period" valueReference="28" description="sensor sampling period of the Model Exchange interface (time events); Co-Simulation samples at every communication point" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="1e-06" max="1.0" start="0.001"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_m" valueReference="27" description="motor-01 torque command" causality="input" variability="continuous">
+    <ScalarVariable name="tau_m" valueReference="29" description="motor-01 torque command" causality="input" variability="continuous">
       <Real unit="N m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_h" valueReference="28" description="human torque on the output link" causality="input" variability="continuous">
+    <ScalarVariable name="tau_h" valueReference="30" description="human torque on the output link" causality="input" variability="continuous">
       <Real unit="N m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_ext" valueReference="29" description="unexpected external torque on the output link" causality="input" variability="continuous">
+    <ScalarVariable name="tau_ext" valueReference="31" description="unexpected external torque on the output link" causality="input" variability="continuous">
       <Real unit="N m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_motor_encoder" valueReference="30" description="fault mode of motor_encoder: 0 healthy; 1 unplugged: no more A/B edges reach the counter, theta_m stays at its last count; 2 decoder reset (power loss): theta_m reads 0 rad from then on" causality="input" variability="discrete">
+    <ScalarVariable name="fault_motor_encoder" valueReference="32" description="fault mode of motor_encoder: 0 healthy; 1 unplugged: no more A/B edges reach the counter, theta_m stays at its last count; 2 decoder reset (power loss): theta_m reads 0 rad from then on" causality="input" variability="discrete">
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_link_encoder" valueReference="31" description="fault mode of link_encoder: 0 healthy; 1 unplugged: theta_o stays at its last count; 2 decoder reset (power loss): theta_o reads 0 rad from then on" causality="input" variability="discrete">
+    <ScalarVariable name="fault_link_encoder" valueReference="33" description="fault mode of link_encoder: 0 healthy; 1 unplugged: theta_o stays at its last count; 2 decoder reset (power loss): theta_o reads 0 rad from then on" causality="input" variability="discrete">
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_potentiometer" valueReference="32" description="fault mode of potentiometer: 0 healthy; 1 wiper open: the ADC reads its lower rail, x = -pot_range; 2 seized: x stays at its last reading" causality="input" variability="discrete">
+    <ScalarVariable name="fault_potentiometer" valueReference="34" description="fault mode of potentiometer: 0 healthy; 1 wiper open: the ADC reads its lower rail, x = -pot_range; 2 seized: x stays at its last reading" causality="input" variability="discrete">
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_timing_belt" valueReference="33" description="fault mode of timing_belt: 0 healthy; 1 timing belt 02 broken: no force between moving plant and output link; the link swings freely under gravity, the spring relaxes (x -&gt; 0 with time constant b/k), motor and nut run on unloaded" causality="input" variability="discrete">
+    <ScalarVariable name="fault_timing_belt" valueReference="35" description="fault mode of timing_belt: 0 healthy; 1 timing belt 02 broken: no force between moving plant and output link; the link swings freely under gravity, the spring relaxes (x -&gt; 0 with time constant b/k), motor and nut run on unloaded" causality="input" variability="discrete">
       <Integer min="0" max="1" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_cable" valueReference="34" description="fault mode of cable: 0 healthy; 1 motor power cable broken: the motor produces no torque whatever the command; the sensors keep reading the (now unpowered) mechanism" causality="input" variability="discrete">
+    <ScalarVariable name="fault_cable" valueReference="36" description="fault mode of cable: 0 healthy; 1 motor power cable broken: the motor produces no torque whatever the command; the sensors keep reading the (now unpowered) mechanism" causality="input" variability="discrete">
       <Integer min="0" max="1" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_m" valueReference="35" description="motor-01 encoder reading" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="theta_m" valueReference="37" description="motor-01 encoder reading" causality="output" variability="discrete" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_o" valueReference="36" description="output-link encoder reading" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="theta_o" valueReference="38" description="output-link encoder reading" causality="output" variability="discrete" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="x" valueReference="37" description="potentiometer reading of the spring compression" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="x" valueReference="39" description="potentiometer reading of the spring compression" causality="output" variability="discrete" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_m_true" valueReference="38" description="true motor angle" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_m_true" valueReference="40" description="true motor angle" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_m_true" valueReference="39" description="true motor speed" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_m_true" valueReference="41" description="true motor speed" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_o_true" valueReference="40" description="true output-link angle" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_o_true" valueReference="42" description="true output-link angle" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_o_true" valueReference="41" description="true output-link speed" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_o_true" valueReference="43" description="true output-link speed" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="x_true" valueReference="42" description="true spring compression x = beta theta_m - alpha theta_o" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_true" valueReference="44" description="true spring compression x = beta theta_m - alpha theta_o" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="delta_true" valueReference="43" description="true belt-02 contact stretch (backlash variant)" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="delta_true" valueReference="45" description="true belt-02 contact stretch (backlash variant)" causality="local" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="F_true" valueReference="44" description="true spring force k x + k3 x^3 + b dx/dt" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="F_true" valueReference="46" description="true spring force k x + k3 x^3 + b dx/dt" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_act_true" valueReference="45" description="torque actually applied by motor 01 (after cable and saturation)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="tau_act_true" valueReference="47" description="torque actually applied by motor 01 (after cable and saturation)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N m"/>
     </ScalarVariable>
-    <ScalarVariable name="energy_true" valueReference="46" description="stored energy: kinetic + spring + gravity" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="energy_true" valueReference="48" description="stored energy: kinetic + spring + gravity" causality="output" variability="continuous" initial="calculated">
       <Real unit="J"/>
     </ScalarVariable>
-    <ScalarVariable name="der(theta_m_true)" valueReference="47" description="time derivative of theta_m_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" derivative="39"/>
-    </ScalarVariable>
-    <ScalarVariable name="der(omega_m_true)" valueReference="48" description="time derivative of omega_m_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s/s" derivative="40"/>
-    </ScalarVariable>
-    <ScalarVariable name="der(theta_o_true)" valueReference="49" description="time derivative of theta_o_true" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="der(theta_m_true)" valueReference="49" description="time derivative of theta_m_true" causality="local" variability="continuous" initial="calculated">
       <Real unit="rad/s" derivative="41"/>
     </ScalarVariable>
-    <ScalarVariable name="der(omega_o_true)" valueReference="50" description="time derivative of omega_o_true" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="der(omega_m_true)" valueReference="50" description="time derivative of omega_m_true" causality="local" variability="continuous" initial="calculated">
       <Real unit="rad/s/s" derivative="42"/>
     </ScalarVariable>
-    <ScalarVariable name="der(x_true)" valueReference="51" description="time derivative of x_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s" derivative="43"/>
+    <ScalarVariable name="der(theta_o_true)" valueReference="51" description="time derivative of theta_o_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s" derivative="43"/>
     </ScalarVariable>
-    <ScalarVariable name="der(delta_true)" valueReference="52" description="time derivative of delta_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s" derivative="44"/>
+    <ScalarVariable name="der(omega_o_true)" valueReference="52" description="time derivative of omega_o_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s/s" derivative="44"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(x_true)" valueReference="53" description="time derivative of x_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="m/s" derivative="45"/>
+    </ScalarVariable>
+    <ScalarVariable name="der(delta_true)" valueReference="54" description="time derivative of delta_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="m/s" derivative="46"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="36"/>
-      <Unknown index="37"/>
       <Unknown index="38"/>
       <Unknown index="39"/>
       <Unknown index="40"/>
       <Unknown index="41"/>
       <Unknown index="42"/>
       <Unknown index="43"/>
+      <Unknown index="44"/>
       <Unknown index="45"/>
-      <Unknown index="46"/>
       <Unknown index="47"/>
-    </Outputs>
-    <Derivatives>
       <Unknown index="48"/>
       <Unknown index="49"/>
+    </Outputs>
+    <Derivatives>
       <Unknown index="50"/>
       <Unknown index="51"/>
       <Unknown index="52"/>
       <Unknown index="53"/>
+      <Unknown index="54"/>
+      <Unknown index="55"/>
     </Derivatives>
     <InitialUnknowns>
-      <Unknown index="36"/>
-      <Unknown index="37"/>
       <Unknown index="38"/>
       <Unknown index="39"/>
       <Unknown index="40"/>
@@ -225,6 +230,8 @@
       <Unknown index="51"/>
       <Unknown index="52"/>
       <Unknown index="53"/>
+      <Unknown index="54"/>
+      <Unknown index="55"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
