@@ -12,7 +12,9 @@ not depend on how they are split over workers):
 * the plant's true k, b, I_o, W each off the supervisor's nominal value by U(-m, m)
   (m = 10 % by default; the supervisor is told these bounds as its delta_k, ...);
 * the sensor noise seed; the sine reference: amplitude U(0.2, 0.8) rad, frequency U(0.2, 1) Hz;
-* a human torque tau_h = A sin(2 pi f t), A U(0, 1) tau_h_max, f U(0.2, 1.5) Hz.
+* a human torque tau_h = A sin(2 pi f t), A U(0, 1) tau_h_max, f U(0.2, 1.5) Hz;
+* optionally, plant parameters fixed for every run (``apvsea campaign --pot-spikes RATE AMP``:
+  potentiometer spikes, to compare the policies' robustness to outliers).
 
 A faulty run stops 1 s after the onset; a fault-free run lasts 6 s.
 """
@@ -58,8 +60,13 @@ class RunSpec:
                              human=self.human)
 
 
-def sample_runs(n: int, seed: int, mismatch: float = 0.10) -> list[RunSpec]:
-    """``n`` run specifications; run ``i`` depends only on (seed, i)."""
+def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = None) -> list[RunSpec]:
+    """``n`` run specifications; run ``i`` depends only on (seed, i).  ``plant``: plant
+    parameters set in every run as they are (e.g. ``pot_spike_rate`` / ``pot_spike_amp``),
+    checked by name and range."""
+    from plant_model.parameters import resolve
+    fixed = dict(plant or {})
+    resolve(fixed)
     from plant_model.parameters import defaults
     from rfdi_fmu.settings import BY_NAME as SUP
     nominal = defaults()
@@ -78,6 +85,7 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10) -> list[RunSpec]:
             value = 0
         plant = {p: nominal[p] * (1.0 + float(g.uniform(-mismatch, mismatch))) for p in MISMATCHED}
         plant["seed"] = int(g.integers(2**31 - 1))
+        plant.update(fixed)
         sup = {"ref_internal": 1, "ref_amplitude": float(g.uniform(0.2, 0.8)),
                "ref_frequency": float(g.uniform(0.2, 1.0))}
         sup.update({f"delta_{p}": max(SUP[f"delta_{p}"].default, mismatch) for p in MISMATCHED})
@@ -238,7 +246,8 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
     plt.close(fig)
     lines = [f"# Fault campaign: {meta['runs']} runs, seed {meta['seed']}", "",
              f"Parameter mismatch +-{100 * meta['mismatch']:.0f} % on {', '.join(MISMATCHED)}; "
-             "definitions in cosim/campaign.py.", "", table(m), "",
+             + (f"in every run {', '.join(f'{k} = {v:g}' for k, v in meta['plant'].items())}; " if meta.get("plant") else "")
+             + "definitions in cosim/campaign.py.", "", table(m), "",
              "## Per component (default policy: " + meta["default_policy"] + ")", "",
              "| component | runs | detected | isolated right | delay median [ms] | p95 [ms] | max [ms] |",
              "|---|---|---|---|---|---|---|"]

@@ -105,7 +105,11 @@ def _cmd_campaign(args) -> int:
         if p not in POLICIES:
             raise UserError(f"unknown policy {p!r}; known: {', '.join(POLICIES)}")
     fmu_dir = _fmu_dir(args.fmus).resolve()
-    specs = campaign.sample_runs(args.runs, args.seed, args.mismatch)
+    plant = {}
+    if args.pot_spikes:
+        rate, amp = args.pot_spikes
+        plant = {"pot_spike_rate": rate, "pot_spike_amp": amp}
+    specs = campaign.sample_runs(args.runs, args.seed, args.mismatch, plant)
     t0 = time.monotonic()
 
     def progress(done, total):
@@ -116,7 +120,7 @@ def _cmd_campaign(args) -> int:
                   end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
     results = campaign.run_campaign(specs, fmu_dir, policies, args.workers, args.dask, progress)
     m = campaign.metrics(results, policies)
-    meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch,
+    meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch, "plant": plant,
             "policies": list(policies), "default_policy": POLICIES[3] if POLICIES[3] in policies else policies[0],
             "wall_s": time.monotonic() - t0}
     paths = campaign.write_report(results, m, Path(args.out), meta)
@@ -168,6 +172,8 @@ def _parser() -> argparse.ArgumentParser:
     ca.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask distributed scheduler")
     ca.add_argument("--mismatch", type=float, default=0.10, help="relative plant/model mismatch bound")
     ca.add_argument("--policies", default=None, help="comma-separated subset of the decision policies")
+    ca.add_argument("--pot-spikes", type=float, nargs=2, metavar=("RATE", "AMP"), default=None,
+                    help="potentiometer spikes in every run: rate [1/s] and size [m] (pot_spike_rate, pot_spike_amp)")
     ca.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
     ca.add_argument("--out", required=True)
     ca.set_defaults(func=_cmd_campaign)

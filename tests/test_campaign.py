@@ -78,3 +78,28 @@ def test_same_results_for_one_or_two_workers_and_dask(fmus, tmp_path):
                 "delay_p95_s"} <= set(m[pol])
     assert all(p.exists() for p in paths)
     assert not math.isnan(m["cusum"]["delay_median_s"])
+
+
+def test_fixed_plant_parameters_reach_every_run_and_are_checked():
+    spikes = {"pot_spike_rate": 2.0, "pot_spike_amp": 1e-4}
+    a = campaign.sample_runs(20, seed=3, plant=spikes)
+    plain = campaign.sample_runs(20, seed=3)
+    for s, p in zip(a, plain):
+        assert s.plant == {**p.plant, **spikes}                   # the same runs, spikes added
+    from plant_model.parameters import ParameterError
+    with pytest.raises(ParameterError, match="pot_spike_amp"):
+        campaign.sample_runs(2, seed=3, plant={"pot_spike_amp": -1.0})
+    with pytest.raises(ParameterError, match="no_such"):
+        campaign.sample_runs(2, seed=3, plant={"no_such": 1.0})
+
+
+def test_potentiometer_spikes_reach_the_supervisor_through_the_fmus(fmus):
+    """A fault-free run with 100 um spikes at 5 /s: the constant-threshold policy raises
+    false alarms on them; without spikes the same run has none."""
+    spikes = {"pot_spike_rate": 5.0, "pot_spike_amp": 1e-4}
+    spec = next(s for s in campaign.sample_runs(40, seed=11, plant=spikes) if s.component == "none")
+    quiet = next(s for s in campaign.sample_runs(40, seed=11) if s.index == spec.index)
+    spiky = campaign.run_one(spec, str(fmus), ("constant",))["policies"]["constant"]
+    calm = campaign.run_one(quiet, str(fmus), ("constant",))["policies"]["constant"]
+    assert calm["false_alarms"] == 0 and calm["mode"] == "normal"
+    assert spiky["false_alarms"] > 0
