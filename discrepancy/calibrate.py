@@ -127,8 +127,11 @@ def fit(problem: Problem, model: Any, free: list[Free], x0: list[float], rec: An
     r = res.fun
     n, p = r.size, len(free)
     rss = float(r @ r)
-    J = res.jac / scale[None, :]          # d residual / d value
-    cov = np.linalg.pinv(J.T @ J) * rss / max(n - p, 1)
+    # covariance in the scaled unknowns (all of order one), then in the parameters' units: in
+    # the units directly, J^T J spans 30 decades (k3 ~ 1e9 N/m^3 next to J_m ~ 1e-5 kg m^2)
+    # and the pseudo-inverse cut off the weakest direction, reporting sigma ~ 0 for it
+    Jz = res.jac
+    cov = np.linalg.pinv(Jz.T @ Jz) * rss / max(n - p, 1) * np.outer(scale, scale)
     sig = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     fitted = problem.with_values(model, free, x)
     return Fit(fitted, {f.label: float(v) for f, v in zip(free, x)},
