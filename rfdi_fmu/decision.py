@@ -5,11 +5,16 @@
 * 2 ``doubt``: the doubt index of eq. (18), ``D_i(T) = R_i(T) (1 + D_i(T-1))`` (the number of
   consecutive samples above the adaptive threshold), alarm when ``D_i >= doubt_limit``
   (100 samples = 0.1 s at 1 kHz, section 4.4);
-* 3 ``cusum``: a one-sided CUSUM on the residual normalised by its threshold,
-  ``g_i(T) = max(0, g_i(T-1) + |r_i|/a_i - nu)``, alarm when ``g_i >= h``.  With ``nu = 1`` a
-  residual inside its band never accumulates, a short excursion just above it is absorbed
-  (it needs ``h`` threshold-widths of excess), and a large fault alarms at once:
-  the delay is about ``h / (|r|/a - nu)`` samples instead of the doubt index's fixed 100.
+* 3 ``cusum``: a one-sided CUSUM on the residual normalised by its threshold, each sample's
+  contribution capped (a robust CUSUM): ``g_i(T) = max(0, g_i(T-1) + min(|r_i|/a_i, c) - nu)``,
+  alarm when ``g_i >= h``.  With ``nu = 1`` a residual inside its band never accumulates, a
+  short excursion just above it is absorbed (it needs ``h`` threshold-widths of excess), and
+  a large fault alarms within ``h / (c - nu)`` samples (2 with the defaults ``c = 3``,
+  ``h = 4``): the delay is about ``h / (min(|r|/a, c) - nu)`` samples instead of the doubt
+  index's fixed 100.  The cap is what keeps a single outlying sample (a potentiometer spike)
+  from alarming: uncapped, one sample at 5x its threshold alarmed at once, and 500 runs with
+  spikes gave 125 false alarms per hour (the isolation then took the lone ARR2 alarm for a
+  broken belt and stopped the robot).  ``c = 0`` switches the cap off.
 
 The doubt index and the CUSUM statistic are computed whatever the policy (they are outputs).
 """
@@ -30,6 +35,8 @@ class Decision:
         self.doubt_limit = float(params["doubt_limit"])
         self.nu = float(params["cusum_drift"])
         self.h = float(params["cusum_h"])
+        cap = float(params["cusum_cap"])
+        self.cap = cap if cap > 0.0 else float("inf")
         self.n = n
         # plain floats: the supervisor calls :meth:`update` once per sample on four values
         self._doubt = [0.0] * n
@@ -57,8 +64,8 @@ class Decision:
         """:meth:`step` on plain sequences of ``n`` floats; returns a tuple of bools.
 
         Element by element as numpy would: ``doubt = where(|r| > a, doubt + 1, 0)``,
-        ``cusum = maximum(0, cusum + |r| / maximum(a, 1e-300) - nu)`` (NaN propagates like
-        ``np.maximum``).  Straight-line code for this ``n`` and policy (:func:`_update_code`)."""
+        ``cusum = maximum(0, cusum + minimum(|r| / maximum(a, 1e-300), cap) - nu)`` (NaN
+        propagates like ``np.maximum``).  Straight-line code for this ``n`` and policy (:func:`_update_code`)."""
         return self._update(self, r, adaptive, constant)
 
 
@@ -73,9 +80,10 @@ def _update_code(n: int, policy: int):
            f"    {names('a')} = adaptive",
            f"    {names('d')} = self._doubt",
            f"    {names('g')} = self._cusum",
-           "    nu, lim, h = self.nu, self.doubt_limit, self.h"]
+           "    nu, lim, h, cap = self.nu, self.doubt_limit, self.h, self.cap"]
     src += [f"    d{i} = d{i} + 1.0 if m{i} > a{i} else 0.0" for i in idx]
-    src += [f"    g{i} = g{i} + m{i} / (1e-300 if a{i} < 1e-300 else a{i}) - nu" for i in idx]
+    src += [f"    z{i} = m{i} / (1e-300 if a{i} < 1e-300 else a{i})" for i in idx]
+    src += [f"    g{i} = g{i} + (cap if z{i} > cap else z{i}) - nu" for i in idx]
     src += [f"    g{i} = 0.0 if g{i} <= 0.0 else g{i}" for i in idx]
     src += [f"    self._doubt = [{names('d')}]", f"    self._cusum = [{names('g')}]"]
     if policy == 0:

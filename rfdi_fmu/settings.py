@@ -62,6 +62,9 @@ TUNABLES: tuple[Parameter, ...] = (
        "1 = the adaptive threshold itself", group=_R),
     _P("cusum_h", "1", 4.0, 0.0, 1e6, "CUSUM alarm level h on sum(|r|/a - nu) (policy 3)",
        "docs/rfdi.md, decision", group=_R, low_open=True),
+    _P("cusum_cap", "1", 3.0, 0.0, 1e6, "largest |r|/a one sample adds to the CUSUM (policy 3; "
+       "0 = no cap): with nu + h/2 no single outlying sample can alarm",
+       "docs/rfdi.md, decision: potentiometer-spike campaign", group=_R),
     _P("isolation_window", "s", 0.03, 0.0, 10.0, "time after the first alarm during which alarms are "
        "collected before the signature is matched", "docs/rfdi.md, isolation", group=_R),
     _P("frozen_samples", "1", 25, 1, 1e9, "a reading unchanged for this many samples while ARR2 "

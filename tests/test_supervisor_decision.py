@@ -40,10 +40,23 @@ def test_cusum_accumulates_excess_over_threshold():
     assert not al.any() and d.cusum[0] == 0.0       # inside the band: never accumulates
     al, d = decide(3, [1.5] * 10, cusum_h=4.0)
     assert np.flatnonzero(al)[0] == 7               # 8 samples x 0.5 = 4
-    al, _ = decide(3, [10.0], cusum_h=4.0)
-    assert al[0]                                    # a large fault alarms at once
+    al, _ = decide(3, [10.0, 10.0], cusum_h=4.0)
+    assert al.tolist() == [False, True]             # a large fault alarms within h / (cap - nu) = 2
+    al, _ = decide(3, [10.0], cusum_h=4.0, cusum_cap=0.0)
+    assert al[0]                                    # uncapped: at once
     al, _ = decide(3, [3.0, 3.0, 0.0, 0.0, 0.0, 0.0], cusum_h=5.0)
     assert not al.any()                             # a short excursion is absorbed
+
+
+def test_cusum_cap_keeps_a_single_outlier_from_alarming():
+    """A lone sample far above its threshold (a sensor spike) adds at most cap - nu."""
+    spike = [0.5] * 20 + [1e6] + [0.5] * 20
+    al, d = decide(3, spike)
+    assert not al.any() and d.cusum[0] == 0.0
+    al, _ = decide(3, spike, cusum_cap=0.0)
+    assert al[20]                                   # uncapped, the spike alarms
+    al, _ = decide(3, [0.5] * 5 + [1e6, 1e6] + [0.5] * 5)
+    assert al.tolist().index(True) == 6             # two in a row do (2 x 2 = h)
 
 
 def test_policy_out_of_range_is_refused():
