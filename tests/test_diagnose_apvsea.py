@@ -87,6 +87,10 @@ CASES = {  # hidden parameter -> (effect, location)
     "tau_max": ("torque_saturation", "motor 01"),
 }
 SEEDS = {name: 20 + i for i, name in enumerate(CASES)}
+#: Two effects hidden together: seed, hidden parameters, and where each must be named.
+TWO = {"friction_and_delay": (26, ("tau_c_link", "pot_delay"), {"tau_c_link": CASES["tau_c_link"],
+                                                                 "pot_delay": CASES["pot_delay"]}),
+       "stiffening_and_backlash": (27, ("k3", "backlash"), {"k3": CASES["k3"], "backlash": CASES["backlash"]})}
 
 
 def ripple(t: float, theta_o: float, omega_o: float) -> float:
@@ -100,7 +104,7 @@ def runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("apvsea")
     jobs = {"backlash": (SEEDS["backlash"], "backlash"), "F_c_screw": (SEEDS["F_c_screw"], "F_c_screw", None, True),
             "ripple": (7, None, ripple), "none_a": (3,), "none_b": (3,),
-            "two": (26, ("tau_c_link", "pot_delay"))}
+            **{name: (seed, hidden) for name, (seed, hidden, _) in TWO.items()}}
     jobs.update({n: (SEEDS[n], n) for n in CASES if n not in jobs})
     with ProcessPoolExecutor(max_workers=2, mp_context=get_context("fork")) as pool:
         futures = {k: pool.submit(_diagnose, base / k, *args) for k, args in jobs.items()}
@@ -140,20 +144,23 @@ def test_backlash_is_named_alone_and_its_width_is_close(runs):
     assert report["extended"]["rmse_train_weighted"] < 1.5                 # down to the noise floor
 
 
-def test_two_hidden_effects_are_both_named(runs):
-    """Link friction and a potentiometer delay together: the friction dominates (the nominal
-    model is 32x the noise, 3.2x with the friction alone); the delay, a small share of the
-    original residual, is still taken because it brings the model down to the noise floor."""
-    report, hidden, _ = runs["two"]
+@pytest.mark.parametrize("name", TWO)
+def test_two_hidden_effects_are_both_named(runs, name):
+    """Two effects hidden together.  Link friction + potentiometer delay: the friction
+    dominates (the nominal model is 32x the noise, 3.2x with the friction alone); the delay,
+    a small share of the original residual, is still taken because it brings the model down
+    to the noise floor.  Cubic stiffening + backlash: both act on the spring path."""
+    report, hidden, _ = runs[name]
     assert report["verdict"] == "explained"
     named = {(c["effect"], c["location"]): c["params"] for c in report["causes"]}
-    assert set(named) == {("coulomb_friction", "output-link joint"), ("sensor_delay", "potentiometer")}
-    assert named[("coulomb_friction", "output-link joint")]["tau_c_link"] == pytest.approx(hidden["tau_c_link"], rel=0.05)
-    assert named[("sensor_delay", "potentiometer")]["pot_delay"] == pytest.approx(hidden["pot_delay"], rel=0.05)
+    expected = TWO[name][2]
+    assert set(named) == set(expected.values())
+    for param, key in expected.items():
+        assert named[key][param] == pytest.approx(hidden[param], rel=0.05), param
     for cause in report["causes"]:          # the causes carry the final model's values
         key = f"{cause['effect']} @ {cause['location']}"
-        for name, value in report["extended"]["effects"][key].items():
-            assert cause["params"][name] == pytest.approx(value, rel=1e-12)
+        for p, value in cause["params"].items():
+            assert report["extended"]["effects"][key][p] == pytest.approx(value, rel=1e-12)
     assert report["extended"]["rmse_train_weighted"] < 1.5
 
 
