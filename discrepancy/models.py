@@ -62,10 +62,13 @@ class AxisProblem:
         dt = rec.dt
         loc = {name: e.location for name, e in axis_model.EFFECTS.items()}
         return [
-            Candidate("coulomb_friction", loc["coulomb_friction"], (Free("coulomb_friction", "Fc", fs),),
-                      # v_s: 1 % of the record's rms speed, sharp against the motion, smooth
-                      # enough for the implicit integrator at the sample step
-                      {"dFc": 0.0, "v_s": 0.01 * vrms}, ({"Fc": 0.05 * fs},), ("Fc",)),
+            Candidate("coulomb_friction", loc["coulomb_friction"],
+                      (Free("coulomb_friction", "Fc", fs),
+                       Free("coulomb_friction", "v_s", 0.01 * vrms, low=1e-4 * vrms, high=0.3 * vrms)),
+                      # v_s (the speed below which the sign is smoothed) is fitted too: held at
+                      # one value, a friction sharper than it left its mismatch at every
+                      # reversal, which a backlash then mopped up as a spurious second cause
+                      {"dFc": 0.0}, tuple({"Fc": 0.05 * fs, "v_s": f * vrms} for f in (0.01, 0.001)), ("Fc",)),
             Candidate("offset", loc["offset"], (Free("offset", "F0", fs),), {}, ({"F0": 0.0},), ("F0",)),
             Candidate("cubic_stiffness", loc["cubic_stiffness"], (Free("cubic_stiffness", "k3", fs / ymax ** 3),),
                       {}, ({"k3": 0.0},), ("k3",)),

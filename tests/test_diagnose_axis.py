@@ -177,3 +177,23 @@ def test_emps_real_data_names_coulomb_friction_and_offset(tmp_path, capsys):
         g = report["gain"]
         print(f"\nEMPS validation (DATA_EMPS_PULSES): RMSE {g['rmse_baseline']:.4g} m -> "
               f"{g['rmse_extended']:.4g} m, {g['rmse_reduction_pct']:.1f} % reduction")
+
+
+def test_friction_and_offset_together_bring_no_third_cause(tmp_path):
+    """The benchmark's case (benchmarks/bench_diagnose.py, its 20 s log): a sharp Coulomb friction
+    (v_s = 0.2 mm/s) and an offset.  With v_s held at the candidate's own value the friction's
+    shape mismatch was left at every reversal and a backlash was named as a third cause;
+    v_s is fitted now, and the causes are the two hidden ones."""
+    true = Axis.from_dict({"m": 5.0, "c": 20.0}, {"coulomb_friction": {"Fc": 1.5, "v_s": 2e-4},
+                                                  "offset": {"F0": -0.5}})
+    log = closed_loop_log(true, 20.0, DT, seed=1, amplitude=AMPLITUDE, noise_std=NOISE, quantum=QUANTUM)
+    write_log(tmp_path / "log.csv", {k: log[k] for k in ("time", "u", "y")})
+    save_axis(Axis.from_dict({"m": 5.2, "c": 19.2}), tmp_path / "rig.json")
+    assert main(["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--params", str(tmp_path / "rig.json"),
+                 "--out", str(tmp_path / "out"), "--no-fmu"]) == 0
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["verdict"] == "explained"
+    assert sorted(c["effect"] for c in report["causes"]) == ["coulomb_friction", "offset"]
+    params = {c["effect"]: c["params"] for c in report["causes"]}
+    assert params["coulomb_friction"]["Fc"] == pytest.approx(1.5, rel=0.15)
+    assert params["offset"]["F0"] == pytest.approx(-0.5, rel=0.15)
