@@ -64,10 +64,9 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
     """``n`` run specifications; run ``i`` depends only on (seed, i).  ``plant``: plant
     parameters set in every run as they are (e.g. ``pot_spike_rate`` / ``pot_spike_amp``),
     checked by name and range."""
-    from plant_model.parameters import resolve
+    from plant_model.parameters import defaults, resolve
     fixed = dict(plant or {})
     resolve(fixed)
-    from plant_model.parameters import defaults
     from rfdi_fmu.settings import BY_NAME as SUP
     nominal = defaults()
     tau_h_max = SUP["tau_h_max"].default

@@ -93,9 +93,10 @@ def try_candidate(problem: Problem, cand: Candidate, current: Fit, current_free:
                   adequate_rmse: float = 0.0) -> tuple[Fit, Evidence]:
     """Fit ``cand`` on top of ``current`` (all of ``current_free`` refitted too);
     ``baseline_excess`` (squared residual units) is the calibrated nominal model's RSS above
-    the noise; ``adequate_rmse`` the training RMSE at which a model is adequate.  The fit starts from the best of the candidate's starts on ``current``, or, for
-    a candidate marked ``from_anchor`` when ``anchors`` are given, on them instead (models
-    whose ``current_free`` values are the origin, e.g. the rig's nominal model: a calibration
+    the noise; ``adequate_rmse`` the training RMSE at which a model is adequate.  The fit
+    starts from the best of the candidate's starts on ``current``, or, for a candidate marked
+    ``from_anchor`` when ``anchors`` are given, on them instead (models whose
+    ``current_free`` values are the origin, e.g. the rig's nominal model: a calibration
     without the effect may have moved its parameters far to mimic it, away from the effect's
     basin, so the candidate is calibrated from where the nominal calibration started)."""
     anchors = anchors if (cand.from_anchor or getattr(problem, "from_anchor", False)) else ()
@@ -149,7 +150,8 @@ def select(problem: Problem, baseline: Fit, baseline_free: list[Free], rec: Any,
     noise std in the residual's unit) or ``max_effects`` are in.  Returns the final fit, its
     free parameters, the first-round ranking (best first) and the evidence of each selected
     effect (its parameters and uncertainties those of the final fit, its other evidence that
-    of the round in which it was selected).  ``anchors`` (see :func:`try_candidate`) serve the first round only."""
+    of the round in which it was selected).  ``anchors`` (see :func:`try_candidate`) serve
+    the first round only."""
     excess = max(baseline.rss - baseline.n * noise ** 2, 0.0)
     current, free = baseline, list(baseline_free)
     ranking: list[Evidence] = []

@@ -15,25 +15,21 @@ ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = Path("fmus")
 
 
-def _build(script: Path, packages: list[Path], dest: Path) -> Path:
-    return build_fmu(script, packages, Path(dest))
-
-
 def build_plant(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/APVSEA_Plant.fmu`` (FMI 2.0 co-simulation) and return its path."""
     pkg = ROOT / "plant_model"
-    return _build(pkg / "apvsea_plant_slave.py", [pkg], Path(dest))
+    return build_fmu(pkg / "apvsea_plant_slave.py", [pkg], Path(dest))
 
 
 def build_axis(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/APVSEA_Axis.fmu``, the single-axis model of the measured-data workflow."""
     pkg = ROOT / "plant_model"
-    return _build(pkg / "axis_slave.py", [pkg], Path(dest))
+    return build_fmu(pkg / "axis_slave.py", [pkg], Path(dest))
 
 
 def build_supervisor(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/RFDI_Supervisor.fmu`` (FMI 2.0 co-simulation) and return its path."""
-    return _build(ROOT / "rfdi_fmu" / "rfdi_supervisor_slave.py",
+    return build_fmu(ROOT / "rfdi_fmu" / "rfdi_supervisor_slave.py",
                   [ROOT / "rfdi_fmu", ROOT / "plant_model"], Path(dest))
 
 

@@ -7,8 +7,10 @@ the defaults are those of a small ball-screw series-elastic actuator of the APVS
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterable, Mapping
 
 
@@ -20,8 +22,6 @@ def read_parameter_file(path, what: str = "parameter", error: type[ParameterErro
     """The JSON object in the file ``path`` (names to values, not yet checked); ``error``
     (default :class:`ParameterError`) names the file when it cannot be read, is not JSON or
     not an object; ``what`` says what the file holds (``"rig parameter"``, ``"axis parameter"``)."""
-    import json
-    from pathlib import Path
     error = error or ParameterError
     try:
         raw = json.loads(Path(path).read_text())

@@ -62,6 +62,11 @@ def contact_substeps(params: Mapping[str, float], dt: float) -> int:
     return n
 
 
+def half_play(params: Mapping[str, float]) -> float:
+    """Half the play of belt 02 in stretch units [m]: ``alpha backlash / 2``."""
+    return 0.5 * params["alpha"] * params["backlash"]
+
+
 def contact_mode(delta, half):
     """Belt-02 contact mode of the stretch ``delta`` [m] for the half play ``half`` [m]:
     -1 / +1 in contact on either side, 0 inside the play (works on numpy arrays too)."""
@@ -77,7 +82,7 @@ def belt_stretch_at_rest(params: Mapping[str, float], x: float) -> float:
     force = params["k"] * x + params["k3"] * x * x * x
     if force == 0.0:
         return 0.0
-    return math.copysign(0.5 * params["alpha"] * params["backlash"] + abs(force) / params["k_belt"], force)
+    return math.copysign(half_play(params) + abs(force) / params["k_belt"], force)
 
 
 class InputError(ValueError):
@@ -144,7 +149,7 @@ class APVSEAPlant:
         e = (0.5 * p["J_m"] * X[1] ** 2 + 0.5 * p["I_o"] * X[3] ** 2 + 0.5 * p["k"] * X[4] ** 2
              + 0.25 * p["k3"] * X[4] ** 4 + p["W"] * p["l_c"] * (1.0 - math.cos(X[2])))
         if self.variant() == "backlash":
-            half = 0.5 * p["alpha"] * p["backlash"]
+            half = half_play(p)
             stretch = max(X[5] - half, 0.0) + min(X[5] + half, 0.0)
             e += 0.5 * p["k_belt"] * stretch ** 2
         return e
@@ -167,11 +172,10 @@ class APVSEAPlant:
         self.tau_act = self.applied_torque(tau_m)
         u = (self.tau_act, tau_h, tau_ext)
         n = substeps(self.params, dt)
-        h = dt / n
         if variant == "backlash":
             X = self._backlash_step(u, p, dt, n)
         else:
-            X = self.X
+            X, h = self.X, dt / n
             for _ in range(n):
                 X = substep(X, u, p, h)
         if not all(map(math.isfinite, X)):
@@ -185,17 +189,18 @@ class APVSEAPlant:
         :func:`contact_substeps` if the belt entered or left its play at any of them (see
         :data:`CONTACT_STEP`)."""
         substep = _FUNCS["backlash"][3]
-        half = 0.5 * self.params["alpha"] * self.params["backlash"]
+        half = half_play(self.params)
         mode = contact_mode(self.X[5], half)
         X, h, switched = self.X, dt / n, False
         for _ in range(n):
             X = substep(X, u, p, h)
             switched = switched or contact_mode(X[5], half) != mode
-        nf = contact_substeps(self.params, dt)
-        if switched and nf > n:
-            X, h = self.X, dt / nf
-            for _ in range(nf):
-                X = substep(X, u, p, h)
+        if switched:
+            nf = contact_substeps(self.params, dt)
+            if nf > n:
+                X, h = self.X, dt / nf
+                for _ in range(nf):
+                    X = substep(X, u, p, h)
         return X
 
     def _sample(self, dt: float) -> tuple:

@@ -86,7 +86,7 @@ def test_two_plant_fmus_from_different_sources_run_side_by_side(tmp_path):
     """A copy of plant_model whose default motor inertia is doubled: built next to the real
     one, both loaded in this very process (which has imported the real plant_model too)."""
     from fmpy import simulate_fmu
-    from fmus.build import _build
+    from fmus.isolate import build_fmu
     src = tmp_path / "src" / "plant_model"
     import shutil
     shutil.copytree(ROOT / "plant_model", src, ignore=shutil.ignore_patterns("__pycache__"))
@@ -94,8 +94,8 @@ def test_two_plant_fmus_from_different_sources_run_side_by_side(tmp_path):
     text = params.read_text()
     assert '_P("J_m", "kg m^2", 4.0e-5,' in text
     params.write_text(text.replace('_P("J_m", "kg m^2", 4.0e-5,', '_P("J_m", "kg m^2", 8.0e-5,'))
-    heavy = _build(src / "apvsea_plant_slave.py", [src], tmp_path / "heavy")
-    normal = _build(ROOT / "plant_model" / "apvsea_plant_slave.py", [ROOT / "plant_model"], tmp_path / "normal")
+    heavy = build_fmu(src / "apvsea_plant_slave.py", [src], tmp_path / "heavy")
+    normal = build_fmu(ROOT / "plant_model" / "apvsea_plant_slave.py", [ROOT / "plant_model"], tmp_path / "normal")
     u = np.array([(0.0, 0.01), (0.1, 0.01)], dtype=[("time", "f8"), ("tau_m", "f8")])
     runs = {}
     for name, fmu in (("normal", normal), ("heavy", heavy), ("normal_again", normal)):
