@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim import campaign
+from apvsea import campaign
 from rfdi_fmu.settings import POLICIES
 
 
@@ -25,7 +25,7 @@ def main():
     args = ap.parse_args()
     fmus = Path(args.fmus).resolve()
     if not (fmus / "RFDI_Supervisor.fmu").exists():
-        from fmus.build import build_all
+        from apvsea.build import build_all
         build_all(fmus)
     specs = campaign.sample_runs(args.runs, seed=2024)
     out = {"runs": args.runs, "policies": list(POLICIES), "cpus": os.cpu_count(),

@@ -3,7 +3,7 @@
 Rows:
 - ``ours``: :func:`cosim.simulate_system`, Gauss-Seidel (supervisor, plant) as ``apvsea
   simulate``, and Jacobi;
-- ``libcosim``: :func:`cosim.libcosim_run.simulate_libcosim` (Jacobi), a time-series
+- ``libcosim``: :func:`cosim.libcosim.simulate_libcosim` (Jacobi), a time-series
   observer on the same variables;
 - ``bare``: the same FMI calls in a plain loop on fmpy's FMU2Slave (ctypes functions with
   pre-built arrays, one set/get per type and component, outputs copied into numpy rows):
@@ -34,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 from cosim import GaussSeidel, simulate_system  # noqa: E402
 from fmus.build import build_plant, build_supervisor  # noqa: E402
-from fmus.system import ORDER, coupled_system, defaults_for  # noqa: E402
+from apvsea.system import ORDER, coupled_system, defaults_for  # noqa: E402
 
 STOP, H = 10.0, 1e-3
 N = round(STOP / H)
@@ -170,7 +170,7 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results_cosim.json")
     args = ap.parse_args(argv)
-    from cosim.libcosim_run import simulate_libcosim
+    from cosim.libcosim import simulate_libcosim
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

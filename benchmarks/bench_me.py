@@ -9,7 +9,7 @@ temporary folder) and times, best of 3 (wall clock):
 * the bare step loop (``fmi2DoStep`` 10 000 times, no recording) of both CS plants: the cost of
   the plant itself without fmpy's per-step Python overhead.
 
-The input is the open-loop test input of ``cosim.plant_run`` (static torque + 1 Hz sine,
+The input is the open-loop test input of ``apvsea.plant_run`` (static torque + 1 Hz sine,
 timing belt 02 broken at 5 s).  Prints the times and the ratios to the pythonfmu plant.
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
-from cosim.plant_run import test_input
+from apvsea.plant_run import test_input
 from fmus.build import build_plant
 from fmus.build_me import build_plant_me
 

@@ -14,7 +14,7 @@ from .algorithm import GaussSeidel, Jacobi, gauss_seidel_order
 from .execution import Execution, SimulationError
 from .observer import TimeSeriesObserver
 from .progress import ProgressBar
-from .scenario import Event, Scenario
+from .manipulator import Event, Scenario
 from .simulation import simulate_system
 from .system import System, load_system
 

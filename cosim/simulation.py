@@ -9,7 +9,7 @@ import numpy as np
 from .execution import Execution, SimulationError
 from .observer import TimeSeriesObserver
 from .progress import ProgressBar
-from .scenario import Event, Scenario, as_scenario
+from .manipulator import Event, Scenario, as_scenario
 from .system import System, load_system
 
 
@@ -26,7 +26,7 @@ def simulate_system(system: System | Any, stop_time: float | None = None, step: 
         step: communication step [s] (default: the system's).
         algorithm: ``"jacobi"``, ``"gauss-seidel"`` or an algorithm object.
         scenario: timed events ``(time [s], "comp.var", value)`` or a
-            :class:`~cosim.scenario.Scenario`.
+            :class:`~cosim.manipulator.Scenario`.
         record: ``"comp.var"`` names to record (default: all outputs).
         progress: None or True: a progress bar on stderr if it is a tty and the run lasts
             more than 2 s of wall time; False: none; or a :class:`~cosim.progress.ProgressBar`.

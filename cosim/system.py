@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Union
 
+from fmpy import read_model_description
 from lxml import etree
 
 Value = Union[float, int, bool, str]
@@ -62,17 +63,6 @@ def convert_value(value: Value, type_name: str) -> Value:
             return value.lower() in ("true", "1")
         return bool(value)
     return str(value)
-
-
-def _type_of(value: Value) -> str:
-    """FMI type name of a Python value (used when no model description says otherwise)."""
-    if isinstance(value, bool):
-        return "Boolean"
-    if isinstance(value, int):
-        return "Integer"
-    if isinstance(value, float):
-        return "Real"
-    return "String"
 
 
 def _literal(value: Value) -> str:
@@ -181,8 +171,6 @@ class System:
     def to_ssd(self, path: str | os.PathLike) -> Path:
         """Write the system as an SSP 1.0 ``.ssd`` file; reads each FMU's model description
         for the connector kinds and types. Returns the path written."""
-        from fmpy import read_model_description
-
         path = Path(path)
         root = etree.Element(f"{{{SSD_NS}}}SystemStructureDescription", nsmap=_NSMAP,
                              name=self.name, version="1.0")

@@ -39,15 +39,17 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy.signal import savgol_filter
 
+from common.names import SENSOR_UNITS, SENSORS
 from plant_model import _equations
 from plant_model import effects as plant_effects
 from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, read_parameter_file, resolve
 from plant_model.plant import contact_mode, contact_substeps
 from plant_model.plant import substeps as plant_substeps
 from discrepancy.replay import Replay
+from discrepancy.analysis import noise_floor
 
-CHANNELS = ("theta_m", "theta_o", "x")
-UNITS = {"theta_m": "rad", "theta_o": "rad", "x": "m"}
+CHANNELS = SENSORS
+UNITS = SENSOR_UNITS
 INDEX = {q.name: i for i, q in enumerate(PARAMETERS)}
 #: Savitzky-Golay window for the measured angular velocities [samples] (quadratic fit); wider
 #: than the axis's: the encoders are floor-quantised.
@@ -235,7 +237,6 @@ class Record:
     @classmethod
     def from_columns(cls, label: str, cols: Mapping[str, np.ndarray], dt: float,
                      params: Mapping[str, float]) -> "Record":
-        from discrepancy.analysis import noise_floor
         q = quanta(params)
         y = {"theta_m": np.asarray(cols["theta_m"], float) + 0.5 * q["theta_m"],
              "theta_o": np.asarray(cols["theta_o"], float) + 0.5 * q["theta_o"],
@@ -362,53 +363,3 @@ def _replay_group(models, rec: Record, L: int, W: int, iterations: int, substeps
     index = np.arange(n).reshape(W, L)
     return [MultiReplay({ch: Replay(Y[j], pred[j, i], index) for j, ch in enumerate(CHANNELS)},
                         dict(rec.noise)) for i in range(M)]
-
-
-# ----------------------------------------------------------------------------- equation error
-
-#: Savitzky-Golay window [samples] (cubic) of the equation-error estimate's derivatives.
-EE_SAMPLES = 31
-EE_PARAMETERS = ("J_m", "b_m", "k", "b", "I_o", "b_o", "W")
-
-
-def equation_error(rec: Record, model: Model) -> Model:
-    """``model`` with :data:`EE_PARAMETERS` from linear least squares on the two torque
-    balances of the bond graph's 1-junctions, with the spring force ``F = k x + b x'`` from the
-    potentiometer (the ARR1 / ARR4 relations, :mod:`rfdi_fmu.arr`)::
-
-        tau_m = J_m theta_m'' + b_m theta_m' + beta (k x + b x')          (motor side)
-        0 = I_o theta_o'' + b_o theta_o' + W l_c sin theta_o - alpha (k x + b x')   (link side)
-
-    every signal smoothed by the same Savitzky-Golay filter (:data:`EE_SAMPLES`), the torque
-    taken at mid-period (zero-order hold), the link balance weighted by ``std(tau_m) / (W l_c)``.
-    Neither balance contains the belt's play, so the estimate is a starting point that a
-    backlash cannot pull away (the windowed replay's calibration can); a parameter that comes
-    out outside its declared range keeps the model's value."""
-    p = model.params
-    n = min(EE_SAMPLES, len(rec) - (1 - len(rec) % 2))
-
-    def sg(y, d):
-        return savgol_filter(y, n, 3, deriv=d, delta=rec.dt)
-
-    tau = sg(np.concatenate([[rec.tau[0]], 0.5 * (rec.tau[1:] + rec.tau[:-1])]), 0)
-    th_m, th_o, x = rec.y["theta_m"], rec.y["theta_o"], rec.y["x"]
-    a_m, w_m, a_o, w_o = sg(th_m, 2), sg(th_m, 1), sg(th_o, 2), sg(th_o, 1)
-    xs, xd, s_o = sg(x, 0), sg(x, 1), sg(np.sin(th_o), 0)
-    z = np.zeros_like(tau)
-    beta, alpha, l_c = p["beta"], p["alpha"], p["l_c"]
-    wl = max(float(np.std(tau)), 1e-12) / max(p["W"] * l_c, 1e-12)
-    A = np.block([[np.column_stack([a_m, w_m, beta * xs, beta * xd, z, z, z])],
-                  [wl * np.column_stack([z, z, -alpha * xs, -alpha * xd, a_o, w_o, l_c * s_o])]])
-    rhs = np.concatenate([tau, z])
-    scale = np.array([max(abs(p[k]), 1e-30) for k in EE_PARAMETERS])
-    coef = np.linalg.lstsq(A * scale, rhs, rcond=None)[0] * scale
-    values = {}
-    for name, v in zip(EE_PARAMETERS, coef):
-        try:
-            values[name] = BY_NAME[name].check(v)
-        except ParameterError:
-            continue
-    try:
-        return model.with_values(values)
-    except ParameterError:
-        return model

@@ -13,6 +13,9 @@ import sys
 from plant_model.axis import Axis, AxisParameterError, load_axis
 from plant_model.parameters import ParameterError
 from discrepancy import DataError
+from discrepancy.diagnose import diagnose_apvsea, diagnose_axis
+from discrepancy.report import write
+from discrepancy.apvsea import Model, load_rig
 from discrepancy.data import parse_map, read_log
 from discrepancy.replay import WINDOW_S
 
@@ -36,8 +39,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Diagnose as ``args`` says; 0 on success, 2 on unusable input (message on stderr)."""
-    from discrepancy.diagnose import diagnose_apvsea, diagnose_axis
-    from discrepancy.report import write
     try:
         if args.window <= 0:
             raise DataError(f"--window {args.window:g}: the replay window must be > 0 s")
@@ -45,7 +46,6 @@ def run(args: argparse.Namespace) -> int:
         log = read_log(args.data, args.model, rename)
         validation = read_log(args.validation, args.model, rename) if args.validation else None
         if args.model == "apvsea":
-            from discrepancy.apvsea import Model, load_rig
             nominal, rig = load_rig(args.params) if args.params else (Model.from_dict(), {})
             diag = diagnose_apvsea(log, nominal, validation, args.window, rig=rig, confirm=not args.no_fmu)
         else:

@@ -18,6 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from fmus.build import build_plant
+from fmus.build import build_axis
+from cosim import System, simulate_system
 from plant_model.plant import APVSEAPlant
 from plant_model.plant import substeps as plant_substeps
 from discrepancy.apvsea import CHANNELS, Model, quanta, simulate
@@ -47,7 +50,6 @@ class InputProfile:
 def plant_fmu() -> Path:
     """``APVSEA_Plant.fmu`` built into a temporary folder (once per process)."""
     if "plant" not in _BUILT:
-        from fmus.build import build_plant
         tmp = tempfile.mkdtemp(prefix="diagnose_fmu_")
         _BUILT["plant"] = build_plant(Path(tmp))
     return _BUILT["plant"]
@@ -56,7 +58,6 @@ def plant_fmu() -> Path:
 def confirm_fmu(model: Model, rec, params_file: dict, seconds: float = CONFIRM_S) -> dict:
     """Run ``params_file`` in the plant FMU on the first ``seconds`` of ``rec``'s torque and
     compare with the FMI-free core (module doc); returns the JSON-ready comparison."""
-    from cosim import System, simulate_system
     dt = rec.dt
     n = int(min(len(rec), round(seconds / dt) + 1))
     tau = rec.tau[:n]
@@ -102,7 +103,6 @@ AXIS_TOLERANCE = 1e-9
 def axis_fmu() -> Path:
     """``APVSEA_Axis.fmu`` built into a temporary folder (once per process)."""
     if "axis" not in _BUILT:
-        from fmus.build import build_axis
         _BUILT["axis"] = build_axis(Path(tempfile.mkdtemp(prefix="diagnose_axis_fmu_")))
     return _BUILT["axis"]
 
@@ -111,7 +111,6 @@ def confirm_axis_fmu(axis, rec, seconds: float = CONFIRM_S) -> dict:
     """Run the extended ``axis`` in ``APVSEA_Axis.fmu`` with our master on the first
     ``seconds`` of ``rec``'s input, from its first measured position and velocity estimate,
     against :meth:`plant_model.axis.Axis.run` from the same state; JSON-ready comparison."""
-    from cosim import System, simulate_system
     dt = rec.dt
     n = int(min(len(rec), round(seconds / dt) + 1))
     u = rec.u[:n]

@@ -28,6 +28,12 @@ import numpy as np
 
 from plant_model.axis import Axis
 from discrepancy import DataError
+from discrepancy.confirm import confirm_axis_fmu
+from discrepancy.apvsea import Record as ApvseaRecord
+from discrepancy.analysis import LARGE_QUANTILE, large, reversal_mask
+from discrepancy.band import residual_band
+from discrepancy.models import APVSEA
+from discrepancy.confirm import confirm_fmu
 from discrepancy.analysis import axis_masks, noise_floor, summary
 from discrepancy.calibrate import Fit, Free, Problem, effective_samples, fit
 from discrepancy.data import Log
@@ -172,7 +178,6 @@ def diagnose_axis(log: Log, nominal: Axis, validation: Log | None = None,
                      **summary(rep["extended_held"], held.dt, axis_masks(held))},
     })
     if confirm:
-        from discrepancy.confirm import confirm_axis_fmu
         report["fmu"] = confirm_axis_fmu(s.extended.model, held)
     return Diagnosis(train, held, nominal, s.baseline, s.extended, rep, report)
 
@@ -190,14 +195,12 @@ APVSEA_BOUNDS = (0.1, 10.0)
 
 
 def apvsea_record(params: dict) -> Callable[[Log, str], Any]:
-    from discrepancy.apvsea import Record as ApvseaRecord
     return lambda log, label: ApvseaRecord.from_columns(label, log.columns, log.dt, params)
 
 
 def apvsea_masks(rec: Any) -> dict[str, np.ndarray]:
     """Regions of an APVSEA record: link-velocity reversals, large spring deflection
     ``|x|``, large link angle ``|theta_o|``, large link speed ``|omega_o|``."""
-    from discrepancy.analysis import LARGE_QUANTILE, large, reversal_mask
     return {"velocity_reversals": reversal_mask(rec.w_o, rec.dt), "large_deflection": large(rec.y["x"]),
             "large_angle": large(rec.y["theta_o"]),
             "large_speed": np.abs(rec.w_o) > np.quantile(np.abs(rec.w_o), LARGE_QUANTILE)}
@@ -216,8 +219,6 @@ def diagnose_apvsea(log: Log, nominal: Any, validation: Log | None = None, windo
     extended parameter file).  With ``confirm``, the extended model is re-simulated through
     the plant FMU with our master (:mod:`discrepancy.confirm`).  The supervisor's residual
     band on the held-out data is measured by :mod:`discrepancy.band`."""
-    from discrepancy.band import residual_band
-    from discrepancy.models import APVSEA
     L = window_length(log.dt, window_s)
     train, held, gain_on = split(log, validation, apvsea_record(nominal.params), L, window_s)
     lo, hi = APVSEA_BOUNDS
@@ -263,6 +264,5 @@ def diagnose_apvsea(log: Log, nominal: Any, validation: Log | None = None, windo
     extra = {"rig": dict(rig or {}), "params_file": s.extended.model.to_file(rig)}
     report["band"] = residual_band(held, nominal, s.baseline.model, s.extended.model)
     if confirm:
-        from discrepancy.confirm import confirm_fmu
         report["fmu"] = confirm_fmu(s.extended.model, held, extra["params_file"])
     return Diagnosis(train, held, nominal, s.baseline, s.extended, rep, report, extra)

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from plant_model.axis import save_axis  # noqa: E402
 from discrepancy.analysis import spectrum  # noqa: E402
+from discrepancy.apvsea import UNITS
 from discrepancy.diagnose import Diagnosis  # noqa: E402
 
 PARAMS_FILE = "extended_params.json"
@@ -42,7 +43,6 @@ def _channels(diag: Diagnosis, key: str) -> dict:
     """``{channel: (replay, unit)}`` of a replay (the axis has the one channel ``y``)."""
     rep = diag.replays[key]
     if hasattr(rep, "channels"):
-        from discrepancy.apvsea import UNITS
         return {c: (r, UNITS[c]) for c, r in rep.channels.items()}
     return {"y": (rep, "m")}
 

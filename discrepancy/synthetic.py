@@ -15,6 +15,9 @@ from typing import Callable
 import numpy as np
 
 from plant_model.axis import Axis
+from plant_model.plant import APVSEAPlant
+from rfdi_fmu.settings import BY_NAME as SUPERVISOR_NAMES
+from rfdi_fmu.supervisor import Supervisor
 
 
 def reference(duration: float, dt: float, amplitude: float, rng: np.random.Generator) -> np.ndarray:
@@ -92,9 +95,6 @@ def apvsea_closed_loop_log(truth: dict, rig: dict, duration: float, dt: float = 
     Returns ``time``, ``tau_m``, ``theta_m``, ``theta_o``, ``x``, ``theta_ref`` (SI; row ``n``'s
     command acts over ``[t_n, t_n+1)``) and the true ``tau_h``.
     """
-    from plant_model.plant import APVSEAPlant
-    from rfdi_fmu.settings import BY_NAME as SUPERVISOR_NAMES
-    from rfdi_fmu.supervisor import Supervisor
     plant = APVSEAPlant({**rig, **truth, "seed": seed})
     sup_params = {k: v for k, v in rig.items() if k in SUPERVISOR_NAMES}
     sup_params.update({"ref_internal": 1, "ref_amplitude": ref_amplitude, "ref_frequency": ref_frequency,

@@ -1,51 +1,62 @@
-"""Build the project's FMUs with pythonfmu into ``fmus/`` (or another folder).
+"""Build the project's pythonfmu FMUs into ``fmus/`` (or another folder), and tell whether a
+built one is fresh.
 
-Each slave script is a thin FMI layer; the package it wraps is bundled into the FMU's
+Each slave script is a thin FMI layer; the packages it wraps are bundled into the FMU's
 resources so the FMU runs in any Python host that has numpy (pythonfmu does not bundle
 third-party dependencies), under names tagged with the sources' hash so that it never runs
-a host's package of the same name (:mod:`fmus.isolate`).
+a host's package of the same name (:mod:`fmus.isolate`).  The tag is also how freshness is
+told: an FMU is fresh when it holds its slave script under the tag of today's sources.
 """
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
-from .isolate import build_fmu
+from .isolate import build_fmu, source_tag
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = Path("fmus")
+_PLANT, _SUPERVISOR, _COMMON = ROOT / "plant_model", ROOT / "rfdi_fmu", ROOT / "common"
+SOURCES = {
+    "APVSEA_Plant.fmu": (_PLANT / "apvsea_plant_slave.py", (_PLANT, _COMMON)),
+    "APVSEA_Axis.fmu": (_PLANT / "axis_slave.py", (_PLANT, _COMMON)),
+    "RFDI_Supervisor.fmu": (_SUPERVISOR / "rfdi_supervisor_slave.py", (_SUPERVISOR, _PLANT, _COMMON)),
+}
+"""FMU file -> (slave script, packages bundled with it)."""
+
+
+def _build(name: str, dest: Path) -> Path:
+    script, packages = SOURCES[name]
+    return build_fmu(script, packages, Path(dest))
 
 
 def build_plant(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/APVSEA_Plant.fmu`` (FMI 2.0 co-simulation) and return its path."""
-    pkg = ROOT / "plant_model"
-    return build_fmu(pkg / "apvsea_plant_slave.py", [pkg], Path(dest))
+    return _build("APVSEA_Plant.fmu", dest)
 
 
 def build_axis(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/APVSEA_Axis.fmu``, the single-axis model of the measured-data workflow."""
-    pkg = ROOT / "plant_model"
-    return build_fmu(pkg / "axis_slave.py", [pkg], Path(dest))
+    return _build("APVSEA_Axis.fmu", dest)
 
 
 def build_supervisor(dest: Path = FMU_DIR) -> Path:
     """Write ``dest/RFDI_Supervisor.fmu`` (FMI 2.0 co-simulation) and return its path."""
-    return build_fmu(ROOT / "rfdi_fmu" / "rfdi_supervisor_slave.py",
-                  [ROOT / "rfdi_fmu", ROOT / "plant_model"], Path(dest))
+    return _build("RFDI_Supervisor.fmu", dest)
 
 
-def build_all(dest: Path = FMU_DIR) -> list[Path]:
-    """Build every artefact of the project into ``dest``; return the written paths.
-
-    The compiled Model Exchange plant needs a C compiler; without one it is skipped with a
-    warning and everything else still builds."""
-    import warnings
-    from .build_me import BuildError, build_plant_me
-    from .system import build_system_artifacts
-    dest = Path(dest)
-    out = [build_plant(dest), build_supervisor(dest), build_axis(dest)]
-    out += build_system_artifacts(dest)
+def is_fresh(fmu: Path) -> bool:
+    """Whether ``fmu`` (one of :data:`SOURCES`) exists and was built from today's sources."""
+    fmu = Path(fmu)
+    script, packages = SOURCES[fmu.name]
+    expected = f"resources/{script.stem}_{source_tag(script, packages)}.py"
     try:
-        out.append(build_plant_me(dest))
-    except BuildError as e:
-        warnings.warn(f"APVSEA_Plant_ME.fmu not built: {e}", RuntimeWarning, stacklevel=2)
-    return out
+        with zipfile.ZipFile(fmu) as z:
+            return expected in z.namelist()
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
+def stale(dest: Path = FMU_DIR, names=("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")) -> list[str]:
+    """The FMUs among ``names`` in ``dest`` that are missing or built from other sources."""
+    return [n for n in names if not is_fresh(Path(dest) / n)]

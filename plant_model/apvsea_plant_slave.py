@@ -14,7 +14,7 @@ from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
 
 from plant_model.faults import FAULT_INPUTS
-from plant_model.slave_base import TableAccess
+from common.slave_table import TableAccess
 from plant_model.parameters import PARAMETERS, ParameterError
 from plant_model.plant import APVSEAPlant, InputError
 

@@ -146,6 +146,8 @@ def _apvsea(belt: str) -> BondGraph:
 
 
 BELT_VARIANTS = ("rigid", "broken", "backlash")
+SPRING_BOND = 6
+"""The bond ``0_s -> 1_k`` of every variant: its effort is the spring force F [N]."""
 
 
 @lru_cache(maxsize=None)

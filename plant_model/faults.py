@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-COMPONENTS = ("motor_encoder", "link_encoder", "potentiometer", "timing_belt", "cable", "external_force")
-"""Component names in the order of the supervisor's ``isolated`` output (1..6; 0 = none)."""
+from common.names import COMPONENTS
+
+__all__ = ["COMPONENTS", "FAULT_INPUTS", "BY_COMPONENT", "FaultInput", "HEALTHY"]
 
 
 @dataclass(frozen=True)

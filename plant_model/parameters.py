@@ -11,7 +11,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Mapping
 
 
 class ParameterError(ValueError):
@@ -158,17 +158,14 @@ def defaults() -> dict[str, float]:
     return {p.name: p.default for p in PARAMETERS}
 
 
-def resolve(values: Mapping[str, float] | None = None, *, allow_unknown: Iterable[str] = ()) -> dict[str, float]:
+def resolve(values: Mapping[str, float] | None = None) -> dict[str, float]:
     """Defaults overridden by ``values``, each checked against its range.
 
     Raises :class:`ParameterError` naming the first unknown or out-of-range parameter, then
     the cross-parameter rules (backlash needs spring damping ``b > 0``).
     """
     out = defaults()
-    skip = set(allow_unknown)
     for name, value in (values or {}).items():
-        if name in skip:
-            continue
         if name not in BY_NAME:
             raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(BY_NAME)}")
         out[name] = BY_NAME[name].check(value)

@@ -20,7 +20,7 @@ are held over a communication step (zero-order hold, as a co-simulation master g
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from typing import Callable, Mapping, NamedTuple
 
 import numpy as np
 
@@ -29,8 +29,21 @@ from .faults import BY_COMPONENT
 from .parameters import PARAMETERS, resolve
 from .sensors import Encoder, Potentiometer
 
-_FUNCS = {v: (getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f"force_{v}"),
-              getattr(eqs, f"substep_{v}")) for v in ("rigid", "broken", "backlash")}
+class Equations(NamedTuple):
+    """The generated functions of one belt variant (:mod:`plant_model._equations`)."""
+    rhs: Callable      # dX/dt
+    jac: Callable      # d(dX/dt)/dX
+    force: Callable    # spring force F [N]
+    substep: Callable  # one linearly implicit midpoint sub-step
+
+
+EQUATIONS = {v: Equations(getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f"force_{v}"),
+                          getattr(eqs, f"substep_{v}")) for v in ("rigid", "broken", "backlash")}
+_B = [q.name for q in PARAMETERS].index("b")
+"""Position of the spring damping ``b`` in the generated functions' parameter tuple."""
+NEWTON_ITERATIONS = 50
+"""Newton iterations of the static spring deflection (quadratic convergence: far more than
+enough for any k3 in its range)."""
 FAULT_NAMES = tuple(f.name for f in BY_COMPONENT.values())
 _FAULT_MODES = tuple((f.name, frozenset(f.modes)) for f in BY_COMPONENT.values())
 
@@ -118,7 +131,7 @@ class APVSEAPlant:
         p = self.params
         torque = p["W"] * p["l_c"] * math.sin(theta_o)
         x = torque / (p["alpha"] * p["k"])
-        for _ in range(50):   # Newton on k x + k3 x^3 = torque / alpha
+        for _ in range(NEWTON_ITERATIONS):   # Newton on k x + k3 x^3 = torque / alpha
             g = p["k"] * x + p["k3"] * x ** 3 - torque / p["alpha"]
             x -= g / (p["k"] + 3 * p["k3"] * x * x)
         delta = belt_stretch_at_rest(p, x)
@@ -140,7 +153,7 @@ class APVSEAPlant:
 
     def spring_force(self) -> float:
         """F = k x + k3 x^3 + b dx/dt [N] in the current state."""
-        return _FUNCS[self.variant()][2](self.X, (self.tau_act, 0.0, 0.0), self._p)
+        return EQUATIONS[self.variant()].force(self.X, (self.tau_act, 0.0, 0.0), self._p)
 
     def energy(self) -> float:
         """Stored energy [J]: kinetic, spring, belt-02 contact (with backlash), and gravity
@@ -163,12 +176,12 @@ class APVSEAPlant:
             if getattr(self, name) not in modes:
                 raise InputError(f"input {name} = {getattr(self, name)}: not a fault mode {sorted(modes)}")
         variant = self.variant()
-        substep = _FUNCS[variant][3]
+        substep = EQUATIONS[variant].substep
         p = self._p
         if variant == "broken" and self.params["b"] <= 0.0:
             # no damper: the massless moving plant sheds the spring's force at once
             self.X[4] = 0.0
-            p = p[:5] + (1.0,) + p[6:]
+            p = p[:_B] + (1.0,) + p[_B + 1:]
         self.tau_act = self.applied_torque(tau_m)
         u = (self.tau_act, tau_h, tau_ext)
         n = substeps(self.params, dt)
@@ -188,7 +201,7 @@ class APVSEAPlant:
         """The step with belt 02's play: ``n`` sub-steps, retaken from the start with
         :func:`contact_substeps` if the belt entered or left its play at any of them (see
         :data:`CONTACT_STEP`)."""
-        substep = _FUNCS["backlash"][3]
+        substep = EQUATIONS["backlash"].substep
         half = half_play(self.params)
         mode = contact_mode(self.X[5], half)
         X, h, switched = self.X, dt / n, False

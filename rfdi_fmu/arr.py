@@ -47,8 +47,6 @@ BOUNDED = ("tau_h", "tau_ext")
 and the unexpected external torque (a fault)."""
 TORQUE_GAIN = "g_tau"
 
-SENSOR_OF = {"theta_m": "1_m", "theta_o": "1_o"}
-"""Angle sensors: the 1-junction whose flow the angle integrates (bg.displacements)."""
 POT_ELEMENT = "C_k"
 """The potentiometer measures the displacement of this C element."""
 

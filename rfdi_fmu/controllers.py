@@ -74,25 +74,14 @@ class CompressionReference:
         self.kp, self.kd, self.damping = p["kp_link"], p["kd_link"], p["zgc_damping"]
 
     def nominal(self, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
+        """x_ref [m] of the nominal sine-tracking controller: the gravity-compensated PD
+        torque on the link, W l_c sin th_o + kp (th_ref - th_o) + kd (w_ref - w_o) [N m],
+        carried by the spring through belt 02 (divided by alpha k)."""
         tau = self.wl * math.sin(theta_o) + self.kp * (theta_ref - theta_o) + self.kd * (omega_ref - omega_o)
         return tau / self.ak
 
     def zgc(self, theta_o: float, omega_o: float) -> float:
+        """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k), less
+        a light virtual damping ``zgc_damping`` omega_o [N m] so that a link released while
+        moving comes to rest instead of coasting (``zgc_damping = 0``: the paper's pure ZGC)."""
         return (self.wl * math.sin(theta_o) - self.damping * omega_o) / self.ak
-
-
-def gravity_torque(p: dict, theta_o: float) -> float:
-    """Modelled gravity torque on the link, W l_c sin theta_o [N m]."""
-    return p["W"] * p["l_c"] * math.sin(theta_o)
-
-
-def nominal_compression(p: dict, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
-    """x_ref [m] of the nominal sine-tracking controller."""
-    return CompressionReference(p).nominal(theta_o, omega_o, theta_ref, omega_ref)
-
-
-def zgc_compression(p: dict, theta_o: float, omega_o: float) -> float:
-    """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k), less
-    a light virtual damping ``zgc_damping`` omega_o [N m] so that a link released while moving
-    comes to rest instead of coasting (``zgc_damping = 0``: the paper's pure ZGC)."""
-    return CompressionReference(p).zgc(theta_o, omega_o)

@@ -16,7 +16,7 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
 
-from plant_model.slave_base import TableAccess
+from common.slave_table import TableAccess
 from rfdi_fmu.residuals import ARRS
 from rfdi_fmu.settings import PARAMETERS, ParameterError
 from rfdi_fmu.supervisor import Supervisor

@@ -107,14 +107,14 @@ PARAMETERS: tuple[Parameter, ...] = SHARED + TUNABLES
 BY_NAME = {p.name: p for p in PARAMETERS}
 
 
-def resolve(values: Mapping[str, float] | None = None, *, ignore_unknown: bool = False) -> dict:
+def resolve(values: Mapping[str, float] | None = None) -> dict:
     """Defaults overridden by ``values`` (checked); plant names the supervisor does not use
     (effects, numerics, seed) are accepted and ignored, so a rig file configures both."""
     out = {p.name: p.default for p in PARAMETERS}
     for name, value in (values or {}).items():
         if name in BY_NAME:
             out[name] = BY_NAME[name].check(value)
-        elif name not in PLANT_BY_NAME and not ignore_unknown:
+        elif name not in PLANT_BY_NAME:
             raise ParameterError(f"unknown supervisor parameter {name!r}; known: {', '.join(BY_NAME)}")
     return out
 

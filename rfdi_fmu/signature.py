@@ -22,12 +22,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from plant_model.faults import COMPONENTS
+from common.names import COMPONENTS, UNMATCHED
 
 from . import _arrs
 
-UNMATCHED = -1
-"""``isolated`` when the alarm pattern matches no single fault (the supervisor then stops)."""
 SIGNATURES = np.array([_arrs.SIGNATURES[c] for c in COMPONENTS], dtype=bool)
 KINEMATIC = _arrs.ARRS.index("ARR2")
 EXONERATING = np.array([name != "ARR3" for name in _arrs.ARRS])

@@ -41,7 +41,7 @@ from typing import Mapping
 
 import numpy as np
 
-from plant_model.faults import COMPONENTS
+from common.names import COMPONENTS, ESTOP, MODES, NORMAL, SENSORS, STRATEGY, UNMATCHED, ZGC, isolated_label
 
 from . import _arrs
 from . import controllers as ctl
@@ -49,14 +49,10 @@ from .decision import Decision
 from .differentiator import Differentiator
 from .residuals import ARRS, CHANNELS, Residuals, slot
 from .settings import resolve
-from .signature import UNMATCHED, Isolator
+from .signature import Isolator
 from .thresholds import Thresholds
 
-NORMAL, ZGC, ESTOP = 0, 1, 2
-MODES = ("normal", "zgc", "estop")
-SENSORS = ("theta_m", "theta_o", "x")
-"""Sensor readings; index i is component i + 1 (motor_encoder, link_encoder, potentiometer)."""
-STOP_COMPONENTS = {"timing_belt", "cable"}
+STOP_COMPONENTS = {c for c, mode in STRATEGY.items() if mode == MODES[ESTOP]}
 TAU = CHANNELS.index("tau_cmd")
 
 
@@ -163,8 +159,7 @@ class Supervisor:
         self.isolated = component
         if 1 <= component <= len(SENSORS):
             self.failed[component - 1] = True
-        name = COMPONENTS[component - 1] if component > 0 else "unmatched"
-        self.mode = ESTOP if (name in STOP_COMPONENTS or component == UNMATCHED) else ZGC
+        self.mode = ESTOP if (component == UNMATCHED or COMPONENTS[component - 1] in STOP_COMPONENTS) else ZGC
         self.switch_time = self.time
         self._check_sensors()
 
@@ -279,6 +274,4 @@ class Supervisor:
         return MODES[self.mode]
 
     def isolated_name(self) -> str:
-        if self.isolated == 0:
-            return "none"
-        return "unmatched" if self.isolated == UNMATCHED else COMPONENTS[self.isolated - 1]
+        return isolated_label(self.isolated)

@@ -32,11 +32,11 @@ def supervisor_fmu(request) -> Path:
 
 @pytest.fixture(scope="session")
 def fault_source_fmu(fmu_dir) -> Path:
-    from fmus.system import build_fault_source
+    from fmus.system_fmu import build_fault_source
     return build_fault_source(fmu_dir)
 
 
 @pytest.fixture(scope="session")
 def system_fmu(fmu_dir, plant_fmu, supervisor_fmu) -> Path:
-    from fmus.system import build_system_fmu
-    return build_system_fmu(fmu_dir, plant_fmu, supervisor_fmu)
+    from apvsea.system import build_apvsea_system_fmu
+    return build_apvsea_system_fmu(fmu_dir, plant_fmu, supervisor_fmu)

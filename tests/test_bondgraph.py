@@ -2,7 +2,7 @@ import pytest
 import sympy as sp
 
 from plant_model import codegen
-from plant_model.bondgraph import BELT_VARIANTS, Bond, BondGraph, Element, apvsea, assign_causality, derive
+from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, Bond, BondGraph, Element, apvsea, assign_causality, derive
 
 
 def test_generated_equations_are_up_to_date():
@@ -30,7 +30,7 @@ def test_rigid_graph_gives_the_two_inertia_sea():
 
 def test_broken_belt_sheds_the_spring_force():
     eq = derive(apvsea("broken"))
-    assert eq.effort[6] == 0          # the 0_s junction's force
+    assert eq.effort[SPRING_BOND] == 0          # the 0_s junction's force
     assert "alpha" not in str(eq.rates["omega_o"])
 
 

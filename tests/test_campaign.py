@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from cosim import campaign
+from apvsea import campaign
 
 POLICIES = ("doubt", "cusum")
 

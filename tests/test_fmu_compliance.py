@@ -9,7 +9,7 @@ EXPECTED = {"APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Axis.fmu", "APVSE
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
-    from fmus.build import build_all
+    from apvsea.build import build_all
     return build_all(tmp_path_factory.mktemp("all"))
 
 
@@ -26,7 +26,7 @@ def test_fmpy_validate_is_clean(built, name):
 
 
 def test_without_a_compiler_everything_but_the_compiled_plant_builds(tmp_path, monkeypatch):
-    from fmus.build import build_all
+    from apvsea.build import build_all
     monkeypatch.setenv("CC", "no-such-compiler")
     with pytest.warns(RuntimeWarning, match="APVSEA_Plant_ME.fmu not built: .*compiler"):
         built = build_all(tmp_path)

@@ -41,17 +41,18 @@ RUN = textwrap.dedent("""
 DECOY = textwrap.dedent("""
     import sys
     sys.path.insert(0, sys.argv.pop(1))
-    import plant_model, rfdi_fmu                      # the decoys, now in sys.modules
-    assert plant_model.DECOY and rfdi_fmu.DECOY
+    import common, plant_model, rfdi_fmu              # the decoys, now in sys.modules
+    assert common.DECOY and plant_model.DECOY and rfdi_fmu.DECOY
 """)
 
 
 def _decoys(folder: Path) -> Path:
-    for name in ("plant_model", "rfdi_fmu"):
+    for name in ("common", "plant_model", "rfdi_fmu"):
         pkg = folder / name
         pkg.mkdir(parents=True)
         (pkg / "__init__.py").write_text("DECOY = True\n")
-        for mod in ("plant", "parameters", "faults", "slave_base", "sensors", "supervisor", "settings", "residuals"):
+        for mod in ("plant", "parameters", "faults", "names", "slave_table", "sensors", "supervisor", "settings",
+                    "residuals"):
             (pkg / f"{mod}.py").write_text(f"raise ImportError('decoy {name}.{mod} imported by an FMU')\n")
     return folder
 

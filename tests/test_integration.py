@@ -4,7 +4,7 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from plant_model.plant import _FUNCS, APVSEAPlant
+from plant_model.plant import EQUATIONS, APVSEAPlant
 
 DT = 1e-3
 
@@ -24,7 +24,7 @@ def _run(h_int, stop=5.0):
 
 
 def _reference(pl, X0, hold, stop=5.0):
-    rhs = _FUNCS["rigid"][0]
+    rhs = EQUATIONS["rigid"].rhs
     X, out = X0.copy(), []
     for i in range(int(round(stop / DT))):    # inputs held over each step, as in co-simulation
         u = (_torque(i * DT, hold), 0.05 * math.sin(3 * i * DT), 0.0)
@@ -58,7 +58,7 @@ def test_generated_substep_equals_a_dense_linear_solve():
     for name, value in (("backlash", 0.02), ("tau_c_link", 0.05), ("F_c_screw", 10.0), ("k3", 1e9)):
         p[names.index(name)] = value
     rng = np.random.default_rng(7)
-    for variant, (rhs, jac, _, substep) in _FUNCS.items():
+    for variant, (rhs, jac, _, substep) in EQUATIONS.items():
         for _ in range(100):
             X = rng.normal(size=6) * [10, 50, 1, 5, 5e-3, 2e-3]
             u, h = (0.05, 0.1, -0.2), 5e-4
@@ -91,7 +91,7 @@ def test_backlash_contact_is_resolved_at_the_default_step(monkeypatch):
     stop = 0.6
     pl, X0, hold, ours = _run_backlash(stop)
     assert plant_mod.contact_substeps(pl.params, DT) == 11         # 2 b / (k + k_belt) = 0.1 ms
-    rhs = _FUNCS["backlash"][0]
+    rhs = EQUATIONS["backlash"].rhs
     X, ref = X0.copy(), []
     for i in range(int(round(stop / DT))):
         u = (_wobble(i * DT, hold), 0.0, 0.0)
@@ -124,6 +124,6 @@ def test_backlash_equilibrium_is_at_rest_with_the_play_taken_up():
         assert abs(X[5]) > half and math.copysign(1.0, X[5]) == math.copysign(1.0, theta)
         assert X[5] == belt_stretch_at_rest(p, X[4])
         np.testing.assert_allclose(X[4] + X[5], p["beta"] * X[0] - p["alpha"] * X[2], rtol=0, atol=1e-15)
-        rates = _FUNCS["backlash"][0](X, (p["beta"] * pl.spring_force(), 0.0, 0.0), pl._p)
+        rates = EQUATIONS["backlash"].rhs(X, (p["beta"] * pl.spring_force(), 0.0, 0.0), pl._p)
         assert np.abs(rates).max() < 1e-6, rates
     assert belt_stretch_at_rest(APVSEAPlant({"backlash": 0.01}).params, 0.0) == 0.0

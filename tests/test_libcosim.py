@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from cosim import GaussSeidel, simulate_system
-from cosim.fault_scenarios import _BASE
-from fmus.system import ORDER, coupled_system, defaults_for
+from apvsea.scenarios import PAPER_SCENARIOS
+from apvsea.system import ORDER, coupled_system, defaults_for
 from tests.conftest_system import real_supervisor_fmu, standin_fmu  # noqa: F401
 
 pytest.importorskip("libcosimpy")
-from cosim.libcosim_run import simulate_libcosim  # noqa: E402
+from cosim.libcosim import simulate_libcosim  # noqa: E402
 
 H = 1e-3
 ALGORITHM_SHIFT = {"potentiometer": -2}
@@ -41,7 +41,7 @@ def system_for(plant_fmu, supervisor_fmu, scenario, torque_delay):
     return coupled_system(plant_fmu, supervisor_fmu, step=H, parameters=params)
 
 
-@pytest.mark.parametrize("scenario", _BASE, ids=[s.name for s in _BASE])
+@pytest.mark.parametrize("scenario", PAPER_SCENARIOS, ids=[s.name for s in PAPER_SCENARIOS])
 def test_libcosim_isolates_and_switches_as_our_master(scenario, plant_fmu, real_supervisor_fmu):
     jacobi_system = system_for(plant_fmu, real_supervisor_fmu, scenario, torque_delay=1)
     theirs = simulate_libcosim(jacobi_system, scenario.stop_time, scenario=scenario.events(), record=RECORD)

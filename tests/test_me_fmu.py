@@ -285,7 +285,7 @@ def test_runs_in_libcosim_like_the_pythonfmu_plant(me_fmu, plant_fmu):
     """libcosim (Open Simulation Platform) as the importer: the CS interface, no Python inside."""
     pytest.importorskip("libcosimpy")
     from cosim import System
-    from cosim.libcosim_run import simulate_libcosim
+    from cosim.libcosim import simulate_libcosim
     rec = [f"plant.{n}" for n in STATES + ("theta_o", "F_true")]
     out = {}
     for name, fmu in (("c", me_fmu), ("py", plant_fmu)):
@@ -308,8 +308,8 @@ def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu,
     being the Python plant.  Default noise (every scenario): the two
     plants draw different noise sequences (numpy's vs xoshiro256**), so the same component
     must be isolated, with the same mode and false alarms, detected within 5 samples."""
-    from cosim.fault_scenarios import _BASE
-    from cosim.run_scenario import run, summarize
+    from apvsea.scenarios import PAPER_SCENARIOS
+    from apvsea.run import run, summarize
     from fmus.build import build_plant, build_supervisor
     dirs = {"py": fmu_dir / "with_python_plant", "c": fmu_dir / "with_compiled_plant"}
     for d in dirs.values():
@@ -319,7 +319,7 @@ def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu,
         build_plant(dirs["py"])
     shutil.copy(me_fmu, dirs["c"] / "APVSEA_Plant.fmu")    # the system takes its plant by file name
     plant_params = {"pot_noise": 0.0} if noise == "off" else {}
-    scenarios = [sc for sc in _BASE if noise == "default" or sc.name in ("nominal", "timing_belt", "cable")]
+    scenarios = [sc for sc in PAPER_SCENARIOS if noise == "default" or sc.name in ("nominal", "timing_belt", "cable")]
     for sc in scenarios:
         summaries = [summarize(run(sc, dirs[k], None, plant_params, progress=False), sc) for k in ("py", "c")]
         py, c = summaries

@@ -54,7 +54,7 @@ def test_parameter_files_that_cannot_be_read_are_refused_naming_the_file(tmp_pat
 
 
 def test_apvsea_simulate_with_a_missing_params_file_says_so(tmp_path, capsys):
-    from cosim.cli import main
+    from apvsea.cli import main
     rc = main(["simulate", "--scenario", "motor_encoder", "--params", str(tmp_path / "nope.json"),
                "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err

@@ -4,14 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from cosim import run_scenario
-from cosim.fault_scenarios import _BASE
-from cosim.regression import REFERENCE_DIR, compare, read_reference
+from apvsea import run as run_scenario
+from common.names import STRATEGY
+from apvsea.scenarios import PAPER_SCENARIOS
+from apvsea.regression import REFERENCE_DIR, compare, read_reference
 from plant_model.faults import COMPONENTS
 
-STRATEGY = {"motor_encoder": "zgc", "link_encoder": "zgc", "potentiometer": "zgc", "external_force": "zgc",
-            "timing_belt": "estop", "cable": "estop"}
-BY_NAME = {s.name: s for s in _BASE}
+BY_NAME = {s.name: s for s in PAPER_SCENARIOS}
 
 
 @pytest.fixture(scope="session")
@@ -23,7 +22,7 @@ def system_fmus(fmu_dir, plant_fmu):
 
 @pytest.fixture(scope="session")
 def runs(system_fmus):
-    return {s.name: run_scenario.run(s, system_fmus, progress=False) for s in _BASE}
+    return {s.name: run_scenario.run(s, system_fmus, progress=False) for s in PAPER_SCENARIOS}
 
 
 def test_nominal_run_raises_no_alarm(runs):
@@ -58,5 +57,5 @@ def test_outputs_written(runs, tmp_path):
 def test_regression_against_reference(runs, name):
     ref = REFERENCE_DIR / f"{name}.csv"
     if not ref.exists():
-        pytest.fail(f"no reference {ref}: run `python -m cosim.regression --regenerate`")
+        pytest.fail(f"no reference {ref}: run `python -m apvsea.regression --regenerate`")
     assert compare(runs[name], read_reference(ref)) == []

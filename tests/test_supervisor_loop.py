@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.fault_scenarios import EXTERNAL_TORQUE
+from apvsea.scenarios import EXTERNAL_TORQUE
 from plant_model.faults import COMPONENTS
 from plant_model.plant import APVSEAPlant
 from rfdi_fmu.supervisor import ESTOP, NORMAL, ZGC, Supervisor

@@ -11,8 +11,8 @@ from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
 
 from cosim import GaussSeidel, simulate_system
-from fmus.system import (CONNECTIONS, ORDER, build_system_ssp, coupled_system, defaults_for,
-                         fmpy_parameter_set, scenario_parameters)
+from apvsea.system import CONNECTIONS, ORDER, build_apvsea_system_ssp, coupled_system, defaults_for
+from fmus.system_fmu import fmpy_parameter_set, scenario_parameters
 from tests.conftest import fmpy_cli
 from tests.conftest_system import (fault_source_fmu, real_supervisor_fmu, standin_fmu,  # noqa: F401
                                    supervisor_fmu, system_fmu)
@@ -88,7 +88,7 @@ EVENTS = [(1.2, "plant.fault_motor_encoder", 1)]
 
 @pytest.fixture(scope="module")
 def ssp(tmp_path_factory, plant_fmu, supervisor_fmu, fault_source_fmu):
-    return build_system_ssp(tmp_path_factory.mktemp("ssp"), plant_fmu, supervisor_fmu, fault_source_fmu,
+    return build_apvsea_system_ssp(tmp_path_factory.mktemp("ssp"), plant_fmu, supervisor_fmu, fault_source_fmu,
                             events=EVENTS)
 
 

@@ -5,7 +5,7 @@ and disturbance inputs, the supervisor's reference): one output per input, a ste
 Output ``y`` after the step ending at ``t_k``: ``y = value`` if ``t_k >= time - 1e-9 h``, else 0
 (``h`` the step).  With the source stepped before the plant (or in a Jacobi step), the plant
 so sees ``value`` from the communication step starting at the first grid point not earlier
-than ``time``: the timing rule of the master's scenarios (:mod:`cosim.scenario`).
+than ``time``: the timing rule of the master's scenarios (:mod:`cosim.manipulator`).
 """
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.variables import Integer, Real
@@ -24,7 +24,7 @@ OUTPUTS = (
     ("tau_ext", "Real", "N m", "plant"),
     ("theta_ref", "Real", "rad", "supervisor"),
 )
-NEVER = 1e30
+NO_STEP_TIME = 1e30
 """Default switching time [s]: the source stays at 0."""
 
 
@@ -40,14 +40,14 @@ class APVSEA_FaultSource(Fmi2Slave):
             zero = 0 if kind == "Integer" else 0.0
             setattr(self, name, zero)
             setattr(self, f"{name}_value", zero)
-            setattr(self, f"{name}_time", NEVER)
+            setattr(self, f"{name}_time", NO_STEP_TIME)
             self.register_variable(var(name, causality=C.output, variability=V.discrete if kind == "Integer"
                                        else V.continuous, initial=I.exact, start=zero,
                                        description=f"{target} input {name} [{unit}]"))
             self.register_variable(var(f"{name}_value", causality=C.parameter, variability=V.fixed,
                                        start=zero, description=f"value of {name} after the step [{unit}]"))
             self.register_variable(Real(f"{name}_time", causality=C.parameter, variability=V.fixed,
-                                        start=NEVER, description=f"time of the step of {name} [s]"))
+                                        start=NO_STEP_TIME, description=f"time of the step of {name} [s]"))
         self._t = 0.0
 
     def _update(self, t, h):

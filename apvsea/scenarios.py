@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from plant_model.faults import COMPONENTS
+from common.names import COMPONENTS, NONE, STOP_TIME
+from plant_model.parameters import defaults
+from rfdi_fmu.settings import POLICIES
 
 
 @dataclass(frozen=True)
@@ -17,19 +19,19 @@ class FaultScenario:
 
     name: str
     description: str
-    component: str = "none"
+    component: str = NONE
     fault_time: float | None = None
     input: str = ""
     value: float = 1
-    stop_time: float = 6.0
+    stop_time: float = STOP_TIME
     supervisor: dict = field(default_factory=dict)      # supervisor parameters (e.g. the policy)
     truth: dict = field(default_factory=dict)           # true plant parameters, off the model
     human: tuple = ()                                   # (amplitude [N m], frequency [Hz]) of tau_h
     paper: str = ""
 
     def events(self) -> list[tuple[float, str, float]]:
-        """``(time [s], "plant.<input>", value)`` events for :class:`cosim.scenario.Scenario`."""
-        if self.component == "none":
+        """``(time [s], "plant.<input>", value)`` events for :class:`cosim.manipulator.Scenario`."""
+        if self.component == NONE:
             return []
         return [(self.fault_time, f"plant.{self.input}", self.value)]
 
@@ -38,7 +40,7 @@ EXTERNAL_TORQUE = 1.5
 """Unexpected external torque [N m]: well beyond the human interaction bound the supervisor
 is told of (``tau_h_max``)."""
 
-_BASE = (
+PAPER_SCENARIOS = (
     FaultScenario("nominal", "sine tracking, no fault", paper="section 5.3"),
     FaultScenario("motor_encoder", "motor-01 encoder unplugged (count frozen) at 2.3 s", "motor_encoder",
                   2.3, "fault_motor_encoder", 1, paper="figures 16-17"),
@@ -54,10 +56,12 @@ _BASE = (
                   "fault_timing_belt", 1, paper="table II (no figure in the paper)"),
 )
 
-assert {s.component for s in _BASE} == set(COMPONENTS) | {"none"}
+assert {s.component for s in PAPER_SCENARIOS} == set(COMPONENTS) | {NONE}
 
 
-FIG14_MISMATCH = {"k": 2.5e4 * 0.92, "I_o": 0.025 * 1.08, "b": 100.0 * 1.2, "W": 14.7 * 1.03}
+FIG14_OFFSETS = {"k": 0.92, "I_o": 1.08, "b": 1.2, "W": 1.03}
+"""Factors of the true plant parameters of the figure-14 runs on the supervisor's nominal ones."""
+FIG14_MISMATCH = {name: defaults()[name] * factor for name, factor in FIG14_OFFSETS.items()}
 """True plant parameters of the figure-14 runs, off the supervisor's nominal model (k -8 %,
 I_o +8 %, b +20 %, W +3 %) as on a real rig."""
 
@@ -66,7 +70,7 @@ def figure14(policies: dict) -> tuple[FaultScenario, ...]:
     """The unexpected-force run of figure 14 under each decision policy: a bounded human
     interaction torque and a plant whose parameters are off the model before the fault (what
     makes constant thresholds raise false alarms)."""
-    ext = next(s for s in _BASE if s.name == "external_force")
+    ext = next(s for s in PAPER_SCENARIOS if s.name == "external_force")
     return tuple(FaultScenario(f"fig14_{name}", f"figure 14: {ext.description}, human torque, mismatch, "
                                f"policy {name}", ext.component, ext.fault_time, ext.input, ext.value,
                                supervisor={"policy": code}, truth=FIG14_MISMATCH, human=(0.25, 0.7),
@@ -76,5 +80,4 @@ def figure14(policies: dict) -> tuple[FaultScenario, ...]:
 
 def all_scenarios() -> tuple[FaultScenario, ...]:
     """The six faults, the nominal run, and the figure-14 run under each decision policy."""
-    from rfdi_fmu.settings import POLICIES
-    return _BASE + figure14({name: code for code, name in enumerate(POLICIES)})
+    return PAPER_SCENARIOS + figure14({name: code for code, name in enumerate(POLICIES)})

@@ -9,9 +9,13 @@ import math
 from pathlib import Path
 
 import numpy as np
+from fmpy import simulate_fmu
+from fmpy.util import write_csv
 
 from plant_model.faults import BY_COMPONENT
 from plant_model.parameters import resolve
+
+from .figures import subplots
 
 
 def test_input(stop_time: float, params: dict, fault: str = "none", fault_time: float = 0.0,
@@ -39,7 +43,6 @@ def test_input(stop_time: float, params: dict, fault: str = "none", fault_time: 
 def run_plant_fmu(fmu: Path, stop_time: float = 4.0, params: dict | None = None, fault: str = "none",
                   fault_time: float = 2.5, step: float = 1e-3, theta_o_start: float = 0.4) -> np.ndarray:
     """Simulate the plant FMU with fmpy and return fmpy's structured result array."""
-    from fmpy import simulate_fmu
     if not Path(fmu).exists():
         raise FileNotFoundError(f"{fmu} does not exist: run `apvsea build` first")
     params = dict(params or {})
@@ -54,15 +57,11 @@ def run_plant_fmu(fmu: Path, stop_time: float = 4.0, params: dict | None = None,
 
 def write_outputs(result: np.ndarray, out: Path) -> list[Path]:
     """``out/result.csv`` (fmpy.util.write_csv) and ``out/plant.png``; return the paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from fmpy.util import write_csv
     out.mkdir(parents=True, exist_ok=True)
     csv = out / "result.csv"
     write_csv(str(csv), result)
     t = result["time"]
-    fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+    fig, ax = subplots(3, (8, 7))
     ax[0].plot(t, result["theta_o_true"], label="theta_o true")
     ax[0].plot(t, result["theta_o"], "--", label="theta_o encoder")
     ax[0].set_ylabel("link angle [rad]")
@@ -79,5 +78,4 @@ def write_outputs(result: np.ndarray, out: Path) -> list[Path]:
     fig.tight_layout()
     png = out / "plant.png"
     fig.savefig(png, dpi=110)
-    plt.close(fig)
     return [csv, png]

@@ -28,17 +28,24 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-from plant_model.faults import BY_COMPONENT, COMPONENTS
+from common.names import COMPONENTS, MODES, NONE, NORMAL, STOP_TIME, STRATEGY, UNMATCHED_LABEL
+from plant_model.faults import BY_COMPONENT
+from plant_model.parameters import defaults, resolve
+from rfdi_fmu.settings import BY_NAME as SUP
+from rfdi_fmu.settings import POLICIES
 
-from .fault_scenarios import FaultScenario
+from .run import run, summarize
+from .scenarios import FaultScenario
 
-STRATEGY = {"motor_encoder": "zgc", "link_encoder": "zgc", "potentiometer": "zgc",
-            "external_force": "zgc", "timing_belt": "estop", "cable": "estop", "none": "normal"}
-CHOICES = COMPONENTS + ("none",)
+EXPECTED_MODE = dict(STRATEGY, **{NONE: MODES[NORMAL]})
+"""The mode a right FTC ends in: table II for a fault, normal for a fault-free run."""
+CHOICES = COMPONENTS + (NONE,)
 MISMATCHED = ("k", "b", "I_o", "W")
 POST_FAULT = 1.0
-FAULT_FREE_STOP = 6.0
+FAULT_FREE_STOP = STOP_TIME
 
 
 @dataclass(frozen=True)
@@ -52,7 +59,7 @@ class RunSpec:
     human: tuple = ()
 
     def scenario(self) -> FaultScenario:
-        if self.component == "none":
+        if self.component == NONE:
             return FaultScenario(f"run{self.index}", "fault-free", stop_time=FAULT_FREE_STOP, human=self.human)
         inp = "tau_ext" if self.component == "external_force" else f"fault_{self.component}"
         return FaultScenario(f"run{self.index}", f"{self.component} at {self.fault_time:.3f} s", self.component,
@@ -64,20 +71,18 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
     """``n`` run specifications; run ``i`` depends only on (seed, i).  ``plant``: plant
     parameters set in every run as they are (e.g. ``pot_spike_rate`` / ``pot_spike_amp``),
     checked by name and range."""
-    from plant_model.parameters import defaults, resolve
     fixed = dict(plant or {})
     resolve(fixed)
-    from rfdi_fmu.settings import BY_NAME as SUP
     nominal = defaults()
     tau_h_max = SUP["tau_h_max"].default
     specs = []
     for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
         g = np.random.default_rng(child)
         comp = CHOICES[int(g.integers(len(CHOICES)))]
-        t_f = float(np.round(g.uniform(1.5, 4.5), 3)) if comp != "none" else None
+        t_f = float(np.round(g.uniform(1.5, 4.5), 3)) if comp != NONE else None
         if comp == "external_force":
             value = float(g.uniform(2.0, 5.0) * tau_h_max * g.choice([-1.0, 1.0]))
-        elif comp != "none":
+        elif comp != NONE:
             modes = [m for m in BY_COMPONENT[comp].modes if m != 0]
             value = int(modes[int(g.integers(len(modes)))])
         else:
@@ -95,8 +100,6 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
 
 def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...]) -> dict:
     """Co-simulate one run under every policy; return its per-policy summaries."""
-    from .run_scenario import run, summarize
-    from rfdi_fmu.settings import POLICIES
     sc = spec.scenario()
     out = {"index": spec.index, "component": spec.component, "fault_time": spec.fault_time,
            "duration": sc.stop_time, "policies": {}}
@@ -142,7 +145,7 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
     """Per policy: false alarms per hour of fault-free operation, missed-detection rate,
     detection delay (median, p95, max) [s], isolation confusion matrix, isolation accuracy,
     rate of correct FTC action."""
-    labels = list(CHOICES) + ["unknown"]
+    labels = list(CHOICES) + [UNMATCHED_LABEL]
     out = {}
     for pol in policies:
         fault_free_s = 0.0
@@ -155,11 +158,11 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
             t_f = r["fault_time"]
             fault_free_s += r["duration"] if t_f is None else t_f
             false_alarms += s["false_alarms"]
-            iso = s["isolated"] if s["isolated"] in labels else "unknown"
+            iso = s["isolated"]
             confusion[r["component"]][iso] += 1
-            if s["mode"] == STRATEGY[r["component"]]:
+            if s["mode"] == EXPECTED_MODE[r["component"]]:
                 correct_ftc += 1
-            if r["component"] == "none":
+            if r["component"] == NONE:
                 continue
             faulty += 1
             pc = per_component[r["component"]]
@@ -195,25 +198,17 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
     return out
 
 
-def report_from_runs(runs_json: Path, out: Path) -> list[Path]:
-    """Recompute metrics and rewrite the report of a finished campaign from its runs.json."""
-    data = json.loads(Path(runs_json).read_text())
-    meta, results = data["meta"], data["runs"]
-    return write_report(results, metrics(results, tuple(meta["policies"])), Path(out), meta)
-
-
 def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Path]:
     """``metrics.json``, ``runs.json``, ``report.md`` and the plots; return the paths."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "metrics.json", out / "runs.json", out / "report.md"]
     paths[0].write_text(json.dumps(m, indent=2) + "\n")
     paths[1].write_text(json.dumps({"meta": meta, "runs": results}, indent=1) + "\n")
     policies = list(m)
-    labels = list(CHOICES) + ["unknown"]
-    fig, axes = plt.subplots(1, len(policies), figsize=(4.2 * len(policies), 4.2), squeeze=False)
+    labels = list(CHOICES) + [UNMATCHED_LABEL]
+    fig = Figure(figsize=(4.2 * len(policies), 4.2))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(policies), squeeze=False)
     for ax, pol in zip(axes[0], policies):
         mat = np.array([[m[pol]["confusion"][a][b] for b in labels] for a in CHOICES])
         ax.imshow(mat, cmap="Blues")
@@ -229,8 +224,9 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
     fig.tight_layout()
     paths.append(out / "confusion.png")
     fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for pol in policies:
         d = [r["policies"][pol]["detected_at"] - r["fault_time"] for r in results
              if r["fault_time"] is not None and r["policies"][pol]["detected_at"] is not None]
@@ -242,11 +238,10 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
     fig.tight_layout()
     paths.append(out / "delays.png")
     fig.savefig(paths[-1], dpi=100)
-    plt.close(fig)
     lines = [f"# Fault campaign: {meta['runs']} runs, seed {meta['seed']}", "",
              f"Parameter mismatch +-{100 * meta['mismatch']:.0f} % on {', '.join(MISMATCHED)}; "
              + (f"in every run {', '.join(f'{k} = {v:g}' for k, v in meta['plant'].items())}; " if meta.get("plant") else "")
-             + "definitions in cosim/campaign.py.", "", table(m), "",
+             + "definitions in apvsea/campaign.py.", "", table(m), "",
              "## Per component (default policy: " + meta["default_policy"] + ")", "",
              "| component | runs | detected | isolated right | delay median [ms] | p95 [ms] | max [ms] |",
              "|---|---|---|---|---|---|---|"]

@@ -1,9 +1,9 @@
 """Co-simulation regression references: small CSV files per scenario, compared within bands.
 
-    python -m cosim.regression --regenerate [--fmus DIR]
+    python -m apvsea.regression --regenerate [--fmus DIR]
 
 rewrites ``tests/reference/<scenario>.csv`` on purpose (after a deliberate change of the
-model or the supervisor); ``tests/test_regression.py`` compares fresh runs against them.
+model or the supervisor); ``tests/test_scenarios.py`` compares fresh runs against them.
 A reference keeps every 10th communication point of a few signals.
 """
 from __future__ import annotations
@@ -12,6 +12,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+
+from .build import build_all
+from .run import run
+from .scenarios import PAPER_SCENARIOS
 
 REFERENCE_DIR = Path(__file__).resolve().parent.parent / "tests" / "reference"
 COLUMNS = ("plant.theta_o_true", "plant.x_true", "supervisor.tau_m", "supervisor.mode", "supervisor.isolated",
@@ -53,16 +57,13 @@ def compare(result: np.ndarray, reference: np.ndarray) -> list[str]:
 
 
 def main(argv=None) -> int:
-    from fmus import build
-    from .fault_scenarios import _BASE
-    from .run_scenario import run
-    ap = argparse.ArgumentParser(prog="python -m cosim.regression")
+    ap = argparse.ArgumentParser(prog="python -m apvsea.regression")
     ap.add_argument("--regenerate", action="store_true", required=True)
     ap.add_argument("--fmus", default="fmus")
     args = ap.parse_args(argv)
     fmu_dir = Path(args.fmus)
-    build.build_all(fmu_dir)
-    for sc in _BASE:
+    build_all(fmu_dir)
+    for sc in PAPER_SCENARIOS:
         write_reference(run(sc, fmu_dir, progress=False), REFERENCE_DIR / f"{sc.name}.csv")
         print(f"wrote {REFERENCE_DIR / (sc.name + '.csv')}")
     return 0

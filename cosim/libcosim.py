@@ -5,7 +5,7 @@ libcosim's fixed-step algorithm is Jacobi: every slave takes its inputs from the
 ``t_k``, then all step (our ``algorithm="jacobi"``).  Parameters are set as libcosim initial
 values, connections as libcosim connections.  Scenario events go through an override
 manipulator, set between calls to ``execution.step`` at the grid point the event falls on
-(the rule of :mod:`cosim.scenario`: the first grid point not earlier than the event time), so
+(the rule of :mod:`cosim.manipulator`: the first grid point not earlier than the event time), so
 they act from the step starting there; an override holds until the next event on the same
 variable.  A buffered time-series observer records the chosen variables at every step, the
 initial values included; the result is a structured array of the layout of
@@ -13,14 +13,12 @@ initial values included; the result is a structured array of the layout of
 """
 from __future__ import annotations
 
-import math
-from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_uint32
 from typing import Iterable, Sequence
 
 import numpy as np
 
-from .execution import GRID_TOLERANCE
-from .scenario import Event, Scenario
+from .execution import grid_index
+from .manipulator import Event, Scenario
 from .system import convert_value, load_system, split_name
 
 _NS = 1_000_000_000
@@ -53,13 +51,12 @@ def simulate_libcosim(system, stop_time: float | None = None, step: float | None
     Raises:
         RuntimeError: libcosim refused a call or failed a step (with its last error message).
     """
-    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
-    from libcosimpy._internal import get_last_error_message, libcosimc, wrap_function
 
     system = load_system(system)
     h = system.step if step is None else float(step)
@@ -69,12 +66,12 @@ def simulate_libcosim(system, stop_time: float | None = None, step: float | None
     t0 = system.start_time
     if t0 != 0.0:
         raise ValueError("libcosim runs start at t = 0 here")
-    n_steps = math.ceil((stop_time - t0) / h - GRID_TOLERANCE)
+    n_steps = grid_index(stop_time, t0, h)
     log_output_level(getattr(CosimLogLevel, log_level))
 
     def check(ok, what):
         if not ok:
-            raise RuntimeError(f"libcosim: {what} failed: {get_last_error_message()}")
+            raise RuntimeError(f"libcosim: {what} failed (libcosim logs the reason on the console)")
 
     execution = CosimExecution.from_step_size(_ns(h))
     index, variables = {}, {}
@@ -112,7 +109,7 @@ def simulate_libcosim(system, stop_time: float | None = None, step: float | None
 
     if record is None:
         record = [f"{c}.{n}" for c in system.components for n, v in variables[c].items()
-                  if v.causality == 2 and types[v.type] != "String"]   # 2: output
+                  if v.causality == CosimVariableCausality.OUTPUT.value and types[v.type] != "String"]
     observer = CosimObserver.create_time_series(buffer_size=n_steps + 2)
     check(execution.add_observer(observer), "adding the observer")
     plan = []
@@ -128,7 +125,7 @@ def simulate_libcosim(system, stop_time: float | None = None, step: float | None
     events = sorted((e if isinstance(e, Event) else Event(*e) for e in
                      (scenario.events if isinstance(scenario, Scenario) else scenario or [])),
                     key=lambda e: e.time)
-    due = [(math.ceil((e.time - t0) / h - GRID_TOLERANCE), e) for e in events]
+    due = [(grid_index(e.time, t0, h), e) for e in events]
     setters = {"Real": manipulator.slave_real_values, "Integer": manipulator.slave_integer_values,
                "Boolean": manipulator.slave_boolean_values}
 
@@ -147,23 +144,30 @@ def simulate_libcosim(system, stop_time: float | None = None, step: float | None
         check(execution.step(n_steps - k), f"stepping from t = {k * h:.9g} s")
 
     n = n_steps + 1
-    steps, times = (c_int64 * n)(), (c_int64 * n)()
     out = np.zeros(n, dtype=[("time", np.float64)] + [(name, _RESULT[t]) for name, *_, t in plan])
-    time_ok = False
-    for name, i, ref, t in plan:
-        ctype = c_double if t == "Real" else c_int
-        fn = wrap_function(libcosimc(), f"cosim_observer_slave_get_{t.lower()}_samples",
-                           restype=c_int64, argtypes=[POINTER(type(observer)), c_int, c_uint32, c_int64,
-                                                      c_size_t, ctype * n, c_int64 * n, c_int64 * n])
-        values = (ctype * n)()
-        got = fn(observer.ptr(), i, ref, 0, n, values, steps, times)
-        if got != n:
-            raise RuntimeError(f"libcosim: {got} samples of {name}, expected {n}: {get_last_error_message()}")
-        out[name] = np.ctypeslib.as_array(values)
-        if not time_ok:
+    for column, (name, i, ref, t) in enumerate(plan):
+        times, steps, values = _samples(observer, i, ref, t, n)
+        if len(values) != n:
+            raise RuntimeError(f"libcosim: {len(values)} samples of {name}, expected {n}")
+        out[name] = values
+        if column == 0:
             out["time"] = np.asarray(times, dtype=np.float64) / _NS
             if not np.array_equal(np.asarray(steps), np.arange(n)):
                 raise RuntimeError("libcosim's samples are not one per step from step 0")
-            time_ok = True
     del execution, slaves
     return out
+
+
+def _samples(observer, index: int, ref: int, type_name: str, n: int) -> tuple[list, list, list]:
+    """The ``n`` samples from step 0 of one variable of a time-series observer, as
+    ``(times [ns], steps, values)``.
+
+    libcosimpy 0.0.6's ``time_series_*_samples`` trims its result by the number of zero step
+    numbers, so the sample of step 0 costs the last one: the first call gets steps
+    0..n-2, a second call from step n-1 the last (measured; public API only)."""
+    read = observer.time_series_real_samples if type_name == "Real" else observer.time_series_integer_samples
+    times, steps, values = read(index, ref, 0, n)
+    if n > 1 and len(values) == n - 1:
+        t_last, s_last, v_last = read(index, ref, n - 1, 1)
+        times, steps, values = [*times, *t_last], [*steps, *s_last], [*values, *v_last]
+    return list(times), list(steps), list(values)

@@ -9,8 +9,10 @@
                                              Monte Carlo fault campaign, metrics per policy
     apvsea diagnose DATA.csv ... --out DIR   measured data: what the simulation gets wrong
 
-Every failure the user can cause (bad parameter, bad file, FMU error) ends with a one-line
-message on stderr and exit status 2, never a traceback.
+Every failure the user can cause (bad parameter, bad file, FMU error: the project's own
+error types, :data:`USER_ERRORS`) ends with a one-line message on stderr and exit status 2;
+anything else is a bug and shows its traceback.  Subcommands import what they need when they
+run (lazy dispatch).
 """
 from __future__ import annotations
 
@@ -19,19 +21,31 @@ import sys
 from pathlib import Path
 
 
+from cosim import SimulationError
+from discrepancy import DataError
+from fmus.build_me import BuildError
+from plant_model.parameters import ParameterError
+from plant_model.plant import InputError
+
+
 class UserError(Exception):
     """A problem with what the user asked for; printed as one line."""
 
 
+USER_ERRORS = (UserError, ParameterError, InputError, DataError, SimulationError, BuildError,
+               FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
+"""What a user can cause: reported in one line with exit status 2."""
+
+
 def _cmd_build(args) -> int:
-    from fmus import build
-    for path in build.build_all(Path(args.out)):
+    from apvsea.build import build_all
+    for path in build_all(Path(args.out)):
         print(f"wrote {path}")
     return 0
 
 
 def _cmd_plant(args) -> int:
-    from cosim import plant_run
+    from apvsea import plant_run
     out = Path(args.out)
     params = _read_params(args.params)
     result = plant_run.run_plant_fmu(Path(args.fmu), stop_time=args.stop_time, params=params,
@@ -42,31 +56,29 @@ def _cmd_plant(args) -> int:
 
 
 def _fmu_dir(path: str) -> Path:
-    """The FMU folder, (re)building the FMUs first if one is missing or older than the
-    project's sources (an old FMU runs its own old code: its packages are bundled under
-    tagged names, :mod:`fmus.isolate`)."""
+    """The FMU folder, (re)building the FMUs first if one is missing or was built from other
+    sources than these (an old FMU runs its own old code: its packages are bundled under
+    tagged names, :mod:`fmus.isolate`, and the tag is read back from the FMU)."""
+    from apvsea.build import build_all
+    from fmus.build import stale
     d = Path(path)
-    fmus = [d / n for n in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")]
-    root = Path(__file__).resolve().parent.parent
-    newest = max(f.stat().st_mtime for pkg in ("plant_model", "rfdi_fmu", "cosim", "fmus")
-                 for f in (root / pkg).glob("*.py"))
-    if not all(f.exists() and f.stat().st_mtime >= newest for f in fmus):
-        from fmus import build
-        print(f"building the FMUs into {d}", file=sys.stderr)
-        build.build_all(d)
+    old = stale(d)
+    if old:
+        print(f"building the FMUs into {d} ({', '.join(old)} missing or built from other sources)", file=sys.stderr)
+        build_all(d)
     return d
 
 
 def _cmd_scenarios(args) -> int:
-    from cosim.fault_scenarios import all_scenarios
+    from apvsea.scenarios import all_scenarios
     for s in all_scenarios():
         print(f"{s.name:24s} {s.description}  [{s.paper}]")
     return 0
 
 
 def _cmd_simulate(args) -> int:
-    from cosim import run_scenario
-    from cosim.fault_scenarios import all_scenarios
+    from apvsea import run as run_scenario
+    from apvsea.scenarios import all_scenarios
     catalog = {s.name: s for s in all_scenarios()}
     names = list(catalog) if args.scenario == "all" else [args.scenario]
     for n in names:
@@ -96,7 +108,7 @@ def _cmd_simulate(args) -> int:
 
 def _cmd_campaign(args) -> int:
     import time
-    from cosim import campaign
+    from apvsea import campaign
     from rfdi_fmu.settings import POLICIES
     if args.runs < 1:
         raise UserError("--runs must be at least 1")
@@ -133,7 +145,7 @@ def _cmd_campaign(args) -> int:
 def _read_params(path: str | None) -> dict:
     if not path:
         return {}
-    from plant_model.parameters import ParameterError, read_parameter_file, resolve
+    from plant_model.parameters import read_parameter_file, resolve
     try:
         data = read_parameter_file(path)
     except ParameterError as e:
@@ -192,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as e:
         print(f"apvsea: error: {e}", file=sys.stderr)
         return 2
-    except (ValueError, OSError, RuntimeError) as e:   # ParameterError, InputError, FMI errors, files
+    except USER_ERRORS as e:
         print(f"apvsea: error: {type(e).__name__}: {e}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,119 @@
+"""The coupled APVSEA system: which outputs feed which inputs, the stepping order, the
+defaults, and the artefacts built from it (``APVSEA_System.fmu``, ``APVSEA_System.ssp``).
+
+Connection graph (:func:`coupled_system`): ``plant.theta_m/theta_o/x -> supervisor.theta_m/
+theta_o/x`` and ``supervisor.tau_m -> plant.tau_m``; every other input is left to the
+scenario (fault inputs, ``tau_h``, ``tau_ext``, the supervisor's ``theta_ref`` if it has one).
+Gauss-Seidel with the supervisor first (:data:`ORDER`): the torque computed from the samples
+at ``t_k`` acts over ``[t_k, t_k+1]``, as on a real 1 kHz controller with negligible computing
+time.  The generic builders of the system FMU and the SSP are :mod:`fmus.system_fmu`.
+"""
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from common.names import PERIOD, SENSORS, STOP_TIME
+from cosim import System
+from fmus.fault_source_slave import OUTPUTS as FAULT_SOURCE_OUTPUTS
+from fmus.system_fmu import build_fault_source, build_system_fmu, build_system_ssp, scenario_parameters
+from rfdi_fmu.settings import BY_NAME as SUPERVISOR_PARAMETERS
+
+NAME = "APVSEA_System"
+CONNECTIONS = [(f"plant.{s}", f"supervisor.{s}") for s in SENSORS] + [("supervisor.tau_m", "plant.tau_m")]
+ORDER = ("supervisor", "plant")
+"""Gauss-Seidel order of ``apvsea simulate``: the supervisor reads the sensors at ``t_k``,
+the plant then steps with the command computed from them."""
+STEP = PERIOD
+"""Communication step [s] of the coupled system."""
+DEFAULTS = {"supervisor": {"ref_internal": 1}}
+"""Parameter values the system starts from where they differ from its components': the
+supervisor follows its internal sine reference (the paper's tracking task), so a plain
+``fmpy simulate`` runs the nominal scenario.  Only those the supervisor has are used."""
+
+
+def coupled_system(plant_fmu, supervisor_fmu, step: float = STEP, faults_fmu=None, parameters=None) -> System:
+    """The coupled system as a :class:`cosim.System` (components ``plant``, ``supervisor`` and,
+    if ``faults_fmu`` is given, ``faults`` feeding every open input; ValueError if one stays
+    open)."""
+    components = {"plant": Path(plant_fmu), "supervisor": Path(supervisor_fmu)}
+    connections = list(CONNECTIONS)
+    if faults_fmu is not None:
+        components["faults"] = Path(faults_fmu)
+        inputs = {c: {v.name for v in read_model_description(str(components[c])).modelVariables
+                      if v.causality == "input"} for c in ("plant", "supervisor")}
+        connections += [(f"faults.{name}", f"{target}.{name}") for name, _, _, target in FAULT_SOURCE_OUTPUTS
+                        if name in inputs[target]]
+        fed = {t for _, t in connections}
+        open_inputs = sorted(f"{c}.{n}" for c, names in inputs.items() for n in names if f"{c}.{n}" not in fed)
+        if open_inputs:
+            raise ValueError(f"inputs {open_inputs} have no source (fmpy.ssp would wire them wrongly)")
+    return System(components=components, connections=connections, parameters=parameters or {},
+                  step=step, name=NAME, stop_time=STOP_TIME)
+
+
+def defaults_for(supervisor_fmu) -> dict:
+    """The entries of :data:`DEFAULTS` that the supervisor FMU has."""
+    names = {v.name for v in read_model_description(str(supervisor_fmu)).modelVariables}
+    return {c: {n: v for n, v in values.items() if n in names} for c, values in DEFAULTS.items()}
+
+
+def apvsea_system(fmu_dir: Path, rig: dict | None = None, supervisor: dict | None = None,
+                  truth: dict | None = None, step: float = STEP) -> System:
+    """The coupled system of ``fmu_dir/APVSEA_Plant.fmu`` and ``fmu_dir/RFDI_Supervisor.fmu``,
+    the supervisor following its internal sine reference.  ``rig`` parameters configure the
+    plant and, where it has the same name, the supervisor's model (one rig file for both);
+    ``truth`` overrides the plant only (a plant off its model); ``supervisor`` parameters go
+    to the supervisor only."""
+    fmu_dir = Path(fmu_dir)
+    for name in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"):
+        if not (fmu_dir / name).exists():
+            raise FileNotFoundError(f"{fmu_dir / name} does not exist: run `apvsea build` first")
+    rig = dict(rig or {})
+    plant = dict(rig, **(truth or {}))
+    shared = {k: v for k, v in rig.items() if k in SUPERVISOR_PARAMETERS}
+    sup = dict(DEFAULTS["supervisor"], **shared, **(supervisor or {}))
+    return coupled_system(fmu_dir / "APVSEA_Plant.fmu", fmu_dir / "RFDI_Supervisor.fmu", step=step,
+                          parameters={"plant": plant, "supervisor": sup})
+
+
+def build_apvsea_system_fmu(dest, plant_fmu, supervisor_fmu, algorithm: str = "gauss-seidel",
+                            order=ORDER, step: float = STEP, parameters: dict | None = None) -> Path:
+    """Write ``dest/APVSEA_System.fmu``: plant + supervisor as one FMI 2.0 co-simulation FMU
+    running our master (``algorithm`` in ``order``, inner step ``step`` [s]); ``parameters``
+    are its start values where they differ from the components' (default
+    :func:`defaults_for`)."""
+    system = coupled_system(plant_fmu, supervisor_fmu, step,
+                            parameters=defaults_for(supervisor_fmu) if parameters is None else parameters)
+    return build_system_fmu(dest, system, algorithm, order)
+
+
+def build_apvsea_system_ssp(dest, plant_fmu, supervisor_fmu, faults_fmu=None, events=(), step: float = STEP,
+                            parameters: dict | None = None) -> Path:
+    """Write ``dest/APVSEA_System.ssp``: components ``plant``, ``supervisor`` and ``faults``
+    (the fault source, built if ``faults_fmu`` is None) feeding every open input; ``events``
+    become parameter bindings of ``faults`` (:func:`fmus.system_fmu.scenario_parameters`),
+    ``parameters`` (default :func:`defaults_for`) bindings of the others."""
+    bindings = {c: dict(v) for c, v in (defaults_for(supervisor_fmu) if parameters is None
+                                         else parameters).items() if v}
+    if events:
+        bindings["faults"] = scenario_parameters(events)
+    with tempfile.TemporaryDirectory() as tmp:
+        faults = build_fault_source(tmp) if faults_fmu is None else faults_fmu
+        system = coupled_system(plant_fmu, supervisor_fmu, step, faults, parameters=bindings)
+        return build_system_ssp(dest, system)
+
+
+def build_system_artifacts(dest=Path("fmus")) -> list[Path]:
+    """Build ``APVSEA_System.fmu``, ``APVSEA_System.ssp`` (and ``APVSEA_FaultSource.fmu``) in
+    ``dest`` from ``dest/APVSEA_Plant.fmu`` and ``dest/RFDI_Supervisor.fmu``; return the paths."""
+    dest = Path(dest)
+    plant, supervisor = dest / "APVSEA_Plant.fmu", dest / "RFDI_Supervisor.fmu"
+    for p in (plant, supervisor):
+        if not p.exists():
+            raise FileNotFoundError(f"{p} does not exist: build the component FMUs first")
+    faults = build_fault_source(dest)
+    return [build_apvsea_system_fmu(dest, plant, supervisor), build_apvsea_system_ssp(dest, plant, supervisor, faults),
+            faults]
