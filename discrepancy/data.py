@@ -1,6 +1,6 @@
 """Measured logs: CSV reading with validation that names the column and the row at fault.
 
-Formats (``../shared/DESIGN.md``): a header row, SI units, uniform sampling.
+Formats (the project design notes, README "Measured data"): a header row, SI units, uniform sampling.
 
 * axis log: ``time`` [s], ``u`` (input), ``y`` position [m];
 * APVSEA log: ``time`` [s], ``tau_m`` [N m], ``theta_m`` [rad], ``theta_o`` [rad],

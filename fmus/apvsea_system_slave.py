@@ -1,7 +1,7 @@
 """pythonfmu slave of the coupled APVSEA system: our master (:class:`cosim.Execution`) inside one
 FMU, stepping the plant and supervisor FMUs bundled in its resources.
 
-``resources/system.json`` (written by :func:`fmus.system.build_system_fmu`) names the inner
+``resources/system.json`` (written by :func:`fmus.system_fmu.build_system_fmu`) names the inner
 FMUs, the connections, the algorithm and its order, the communication step [s], and the
 variables this FMU shows: every output of every component, every input no connection feeds
 (the fault inputs and disturbance torques pass through), every parameter; named

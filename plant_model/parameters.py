@@ -3,7 +3,7 @@
 Every other place (the state equations, the FMU variables, the supervisor's model, rig files)
 takes names, units and defaults from this table.  The paper (Cheng & Huang) gives no numbers;
 the defaults are those of a small ball-screw series-elastic actuator of the APVSEA's size
-(``../shared/DESIGN.md``, "Parameters are not given in the paper").
+(the project design notes, "Parameters are not given in the paper").
 """
 from __future__ import annotations
 

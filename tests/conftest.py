@@ -23,3 +23,23 @@ def fmpy_cli(*args: str) -> subprocess.CompletedProcess:
     """Run fmpy's own command line (``python -m fmpy.cli``) in this interpreter."""
     return subprocess.run([sys.executable, "-m", "fmpy.cli", *args], capture_output=True, text=True,
                           timeout=300, cwd=ROOT)
+
+
+# ---------------------------------------------------------------------------- the slow marker
+#: Fixtures that build FMUs (several seconds each) or run co-simulations: a test using one
+#: is slow.
+FMU_FIXTURES = {"fmu_dir", "plant_fmu", "supervisor_fmu", "real_supervisor_fmu", "standin_fmu",
+                "fault_source_fmu", "system_fmu", "all_fmus", "me_fmu", "axis_fmu", "system_fmus", "runs"}
+#: Modules whose every test runs a diagnosis, a campaign, another master or a compiler.
+SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_campaign", "test_libcosim", "test_me_fmu",
+                "test_fmu_compliance", "test_fmu_isolation", "test_scenarios", "test_calibrate", "test_effects",
+                "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark as ``slow`` every test of :data:`SLOW_MODULES` and every test using an FMU fixture;
+    ``pytest -m "not slow"`` then runs the unit tests of the cores (README)."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1]
+        if module in SLOW_MODULES or FMU_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)

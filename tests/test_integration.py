@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from plant_model.plant import EQUATIONS, APVSEAPlant
@@ -35,6 +36,7 @@ def _reference(pl, X0, hold, stop=5.0):
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_agrees_with_solve_ivp_over_5_s_and_is_second_order():
     pl, X0, hold, fine = _run(2.5e-4)
     ref = _reference(pl, X0, hold)
