@@ -65,10 +65,14 @@ TUNABLES: tuple[Parameter, ...] = (
     _P("cusum_cap", "1", 3.0, 0.0, 1e6, "largest |r|/a one sample adds to the CUSUM (policy 3; "
        "0 = no cap): with nu + h/2 no single outlying sample can alarm",
        "docs/rfdi.md, decision: potentiometer-spike campaign", group=_R),
-    _P("isolation_window", "s", 0.03, 0.0, 10.0, "time after the first alarm during which alarms are "
-       "collected before the signature is matched", "docs/rfdi.md, isolation", group=_R),
-    _P("frozen_samples", "1", 25, 1, 1e9, "a reading unchanged for this many samples while ARR2 "
-       "alarms is taken as frozen (isolates that sensor)", "docs/rfdi.md, isolation", group=_R, integer=True),
+    _P("isolation_window", "s", 0.01, 0.0, 10.0, "least time after the first alarm before a single "
+       "consistent candidate is isolated (its fault model tested on the samples since the onset)",
+       "docs/rfdi.md, isolation", group=_R),
+    _P("isolation_wait", "s", 0.15, 0.0, 10.0, "longest wait for the fault models to separate the "
+       "candidates; then the best one, an emergency-stop candidate first (safe side)",
+       "docs/rfdi.md, isolation", group=_R, low_open=True),
+    _P("frozen_samples", "1", 25, 1, 1e9, "a potentiometer reading unchanged for this many samples "
+       "is not a healthy noisy one (rules out the timing belt)", "docs/rfdi.md, isolation", group=_R, integer=True),
     # --- differentiators ---
     _P("fdi_cutoff", "rad/s", 2 * math.pi * 10, 0.0, 1e5, "cut-off of the residuals' filter H(s) = "
        "(wc/(s+wc))^3", "spring mode 4.8 Hz < wc/2pi; noise gain of s^2 H ~ 0.6 wc^2", group=_R, low_open=True),

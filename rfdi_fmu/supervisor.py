@@ -49,7 +49,7 @@ from .decision import Decision
 from .differentiator import Differentiator
 from .residuals import ARRS, CHANNELS, Residuals, slot
 from .settings import resolve
-from .signature import Isolator
+from .isolation import MultipleModel
 from .thresholds import Thresholds
 
 STOP_COMPONENTS = {c for c, mode in STRATEGY.items() if mode == MODES[ESTOP]}
@@ -66,7 +66,10 @@ class Supervisor:
         self.residuals = Residuals(p, self.period)
         self.thresholds_model = Thresholds(p, self.residuals)
         self.decision = Decision(p, len(ARRS))
-        self.isolator = Isolator(round(p["isolation_window"] / self.period))
+        stop = {COMPONENTS.index(c) for c in STOP_COMPONENTS}
+        self.isolator = MultipleModel(p, self.period, stop, lookback=round(10.0 / p["fdi_cutoff"] / self.period) + 40,
+                                      min_wait=round(p["isolation_window"] / self.period),
+                                      max_wait=max(1, round(p["isolation_wait"] / self.period)))
         self.pid = ctl.CompressionPID(p, self.period)
         self.reference = ctl.SineReference(p["ref_amplitude"], p["ref_frequency"], p["ref_ramp"])
         self.rates = Differentiator(2, p["ctrl_cutoff"], self.period, ("foh",) * 4)
@@ -79,7 +82,6 @@ class Supervisor:
         self.held = [0.0, 0.0, 0.0]
         self.unchanged = [0, 0, 0]
         self.last_raw = [math.nan] * 3
-        self.frozen_samples = int(p["frozen_samples"])
         self.theta_ref = 0.0
         self.commands = [0.0] * (int(p["torque_delay"]) + 1)
         self.k = 0
@@ -197,11 +199,16 @@ class Supervisor:
             alarm = True in alarms
             if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now
-            if alarm or self.isolator.elapsed >= 0:       # else Isolator.update returns None
-                fs = self.frozen_samples
-                result = self.isolator.update(alarms, [u >= fs for u in self.unchanged])
+            iso = self.isolator
+            sample = (th_m, th_o, xs, applied, self._r, self._thr, self.decision._cusum, self.unchanged)
+            if iso.active:
+                result = iso.update(sample, alarms)
                 if result is not None:
                     self._switch(result)
+            else:
+                iso.record(*sample)
+                if alarm:
+                    iso.start(alarms)
 
         rates = self._rates(th_m, th_o, xs, ref)
         tau = self._control(th_m, th_o, xs, ref, rates)
