@@ -3,7 +3,9 @@
 
 Parameters are generated from :mod:`rfdi_fmu.settings` (the plant's model and sensor
 parameters under the plant's names, then the supervisor's tunables).  The supervisor's
-control period is the first communication step size; ``do_step(t, h)`` takes the inputs at
+control period is its parameter ``control_period`` (the DefaultExperiment's stepSize); a
+communication step of another size is refused (fmi2Error, logged with the step and the
+period); ``do_step(t, h)`` takes the inputs at
 ``t`` and leaves the outputs computed from them (the torque to apply over ``[t, t + h]``).
 Units are given in each description (pythonfmu 0.7 has no unit attribute).
 
@@ -29,6 +31,8 @@ INPUTS = (
     ("theta_o", "output-link encoder reading [rad]"),
     ("x", "potentiometer reading of the spring compression [m]"),
     ("theta_ref", "output-link reference angle [rad] (ignored when ref_internal = 1)"),
+    ("tau_applied", "motor torque the host's controller commands over the coming step [N m] "
+     "(used by ARR4 when monitor_only = 1)"),
 )
 
 
@@ -36,7 +40,8 @@ def _fast_outputs(slave):
     """Per output name, a getter without arguments reading ``slave._sup`` (which must exist):
     the values :func:`_outputs` computes, from the supervisor's plain-float state."""
     out = {"tau_m": lambda: slave._sup.tau, "theta_ref_used": lambda: slave._sup.theta_ref,
-           "mode": lambda: slave._sup.mode, "isolated": lambda: slave._sup.isolated}
+           "mode": lambda: slave._sup.mode, "isolated": lambda: slave._sup.isolated,
+           "candidates": lambda: slave._sup.isolator.candidates}
     for i in range(len(ARRS)):
         out[f"r{i + 1}"] = lambda i=i: slave._sup._r[i]
         out[f"thr{i + 1}"] = lambda i=i: slave._sup._active[i]
@@ -53,7 +58,10 @@ def _outputs():
            ("mode", Integer, V.discrete, "supervisor mode: 0 normal, 1 zgc, 2 estop", lambda s: s.mode),
            ("isolated", Integer, V.discrete, "isolated component: 0 none, 1 motor_encoder, 2 link_encoder, "
             "3 potentiometer, 4 timing_belt, 5 cable, 6 external_force, -1 unmatched pattern",
-            lambda s: s.isolated)]
+            lambda s: s.isolated),
+           ("candidates", Integer, V.discrete, "components still consistent with the evidence, bitmask: "
+            "bit i-1 set = component i of 'isolated' (1 motor_encoder ... 6 external_force); 0 before an alarm",
+            lambda s: s.candidates)]
     for i, name in enumerate(ARRS):
         u = _UNITS[i]
         out += [(f"r{i + 1}", Real, V.continuous, f"residual of {name} [{u}]", lambda s, i=i: float(s.r[i])),
@@ -74,7 +82,8 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=6.0, step_size=1e-3)
+        period = next(p.default for p in PARAMETERS if p.name == "control_period")
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=6.0, step_size=period)
         self._sup = None
         self._register_parameters(PARAMETERS, self._param_setter)
         for name, desc in INPUTS:
@@ -103,22 +112,22 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
     def _getter(self, get):
         return lambda: get(self.supervisor())
 
-    def supervisor(self, period: float = 1e-3) -> Supervisor:
+    def supervisor(self) -> Supervisor:
         """The supervisor for the current parameters (rebuilt after a parameter changes)."""
         if self._sup is None:
-            self._sup = Supervisor({prm.name: getattr(self, prm.name) for prm in PARAMETERS}, period)
+            self._sup = Supervisor({prm.name: getattr(self, prm.name) for prm in PARAMETERS})
         return self._sup
 
     def exit_initialization_mode(self):
-        self.supervisor(self.default_experiment.step_size)
+        self.supervisor()
 
     def do_step(self, current_time, step_size):
-        sup = self._sup
-        if sup is None or (sup.k == 0 and abs(sup.period - step_size) > 1e-12):
-            self._sup = None
-            sup = self.supervisor(step_size)
-        elif abs(sup.period - step_size) > 1e-9 * sup.period:
-            self.log(f"t = {current_time:.6f} s: step size {step_size} s differs from the supervisor's "
-                     f"period {sup.period} s; filters keep their discretisation", Fmi2Status.warning)
-        sup.step(self.theta_m, self.theta_o, self.x, self.theta_ref, t=current_time)
+        sup = self._sup or self.supervisor()
+        if abs(sup.period - step_size) > 1e-9 * sup.period:
+            msg = (f"t = {current_time:.6f} s: communication step {step_size} s refused: the supervisor is made "
+                   f"for its control_period {sup.period} s (filters, thresholds and gains); step at "
+                   f"{sup.period} s or set control_period")
+            self.log(msg, Fmi2Status.error)
+            raise ValueError(msg)
+        sup.step(self.theta_m, self.theta_o, self.x, self.theta_ref, current_time, self.tau_applied)
         return True

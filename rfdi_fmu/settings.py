@@ -78,6 +78,12 @@ TUNABLES: tuple[Parameter, ...] = (
        "(wc/(s+wc))^3", "spring mode 4.8 Hz < wc/2pi; noise gain of s^2 H ~ 0.6 wc^2", group=_R, low_open=True),
     _P("ctrl_cutoff", "rad/s", 2 * math.pi * 80, 0.0, 1e5, "cut-off of the controllers' velocity "
        "filter (wc/(s+wc))^2", "closed-loop pole placement, docs/rfdi.md", group=_R, low_open=True),
+    _P("control_period", "s", 1e-3, 0.0, 2e-3, "sampling period the supervisor is made for: its filters, "
+       "thresholds and gains; the FMU refuses another communication step",
+       "1 kHz, paper section 4.4; the controllers' poles are placed at it", group=_R, low_open=True),
+    _P("monitor_only", "1", 0, 0, 1, "1: the host's own controller drives the plant; ARR4 uses the input "
+       "tau_applied, outputs tau_m and mode are the supervisor's recommendation",
+       "docs/rfdi.md, monitor mode", group=_R, integer=True),
     _P("torque_delay", "1", 0, 0, 10, "samples between a torque command and its application "
        "(0: Gauss-Seidel / in-process, 1: Jacobi master)", "the master's coupling", group=_R, integer=True),
     # --- controllers ---

@@ -57,8 +57,9 @@ TAU = CHANNELS.index("tau_cmd")
 
 
 class Supervisor:
-    def __init__(self, params: Mapping[str, float] | None = None, period: float = 1e-3):
+    def __init__(self, params: Mapping[str, float] | None = None, period: float | None = None):
         p = resolve(params)
+        period = p["control_period"] if period is None else period
         if not period > 0.0:
             raise ValueError(f"period {period} s: must be > 0")
         self.params = p
@@ -84,6 +85,9 @@ class Supervisor:
         self.last_raw = [math.nan] * 3
         self.theta_ref = 0.0
         self.commands = [0.0] * (int(p["torque_delay"]) + 1)
+        self.monitor_only = bool(p["monitor_only"])
+        self.torque_failed = False
+        self.tau_applied = 0.0
         self.k = 0
         self.mode = NORMAL
         self.isolated = 0
@@ -159,6 +163,10 @@ class Supervisor:
     def _switch(self, component: int) -> None:
         """Leave normal mode for ``component`` (1..6 or UNMATCHED), table II."""
         self.isolated = component
+        iso = self.isolator
+        if iso.decided is None:            # decided here, not by the fault models (bad input)
+            iso.decided = component
+            iso.rejected = [i + 1 != component for i in range(len(COMPONENTS))]
         if 1 <= component <= len(SENSORS):
             self.failed[component - 1] = True
         self.mode = ESTOP if (component == UNMATCHED or COMPONENTS[component - 1] in STOP_COMPONENTS) else ZGC
@@ -171,8 +179,10 @@ class Supervisor:
 
     # ------------------------------------------------------------------ step
     def step(self, theta_m: float, theta_o: float, x: float, theta_ref: float = 0.0,
-             t: float | None = None) -> float:
-        """One control period; returns the motor torque command [N m] (see the module doc)."""
+             t: float | None = None, tau_applied: float = 0.0) -> float:
+        """One control period; returns the motor torque command [N m] (see the module doc).
+        ``tau_applied`` [N m]: the torque the host commands over the coming period, used by
+        ARR4 instead of the supervisor's own command when ``monitor_only``."""
         self.k += 1
         now = (self.k - 1) * self.period if t is None else float(t)
         (th_m, th_o, xs), newly = self._readings((theta_m, theta_o, x))
@@ -217,9 +227,32 @@ class Supervisor:
         lim = self._tau_limit
         self.tau = tau = min(max(tau, -lim), lim)
         commands = self.commands
-        commands.append(tau)
+        commands.append(self._applied(tau_applied) if self.monitor_only else tau)
         del commands[0]
         return tau
+
+    def _applied(self, tau_applied) -> float:
+        """The host's torque (monitor mode), checked like a sensor reading: not finite or
+        beyond ``100 tau_limit`` -> failed (latched), the last valid value held; without a
+        torque there is no motor-side relation, so the recommendation is the stop."""
+        try:
+            v = float(tau_applied)
+        except (TypeError, ValueError):
+            v = math.nan
+        if not self.torque_failed and not abs(v) <= 100.0 * self._tau_limit:
+            self.torque_failed = True
+            if self.mode == NORMAL:
+                self.isolated = UNMATCHED
+                self.switch_time = self.time
+            self.mode = ESTOP
+        if not self.torque_failed:
+            self.tau_applied = v
+        return self.tau_applied
+
+    @property
+    def candidates(self) -> int:
+        """Bitmask of the components still consistent (bit i: component i + 1)."""
+        return self.isolator.candidates
 
     def _residuals(self, th_m, th_o, xs, applied) -> None:
         res = self.residuals
