@@ -65,12 +65,15 @@ def run_inprocess(angle, t_fault, fault_input, value, algorithm="jacobi", step=1
     return sup.isolated, sup.mode, sup.first_alarm_time, sup.switch_time
 
 
+FMUS = ("fmus/APVSEA_Plant.fmu", "fmus/RFDI_Supervisor.fmu")
+"""Plant and supervisor FMUs the FMU backends run (a test may point them elsewhere)."""
+
+
 def _system(angle, step, sup_params):
     from fmus.system import coupled_system
-    root = "fmus"
     params = {"plant": {"theta_o_start": angle},
               "supervisor": dict({"ref_internal": 0}, **(sup_params or {}))}
-    system = coupled_system(f"{root}/APVSEA_Plant.fmu", f"{root}/RFDI_Supervisor.fmu", step=step,
+    system = coupled_system(*FMUS, step=step,
                             parameters=params)
     return system
 

@@ -1,0 +1,179 @@
+"""Issue 12: the supervisor decides right wherever it is dropped.
+
+* the link held at 0, 0.5, -0.8 rad through ``theta_ref`` (``ref_internal = 0``) under a Jacobi
+  coupling (the plant applies each command one step late, the supervisor left at
+  ``torque_delay = 0`` as a user would), every fault mode of every component: the right
+  component, or, where physics leaves the faults apart only by motion that is not there,
+  the safe side (the stop) with the true component among ``candidates``, or no detection of
+  a latent fault (a frozen link encoder while the held link stays still) -- never ZGC for a
+  fault that needs the stop;
+* a communication step other than ``control_period`` refused at the first doStep;
+* monitor mode: a closed-loop log of a small PD controller (not ours) on a rig off our
+  defaults, replayed through the supervisor FMU with the rig's parameters as start values.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmarks import held_sweep
+from plant_model.faults import COMPONENTS
+from plant_model.plant import APVSEAPlant
+from rfdi_fmu.supervisor import ESTOP, NORMAL, ZGC, Supervisor
+from tests.conftest_system import real_supervisor_fmu  # noqa: F401
+
+STOP = {"timing_belt", "cable"}
+LATENT = {("link_encoder:1", 0.5), ("link_encoder:1", -0.8)}
+"""Link encoder frozen while the held link stays still: no physical trace (no detection)."""
+AMBIGUOUS = {("link_encoder:1", 0.0), ("link_encoder:2", 0.0)}
+"""At 0 rad gravity gives no torque: a link encoder that stops while the link drifts a little
+and a broken belt (link still, motor drifting) differ only within the human-torque band of
+ARR1, so the supervisor stops (safe side) with the link encoder still a candidate."""
+
+
+@pytest.mark.parametrize("angle", held_sweep.ANGLES)
+@pytest.mark.parametrize("case", held_sweep.fault_cases(), ids=lambda c: c[0])
+def test_held_link_under_jacobi_isolates_each_fault_mode(case, angle):
+    label, component, name, value = case
+    sup = _held(angle, 2.5, name, value)
+    if (label, angle) in LATENT:
+        assert sup.mode == NORMAL and sup.isolated == 0
+        return
+    if (label, angle) in AMBIGUOUS:
+        assert sup.mode == ESTOP
+        assert sup.candidates & (1 << COMPONENTS.index(component))
+        return
+    assert sup.isolated == COMPONENTS.index(component) + 1, (label, angle, sup.isolated_name())
+    assert sup.mode == (ESTOP if component in STOP else ZGC)
+    assert sup.switch_time > 2.5
+    assert sup.candidates & (1 << COMPONENTS.index(component))
+    if sup.candidates != 1 << COMPONENTS.index(component):    # undecided at isolation_wait
+        assert sup.mode == ESTOP or not sup.candidates & sum(1 << COMPONENTS.index(c) for c in STOP)
+
+
+def _held(angle, t_fault, name, value, algorithm="jacobi"):
+    """The sweep's in-process loop, returning the supervisor."""
+    plant = APVSEAPlant({}, theta_o0=angle)
+    sup = Supervisor({}, 1e-3)
+    y, tau_prev, tau_ext = plant.readings, 0.0, 0.0
+    for k in range(int(round((t_fault + 0.6) / 1e-3))):
+        t = k * 1e-3
+        if t >= t_fault - 1e-9:
+            if name == "tau_ext":
+                tau_ext = value
+            else:
+                setattr(plant, name, value)
+        tau = sup.step(*y, angle, t=t)
+        y = plant.step(1e-3, tau_prev if algorithm == "jacobi" else tau, 0.0, tau_ext)
+        tau_prev = tau
+        if sup.mode != NORMAL and t > sup.switch_time + 0.02:
+            break
+    return sup
+
+
+def test_held_link_no_alarm_without_fault():
+    for angle in held_sweep.ANGLES:
+        sup = _held(angle, 10.0, "fault_cable", 0)
+        assert sup.mode == NORMAL and math.isnan(sup.first_alarm_time) and sup.candidates == 0
+
+
+@pytest.mark.parametrize("case", [("potentiometer:1", "fault_potentiometer", 1, 0.0, "potentiometer"),
+                                  ("timing_belt:1", "fault_timing_belt", 1, -0.8, "timing_belt"),
+                                  ("motor_encoder:1", "fault_motor_encoder", 1, 0.0, "motor_encoder")],
+                         ids=lambda c: c[0])
+def test_held_link_fmus_in_libcosim(case, plant_fmu, real_supervisor_fmu, monkeypatch):  # noqa: F811
+    """The issue's three wrong cases, our two FMUs in libcosim (Jacobi)."""
+    pytest.importorskip("libcosimpy")
+    monkeypatch.setattr(held_sweep, "FMUS", (str(plant_fmu), str(real_supervisor_fmu)))
+    _, name, value, angle, component = case
+    iso, mode, _, t_switch = held_sweep.run_libcosim(angle, 2.2, name, value)
+    assert iso == COMPONENTS.index(component) + 1
+    assert mode == (ESTOP if component in STOP else ZGC) and t_switch > 2.2
+
+
+def test_other_communication_step_refused(real_supervisor_fmu):  # noqa: F811
+    from fmpy import simulate_fmu
+    messages = []
+    with pytest.raises(Exception):
+        # fmpy steps a CS FMU at output_interval; pythonfmu 0.7 turns the raised error into
+        # fmi2Fatal (not fmi2Error) and forwards the log only with debug logging
+        simulate_fmu(str(real_supervisor_fmu), stop_time=0.1, output_interval=0.01, debug_logging=True,
+                     logger=lambda *args: messages.append(args[-1].decode() if isinstance(args[-1], bytes)
+                                                          else str(args[-1])))
+    text = "\n".join(messages)
+    assert "communication step 0.01 s refused" in text and "control_period 0.001 s" in text, text
+
+
+def test_default_experiment_step_is_the_control_period(real_supervisor_fmu):  # noqa: F811
+    from fmpy import read_model_description
+    md = read_model_description(str(real_supervisor_fmu))
+    assert md.defaultExperiment.stepSize == "0.001" or float(md.defaultExperiment.stepSize) == 1e-3
+
+
+def test_monitor_only_outside_0_1_refused():
+    from rfdi_fmu.settings import ParameterError, resolve
+    with pytest.raises(ParameterError, match="monitor_only"):
+        resolve({"monitor_only": 2})
+
+
+RIG = {"k": 2.2e4, "I_o": 0.028, "W": 15.5, "b": 80.0, "b_o": 0.012}
+"""A rig off our defaults (the supervisor is given these as start values)."""
+
+
+def pd_log(fault=None, t_fault=2.0, stop=3.5):
+    """Closed-loop log of a plain PD on the motor angle (not our controller) with gravity
+    feed-forward, following a slow sine; columns ``time, tau_applied, theta_m, theta_o, x``."""
+    plant = APVSEAPlant(RIG, theta_o0=0.0)
+    p = plant.params
+    h = 1e-3
+    n = int(round(stop / h))
+    log = np.zeros(n, dtype=[("time", "f8"), ("tau_applied", "f8"), ("theta_m", "f8"),
+                             ("theta_o", "f8"), ("x", "f8")])
+    y, th_prev = plant.readings, plant.readings[0]
+    for k in range(n):
+        t = k * h
+        if fault and t >= t_fault - 1e-9:
+            setattr(plant, fault[0], fault[1])
+        ref = 0.4 * math.sin(2 * math.pi * 0.3 * t) * min(1.0, t / 0.5)
+        grav = p["W"] * p["l_c"] * math.sin(y[1])
+        th_m_des = (p["alpha"] * ref + grav / (p["alpha"] * p["k"])) / p["beta"]
+        w = (y[0] - th_prev) / h
+        tau = 0.02 * (th_m_des - y[0]) - 2e-4 * w + p["beta"] * grav / p["alpha"]
+        tau = min(max(tau, -0.5), 0.5)
+        log[k] = (t, tau, *y)
+        th_prev = y[0]
+        y = plant.step(h, tau)
+    return log
+
+
+def replay(log, fmu):
+    from fmpy import simulate_fmu
+    start = dict(RIG, monitor_only=1, ref_internal=0)
+    return simulate_fmu(str(fmu), stop_time=float(log["time"][-1]), output_interval=1e-3, input=log,
+                        start_values=start, output=["mode", "isolated", "candidates", "alarm4"])
+
+
+def test_monitor_replay_of_a_pd_log_fault_free(real_supervisor_fmu):  # noqa: F811
+    log = pd_log()
+    res = replay(log, real_supervisor_fmu)
+    assert not res["alarm4"].any() and res["mode"][-1] == NORMAL and res["isolated"][-1] == 0
+
+
+@pytest.mark.parametrize("fault, component", [(("fault_potentiometer", 1), "potentiometer"),
+                                              (("fault_cable", 1), "cable")], ids=["potentiometer", "cable"])
+def test_monitor_replay_of_a_pd_log_isolates(fault, component, real_supervisor_fmu):  # noqa: F811
+    res = replay(pd_log(fault), real_supervisor_fmu)
+    assert res["isolated"][-1] == COMPONENTS.index(component) + 1
+    assert res["time"][np.flatnonzero(res["mode"] != 0)[0]] > 2.0
+
+
+def test_monitor_tau_applied_not_finite_stops():
+    sup = Supervisor({"monitor_only": 1})
+    plant = APVSEAPlant({})
+    y = plant.readings
+    for k in range(400):
+        tau = sup.step(*y, 0.0, tau_applied=math.nan if k == 300 else 0.0)
+        y = plant.step(1e-3, 0.0)
+    assert sup.mode == ESTOP and sup.isolated == -1 and tau == 0.0
