@@ -23,6 +23,7 @@ OUTPUTS = (
     ("tau_h", "Real", "N m", "plant"),
     ("tau_ext", "Real", "N m", "plant"),
     ("theta_ref", "Real", "rad", "supervisor"),
+    ("tau_applied", "Real", "N m", "supervisor"),
 )
 NO_STEP_TIME = 1e30
 """Default switching time [s]: the source stays at 0."""

@@ -4,7 +4,8 @@
 invalidates (:data:`rfdi_fmu.arr.FAULT_EQUATIONS`); ``Mb = 1`` when the row is not null,
 ``Ib = 1`` when no other row equals it.
 
-Isolation after the first alarm collects the alarms (logical OR per ARR) and decides
+The signature alone does not isolate (issue 12: it decided on the first residuals to cross);
+:mod:`rfdi_fmu.isolation` tests each candidate's fault model.  The former rules were: isolation after the first alarm collects the alarms (logical OR per ARR) and decides
 
 * at once, when exactly one signature covers every alarm seen so far (under the no-false-
   alarm assumption the faulty component's row always covers them);
@@ -49,34 +50,3 @@ def candidates(seen: np.ndarray, exonerate: bool) -> np.ndarray:
     if exonerate:
         covers &= ~np.any(SIGNATURES & EXONERATING & ~seen, axis=1)
     return np.flatnonzero(covers)
-
-
-class Isolator:
-    """``update(alarms)`` per sample: None while undecided, else the isolated component
-    (1..6 in COMPONENTS order) or ``UNMATCHED``."""
-
-    def __init__(self, window_steps: int):
-        self.window = max(0, int(window_steps))
-        self.seen = np.zeros(SIGNATURES.shape[1], dtype=bool)
-        self.elapsed = -1            # -1: no alarm yet
-
-    def update(self, alarms: np.ndarray, frozen: np.ndarray | None = None) -> int | None:
-        """``frozen[i]``: reading of sensor i (components 1..3) frozen long enough."""
-        if self.elapsed < 0:
-            if not np.any(alarms):
-                return None
-            self.elapsed = 0
-        else:
-            self.elapsed += 1
-        self.seen |= alarms
-        rows = candidates(self.seen, exonerate=False)
-        if frozen is not None and self.seen[KINEMATIC]:
-            stuck = [i for i in np.flatnonzero(frozen) if i in rows]
-            if len(stuck) == 1:
-                return int(stuck[0]) + 1
-        if len(rows) <= 1:
-            return int(rows[0]) + 1 if len(rows) else UNMATCHED
-        if self.elapsed >= self.window:
-            rows = candidates(self.seen, exonerate=True)
-            return int(rows[0]) + 1 if len(rows) == 1 else UNMATCHED
-        return None

@@ -5,7 +5,6 @@ import pytest
 from plant_model.faults import COMPONENTS
 from rfdi_fmu.decision import Decision
 from rfdi_fmu.settings import ParameterError, resolve
-from rfdi_fmu.signature import SIGNATURES, UNMATCHED, Isolator
 
 A = np.ones(4)          # adaptive thresholds
 C = np.full(4, 2.0)     # constant thresholds
@@ -62,51 +61,3 @@ def test_cusum_cap_keeps_a_single_outlier_from_alarming():
 def test_policy_out_of_range_is_refused():
     with pytest.raises(ParameterError):
         resolve({"policy": 4})
-
-
-@pytest.mark.parametrize("component", COMPONENTS)
-def test_isolation_of_each_signature(component):
-    i = COMPONENTS.index(component)
-    iso = Isolator(30)
-    pattern = SIGNATURES[i]
-    result = None
-    for _ in range(31):
-        result = iso.update(pattern)
-        if result is not None:
-            break
-    assert result == i + 1
-
-
-def test_isolation_waits_for_the_window_then_exonerates():
-    iso = Isolator(10)
-    a4 = np.array([0, 0, 0, 1], dtype=bool)          # cable, or the start of motor encoder / potentiometer
-    assert [iso.update(a4) for _ in range(10)] == [None] * 10
-    assert iso.update(np.zeros(4, dtype=bool)) == COMPONENTS.index("cable") + 1
-
-
-def test_arr3_silence_does_not_exonerate():
-    iso = Isolator(5)
-    a = np.array([0, 1, 0, 1], dtype=bool)           # motor encoder without its ARR3 band alarm
-    res = [iso.update(a) for _ in range(6)]
-    assert res[-1] == COMPONENTS.index("motor_encoder") + 1
-
-
-def test_unmatched_pattern_gives_unmatched():
-    iso = Isolator(30)
-    assert iso.update(np.array([1, 0, 1, 1], dtype=bool)) == UNMATCHED
-    iso = Isolator(3)
-    a = np.array([1, 1, 0, 0], dtype=bool)           # link encoder without ARR3, pot without ARR4
-    res = [iso.update(a) for _ in range(4)]
-    assert res[-1] == COMPONENTS.index("link_encoder") + 1
-    iso = Isolator(3)
-    res = [iso.update(np.array([0, 1, 0, 0], dtype=bool)) for _ in range(4)]
-    assert res[-1] == COMPONENTS.index("timing_belt") + 1
-
-
-def test_frozen_sensor_is_direct_evidence_with_arr2():
-    iso = Isolator(30)
-    a2 = np.array([0, 1, 0, 0], dtype=bool)
-    assert iso.update(a2, np.array([False, False, False])) is None
-    assert iso.update(a2, np.array([False, False, True])) == COMPONENTS.index("potentiometer") + 1
-    iso = Isolator(30)                               # without ARR2 a frozen reading proves nothing
-    assert iso.update(np.array([0, 0, 0, 1], dtype=bool), np.array([True, False, False])) is None

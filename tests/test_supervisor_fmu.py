@@ -31,13 +31,14 @@ def test_variables_follow_the_design(supervisor_fmu):
     from fmpy import read_model_description
     md = read_model_description(str(supervisor_fmu))
     var = {v.name: v for v in md.modelVariables}
-    assert [n for n, v in var.items() if v.causality == "input"] == ["theta_m", "theta_o", "x", "theta_ref"]
+    assert [n for n, v in var.items() if v.causality == "input"] == ["theta_m", "theta_o", "x", "theta_ref",
+                                                                               "tau_applied"]
     for n in ["tau_m", "r1", "r4", "thr1", "thr4", "doubt1", "cusum4"]:
         assert var[n].causality == "output" and var[n].type == "Real"
-    for n in ["mode", "isolated", "alarm1", "alarm4"]:
+    for n in ["mode", "isolated", "candidates", "alarm1", "alarm4"]:
         assert var[n].causality == "output" and var[n].type == "Integer"
     for n in ["J_m", "b_m", "beta", "alpha", "k", "b", "I_o", "b_o", "W", "l_c", "enc_m_cpr", "pot_noise",
-              "policy", "delta_k", "tau_h_max", "doubt_limit", "cusum_h", "kp_x", "ref_amplitude"]:
+              "policy", "monitor_only", "control_period", "delta_k", "tau_h_max", "doubt_limit", "cusum_h", "kp_x", "ref_amplitude"]:
         assert var[n].causality == "parameter", n
 
 
