@@ -5,10 +5,9 @@ libcosim steps Jacobi, so the supervisor runs with ``torque_delay = 1`` there (i
 pairs each torque command with the step the plant applies it in).  Against our master on the
 same system and algorithm (Jacobi) the results are the same to the step; against our master
 as ``apvsea simulate`` runs it (Gauss-Seidel, supervisor first, ``torque_delay = 0``) the
-isolated component is the same and the mode switches within one step, except in the
-potentiometer scenario: there libcosim (like our Jacobi) switches 2 steps earlier (measured
-2.219 s against 2.221 s), an effect of the algorithm on the decision's accumulated statistics,
-not of the tool.
+isolated component is the same and the mode switches within one step (with the first-crossing
+isolation before issue 12 the potentiometer scenario switched 2 steps earlier under Jacobi;
+with the fault models both switch at 2.218 s).
 """
 from __future__ import annotations
 
@@ -24,7 +23,7 @@ pytest.importorskip("libcosimpy")
 from cosim.libcosim import simulate_libcosim  # noqa: E402
 
 H = 1e-3
-ALGORITHM_SHIFT = {"potentiometer": -2}
+ALGORITHM_SHIFT: dict[str, int] = {}
 """Measured mode-switch shift [steps], Jacobi (libcosim) minus Gauss-Seidel, where it exceeds one step."""
 RECORD = ["plant.theta_m", "plant.theta_o", "plant.x", "supervisor.tau_m", "supervisor.mode", "supervisor.isolated"]
 
