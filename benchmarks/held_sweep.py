@@ -18,7 +18,8 @@ import math
 import sys
 import time
 
-from plant_model.faults import COMPONENTS, FAULT_INPUTS
+from common.names import COMPONENTS
+from plant_model.faults import FAULT_INPUTS
 
 ANGLES = (0.0, 0.5, -0.8)
 TIMES = (2.2, 2.5, 2.8)
@@ -70,7 +71,7 @@ FMUS = ("fmus/APVSEA_Plant.fmu", "fmus/RFDI_Supervisor.fmu")
 
 
 def _system(angle, step, sup_params):
-    from fmus.system import coupled_system
+    from apvsea.system import coupled_system
     params = {"plant": {"theta_o_start": angle},
               "supervisor": dict({"ref_internal": 0}, **(sup_params or {}))}
     system = coupled_system(*FMUS, step=step,
@@ -93,7 +94,7 @@ def _summarise(result, t_fault):
 
 def run_master(angle, t_fault, fault_input, value, algorithm="jacobi", step=1e-3, sup_params=None):
     from cosim import GaussSeidel, simulate_system
-    from fmus.system import ORDER
+    from apvsea.system import ORDER
     system = _system(angle, step, sup_params)
     events = [(0.0, "supervisor.theta_ref", angle), (t_fault, f"plant.{fault_input}", value)]
     alg = GaussSeidel(list(ORDER)) if algorithm == "gauss-seidel" else "jacobi"
@@ -103,7 +104,7 @@ def run_master(angle, t_fault, fault_input, value, algorithm="jacobi", step=1e-3
 
 
 def run_libcosim(angle, t_fault, fault_input, value, algorithm="jacobi", step=1e-3, sup_params=None):
-    from cosim.libcosim_run import simulate_libcosim
+    from cosim.libcosim import simulate_libcosim
     if algorithm != "jacobi":
         raise ValueError("libcosim steps Jacobi")
     system = _system(angle, step, sup_params)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from benchmarks import held_sweep
-from plant_model.faults import COMPONENTS
+from common.names import COMPONENTS
 from plant_model.plant import APVSEAPlant
 from rfdi_fmu.supervisor import ESTOP, NORMAL, ZGC, Supervisor
 from tests.conftest_system import real_supervisor_fmu  # noqa: F401
