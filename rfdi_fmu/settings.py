@@ -41,7 +41,7 @@ TUNABLES: tuple[Parameter, ...] = (
     _P("delta_g_tau", "1", 0.05, 0.0, 1.0, "relative uncertainty of the motor torque gain (Kt, driver)",
        "motor torque constant tolerance", group=_R),
     _P("tau_h_max", "N m", 0.3, 0.0, 100.0, "bound on the human interaction torque on the link (ARR1)",
-       "light guiding by a user; cosim figure-14 scenario uses 0.15 N m", group=_R),
+       "light guiding by a user; the figure-14 scenarios use 0.25 N m", group=_R),
     _P("x_max", "m", 4.0e-3, 0.0, 1.0, "largest spring compression in fault-free use (ARR3 band x_max/beta)",
        "gravity (2.9 mm at 90 deg) + tau_h_max (0.4 mm) + dynamics", group=_R, low_open=True),
     _P("noise_sigmas", "1", 5.0, 0.0, 20.0, "potentiometer noise bound in standard deviations",
