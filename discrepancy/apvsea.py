@@ -1,10 +1,10 @@
 """FMI-free APVSEA core for the measured-data workflow: batched simulation and windowed replay.
 
-The plant's own generated sub-step (:mod:`plant_model._equations`, linearly implicit
-midpoint rule from the bond graph) is executed on numpy arrays: the generated source is
-compiled once more with ``sin``/``cos``/``tanh``/``max``/``min`` bound to their numpy
-counterparts (and the Jacobian's Heaviside conditionals as comparisons), so every column of a
-state batch is one window (or one parameter set) and the physics is never typed twice.
+The plant's own generated sub-step (linearly implicit midpoint rule from the bond graph) is
+executed on numpy arrays: :mod:`plant_model._equations_np` is the numpy twin of
+:mod:`plant_model._equations`, generated from the same expressions with the same operations,
+so every column of a state batch is one window (or one parameter set) and the physics is
+never typed twice.
 Parameters enter as the generated functions take them (``p``, all of
 :data:`plant_model.parameters.PARAMETERS` in order); an entry may be an array over the batch.
 
@@ -31,7 +31,6 @@ quantisation), each channel divided by its noise floor so that the channels can 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -40,7 +39,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from common.names import SENSOR_UNITS, SENSORS
-from plant_model import _equations
+from plant_model import _equations_np
 from plant_model import effects as plant_effects
 from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, read_parameter_file, resolve
 from plant_model.plant import contact_mode, contact_substeps
@@ -56,18 +55,8 @@ INDEX = {q.name: i for i, q in enumerate(PARAMETERS)}
 SG_SAMPLES = 21
 
 
-def _numpy_equations() -> dict:
-    src = Path(_equations.__file__).read_text()
-    src = re.sub(r"\(1\.0 if (.+?) > 0 else 0\.0\)", r"(((\1) > 0)*1.0)", src)
-    ns: dict = {}
-    exec(compile(src, f"{_equations.__file__} (numpy)", "exec"), ns)
-    ns.update(sin=np.sin, cos=np.cos, tanh=np.tanh, max=np.maximum, min=np.minimum)
-    return ns
-
-
-_NP = _numpy_equations()
-SUBSTEP = {v: _NP[f"substep_{v}"] for v in ("rigid", "backlash")}
-RHS = {v: _NP[f"rhs_{v}"] for v in ("rigid", "backlash")}
+SUBSTEP = {v: getattr(_equations_np, f"substep_{v}") for v in ("rigid", "backlash")}
+RHS = {v: getattr(_equations_np, f"rhs_{v}") for v in ("rigid", "backlash")}
 
 
 # ----------------------------------------------------------------------------- the model

@@ -9,7 +9,7 @@ computed from the generated state equations rather than written again:
 
 * ARR1 (link torque balance) ``+= H[I_o (f_omega_o^ext - f_omega_o^nom)]`` and ARR4 (motor
   torque balance) ``+= H[J_m (f_omega_m^ext - f_omega_m^nom)]``, ``f`` the rigid-belt state
-  derivative (:func:`plant_model._equations.rhs_rigid`, numpy form) at the measured state
+  derivative (:func:`plant_model._equations_np.rhs_rigid`) at the measured state
   (encoder angles at mid-count, Savitzky-Golay speeds, the potentiometer's compression) with the applied torque (saturated for
   the extended model): Coulomb friction, cubic stiffness, torque saturation;
 * potentiometer delay ``d``: the encoders and the torque are delayed by ``d`` before the

@@ -2,8 +2,8 @@
 
 The C sources are the generated model ``fmus/me_c/apvsea_generated.h`` and the FMI glue
 ``fmus/me_c/apvsea_fmi2.c``; ``modelDescription.xml`` is generated alongside from the
-parameter, fault and output declarations (``python -m plant_model.ccodegen`` regenerates
-all three, ``tests/test_me_fmu.py`` checks they are current).  The build needs no sympy: it
+parameter, fault and output declarations (``python -m codegen`` regenerates
+all three, ``tests/test_codegen.py`` checks they are current).  The build needs no sympy: it
 compiles the committed sources with the machine's C compiler (``$CC``, else ``cc``/``gcc``/
 ``clang``) against the FMI 2.0 headers that fmpy ships, and zips::
 
@@ -96,7 +96,7 @@ def build_plant_me(dest: Path = Path("fmus"), co_simulation: bool = True) -> Pat
     plat, ext = _platform()
     for name in SOURCES + ("modelDescription.xml",):
         if not (SRC / name).exists():
-            raise BuildError(f"{SRC / name} is missing: run `python -m plant_model.ccodegen`")
+            raise BuildError(f"{SRC / name} is missing: run `python -m codegen`")
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:

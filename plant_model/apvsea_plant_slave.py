@@ -15,26 +15,12 @@ from pythonfmu.variables import Integer, Real
 
 from plant_model.faults import FAULT_INPUTS
 from common.slave_table import TableAccess
+from plant_model.outputs import OUTPUTS
 from plant_model.parameters import PARAMETERS, ParameterError
 from plant_model.plant import APVSEAPlant, InputError
 
 C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial
 _FAULT_NAMES = tuple(f.name for f in FAULT_INPUTS)
-
-OUTPUTS = (
-    ("theta_m", "motor-01 encoder reading [rad]"),
-    ("theta_o", "output-link encoder reading [rad]"),
-    ("x", "potentiometer reading of the spring compression [m]"),
-    ("theta_m_true", "true motor angle [rad]"),
-    ("omega_m_true", "true motor speed [rad/s]"),
-    ("theta_o_true", "true output-link angle [rad]"),
-    ("omega_o_true", "true output-link speed [rad/s]"),
-    ("x_true", "true spring compression x = beta theta_m - alpha theta_o [m]"),
-    ("F_true", "true spring force k x + k3 x^3 + b dx/dt [N]"),
-    ("tau_act_true", "torque actually applied by motor 01 (after cable and saturation) [N m]"),
-    ("energy_true", "stored energy: kinetic + spring + gravity [J]"),
-)
-
 
 class APVSEA_Plant(TableAccess, Fmi2Slave):
     author = "apvsea-rfdi"
@@ -62,9 +48,9 @@ class APVSEA_Plant(TableAccess, Fmi2Slave):
             self.register_variable(Integer(f.name, causality=C.input, variability=V.discrete, start=0,
                                            description=f"fault mode of {f.component}: {modes}",
                                            setter=self._fault_setter(f)))
-        for name, desc in OUTPUTS:
+        for name, unit, desc in OUTPUTS:
             self.register_variable(Real(name, causality=C.output, variability=V.continuous,
-                                        initial=I.exact, description=desc,
+                                        initial=I.exact, description=f"{desc} [{unit}]",
                                         getter=self._output_getter(name)))
         self._build_tables(self._fast_outputs())
 

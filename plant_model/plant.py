@@ -2,7 +2,7 @@
 
 The state is ``X = (theta_m [rad], omega_m [rad/s], theta_o [rad], omega_o [rad/s], x [m],
 delta [m])`` (``delta``: belt-02 contact stretch, used only with backlash).  The state
-equations are generated from the bond graph (:mod:`plant_model.codegen`).
+equations are generated from the bond graph (:mod:`codegen.plant`).
 
 Integration: fixed internal sub-steps ``h <= h_int`` (:func:`substeps`; a step across an edge
 of the backlash play is retaken with sub-steps of two belt-contact time constants,
@@ -12,7 +12,7 @@ of the backlash play is retaken with sub-steps of two belt-contact time constant
     (I - h/2 J(X_n)) k = h f(X_n, u),   X_{n+1} = X_n + k
 
 with the exact Jacobian J; the sub-step, linear solve included, is generated straight-line
-code (:func:`plant_model.codegen._substep`).  It is second order, A-stable (no step-size limit from the stiff
+code (:func:`codegen.plant.substep`).  It is second order, A-stable (no step-size limit from the stiff
 spring, the belt contact or the regularised Coulomb friction) and, like the trapezoidal rule,
 adds no numerical damping to the oscillatory spring mode, so energy balances hold.  Inputs
 are held over a communication step (zero-order hold, as a co-simulation master gives them).

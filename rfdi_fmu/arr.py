@@ -24,7 +24,7 @@ of the equations used is its *structure* (which the fault signature matrix is bu
 The supervisor's model is the nominal plant: effect parameters (group ``effect``) are at
 their defaults, which switch the effects off.  ``g_tau`` is the motor's torque gain
 (applied / commanded torque, nominal 1), the handle for the torque-constant uncertainty.
-Only :mod:`rfdi_fmu.codegen` imports this module (sympy is not needed at run time).
+Only the build-time generator :mod:`codegen.arrs` imports this module (sympy is not needed at run time).
 """
 from __future__ import annotations
 

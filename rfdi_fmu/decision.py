@@ -20,10 +20,9 @@ The doubt index and the CUSUM statistic are computed whatever the policy (they a
 """
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
+from ._decision import UPDATE
 from .settings import POLICIES
 
 
@@ -42,7 +41,11 @@ class Decision:
         self._doubt = [0.0] * n
         self._cusum = [0.0] * n
         self._alarms = (False,) * n
-        self._update = _update_code(n, self.policy)
+        try:
+            self._update = UPDATE[n, self.policy]
+        except KeyError:
+            raise ValueError(f"decision over {n} ARRs: generated for {sorted({k for k, _ in UPDATE})} "
+                             "(codegen.unrolled.DECISION_SIZES, then python -m codegen)") from None
 
     @property
     def doubt(self) -> np.ndarray:
@@ -65,30 +68,6 @@ class Decision:
 
         Element by element as numpy would: ``doubt = where(|r| > a, doubt + 1, 0)``,
         ``cusum = maximum(0, cusum + minimum(|r| / maximum(a, 1e-300), cap) - nu)`` (NaN
-        propagates like ``np.maximum``).  Straight-line code for this ``n`` and policy (:func:`_update_code`)."""
+        propagates like ``np.maximum``).  Straight-line code for this ``n`` and policy (generated: :mod:`rfdi_fmu._decision`)."""
         return self._update(self, r, adaptive, constant)
 
-
-@functools.lru_cache(maxsize=None)
-def _update_code(n: int, policy: int):
-    """``update(self, r, adaptive, constant)`` of :class:`Decision`, unrolled over ``n`` ARRs."""
-    idx = range(n)
-    names = lambda p: ", ".join(f"{p}{i}" for i in idx) + ("," if n == 1 else "")  # noqa: E731
-    alarm = {0: "m{i} > k{i}", 1: "m{i} > a{i}", 2: "d{i} >= lim", 3: "g{i} >= h"}[policy]
-    src = ["def update(self, r, adaptive, constant):",
-           f"    {names('m')} = map(abs, r)",
-           f"    {names('a')} = adaptive",
-           f"    {names('d')} = self._doubt",
-           f"    {names('g')} = self._cusum",
-           "    nu, lim, h, cap = self.nu, self.doubt_limit, self.h, self.cap"]
-    src += [f"    d{i} = d{i} + 1.0 if m{i} > a{i} else 0.0" for i in idx]
-    src += [f"    z{i} = m{i} / (1e-300 if a{i} < 1e-300 else a{i})" for i in idx]
-    src += [f"    g{i} = g{i} + (cap if z{i} > cap else z{i}) - nu" for i in idx]
-    src += [f"    g{i} = 0.0 if g{i} <= 0.0 else g{i}" for i in idx]
-    src += [f"    self._doubt = [{names('d')}]", f"    self._cusum = [{names('g')}]"]
-    if policy == 0:
-        src.append(f"    {names('k')} = constant")
-    src += [f"    self._alarms = alarms = ({', '.join(alarm.format(i=i) for i in idx)},)", "    return alarms"]
-    namespace = {}
-    exec(compile("\n".join(src), f"<Decision.update n={n} policy={policy}>", "exec"), namespace)
-    return namespace["update"]

@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from ._differentiator import STEPPER
+
 
 def expm(a: np.ndarray) -> np.ndarray:
     """Matrix exponential by scaling and squaring of an 18-term Taylor series (small matrices)."""
@@ -111,39 +113,23 @@ class Differentiator:
         """The same filter as straight-line float code, for the per-sample loop.
 
         Returns ``f(u_0, .., u_{m-1}) -> (s^output H u_c for each channel c)`` with its own
-        state, started like :meth:`step` (the first sample resets).  The same operations as
+        state, started like :meth:`step` (the first sample resets); generated
+        (:mod:`rfdi_fmu._differentiator`) for the sizes the supervisor uses.  The same operations as
         :meth:`step`; the matrix product is summed left to right instead of by BLAS, so the
         results agree with it to rounding.
         """
         n, m = self.order, len(self.holds)
         if not 0 <= output < n:
             raise ValueError(f"output {output}: expected 0..{n - 1}")
-        z = [[f"z{j}_{c}" for c in range(m)] for j in range(n)]
-        up = [f"p{c}" for c in range(m)]
-        u = [f"u{c}" for c in range(m)]
-        state = [v for row in z for v in row] + up
-        src = [f"def make({', '.join(['started'] + state)}):",
-               f"    def step({', '.join(u)}):",
-               f"        nonlocal {', '.join(['started'] + state)}",
-               "        if not started:",
-               "            started = True"]
-        for c in range(m):
-            src.append(f"            {z[0][c]} = {up[c]} = {u[c]}")
-            src += [f"            {z[j][c]} = 0.0" for j in range(1, n)]
-        src.append(f"            return ({', '.join(z[output])},)")
-        for c in range(m):
-            rows = [" + ".join(f"F{j}_{i} * {z[i][c]}" for i in range(n)) + f" + GP{j}_{c} * {up[c]} + GN{j}_{c} * {u[c]}"
-                    for j in range(n)]
-            src.append(f"        {', '.join(z[j][c] for j in range(n))} = {', '.join(rows)}")
-            src.append(f"        {up[c]} = {u[c]}")
-        src += [f"        return ({', '.join(z[output])},)", "    return step"]
-        consts = {f"F{j}_{i}": float(self.phi[j, i]) for j in range(n) for i in range(n)}
-        consts.update({f"GP{j}_{c}": float(self.g_prev[j, c]) for j in range(n) for c in range(m)})
-        consts.update({f"GN{j}_{c}": float(self.g_now[j, c]) for j in range(n) for c in range(m)})
-        namespace = dict(consts)
-        exec(compile("\n".join(src), f"<Differentiator.scalar_stepper order {n}>", "exec"), namespace)
-        flat = [float(v) for v in self.z.ravel()] + [float(v) for v in self.u_prev]
-        return namespace["make"](self.started, *flat)
+        try:
+            make = STEPPER[n, m, output]
+        except KeyError:
+            raise ValueError(f"scalar stepper of order {n}, {m} channels, output {output}: generated for "
+                             f"{sorted(STEPPER)} (codegen.unrolled.STEPPERS, then python -m codegen)") from None
+        consts = ([float(v) for v in self.phi.ravel()] + [float(v) for v in self.g_prev.ravel()]
+                  + [float(v) for v in self.g_now.ravel()])
+        state = [float(v) for v in self.z.ravel()] + [float(v) for v in self.u_prev]
+        return make(*consts, self.started, *state)
 
     def impulse_response(self, hold: str, samples: int | None = None) -> np.ndarray:
         """Response ``h[k, j]`` of output ``s^j H`` to a unit sample of a ``hold`` channel at

@@ -1,13 +1,7 @@
 import pytest
 import sympy as sp
 
-from plant_model import codegen
 from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, Bond, BondGraph, Element, apvsea, assign_causality, derive
-
-
-def test_generated_equations_are_up_to_date():
-    """_equations.py is exactly what the bond graph gives today (rerun plant_model.codegen)."""
-    assert codegen.TARGET.read_text() == codegen.generate()
 
 
 @pytest.mark.parametrize("variant", BELT_VARIANTS)

@@ -23,7 +23,6 @@ from fmpy import simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 from fmus.build_me import CompilerNotFoundError, build_plant_me, find_compiler
-from plant_model import ccodegen
 from plant_model.parameters import defaults
 from tests.conftest import fmpy_cli
 
@@ -86,13 +85,6 @@ def belt_runs(me_fmu, plant_fmu):
 
 
 # ------------------------------------------------------------------ generation and compliance
-
-def test_generated_c_and_model_description_are_up_to_date():
-    """fmus/me_c/ holds exactly what the bond graph and declarations give today
-    (rerun `python -m plant_model.ccodegen`)."""
-    for name, text in ccodegen.generate().items():
-        assert (ccodegen.TARGET_DIR / name).read_text() == text, name
-
 
 def test_fmpy_validate_reports_no_problems(me_fmu):
     r = fmpy_cli("validate", str(me_fmu))

@@ -1,4 +1,4 @@
-"""Supervisor ARRs: derived from the bond graph, generated code up to date, zero on fault-free
+"""Supervisor ARRs: derived from the bond graph, zero on fault-free
 trajectories; signature matrix; the filtered differentiator; threshold ingredients."""
 import math
 
@@ -7,7 +7,7 @@ import pytest
 
 from plant_model.faults import COMPONENTS
 from plant_model.plant import APVSEAPlant
-from rfdi_fmu import _arrs, codegen
+from rfdi_fmu import _arrs
 from rfdi_fmu.differentiator import Differentiator
 from rfdi_fmu.residuals import Residuals
 from rfdi_fmu.settings import resolve
@@ -16,10 +16,6 @@ from rfdi_fmu.thresholds import Thresholds
 
 P = resolve()
 T = 1e-3
-
-
-def test_generated_module_is_up_to_date():
-    assert codegen.TARGET.read_text() == codegen.generate(), "run python -m rfdi_fmu.codegen"
 
 
 def test_signature_matrix_from_structure():

@@ -2,7 +2,7 @@
  *
  * The physics (state rates, implicit sub-step, spring force, energy, equilibrium, event
  * indicators) and the sensor laws are generated from the bond graph into
- * apvsea_generated.h by plant_model/ccodegen.py; this file holds only FMI plumbing and the
+ * apvsea_generated.h by codegen/plant_c.py; this file holds only FMI plumbing and the
  * discrete logic that mirrors plant_model/plant.py and plant_model/sensors.py:
  *
  *  - fault inputs are latched: a value set in Event Mode (ME) or before fmi2DoStep (CS) acts

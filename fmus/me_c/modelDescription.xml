@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{db09e1e5-e404-563f-8564-269dac0b27d8}"
+<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{c014b50f-150c-53c5-9601-026c82a4fb10}"
   description="APVSEA actuator (Cheng &amp; Huang), compiled from its bond graph: Model Exchange (sensors sampled at time events, backlash contact edges as state events) and Co-Simulation (linearly implicit midpoint rule). SI units."
-  generationTool="apvsea-rfdi plant_model/ccodegen.py" variableNamingConvention="structured"
+  generationTool="apvsea-rfdi codegen/plant_c.py" variableNamingConvention="structured"
   numberOfEventIndicators="2">
   <ModelExchange modelIdentifier="APVSEA_Plant_ME" canGetAndSetFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
   <CoSimulation modelIdentifier="APVSEA_Plant_ME" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canNotUseMemoryManagementFunctions="true"/>

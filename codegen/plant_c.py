@@ -1,7 +1,7 @@
-"""Generate the C model of the APVSEA plant FMU (``fmus/me_c/apvsea_generated.h``) from the bond graph.
+"""The C model of the APVSEA plant FMU (``fmus/me_c/apvsea_generated.h``, ``modelDescription.xml``) from the bond graph.
 
 Everything physical in the compiled FMU comes from :func:`plant_model.bondgraph.derive` of
-each belt variant, printed with sympy's C99 printer after common-subexpression elimination:
+each belt variant, printed by :class:`codegen.printer.Printer` (C flavour) after common-subexpression elimination:
 
 * ``rhs_<variant>``: dX/dt for Model Exchange.  Every ``Max(0, a)`` / ``Min(0, a)`` of the
   graph's laws (the backlash dead zone) is replaced by ``m_i * a`` with a discrete contact
@@ -10,7 +10,7 @@ each belt variant, printed with sympy's C99 printer after common-subexpression e
   integrated right-hand side is smooth between events.
 * ``substep_<variant>``: one linearly implicit midpoint sub-step (straight-line LU of
   ``I - h/2 J`` on the Jacobian's sparsity pattern) for the FMU's Co-Simulation interface,
-  built exactly as :func:`plant_model.codegen._substep` builds the Python plant's, so both
+  from the same :func:`codegen.plant.substep` as the Python plant's, so both
   plants do the same floating-point operations.  Max/Min are evaluated live here, as in Python.
 * ``force_<variant>`` (effort of bond 6, the spring force), ``energy_<variant>`` (sum of the
   storages' energies, integral of each C law and 1/2 I f^2, plus the potential of every
@@ -20,12 +20,13 @@ each belt variant, printed with sympy's C99 printer after common-subexpression e
   :meth:`plant_model.plant.APVSEAPlant.applied_torque`, as expressions (:func:`sensor_laws`);
 * tables: parameters (:mod:`plant_model.parameters`: names, units, defaults, ranges), fault
   inputs and their modes (:mod:`plant_model.faults`), and the FMU variables with their value
-  references (:func:`variables`, also used by ``fmus/build_me.py`` for modelDescription.xml).
+  references (:func:`variables`, also written as ``modelDescription.xml``), the outputs from
+  :data:`plant_model.outputs.OUTPUTS`.
 
 The hand-written glue ``fmus/me_c/apvsea_fmi2.c`` holds only FMI plumbing and the discrete
 logic (latching fault inputs, sensor hold/zero modes, the potentiometer's delay line and
-noise generator, variant selection).  ``tests/test_me_fmu.py`` regenerates this file and
-compares.  Run ``python -m plant_model.ccodegen`` after changing the graph.
+noise generator, variant selection).  ``tests/test_codegen.py`` regenerates these files and
+compares.  Run ``python -m codegen`` after changing the graph.
 """
 from __future__ import annotations
 
@@ -37,18 +38,19 @@ from pathlib import Path
 from xml.sax import saxutils
 
 import sympy as sp
-from sympy.printing.c import C99CodePrinter
 
-from .apvsea_plant_slave import OUTPUTS
-from .bondgraph import BELT_VARIANTS, apvsea, derive
-from .codegen import INPUTS, STATES, substep
-from .faults import FAULT_INPUTS
-from .parameters import PARAMETERS
+from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, apvsea, derive
+from plant_model.faults import FAULT_INPUTS
+from plant_model.outputs import OUTPUTS
+from plant_model.parameters import PARAMETERS
+
+from .plant import INPUTS, STATES, substep
+from .printer import Printer, ldexp, rint
 
 TARGET_DIR = Path(__file__).resolve().parent.parent / "fmus" / "me_c"
 MODEL_IDENTIFIER = "APVSEA_Plant_ME"
 STATE_VARS = ("theta_m_true", "omega_m_true", "theta_o_true", "omega_o_true", "x_true", "delta_true")
-"""FMU variable of each state in :data:`plant_model.codegen.STATES` order (the first five are outputs)."""
+"""FMU variable of each state in :data:`codegen.plant.STATES` order (the first five are outputs)."""
 STATE_NOMINAL = (1.0, 10.0, 1.0, 1.0, 1e-3, 1e-5)
 """Nominal magnitudes [SI] of the states for the importer's error control: rad, rad/s (the
 motor turns alpha/beta = 47 times the link), rad, rad/s, m (mm-scale spring compression),
@@ -60,10 +62,6 @@ communication point, as the pythonfmu plant does)."""
 _MAX_SIDE = {sp.Max: 1, sp.Min: -1}
 
 
-class rint(sp.Function):
-    """Round half to even (C ``rint`` in the default rounding mode; Python's ``round``)."""
-
-
 def sensor_laws() -> dict:
     """The sensor laws of :mod:`plant_model.sensors` and the torque saturation of
     :meth:`plant_model.plant.APVSEAPlant.applied_torque`: name -> (arguments, auxiliary
@@ -73,7 +71,7 @@ def sensor_laws() -> dict:
     return {
         "encoder": ((theta, cpr), {q: 2 * sp.pi / cpr}, sp.floor(theta / q) * q,
                     "Encoder reading floor(theta / q) q, q = 2 pi / cpr [rad] (plant_model.sensors.Encoder)."),
-        "potentiometer": ((xn, rng, bits), {q: 2 * rng / sp.Function("ldexp")(sp.Float(1.0), bits)},
+        "potentiometer": ((xn, rng, bits), {q: 2 * rng / ldexp(sp.Float(1.0), bits)},
                           sp.Min(sp.Max(rint(xn / q) * q, -rng), rng),
                           "ADC reading clip(round(xn / q) q, -rng, rng), q = 2 rng / 2^bits [m] "
                           "(plant_model.sensors.Potentiometer; xn = delayed x + noise)."),
@@ -82,43 +80,7 @@ def sensor_laws() -> dict:
     }
 
 
-class _Printer(C99CodePrinter):
-    """C99 with the Python plant's operation order: ``b*b`` for squares, ``1.0/b``, ``pow``."""
-
-    def _print_Pow(self, expr):
-        base, ex = expr.as_base_exp()
-        if ex == 2:
-            return f"({self._print(base)})*({self._print(base)})"
-        if ex == -1:
-            return f"1.0/({self._print(base)})"
-        if ex.is_Integer:
-            return f"pow({self._print(base)}, {int(ex)})"
-        return super()._print_Pow(expr)
-
-    def _print_Heaviside(self, expr):
-        return f"(({self._print(expr.args[0])} > 0) ? 1.0 : 0.0)"
-
-    def _print_rint(self, expr):
-        return f"rint({self._print(expr.args[0])})"
-
-    def _print_Function(self, expr):
-        if expr.func.__name__ == "ldexp":
-            return f"ldexp({self._print(expr.args[0])}, (int)({self._print(expr.args[1])}))"
-        return super()._print_Function(expr)
-
-    def _print_Float(self, expr):
-        return repr(float(expr))
-
-    def _print_Max(self, expr):
-        a, b = expr.args
-        return f"fmax({self._print(a)}, {self._print(b)})"
-
-    def _print_Min(self, expr):
-        a, b = expr.args
-        return f"fmin({self._print(a)}, {self._print(b)})"
-
-
-_PR = _Printer()
+_PR = Printer("c")
 
 
 def _c(e) -> str:
@@ -174,15 +136,15 @@ def variables() -> list[Variable]:
         add(name=f.name, type="Integer", causality="input", variability="discrete", initial=None, start=0,
             description=f"fault mode of {f.component}: {modes}", kind="FAULT", index=i,
             low=min(f.modes), high=max(f.modes))
-    desc = {n: d for n, d in OUTPUTS}
-    units = {n: d[d.rindex("[") + 1:-1] for n, d in OUTPUTS}
+    desc = {n: d for n, _, d in OUTPUTS}
+    units = {n: u for n, u, _ in OUTPUTS}
     for i, name in enumerate(("theta_m", "theta_o", "x")):
         add(name=name, type="Real", causality="output", variability="discrete", initial="calculated", start=None,
-            description=desc[name][:desc[name].rindex("[")].strip(), unit=units[name], kind="READING", index=i)
+            description=desc[name], unit=units[name], kind="READING", index=i)
     for i, name in enumerate(STATE_VARS):
         if name in desc:
             add(name=name, type="Real", causality="output", variability="continuous", initial="calculated",
-                start=None, description=desc[name][:desc[name].rindex("[")].strip(), unit=units[name],
+                start=None, description=desc[name], unit=units[name],
                 kind="STATE", index=i)
         else:
             add(name=name, type="Real", causality="local", variability="continuous", initial="calculated",
@@ -190,7 +152,7 @@ def variables() -> list[Variable]:
                 kind="STATE", index=i)
     for kind, name in (("FORCE", "F_true"), ("TAU_ACT", "tau_act_true"), ("ENERGY", "energy_true")):
         add(name=name, type="Real", causality="output", variability="continuous", initial="calculated",
-            start=None, description=desc[name][:desc[name].rindex("[")].strip(), unit=units[name], kind=kind)
+            start=None, description=desc[name], unit=units[name], kind=kind)
     state_vr = {v.index: v.vr for v in out if v.kind == "STATE"}
     state_units = {v.index: v.unit for v in out if v.kind == "STATE"}
     for i, name in enumerate(STATE_VARS):
@@ -309,7 +271,7 @@ def _antiderivative(law, q, Q):
 
 
 def _substep(name: str, rates, jac) -> str:
-    """:func:`plant_model.codegen.substep` as C, updating X in place."""
+    """:func:`codegen.plant.substep` as C, updating X in place."""
     st = substep(rates, jac)
     used = _used(list(rates) + [e for e in jac if e != 0 and not e.is_Number]) | set(STATES)
     lines = [f"/* X after one sub-step h [s] of the linearly implicit midpoint rule ({name} belt), in place. */",
@@ -358,7 +320,7 @@ def _variant(variant: str, n_z: int) -> str:
     parts.append(f"static const int Z_SIDE_{variant}[N_Z] = {{{', '.join(map(str, sides))}}};\n")
     parts.append(_substep(variant, rates, jac))
     parts.append(_function(f"double force_{variant}({_header_args()})",
-                           "Spring force F = effort of bond 6 [N].", [eq.effort[6]], ["const double r"]))
+                           "Spring force F = effort of bond 6 [N].", [eq.effort[SPRING_BOND]], ["const double r"]))
     parts.append(_function(f"double energy_{variant}({_header_args()})",
                            "Stored energy [J]: I and C storages, gravity potential (0 hanging down).",
                            [_storage_energy(eq)], ["const double r"]))
@@ -438,7 +400,7 @@ def _n_z() -> int:
 
 def _header() -> str:
     n_z = _n_z()
-    parts = ["/* GENERATED by plant_model/ccodegen.py from the bond graph and the parameter, fault and",
+    parts = ["/* GENERATED by codegen/plant_c.py from the bond graph and the parameter, fault and",
              "   output declarations -- do not edit.  Included once by apvsea_fmi2.c. */",
              "#include <math.h>", "", _tables(), f"#define N_Z {n_z}",
              f"#define N_VARIANTS {len(BELT_VARIANTS)}"]
@@ -481,7 +443,7 @@ def model_description(guid: str) -> str:
          '  description="APVSEA actuator (Cheng &amp; Huang), compiled from its bond graph: Model Exchange '
          '(sensors sampled at time events, backlash contact edges as state events) and Co-Simulation '
          '(linearly implicit midpoint rule). SI units."',
-         '  generationTool="apvsea-rfdi plant_model/ccodegen.py" variableNamingConvention="structured"',
+         '  generationTool="apvsea-rfdi codegen/plant_c.py" variableNamingConvention="structured"',
          f'  numberOfEventIndicators="{_n_z()}">',
          f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" canGetAndSetFMUstate="true" '
          'canNotUseMemoryManagementFunctions="true"/>',
@@ -530,16 +492,6 @@ def generate() -> dict[str, str]:
     return {"apvsea_generated.h": header, "modelDescription.xml": model_description(guid_of(header))}
 
 
-def write(folder: Path = TARGET_DIR) -> list[Path]:
-    """Write the generated files into ``folder``; return their paths."""
-    folder.mkdir(parents=True, exist_ok=True)
-    out = []
-    for name, text in generate().items():
-        (folder / name).write_text(text)
-        out.append(folder / name)
-    return out
-
-
-if __name__ == "__main__":
-    for path in write():
-        print(f"wrote {path}")
+def files(folder: Path = TARGET_DIR) -> dict[Path, str]:
+    """Generated path -> text."""
+    return {folder / name: text for name, text in generate().items()}
