@@ -68,6 +68,7 @@ class Decision:
 
         Element by element as numpy would: ``doubt = where(|r| > a, doubt + 1, 0)``,
         ``cusum = maximum(0, cusum + minimum(|r| / maximum(a, 1e-300), cap) - nu)`` (NaN
-        propagates like ``np.maximum``).  Straight-line code for this ``n`` and policy (generated: :mod:`rfdi_fmu._decision`)."""
+        propagates like ``np.maximum``).  Straight-line code for this ``n`` and policy,
+        generated (:mod:`rfdi_fmu._decision`)."""
         return self._update(self, r, adaptive, constant)
 

@@ -114,9 +114,9 @@ class Differentiator:
 
         Returns ``f(u_0, .., u_{m-1}) -> (s^output H u_c for each channel c)`` with its own
         state, started like :meth:`step` (the first sample resets); generated
-        (:mod:`rfdi_fmu._differentiator`) for the sizes the supervisor uses.  The same operations as
-        :meth:`step`; the matrix product is summed left to right instead of by BLAS, so the
-        results agree with it to rounding.
+        (:mod:`rfdi_fmu._differentiator`) for the sizes the supervisor uses.  The same
+        operations as :meth:`step`; the matrix product is summed left to right instead of by
+        BLAS, so the results agree with it to rounding.
         """
         n, m = self.order, len(self.holds)
         if not 0 <= output < n:

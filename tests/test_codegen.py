@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 import codegen
+from fmus.build import SOURCES
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = codegen.files()
@@ -44,3 +45,8 @@ def test_run_time_imports_neither_codegen_nor_sympy():
             "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('codegen', 'sympy')); print(bad)")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_fmus_bundle_their_packages_but_not_the_generator():
+    bundled = {p.name for _, packages in SOURCES.values() for p in packages}
+    assert "codegen" not in bundled and {"plant_model", "rfdi_fmu"} <= bundled
