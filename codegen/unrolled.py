@@ -34,17 +34,17 @@ def _decision(n: int, policy: int) -> list[str]:
            f'    """Decision.update for {n} ARRs, policy {policy} ({POLICIES[policy]})."""',
            f"    {names('m')} = map(abs, r)",
            f"    {names('a')} = adaptive",
-           f"    {names('d')} = self._doubt",
-           f"    {names('g')} = self._cusum",
+           f"    {names('d')} = self.doubt_state",
+           f"    {names('g')} = self.cusum_state",
            "    nu, lim, h, cap = self.nu, self.doubt_limit, self.h, self.cap"]
     src += [f"    d{i} = d{i} + 1.0 if m{i} > a{i} else 0.0" for i in idx]
     src += [f"    z{i} = m{i} / (1e-300 if a{i} < 1e-300 else a{i})" for i in idx]
     src += [f"    g{i} = g{i} + (cap if z{i} > cap else z{i}) - nu" for i in idx]
     src += [f"    g{i} = 0.0 if g{i} <= 0.0 else g{i}" for i in idx]
-    src += [f"    self._doubt = [{names('d')}]", f"    self._cusum = [{names('g')}]"]
+    src += [f"    self.doubt_state = [{names('d')}]", f"    self.cusum_state = [{names('g')}]"]
     if policy == 0:
         src.append(f"    {names('k')} = constant")
-    src += [f"    self._alarms = alarms = ({', '.join(alarm.format(i=i) for i in idx)},)", "    return alarms"]
+    src += [f"    self.alarm_state = alarms = ({', '.join(alarm.format(i=i) for i in idx)},)", "    return alarms"]
     return src
 
 

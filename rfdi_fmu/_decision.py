@@ -4,8 +4,8 @@ def update_4_0(self, r, adaptive, constant):
     """Decision.update for 4 ARRs, policy 0 (constant)."""
     m0, m1, m2, m3 = map(abs, r)
     a0, a1, a2, a3 = adaptive
-    d0, d1, d2, d3 = self._doubt
-    g0, g1, g2, g3 = self._cusum
+    d0, d1, d2, d3 = self.doubt_state
+    g0, g1, g2, g3 = self.cusum_state
     nu, lim, h, cap = self.nu, self.doubt_limit, self.h, self.cap
     d0 = d0 + 1.0 if m0 > a0 else 0.0
     d1 = d1 + 1.0 if m1 > a1 else 0.0
@@ -23,10 +23,10 @@ def update_4_0(self, r, adaptive, constant):
     g1 = 0.0 if g1 <= 0.0 else g1
     g2 = 0.0 if g2 <= 0.0 else g2
     g3 = 0.0 if g3 <= 0.0 else g3
-    self._doubt = [d0, d1, d2, d3]
-    self._cusum = [g0, g1, g2, g3]
+    self.doubt_state = [d0, d1, d2, d3]
+    self.cusum_state = [g0, g1, g2, g3]
     k0, k1, k2, k3 = constant
-    self._alarms = alarms = (m0 > k0, m1 > k1, m2 > k2, m3 > k3,)
+    self.alarm_state = alarms = (m0 > k0, m1 > k1, m2 > k2, m3 > k3,)
     return alarms
 
 
@@ -34,8 +34,8 @@ def update_4_1(self, r, adaptive, constant):
     """Decision.update for 4 ARRs, policy 1 (adaptive)."""
     m0, m1, m2, m3 = map(abs, r)
     a0, a1, a2, a3 = adaptive
-    d0, d1, d2, d3 = self._doubt
-    g0, g1, g2, g3 = self._cusum
+    d0, d1, d2, d3 = self.doubt_state
+    g0, g1, g2, g3 = self.cusum_state
     nu, lim, h, cap = self.nu, self.doubt_limit, self.h, self.cap
     d0 = d0 + 1.0 if m0 > a0 else 0.0
     d1 = d1 + 1.0 if m1 > a1 else 0.0
@@ -53,9 +53,9 @@ def update_4_1(self, r, adaptive, constant):
     g1 = 0.0 if g1 <= 0.0 else g1
     g2 = 0.0 if g2 <= 0.0 else g2
     g3 = 0.0 if g3 <= 0.0 else g3
-    self._doubt = [d0, d1, d2, d3]
-    self._cusum = [g0, g1, g2, g3]
-    self._alarms = alarms = (m0 > a0, m1 > a1, m2 > a2, m3 > a3,)
+    self.doubt_state = [d0, d1, d2, d3]
+    self.cusum_state = [g0, g1, g2, g3]
+    self.alarm_state = alarms = (m0 > a0, m1 > a1, m2 > a2, m3 > a3,)
     return alarms
 
 
@@ -63,8 +63,8 @@ def update_4_2(self, r, adaptive, constant):
     """Decision.update for 4 ARRs, policy 2 (doubt)."""
     m0, m1, m2, m3 = map(abs, r)
     a0, a1, a2, a3 = adaptive
-    d0, d1, d2, d3 = self._doubt
-    g0, g1, g2, g3 = self._cusum
+    d0, d1, d2, d3 = self.doubt_state
+    g0, g1, g2, g3 = self.cusum_state
     nu, lim, h, cap = self.nu, self.doubt_limit, self.h, self.cap
     d0 = d0 + 1.0 if m0 > a0 else 0.0
     d1 = d1 + 1.0 if m1 > a1 else 0.0
@@ -82,9 +82,9 @@ def update_4_2(self, r, adaptive, constant):
     g1 = 0.0 if g1 <= 0.0 else g1
     g2 = 0.0 if g2 <= 0.0 else g2
     g3 = 0.0 if g3 <= 0.0 else g3
-    self._doubt = [d0, d1, d2, d3]
-    self._cusum = [g0, g1, g2, g3]
-    self._alarms = alarms = (d0 >= lim, d1 >= lim, d2 >= lim, d3 >= lim,)
+    self.doubt_state = [d0, d1, d2, d3]
+    self.cusum_state = [g0, g1, g2, g3]
+    self.alarm_state = alarms = (d0 >= lim, d1 >= lim, d2 >= lim, d3 >= lim,)
     return alarms
 
 
@@ -92,8 +92,8 @@ def update_4_3(self, r, adaptive, constant):
     """Decision.update for 4 ARRs, policy 3 (cusum)."""
     m0, m1, m2, m3 = map(abs, r)
     a0, a1, a2, a3 = adaptive
-    d0, d1, d2, d3 = self._doubt
-    g0, g1, g2, g3 = self._cusum
+    d0, d1, d2, d3 = self.doubt_state
+    g0, g1, g2, g3 = self.cusum_state
     nu, lim, h, cap = self.nu, self.doubt_limit, self.h, self.cap
     d0 = d0 + 1.0 if m0 > a0 else 0.0
     d1 = d1 + 1.0 if m1 > a1 else 0.0
@@ -111,9 +111,9 @@ def update_4_3(self, r, adaptive, constant):
     g1 = 0.0 if g1 <= 0.0 else g1
     g2 = 0.0 if g2 <= 0.0 else g2
     g3 = 0.0 if g3 <= 0.0 else g3
-    self._doubt = [d0, d1, d2, d3]
-    self._cusum = [g0, g1, g2, g3]
-    self._alarms = alarms = (g0 >= h, g1 >= h, g2 >= h, g3 >= h,)
+    self.doubt_state = [d0, d1, d2, d3]
+    self.cusum_state = [g0, g1, g2, g3]
+    self.alarm_state = alarms = (g0 >= h, g1 >= h, g2 >= h, g3 >= h,)
     return alarms
 
 

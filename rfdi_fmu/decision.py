@@ -38,9 +38,9 @@ class Decision:
         self.cap = cap if cap > 0.0 else float("inf")
         self.n = n
         # plain floats: the supervisor calls :meth:`update` once per sample on four values
-        self._doubt = [0.0] * n
-        self._cusum = [0.0] * n
-        self._alarms = (False,) * n
+        self.doubt_state = [0.0] * n
+        self.cusum_state = [0.0] * n
+        self.alarm_state = (False,) * n
         try:
             self._update = UPDATE[n, self.policy]
         except KeyError:
@@ -49,15 +49,15 @@ class Decision:
 
     @property
     def doubt(self) -> np.ndarray:
-        return np.array(self._doubt)
+        return np.array(self.doubt_state)
 
     @property
     def cusum(self) -> np.ndarray:
-        return np.array(self._cusum)
+        return np.array(self.cusum_state)
 
     @property
     def alarms(self) -> np.ndarray:
-        return np.array(self._alarms, dtype=bool)
+        return np.array(self.alarm_state, dtype=bool)
 
     def step(self, r: np.ndarray, adaptive: np.ndarray, constant: np.ndarray) -> np.ndarray:
         """Alarms (bool per ARR) at this sample; ``r`` [ARR units], thresholds > 0."""

@@ -43,11 +43,11 @@ def _fast_outputs(slave):
            "mode": lambda: slave._sup.mode, "isolated": lambda: slave._sup.isolated,
            "candidates": lambda: slave._sup.isolator.candidates}
     for i in range(len(ARRS)):
-        out[f"r{i + 1}"] = lambda i=i: slave._sup._r[i]
-        out[f"thr{i + 1}"] = lambda i=i: slave._sup._active[i]
-        out[f"alarm{i + 1}"] = lambda i=i: slave._sup._alarms[i]
-        out[f"doubt{i + 1}"] = lambda i=i: slave._sup.decision._doubt[i]
-        out[f"cusum{i + 1}"] = lambda i=i: slave._sup.decision._cusum[i]
+        out[f"r{i + 1}"] = lambda i=i: slave._sup.r_values[i]
+        out[f"thr{i + 1}"] = lambda i=i: slave._sup.active_values[i]
+        out[f"alarm{i + 1}"] = lambda i=i: slave._sup.alarm_values[i]
+        out[f"doubt{i + 1}"] = lambda i=i: slave._sup.decision.doubt_state[i]
+        out[f"cusum{i + 1}"] = lambda i=i: slave._sup.decision.cusum_state[i]
     return out
 
 

@@ -97,10 +97,10 @@ class Supervisor:
         # per-sample state as plain floats (``r``, ``thresholds``, ``alarms`` give numpy arrays)
         self._floor = tuple(float(v) for v in self.thresholds_model.floor)
         self._constant = tuple(float(v) for v in self.thresholds_model.constant)
-        self._r = (0.0,) * len(ARRS)
+        self.r_values = (0.0,) * len(ARRS)
         self._thr = self._floor
-        self._active = self._constant if self.decision.policy == 0 else self._thr
-        self._alarms = (0,) * len(ARRS)
+        self.active_values = self._constant if self.decision.policy == 0 else self._thr
+        self.alarm_values = (0,) * len(ARRS)
         # the per-sample arithmetic, fused: residual filter + residuals + adaptive thresholds
         # (generated, rfdi_fmu._arrs.fused_fdi) and the controllers' rate filter
         flt = self.residuals.filter
@@ -115,7 +115,7 @@ class Supervisor:
 
     @property
     def r(self) -> np.ndarray:
-        return np.array(self._r)
+        return np.array(self.r_values)
 
     @property
     def thresholds(self) -> np.ndarray:
@@ -123,7 +123,7 @@ class Supervisor:
 
     @property
     def alarms(self) -> np.ndarray:
-        return np.array(self._alarms, dtype=int)
+        return np.array(self.alarm_values, dtype=int)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -204,13 +204,13 @@ class Supervisor:
         applied = self.commands[0]
         self._residuals(th_m, th_o, xs, applied)
         if self.mode == NORMAL and self.k > self.warmup:
-            alarms = self._decide(self._r, self._thr, self._constant)
-            self._alarms = tuple([int(a) for a in alarms])
+            alarms = self._decide(self.r_values, self._thr, self._constant)
+            self.alarm_values = tuple([int(a) for a in alarms])
             alarm = True in alarms
             if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now
             iso = self.isolator
-            sample = (th_m, th_o, xs, applied, self._r, self._thr, self.decision._cusum, self.unchanged)
+            sample = (th_m, th_o, xs, applied, self.r_values, self._thr, self.decision.cusum_state, self.unchanged)
             if iso.active:
                 result = iso.update(sample, alarms)
                 if result is not None:
@@ -280,10 +280,10 @@ class Supervisor:
             ok = [math.isfinite(a) and math.isfinite(b) for a, b in zip(r, thr)]
             r = tuple(a if k else 0.0 for a, k in zip(r, ok))
             thr = tuple(a if k else f for a, k, f in zip(thr, ok, floor))
-        self._r = r
+        self.r_values = r
         self._thr = thr
         if self.decision.policy != 0:
-            self._active = thr
+            self.active_values = thr
 
     def _control(self, th_m, th_o, xs, ref, rates) -> float:
         if self.mode == ESTOP:
