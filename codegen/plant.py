@@ -96,6 +96,58 @@ def variant_equations(variant: str):
     return eq, rates, sp.Matrix(rates).jacobian(X)
 
 
+def symbols_of(eq):
+    """The derived equations' symbols, with every state and input present."""
+    sym = dict(eq.symbols)
+    for s in STATES + INPUTS:
+        sym.setdefault(s, sp.Symbol(s, real=True))
+    return sym
+
+
+def storage_energy(eq) -> sp.Expr:
+    """Stored energy [J]: 1/2 I f^2 of each I, the integral of each C law from q = 0, and the
+    potential -integral(e d theta) of each source modulated by a displacement (gravity)."""
+    sym, bg = symbols_of(eq), eq.graph
+    ns = dict(sym, Max=sp.Max, Min=sp.Min, sin=sp.sin, cos=sp.cos, tanh=sp.tanh)
+    q = sp.Symbol("q", real=True)
+    total = sp.Integer(0)
+    for el in bg.elements:
+        if el.kind == "I":
+            total += sp.sympify(el.law, locals=ns) * sym[el.state] ** 2 / 2
+        elif el.kind == "C":
+            law = sp.sympify(el.law, locals=dict(ns, q=q))
+            total += antiderivative(law, q, sym[el.state])
+        elif el.kind == "Se":
+            law = sp.sympify(el.law, locals=ns)
+            (b,) = bg.bonds_of(el.name)
+            junction = b.head if b.tail == el.name else b.tail
+            for disp, j in bg.displacements.items():
+                if j == junction and sym[disp] in law.free_symbols:
+                    th = sp.Symbol("th", real=True)
+                    total += -sp.integrate(law.subs(sym[disp], th), (th, 0, sym[disp]))
+    return total
+
+
+def antiderivative(law, q, Q):
+    """integral_0^Q law dq for a law polynomial in q plus terms c Max(0, s q + a0) / c Min(...)."""
+    atoms = law.atoms(sp.Max, sp.Min)
+    dummies = {a: sp.Dummy() for a in atoms}
+    lin = sp.expand(law.xreplace(dummies))
+    rest = lin
+    total = sp.Integer(0)
+    for a, d in dummies.items():
+        c = lin.coeff(d)
+        if q in c.free_symbols:
+            raise ValueError(f"{law}: coefficient of {a} depends on q")
+        (inner,) = [x for x in a.args if x != 0]
+        s = sp.diff(inner, q)
+        if q in s.free_symbols or s == 0:
+            raise ValueError(f"{law}: {a} is not linear in q")
+        total += c * (a.subs(q, Q) ** 2 - a.subs(q, 0) ** 2) / (2 * s)
+        rest -= c * d
+    return sp.integrate(rest, (q, 0, Q)) + total
+
+
 def generate(flavour: str = "math") -> str:
     """Source text of the generated module in ``flavour`` (``math`` or ``numpy``)."""
     pr = Printer(flavour)
@@ -116,6 +168,9 @@ def generate(flavour: str = "math") -> str:
         parts.append(_function(pr, f"jac_{variant}", list(jac), f"d(rhs_{variant})/dX, 36 entries, row-major."))
         parts.append(_function(pr, f"force_{variant}", [eq.effort[SPRING_BOND]],
                                "Spring force F = k x + k3 x^3 + b dx/dt [N].", flat=False))
+        parts.append(_function(pr, f"energy_{variant}", [storage_energy(eq)],
+                               "Stored energy [J]: kinetic, spring, belt-02 contact, gravity (0 hanging down); "
+                               "derived from the graph's storages and displacement-modulated sources.", flat=False))
         parts.append(_substep(pr, f"substep_{variant}", substep(rates, jac),
                               f"X after one sub-step h [s] of the linearly implicit midpoint rule ({variant} belt)."))
     return "\n".join(parts[:7]) + "\n\n" + "\n\n".join(parts[7:])

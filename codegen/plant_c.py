@@ -44,7 +44,7 @@ from plant_model.faults import FAULT_INPUTS
 from plant_model.outputs import OUTPUTS
 from plant_model.parameters import PARAMETERS
 
-from .plant import INPUTS, STATES, substep
+from .plant import INPUTS, STATES, storage_energy, substep, symbols_of
 from .printer import Printer, ldexp, rint
 
 TARGET_DIR = Path(__file__).resolve().parent.parent / "fmus" / "me_c"
@@ -164,13 +164,6 @@ def variables() -> list[Variable]:
 
 # ----------------------------------------------------------------------------- the physics
 
-def _symbols(eq):
-    sym = dict(eq.symbols)
-    for s in STATES + INPUTS:
-        sym.setdefault(s, sp.Symbol(s, real=True))
-    return sym
-
-
 def _header_args(with_modes: bool = False) -> str:
     extra = ", const int *m" if with_modes else ""
     return f"const double *X, const double *u, const double *p{extra}"
@@ -226,50 +219,6 @@ def _contact_modes(rates):
     return out
 
 
-def _storage_energy(eq) -> sp.Expr:
-    """Stored energy [J]: 1/2 I f^2 of each I, the integral of each C law from q = 0, and the
-    potential -integral(e d theta) of each source modulated by a displacement (gravity)."""
-    sym, bg = _symbols(eq), eq.graph
-    ns = dict(sym, Max=sp.Max, Min=sp.Min, sin=sp.sin, cos=sp.cos, tanh=sp.tanh)
-    q = sp.Symbol("q", real=True)
-    total = sp.Integer(0)
-    for el in bg.elements:
-        if el.kind == "I":
-            total += sp.sympify(el.law, locals=ns) * sym[el.state] ** 2 / 2
-        elif el.kind == "C":
-            law = sp.sympify(el.law, locals=dict(ns, q=q))
-            total += _antiderivative(law, q, sym[el.state])
-        elif el.kind == "Se":
-            law = sp.sympify(el.law, locals=ns)
-            (b,) = bg.bonds_of(el.name)
-            junction = b.head if b.tail == el.name else b.tail
-            for disp, j in bg.displacements.items():
-                if j == junction and sym[disp] in law.free_symbols:
-                    th = sp.Symbol("th", real=True)
-                    total += -sp.integrate(law.subs(sym[disp], th), (th, 0, sym[disp]))
-    return total
-
-
-def _antiderivative(law, q, Q):
-    """integral_0^Q law dq for a law polynomial in q plus terms c Max(0, s q + a0) / c Min(...)."""
-    atoms = law.atoms(sp.Max, sp.Min)
-    dummies = {a: sp.Dummy() for a in atoms}
-    lin = sp.expand(law.xreplace(dummies))
-    rest = lin
-    total = sp.Integer(0)
-    for a, d in dummies.items():
-        c = lin.coeff(d)
-        if q in c.free_symbols:
-            raise ValueError(f"{law}: coefficient of {a} depends on q")
-        (inner,) = [x for x in a.args if x != 0]
-        s = sp.diff(inner, q)
-        if q in s.free_symbols or s == 0:
-            raise ValueError(f"{law}: {a} is not linear in q")
-        total += c * (a.subs(q, Q) ** 2 - a.subs(q, 0) ** 2) / (2 * s)
-        rest -= c * d
-    return sp.integrate(rest, (q, 0, Q)) + total
-
-
 def _substep(name: str, rates, jac) -> str:
     """:func:`codegen.plant.substep` as C, updating X in place."""
     st = substep(rates, jac)
@@ -288,7 +237,7 @@ def _substep(name: str, rates, jac) -> str:
 
 def _variant(variant: str, n_z: int) -> str:
     eq = derive(apvsea(variant))
-    sym = _symbols(eq)
+    sym = symbols_of(eq)
     rates = [eq.rates.get(s, sp.Integer(0)) for s in STATES]
     X = [sym[s] for s in STATES]
     jac = sp.Matrix(rates).jacobian(X)
@@ -323,14 +272,14 @@ def _variant(variant: str, n_z: int) -> str:
                            "Spring force F = effort of bond 6 [N].", [eq.effort[SPRING_BOND]], ["const double r"]))
     parts.append(_function(f"double energy_{variant}({_header_args()})",
                            "Stored energy [J]: I and C storages, gravity potential (0 hanging down).",
-                           [_storage_energy(eq)], ["const double r"]))
+                           [storage_energy(eq)], ["const double r"]))
     return "\n".join(parts)
 
 
 def _equilibrium() -> str:
     """Static state at theta_o: Newton on the rigid graph's link rate at rest in x, theta_m from x."""
     eq = derive(apvsea("rigid"))
-    s = _symbols(eq)
+    s = symbols_of(eq)
     rest = {s["omega_m"]: 0, s["omega_o"]: 0, s["tau_act"]: 0, s["tau_h"]: 0, s["tau_ext"]: 0}
     g = sp.sympify(eq.rates["omega_o"]).subs(rest)
     dg = sp.diff(g, s["x"])

@@ -42,6 +42,15 @@ def force_rigid(X, u, p):
     return -b*(alpha*omega_o - beta*omega_m) + k*x + k3*x**3
 
 
+def energy_rigid(X, u, p):
+    """Stored energy [J]: kinetic, spring, belt-02 contact, gravity (0 hanging down); derived from the graph's storages and displacement-modulated sources."""
+    theta_m, omega_m, theta_o, omega_o, x, delta = X
+    tau_act, tau_h, tau_ext = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    _c0 = W*l_c
+    return (1/2)*I_o*(omega_o)*(omega_o) + (1/2)*J_m*(omega_m)*(omega_m) - _c0*cos(theta_o) + _c0 + (1/2)*k*(x)*(x) + (1/4)*k3*x**4
+
+
 def substep_rigid(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (rigid belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
@@ -136,6 +145,15 @@ def force_broken(X, u, p):
     return 0
 
 
+def energy_broken(X, u, p):
+    """Stored energy [J]: kinetic, spring, belt-02 contact, gravity (0 hanging down); derived from the graph's storages and displacement-modulated sources."""
+    theta_m, omega_m, theta_o, omega_o, x, delta = X
+    tau_act, tau_h, tau_ext = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    _c0 = W*l_c
+    return (1/2)*I_o*(omega_o)*(omega_o) + (1/2)*J_m*(omega_m)*(omega_m) - _c0*cos(theta_o) + _c0 + (1/2)*k*(x)*(x) + (1/4)*k3*x**4
+
+
 def substep_broken(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (broken belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
@@ -206,6 +224,17 @@ def force_backlash(X, u, p):
     J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
     _c0 = (1/2)*alpha*backlash
     return k_belt*(max(0, -_c0 + delta) + min(0, _c0 + delta))
+
+
+def energy_backlash(X, u, p):
+    """Stored energy [J]: kinetic, spring, belt-02 contact, gravity (0 hanging down); derived from the graph's storages and displacement-modulated sources."""
+    theta_m, omega_m, theta_o, omega_o, x, delta = X
+    tau_act, tau_h, tau_ext = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    _c0 = W*l_c
+    _c1 = (1/2)*alpha*backlash
+    _c2 = (1/2)*k_belt
+    return (1/2)*I_o*(omega_o)*(omega_o) + (1/2)*J_m*(omega_m)*(omega_m) - _c0*cos(theta_o) + _c0 - _c2*((max(0, -_c1))*(max(0, -_c1)) - (max(0, -_c1 + delta))*(max(0, -_c1 + delta))) - _c2*((min(0, _c1))*(min(0, _c1)) - (min(0, _c1 + delta))*(min(0, _c1 + delta))) + (1/2)*k*(x)*(x) + (1/4)*k3*x**4
 
 
 def substep_backlash(X, u, p, h):

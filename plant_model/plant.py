@@ -35,10 +35,11 @@ class Equations(NamedTuple):
     jac: Callable      # d(dX/dt)/dX
     force: Callable    # spring force F [N]
     substep: Callable  # one linearly implicit midpoint sub-step
+    energy: Callable   # stored energy [J]
 
 
 EQUATIONS = {v: Equations(getattr(eqs, f"rhs_{v}"), getattr(eqs, f"jac_{v}"), getattr(eqs, f"force_{v}"),
-                          getattr(eqs, f"substep_{v}")) for v in ("rigid", "broken", "backlash")}
+                          getattr(eqs, f"substep_{v}"), getattr(eqs, f"energy_{v}")) for v in ("rigid", "broken", "backlash")}
 _B = [q.name for q in PARAMETERS].index("b")
 """Position of the spring damping ``b`` in the generated functions' parameter tuple."""
 NEWTON_ITERATIONS = 50
@@ -157,15 +158,8 @@ class APVSEAPlant:
 
     def energy(self) -> float:
         """Stored energy [J]: kinetic, spring, belt-02 contact (with backlash), and gravity
-        (zero with the link hanging down)."""
-        p, X = self.params, self.X
-        e = (0.5 * p["J_m"] * X[1] ** 2 + 0.5 * p["I_o"] * X[3] ** 2 + 0.5 * p["k"] * X[4] ** 2
-             + 0.25 * p["k3"] * X[4] ** 4 + p["W"] * p["l_c"] * (1.0 - math.cos(X[2])))
-        if self.variant() == "backlash":
-            half = half_play(p)
-            stretch = max(X[5] - half, 0.0) + min(X[5] + half, 0.0)
-            e += 0.5 * p["k_belt"] * stretch ** 2
-        return e
+        (zero with the link hanging down), derived from the bond graph's storages."""
+        return EQUATIONS[self.variant()].energy(self.X, (self.tau_act, 0.0, 0.0), self._p)
 
     def step(self, dt: float, tau_m: float, tau_h: float = 0.0, tau_ext: float = 0.0) -> tuple:
         """Advance by ``dt`` [s] with inputs held; return the sensor readings (theta_m, theta_o, x)."""

@@ -60,7 +60,8 @@ def test_generated_substep_equals_a_dense_linear_solve():
     for name, value in (("backlash", 0.02), ("tau_c_link", 0.05), ("F_c_screw", 10.0), ("k3", 1e9)):
         p[names.index(name)] = value
     rng = np.random.default_rng(7)
-    for variant, (rhs, jac, _, substep) in EQUATIONS.items():
+    for variant, eqs in EQUATIONS.items():
+        rhs, jac, substep = eqs.rhs, eqs.jac, eqs.substep
         for _ in range(100):
             X = rng.normal(size=6) * [10, 50, 1, 5, 5e-3, 2e-3]
             u, h = (0.05, 0.1, -0.2), 5e-4
@@ -129,3 +130,21 @@ def test_backlash_equilibrium_is_at_rest_with_the_play_taken_up():
         rates = EQUATIONS["backlash"].rhs(X, (p["beta"] * pl.spring_force(), 0.0, 0.0), pl._p)
         assert np.abs(rates).max() < 1e-6, rates
     assert belt_stretch_at_rest(APVSEAPlant({"backlash": 0.01}).params, 0.0) == 0.0
+
+
+def test_energy_derived_from_the_graph_is_the_textbook_sum():
+    """1/2 J_m w_m^2 + 1/2 I_o w_o^2 + 1/2 k x^2 + 1/4 k3 x^4 + W l_c (1 - cos th_o) (+ the
+    belt-02 contact's 1/2 k_belt stretch^2 outside the play) [J]."""
+    rng = np.random.default_rng(3)
+    pl = APVSEAPlant({"k3": 1e9, "backlash": 0.02})
+    p = pl.params
+    for variant in ("rigid", "backlash"):
+        for _ in range(50):
+            X = rng.normal(size=6) * [10, 50, 1, 5, 5e-3, 2e-3]
+            e = (0.5 * p["J_m"] * X[1] ** 2 + 0.5 * p["I_o"] * X[3] ** 2 + 0.5 * p["k"] * X[4] ** 2
+                 + 0.25 * p["k3"] * X[4] ** 4 + p["W"] * p["l_c"] * (1.0 - math.cos(X[2])))
+            if variant == "backlash":
+                half = p["backlash"] * p["alpha"] / 2
+                e += 0.5 * p["k_belt"] * (max(X[5] - half, 0.0) + min(X[5] + half, 0.0)) ** 2
+            got = EQUATIONS[variant].energy(list(X), (0.0, 0.0, 0.0), pl._p)
+            assert got == pytest.approx(e, rel=1e-12, abs=1e-15)
