@@ -43,6 +43,7 @@ from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, apvsea, derive
 from plant_model.faults import FAULT_INPUTS
 from plant_model.outputs import OUTPUTS
 from plant_model.parameters import PARAMETERS
+from plant_model.plant import NEWTON_ITERATIONS
 
 from .plant import INPUTS, STATES, storage_energy, substep, symbols_of
 from .printer import Printer, ldexp, rint
@@ -286,12 +287,12 @@ def _equilibrium() -> str:
     x0 = sp.solve(sp.Eq(g.subs(s["x"], 0) + dg.subs(s["x"], 0) * s["x"], 0), s["x"])[0]
     kin = sp.sympify(eq.rates["x"]).subs({s["omega_m"]: s["theta_m"], s["omega_o"]: s["theta_o"]})
     (theta_m,) = sp.solve(sp.Eq(kin, s["x"]), s["theta_m"])
-    lines = ["/* Static state at link angle theta_o [rad]: the link's rate vanishes at rest (50 Newton steps",
+    lines = [f"/* Static state at link angle theta_o [rad]: the link's rate vanishes at rest ({NEWTON_ITERATIONS} Newton steps",
              "   in x from its linearisation, as APVSEAPlant.equilibrium); theta_m from x = beta theta_m - alpha theta_o. */",
              "static void equilibrium(double theta_o, const double *p, double *X)", "{"]
     used = _used([g, dg, x0, theta_m]) - {"x", "theta_o"}
     lines += _unpack(used, arrays="p")
-    lines += [f"    double x = {_c(x0)};", "    for (int i = 0; i < 50; i++) {",
+    lines += [f"    double x = {_c(x0)};", f"    for (int i = 0; i < {NEWTON_ITERATIONS}; i++) {{",
               f"        const double g = {_c(g)};", f"        const double dg = {_c(dg)};",
               "        x -= g / dg;", "    }",
               f"    X[0] = {_c(theta_m)};", "    X[1] = 0.0;", "    X[2] = theta_o;", "    X[3] = 0.0;",
