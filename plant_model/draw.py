@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
 from .bondgraph import BondGraph, assign_causality
 
 
@@ -63,14 +66,13 @@ def label(el) -> str:
 
 
 def draw(bg: BondGraph, path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     pos = layout(bg)
     caus = assign_causality(bg)
     xs = [p[0] for p in pos.values()]
     ys = [p[1] for p in pos.values()]
-    fig, ax = plt.subplots(figsize=(1.4 * (max(xs) - min(xs) + 2), 1.4 * (max(ys) - min(ys) + 2)))
+    fig = Figure(figsize=(1.4 * (max(xs) - min(xs) + 2), 1.4 * (max(ys) - min(ys) + 2)))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for b in bg.bonds:
         (x0, y0), (x1, y1) = pos[b.tail], pos[b.head]
         d = math.hypot(x1 - x0, y1 - y0)
@@ -100,7 +102,6 @@ def draw(bg: BondGraph, path: Path) -> Path:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
