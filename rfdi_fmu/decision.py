@@ -42,7 +42,7 @@ class Decision:
         self.cusum_state = [0.0] * n
         self.alarm_state = (False,) * n
         try:
-            self._update = UPDATE[n, self.policy]
+            self.update_fn = UPDATE[n, self.policy]
         except KeyError:
             raise ValueError(f"decision over {n} ARRs: generated for {sorted({k for k, _ in UPDATE})} "
                              "(codegen.unrolled.DECISION_SIZES, then python -m codegen)") from None
@@ -70,5 +70,5 @@ class Decision:
         ``cusum = maximum(0, cusum + minimum(|r| / maximum(a, 1e-300), cap) - nu)`` (NaN
         propagates like ``np.maximum``).  Straight-line code for this ``n`` and policy,
         generated (:mod:`rfdi_fmu._decision`)."""
-        return self._update(self, r, adaptive, constant)
+        return self.update_fn(self, r, adaptive, constant)
 

@@ -107,7 +107,7 @@ class Supervisor:
         self._fdi_load, self._fdi_step, self._fdi_state = _arrs.fused_fdi(
             p, flt.phi, flt.g_prev, flt.g_now, self.thresholds_model.floor)
         self._rates = self.rates.scalar_stepper(1)
-        self._decide = functools.partial(self.decision._update, self.decision)   # Decision.update
+        self._decide = functools.partial(self.decision.update_fn, self.decision)   # Decision.update
         self._ref_internal = bool(p["ref_internal"])
         self._tau_limit = p["tau_limit"]
         self._beta, self._alpha = p["beta"], p["alpha"]

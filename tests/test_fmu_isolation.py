@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fmus.build import SOURCES, is_fresh, stale
 from fmus.isolate import rewrite_imports, source_tag
 from tests.conftest_system import real_supervisor_fmu  # noqa: F401  (fixture)
 
@@ -77,10 +78,24 @@ def test_the_bundled_packages_carry_the_source_tag(plant_fmu):
     with zipfile.ZipFile(plant_fmu) as z:
         names = z.namelist()
         module = z.read("resources/slavemodule.txt").decode().strip()
-    tag = source_tag(ROOT / "plant_model" / "apvsea_plant_slave.py", [ROOT / "plant_model"])
+    script, packages = SOURCES["APVSEA_Plant.fmu"]
+    tag = source_tag(script, packages)
     assert module == f"apvsea_plant_slave_{tag}"
     assert f"resources/plant_model_{tag}/plant.py" in names
-    assert not any(n.startswith("resources/plant_model/") for n in names)
+    assert f"resources/common_{tag}/names.py" in names
+    assert not any(n.startswith(("resources/plant_model/", "resources/common/")) for n in names)
+    assert is_fresh(plant_fmu)                        # how the CLI tells a stale FMU
+
+
+def test_an_fmu_from_other_sources_is_stale(tmp_path, plant_fmu):
+    old = tmp_path / "APVSEA_Plant.fmu"
+    with zipfile.ZipFile(plant_fmu) as src, zipfile.ZipFile(old, "w") as dst:
+        for item in src.infolist():
+            name = item.filename
+            if name.startswith("resources/apvsea_plant_slave_"):
+                name = "resources/apvsea_plant_slave_0000000000.py"
+            dst.writestr(name, src.read(item))
+    assert not is_fresh(old) and stale(tmp_path) == ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"]
 
 
 def test_two_plant_fmus_from_different_sources_run_side_by_side(tmp_path):
