@@ -1,5 +1,10 @@
 """``diagnose DATA.csv [--validation DATA2.csv] [--model apvsea|axis] [--params RIG.json]
-[--map COLUMN=NAME ...] --out DIR``.
+[--map COLUMN=NAME | NAME=EXPR ...] [--fix-conventions] --out DIR``.
+
+Before any fit, the options and the log are checked (:mod:`discrepancy.checks`) and so are
+the channels' signs, units and offsets (:mod:`discrepancy.conventions`): a plain convention
+error ends with one line per channel naming the ``--map`` fix (exit 2), or with
+``--fix-conventions`` the fix is applied and reported.
 
 ``main(["diagnose", ...])`` runs it stand-alone; a host CLI (``apvsea diagnose``) can instead
 call :func:`add_arguments` on its own sub-parser and :func:`run` with the parsed namespace.
@@ -8,11 +13,12 @@ Bad input ends with a one-line message on stderr and exit status 2, never a trac
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from plant_model.axis import Axis, AxisParameterError, load_axis
 from plant_model.parameters import ParameterError
-from discrepancy import DataError
+from discrepancy import DataError, checks, conventions
 from discrepancy.diagnose import diagnose_apvsea, diagnose_axis
 from discrepancy.report import write
 from discrepancy.apvsea import Model, load_rig
@@ -28,8 +34,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", choices=("apvsea", "axis"), default="apvsea",
                    help="apvsea: time,tau_m,theta_m,theta_o,x[,theta_ref]; axis: time,u,y")
     p.add_argument("--params", metavar="RIG.json", help="the rig's nominal parameters (default: defaults)")
-    p.add_argument("--map", metavar="COLUMN=NAME", action="append", default=[],
-                   help="rename a file column to an expected name (repeatable)")
+    p.add_argument("--map", metavar="COL=EXPR", action="append", default=[],
+                   help="rename a file column (pos=y) or compute a channel from a column: "
+                        "x=-x, x=0.001*x, theta_o=theta_o-0.12 (repeatable)")
+    p.add_argument("--fix-conventions", action="store_true",
+                   help="apply the sign, unit and offset fixes the conventions check finds "
+                        "(reported) instead of stopping")
     p.add_argument("--window", type=float, default=WINDOW_S, metavar="SECONDS",
                    help=f"replay window [s] (default {WINDOW_S})")
     p.add_argument("--no-fmu", action="store_true",
@@ -40,20 +50,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Diagnose as ``args`` says; 0 on success, 2 on unusable input (message on stderr)."""
     try:
-        if args.window <= 0:
-            raise DataError(f"--window {args.window:g}: the replay window must be > 0 s")
+        if not math.isfinite(args.window) or args.window <= 0:
+            raise DataError(f"--window {args.window:g}: the replay window must be a finite number of seconds > 0")
         rename = parse_map(args.map)
         log = read_log(args.data, args.model, rename)
         validation = read_log(args.validation, args.model, rename) if args.validation else None
         if args.model == "apvsea":
             nominal, rig = load_rig(args.params) if args.params else (Model.from_dict(), {})
+        else:
+            nominal, rig = (load_axis(args.params) if args.params else Axis.from_dict()), {}
+        log, validation, fixed = prepare(log, validation, args.model, nominal.params, args.window,
+                                         args.fix_conventions)
+        if args.model == "apvsea":
             diag = diagnose_apvsea(log, nominal, validation, args.window, rig=rig, confirm=not args.no_fmu)
         else:
-            nominal = load_axis(args.params) if args.params else Axis.from_dict()
             diag = diagnose_axis(log, nominal, validation, args.window, confirm=not args.no_fmu)
+        diag.report["conventions"] = fixed
         paths = write(diag, args.out)
     except (DataError, AxisParameterError, ParameterError) as exc:
-        print(f"diagnose: error: {exc}", file=sys.stderr)
+        for line in str(exc).splitlines():
+            print(f"diagnose: error: {line}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"diagnose: error: cannot write to {args.out}: {exc.strerror or exc}", file=sys.stderr)
@@ -67,6 +83,34 @@ def run(args: argparse.Namespace) -> int:
         print(f"extended model through {r['fmu']['fmu']}: {'confirmed' if r['fmu']['confirmed'] else 'NOT confirmed'}")
     print(f"report: {paths['report.md']}")
     return 0
+
+
+def prepare(log, validation, model: str, params: dict, window_s: float, fix: bool):
+    """The logs checked (:mod:`discrepancy.checks`) and their conventions checked, fixed if
+    ``fix`` (else refused); returns them and the report's ``conventions`` entry."""
+    logs = {"data": log, "validation": validation}
+    found: dict[str, list] = {}
+    for key, lg in logs.items():        # units first: a log in degrees is refused as such, however short
+        if lg is not None:
+            found[key] = conventions.check_units(lg, model)
+            if found[key] and not fix:
+                conventions.refuse(lg, found[key])
+    length = checks.window_samples(window_s, log.dt)
+    fixed_logs = {k: conventions.fix(lg, found[k]) if lg is not None else None for k, lg in logs.items()}
+    checks.check_length(fixed_logs["data"], fixed_logs["validation"], length, window_s)
+    for key, lg in fixed_logs.items():
+        if lg is None:
+            continue
+        checks.check_usable(lg, model, params)
+        more = conventions.check(lg, model, params)
+        if more and not fix:
+            conventions.refuse(lg, more)
+        found[key] += more
+        fixed_logs[key] = conventions.fix(lg, more)
+    report = {"checked": conventions.CHECKS[model], "fix_conventions": fix,
+              "maps": dict(log.maps),
+              "applied": {logs[k].path: [f.to_json() for f in v] for k, v in found.items() if v}}
+    return fixed_logs["data"], fixed_logs["validation"], report
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -35,6 +35,7 @@ from discrepancy.band import residual_band
 from discrepancy.models import APVSEA
 from discrepancy.confirm import confirm_fmu
 from discrepancy.analysis import axis_masks, noise_floor, summary
+from discrepancy.checks import HELDOUT_FRACTION
 from discrepancy.calibrate import Fit, Free, Problem, effective_samples, fit
 from discrepancy.data import Log
 from discrepancy.effects import RULES, Evidence, select
@@ -43,7 +44,6 @@ from discrepancy.replay import WINDOW_S, Record, window_length
 
 ADEQUATE_RATIO = 1.5
 MIN_EXCESS_EXPLAINED = 0.9
-HELDOUT_FRACTION = 0.3
 
 
 @dataclass

@@ -142,6 +142,7 @@ def markdown(r: dict) -> str:
         f"# Diagnosis ({r['model']} model): verdict **{r['verdict']}**", "",
         f"Training data: {r['data']['train']} ({r['data']['train_samples']} samples, dt = "
         f"{_fmt(r['data']['dt_s'])} s). Gain measured on: {g['on']}.", "",
+        *_conventions(r),
         f"Replay: multiple shooting over windows of {_fmt(r['data']['window_s'])} s, each started from "
         "the measured position with its initial state fitted, so that a free integrator cannot drift.", "",
         "## What the calibrated nominal model gets wrong", "",
@@ -173,6 +174,28 @@ def markdown(r: dict) -> str:
     lines += [f"Extended model parameters: `{e['params_file']}`.", "",
               "Rules: " + ", ".join(f"{k} = {v}" for k, v in r["rules"].items()) + ".", ""]
     return "\n".join(lines)
+
+
+def _conventions(r: dict) -> list[str]:
+    """The conventions check (sign, unit, offset of each channel) and the noise floor's method."""
+    c = r.get("conventions")
+    lines = []
+    if c:
+        lines.append("Conventions checked before the fit: " + "; ".join(c["checked"]) + ".")
+        if c["maps"]:
+            lines.append("Channel expressions given with --map: "
+                         + ", ".join(f"`{k}={v}`" for k, v in c["maps"].items()) + ".")
+        for path, found in c["applied"].items():
+            for f in found:
+                lines.append(f"- **fixed** in {path} (--fix-conventions): `{f['fix']}` ({f['reason']})")
+        if not c["applied"]:
+            lines.append("No sign, unit or offset error found.")
+        lines.append("")
+    nf = r.get("noise_floor")
+    if nf:
+        lines += ["Noise floor: " + "; ".join(f"{ch} {_fmt(v['value'])} ({v['method']})" for ch, v in nf.items())
+                  + " (methods: see discrepancy/analysis.py noise_floor).", ""]
+    return lines
 
 
 def _candidates_and_cause(r: dict, with_location: bool) -> list[str]:
@@ -223,6 +246,7 @@ def markdown_apvsea(r: dict) -> str:
         f"# Diagnosis (apvsea model): verdict **{r['verdict']}**", "",
         f"Training data: {r['data']['train']} ({r['data']['train_samples']} samples, dt = "
         f"{_fmt(r['data']['dt_s'])} s). Gain measured on: {g['on']}.", "",
+        *_conventions(r),
         f"Replay: the measured torque command through the FMI-free APVSEA core, in windows of "
         f"{_fmt(r['data']['window_s'])} s, each started from the measured state with its initial "
         "angles and speeds fitted, so that the motor's free integrator cannot drift.", "",
