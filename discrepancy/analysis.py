@@ -13,13 +13,42 @@ REVERSAL_HALF_WIDTH_S = 0.02
 LARGE_QUANTILE = 0.8
 
 
-def noise_floor(y: np.ndarray) -> float:
-    """Measurement noise std [unit of y]: residual of a cubic Savitzky-Golay fit over 21 samples,
-    corrected for the fit's own share ``h_00`` of white noise (``sqrt(1 - h_00)``)."""
+#: The Savitzky-Golay floor is trusted while it is at most this multiple of the spectral one.
+OVERSAMPLED_RATIO = 2.0
+#: Bands of the spectrum searched for the white floor.
+SPECTRUM_BANDS = 16
+
+
+def noise_estimate(y: np.ndarray) -> tuple[float, str, dict]:
+    """Measurement noise std [unit of y], the method used and both estimates.
+
+    * ``savitzky_golay``: residual of a cubic Savitzky-Golay fit over 21 samples, corrected for
+      the fit's own share ``h_00`` of white noise (``sqrt(1 - h_00)``).  Valid where the signal
+      is oversampled (smooth over 21 samples);
+    * ``spectrum_floor``: the white floor of the Welch spectrum, the lowest mean power spectral
+      density of :data:`SPECTRUM_BANDS` bands between 0 and the Nyquist frequency (a white noise
+      of std ``s`` has the one-sided density ``2 s^2 / fs``).  Broadband excitation (a multisine
+      up to 0.3 fs) passes through a local fit as "noise", but leaves the bands above it, or
+      the quiet ones between its lines, at the floor.
+
+    The local fit is used unless it exceeds :data:`OVERSAMPLED_RATIO` times the spectral
+    floor: then the signal is not oversampled and the spectral floor is used."""
     n = min(21, len(y) - (1 - len(y) % 2))
     h00 = savgol_coeffs(n, 3)[n // 2]
     r = y - savgol_filter(y, n, 3)
-    return float(np.sqrt(np.mean(r * r) / (1.0 - h00)))
+    sg = float(np.sqrt(np.mean(r * r) / (1.0 - h00)))
+    f, p = welch(y, fs=1.0, nperseg=min(256, len(y)), detrend="linear")
+    bands = np.array_split(p[1:], SPECTRUM_BANDS)
+    spec = float(np.sqrt(min(float(np.mean(b)) for b in bands if b.size) / 2.0))
+    detail = {"savitzky_golay": sg, "spectrum_floor": spec}
+    if sg <= OVERSAMPLED_RATIO * spec:
+        return sg, "savitzky_golay", detail
+    return spec, "spectrum_floor", detail
+
+
+def noise_floor(y: np.ndarray) -> float:
+    """Measurement noise std [unit of y] (:func:`noise_estimate`)."""
+    return noise_estimate(y)[0]
 
 
 def reversal_mask(v: np.ndarray, dt: float) -> np.ndarray:

@@ -34,7 +34,7 @@ from discrepancy.analysis import LARGE_QUANTILE, large, reversal_mask
 from discrepancy.band import residual_band
 from discrepancy.models import APVSEA
 from discrepancy.confirm import confirm_fmu
-from discrepancy.analysis import axis_masks, noise_floor, summary
+from discrepancy.analysis import axis_masks, noise_estimate, summary
 from discrepancy.checks import HELDOUT_FRACTION
 from discrepancy.calibrate import Fit, Free, Problem, effective_samples, fit
 from discrepancy.data import Log
@@ -159,13 +159,14 @@ def diagnose_axis(log: Log, nominal: Axis, validation: Log | None = None,
     free = [Free(None, "m", p0["m"]), Free(None, "c", p0["c"] if p0["c"] > 0 else p0["m"] / window_s)]
     if p0["k"] > 0:
         free.append(Free(None, "k", p0["k"]))
-    noise = noise_floor(train.y)
+    noise, method, detail = noise_estimate(train.y)
     s = run_steps(AXIS, nominal, free, train, held, L, noise)
     infl = np.sqrt(s.baseline.n / s.n_eff)
     rep = s.replays
     report = common_report("axis", s, train, held, L, gain_on)
     report.update({
         "noise_rms": noise,
+        "noise_floor": {"y": {"value": noise, "method": method, **detail}},
         "nominal": {"params": dict(nominal.params),
                     "rmse_train": AXIS.replay(nominal, train, L).rmse, "rmse": AXIS.replay(nominal, held, L).rmse},
         "baseline": {"params": dict(s.baseline.model.params),
@@ -244,8 +245,11 @@ def diagnose_apvsea(log: Log, nominal: Any, validation: Log | None = None, windo
                          "rmse_reduction_pct": 100.0 * (1.0 - per["extended_held"][c]["rmse"]
                                                         / max(per["baseline_held"][c]["rmse"], 1e-300))}
                      for c in per["baseline_held"]}})
+    floors = {c: noise_estimate(train.y[c]) for c in train.noise}
     report.update({
         "noise_rms": dict(train.noise),
+        "noise_floor": {c: {"value": train.noise[c], "method": m if train.noise[c] == v else "quantisation (q / sqrt 12)",
+                            **d} for c, (v, m, d) in floors.items()},
         "units": {"theta_m": "rad", "theta_o": "rad", "x": "m"},
         "nominal": {"params": {n: nominal.params[n] for n in APVSEA_CALIBRATED},
                     "rmse": rmse(nom), "rmse_weighted": nominal_held.rmse},

@@ -114,3 +114,26 @@ def apvsea_closed_loop_log(truth: dict, rig: dict, duration: float, dt: float = 
         if i + 1 < n:
             reading = plant.step(dt, tau, th)
     return {"time": np.arange(n) * dt, **cols}
+
+
+def multisine(duration: float, dt: float, seed: int, rms: float, f_max_frac: float = 0.3) -> np.ndarray:
+    """A random-phase multisine [unit of the input]: equal lines at every multiple of
+    ``1 / duration`` up to ``f_max_frac / dt``, scaled to the standard deviation ``rms``."""
+    rng = np.random.default_rng(seed)
+    n = int(round(duration / dt)) + 1
+    t = np.arange(n) * dt
+    lines = np.arange(1, int(f_max_frac * duration / dt) + 1) / duration
+    u = np.zeros(n)
+    for f, ph in zip(lines, rng.uniform(0.0, 2.0 * math.pi, len(lines))):
+        u += np.cos(2.0 * math.pi * f * t + ph)
+    return rms * u / np.std(u)
+
+
+def open_loop_log(axis: Axis, u: np.ndarray, dt: float, seed: int, noise_std: float, quantum: float,
+                  substeps: int = 4) -> dict[str, np.ndarray]:
+    """The axis driven open loop by ``u`` from rest; ``y`` the reading plus white noise
+    ``noise_std`` [m], quantised to ``quantum`` [m].  Returns ``time``, ``u``, ``y``."""
+    rng = np.random.default_rng(seed)
+    y = axis.run(u[None, :], dt, 0.0, 0.0, substeps=substeps)[0]
+    y = np.round((y + rng.normal(0.0, noise_std, len(y))) / quantum) * quantum
+    return {"time": np.arange(len(u)) * dt, "u": u, "y": y}

@@ -18,19 +18,34 @@ class ParameterError(ValueError):
     """A parameter value is outside its physical range, not a number, or unknown."""
 
 
+#: Largest parameter file read [bytes] (a rig file is a few hundred bytes).
+MAX_FILE_BYTES = 16 * 2**20
+
+
 def read_parameter_file(path, what: str = "parameter", error: type[ParameterError] | None = None) -> dict:
     """The JSON object in the file ``path`` (names to values, not yet checked); ``error``
     (default :class:`ParameterError`) names the file when it cannot be read, is not JSON or
     not an object; ``what`` says what the file holds (``"rig parameter"``, ``"axis parameter"``)."""
     error = error or ParameterError
     try:
-        raw = json.loads(Path(path).read_text())
+        if Path(path).stat().st_size > MAX_FILE_BYTES:
+            raise error(f"{path}: larger than {MAX_FILE_BYTES // 2**20} MB, not a {what} file")
+        raw = json.loads(Path(path).read_text(encoding="utf-8-sig"))
     except OSError as exc:
         raise error(f"{path}: cannot read the {what} file: {exc.strerror or exc}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise error(f"{path}: the {what} file is not valid JSON ({exc})") from None
     if not isinstance(raw, dict):
         raise error(f"{path}: expected a JSON object of {what} names to values, got {type(raw).__name__}")
+
+    def no_booleans(entries: dict, where: str) -> None:
+        # JSON true/false would pass float() as 1/0: a boolean is not a number
+        for name, value in entries.items():
+            if isinstance(value, bool):
+                raise error(f"{path}: entry {where}{name!r}: {json.dumps(value)} is a boolean, not a number")
+            if isinstance(value, dict):
+                no_booleans(value, f"{where}{name!r} > ")
+    no_booleans(raw, "")
     return raw
 
 
