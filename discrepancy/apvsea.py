@@ -298,25 +298,46 @@ def replay(models: Sequence[Model], rec: Record, length: int, iterations: int | 
     return out
 
 
+#: Largest batch of one replay [floats per array, ``3 models runs windows samples``]: the
+#: windows are replayed in chunks under it, so that memory does not grow with the log.
+BATCH_FLOATS = 4_000_000
+
+
 def _replay_group(models, rec: Record, L: int, W: int, iterations: int, substeps: int):
     n = W * L
     M = len(models)
     backlash = models[0].variant == "backlash"
     Y = np.stack([rec.y[c][:n].reshape(W, L) for c in CHANNELS])              # (3, W, L)
-    wts = np.array([1.0 / rec.noise[c] for c in CHANNELS])
-    tau = rec.tau[:n].reshape(W, L)
-    # initial unknowns z: (M, W, nz)
-    z0 = [Y[0, :, 0], rec.w_m[:n:L], Y[1, :, 0], rec.w_o[:n:L]]
     steps = [1e-6 * max(float(np.ptp(rec.y["theta_m"])), 1e-9),
              1e-4 * max(float(np.std(rec.w_m)), 1e-9),
              1e-6 * max(float(np.ptp(rec.y["theta_o"])), 1e-9),
              1e-4 * max(float(np.std(rec.w_o)), 1e-9)]
     if backlash:
-        z0.append(Y[2, :, 0])
         steps.append(1e-3 * max(rec.noise["x"], 1e-12))
+    chunk = max(1, BATCH_FLOATS // (3 * M * (len(steps) + 1) * L))
+    pred = np.concatenate([_replay_chunk(models, rec, L, w, min(w + chunk, W), iterations, substeps,
+                                         np.array(steps)) for w in range(0, W, chunk)], axis=2)
+    index = np.arange(n).reshape(W, L)
+    return [MultiReplay({ch: Replay(Y[j], pred[j, i], index) for j, ch in enumerate(CHANNELS)},
+                        dict(rec.noise)) for i in range(M)]
+
+
+def _replay_chunk(models, rec: Record, L: int, w0: int, w1: int, iterations: int, substeps: int,
+                  steps: np.ndarray) -> np.ndarray:
+    """Replayed readings of windows ``w0:w1``, shape ``(3, M, w1 - w0, L)`` (module doc)."""
+    W = w1 - w0
+    M = len(models)
+    a, b_ = w0 * L, w1 * L
+    backlash = models[0].variant == "backlash"
+    Y = np.stack([rec.y[c][a:b_].reshape(W, L) for c in CHANNELS])           # (3, W, L)
+    wts = np.array([1.0 / rec.noise[c] for c in CHANNELS])
+    tau = rec.tau[a:b_].reshape(W, L)
+    # initial unknowns z: (M, W, nz)
+    z0 = [Y[0, :, 0], rec.w_m[a:b_:L], Y[1, :, 0], rec.w_o[a:b_:L]]
+    if backlash:
+        z0.append(Y[2, :, 0])
     nz = len(z0)
     z = np.broadcast_to(np.stack(z0, axis=-1), (M, W, nz)).copy()
-    steps = np.array(steps)
     beta = np.array([m.params["beta"] for m in models])[:, None]
     alpha = np.array([m.params["alpha"] for m in models])[:, None]
     runs = nz + 1
@@ -348,7 +369,4 @@ def _replay_group(models, rec: Record, L: int, W: int, iterations: int, substeps
             better = cost < best_cost
             best = np.where(better[None, :, :, None], pred, best)
             best_cost = np.where(better, cost, best_cost)
-    pred = best
-    index = np.arange(n).reshape(W, L)
-    return [MultiReplay({ch: Replay(Y[j], pred[j, i], index) for j, ch in enumerate(CHANNELS)},
-                        dict(rec.noise)) for i in range(M)]
+    return best

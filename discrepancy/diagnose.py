@@ -21,6 +21,7 @@ sharing :func:`run_steps`); what differs is the model's :class:`~discrepancy.cal
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -95,17 +96,60 @@ def split(log: Log, validation: Log | None, make: Callable[[Log, str], Any], len
     return train, held, gain_on
 
 
+#: Windows of the training record used to calibrate and rank (spread evenly over it); every
+#: window enters only the final fit and the report, so that the cost is linear in the log
+#: with a small slope.  APVSEA: 32 windows (8 s at the default window); axis: 128.
+WINDOW_BUDGET = {"apvsea": 32, "axis": 128}
+#: Evaluations of the final fit on every window (it starts at the budget's optimum).
+FINAL_NFEV = 10
+
+
+def budget_record(rec: Any, length: int, budget: int) -> Any:
+    """``rec`` itself if it has at most ``budget`` windows, else a record of ``budget`` of its
+    windows evenly spread (each window's samples kept whole; derived signals such as the
+    velocity estimates and the noise floors are those of the whole record)."""
+    W = len(rec) // length
+    if W <= budget:
+        return rec
+    pick = np.unique(np.linspace(0, W - 1, budget).round().astype(int))
+    idx = (pick[:, None] * length + np.arange(length)[None, :]).ravel()
+    n = len(rec)
+
+    def take(v):
+        if isinstance(v, np.ndarray) and v.shape == (n,):
+            return v[idx]
+        if isinstance(v, dict) and all(isinstance(a, np.ndarray) and a.shape == (n,) for a in v.values()):
+            return {k: a[idx] for k, a in v.items()}
+        return v
+    return dataclasses.replace(rec, **{f.name: take(getattr(rec, f.name)) for f in dataclasses.fields(rec)})
+
+
 def run_steps(problem: Problem, nominal: Any, free: list[Free], train: Any, held: Any, length: int,
               noise: float) -> Steps:
-    """Steps 1-4 of the module doc; ``noise`` is the noise std in the residual's unit."""
-    baseline = fit(problem, nominal, free, [nominal.params[f.name] for f in free], train, length)
+    """Steps 1-4 of the module doc; ``noise`` is the noise std in the residual's unit.
+    Calibration and ranking use :data:`WINDOW_BUDGET` windows (:func:`budget_record`); with
+    a longer training record the baseline and the extended model are then refitted on every
+    window (:data:`FINAL_NFEV` evaluations from the budget's optimum)."""
+    sub = budget_record(train, length, WINDOW_BUDGET[problem.name])
+    baseline = fit(problem, nominal, free, [nominal.params[f.name] for f in free], sub, length)
+    n_eff = effective_samples(problem.replay(baseline.model, sub, length).residual)
+    extended, ext_free, ranking, chosen = select(problem, baseline, free, sub, length, n_eff, noise, ADEQUATE_RATIO,
+                                                 anchors=(nominal,))
+    if sub is not train:
+        baseline = fit(problem, baseline.model, free, [baseline.values[f.label] for f in free], train, length,
+                       max_nfev=FINAL_NFEV)
+        extended = (fit(problem, extended.model, ext_free, [extended.values[f.label] for f in ext_free], train,
+                        length, max_nfev=FINAL_NFEV) if chosen else baseline)
     base_rep = problem.replay(baseline.model, train, length)
-    n_eff = effective_samples(base_rep.residual)
+    if sub is not train:
+        n_eff = effective_samples(base_rep.residual)
+        for ev in chosen:       # the causes' parameters as the final fit has them
+            for f in ext_free:
+                if f.effect is not None and f.name in ev.params:
+                    ev.params[f.name] = extended.values[f.label]
+                    ev.sigma[f.name] = extended.sigma[f.label] * np.sqrt(extended.n / n_eff)
     ratio = baseline.rmse / max(noise, 1e-300)
     adequate = ratio <= ADEQUATE_RATIO
-
-    extended, _, ranking, chosen = select(problem, baseline, free, train, length, n_eff, noise, ADEQUATE_RATIO,
-                                          anchors=(nominal,))
     if adequate:
         extended, chosen = baseline, []
     noise_rss = baseline.n * noise ** 2
@@ -132,7 +176,8 @@ def common_report(model: str, s: Steps, train: Any, held: Any, length: int, gain
         "model": model,
         "verdict": s.verdict,
         "data": {"train": train.label, "train_samples": len(train), "held_out_samples": len(held),
-                 "dt_s": train.dt, "window_s": length * train.dt, "windows_train": len(train) // length},
+                 "dt_s": train.dt, "window_s": length * train.dt, "windows_train": len(train) // length,
+                 "windows_calibration": min(len(train) // length, WINDOW_BUDGET[model])},
         "n_eff": s.n_eff,
         "candidates": [e.to_json() for e in s.ranking],
         "causes": [e.to_json() for e in s.chosen] if s.verdict == "explained" else [],
