@@ -170,7 +170,9 @@ def _balances(th_m, th_o, x, tau, p, dt) -> float:
 def _offset(log: Log, p: Mapping[str, float]) -> list[Finding]:
     beta, alpha = p["beta"], p["alpha"]
     x, th_m, th_o, tau = log["x"], log["theta_m"], log["theta_o"], log["tau_m"]
-    r = x - beta * th_m + alpha * th_o
+    # encoders floor-quantised: read at mid-count, so that half a count is not taken for an offset
+    q_m, q_o = 2 * math.pi / p["enc_m_cpr"], 2 * math.pi / p["enc_o_cpr"]
+    r = x - beta * (th_m + 0.5 * q_m) + alpha * (th_o + 0.5 * q_o)
     c = float(np.mean(r))
     qx = 2 * p["pot_range"] / (1 << int(p["pot_bits"]))
     if not (abs(c) > PLAIN_FACTOR * _rms_dev(r) and abs(c) > 3.0 * qx):
