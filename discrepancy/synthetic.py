@@ -84,11 +84,13 @@ def closed_loop_log(axis: Axis, duration: float, dt: float, seed: int, amplitude
 def apvsea_closed_loop_log(truth: dict, rig: dict, duration: float, dt: float = 1e-3, seed: int = 0,
                            ref_amplitude: float = 0.5, ref_frequency: float = 0.5,
                            human: Callable[[float, float, float], float] | None = None,
-                           supervisor: dict | None = None) -> dict[str, np.ndarray]:
+                           supervisor: dict | None = None, dither: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Closed-loop APVSEA log of ``duration`` [s]: the plant with the ``truth`` parameters
     (effects included) driven by the supervisor (configured by the ``rig`` parameters, so its
     model is the rig's nominal one) tracking its internal sine reference
-    (``ref_amplitude`` [rad], ``ref_frequency`` [Hz]).  ``human(t, theta_o, omega_o)`` [N m],
+    (``ref_amplitude`` [rad], ``ref_frequency`` [Hz]); ``dither`` [N m], one value per sample,
+    is added to the supervisor's command (broadband excitation, e.g. :func:`multisine`) and
+    logged with it.  ``human(t, theta_o, omega_o)`` [N m],
     evaluated once per sample from the true link state, is the torque of a person guiding the
     link (unmeasured, as on the rig).  Fault decisions are switched off (``cusum_h`` at its
     maximum): the log is of fault-free operation.  The sensor noise is seeded by ``seed``.
@@ -105,7 +107,7 @@ def apvsea_closed_loop_log(truth: dict, rig: dict, duration: float, dt: float = 
     reading = plant.readings
     for i in range(n):
         t = i * dt
-        tau = sup.step(*reading, 0.0)
+        tau = sup.step(*reading, 0.0) + (float(dither[i]) if dither is not None else 0.0)
         cols["theta_m"][i], cols["theta_o"][i], cols["x"][i] = reading
         cols["tau_m"][i] = tau
         cols["theta_ref"][i] = sup.theta_ref

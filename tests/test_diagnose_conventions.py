@@ -234,3 +234,18 @@ def test_broadband_excitation_does_not_fool_the_noise_floor(tmp_path):
     assert report["causes"][0]["params"]["k3"] == pytest.approx(1.2e8, rel=0.1)
     assert report["gain"]["rmse_reduction_pct"] >= 70.0
     assert "spectrum_floor" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_broadband_torque_does_not_fool_the_apvsea_noise_floors():
+    """The supervisor's loop with a multisine torque dither up to 0.3 fs: a local fit of the motor
+    encoder calls the motion noise (10x its quantisation); the spectral floor finds the
+    encoder's q / sqrt(12)."""
+    from discrepancy.analysis import noise_estimate
+    d = defaults()
+    truth = {k: d[k] for k in ("J_m", "b_m", "k", "b", "I_o", "b_o", "W")}
+    log = apvsea_closed_loop_log(truth, truth, 6.0, DT, seed=3, ref_amplitude=0.6, ref_frequency=0.4,
+                                 dither=multisine(6.0, DT, 5, 0.05))
+    value, method, both = noise_estimate(log["theta_m"])
+    q = 2 * math.pi / d["enc_m_cpr"] / math.sqrt(12.0)
+    assert method == "spectrum_floor" and value == pytest.approx(q, rel=0.25)
+    assert both["savitzky_golay"] > 5 * q
