@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import savgol_coeffs, savgol_filter, welch
 
-from discrepancy.replay import Record, Replay
+from discrepancy.replay import AxisRecord, Replay
 
 #: Half-width of the neighbourhood of a velocity reversal [s].
 REVERSAL_HALF_WIDTH_S = 0.02
@@ -74,7 +74,7 @@ def large(signal: np.ndarray) -> np.ndarray:
     return d > np.quantile(d, LARGE_QUANTILE)
 
 
-def axis_masks(rec: Record) -> dict[str, np.ndarray]:
+def axis_masks(rec: AxisRecord) -> dict[str, np.ndarray]:
     """Regions of an axis record: velocity reversals, large |y|, large |v|."""
     return {"velocity_reversals": reversal_mask(rec.v, rec.dt), "large_abs_y": large(rec.y),
             "large_abs_v": np.abs(rec.v) > np.quantile(np.abs(rec.v), LARGE_QUANTILE)}

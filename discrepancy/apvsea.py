@@ -210,7 +210,7 @@ def _delayed(x: np.ndarray, rate0: np.ndarray, lag: float, dt: float) -> np.ndar
 # ----------------------------------------------------------------------------- records
 
 @dataclass(frozen=True)
-class Record:
+class ApvseaRecord:
     """A measured APVSEA log part: torque ``tau`` [N m], readings ``y[c]`` (encoders at
     mid-count), angular velocities ``w_m``, ``w_o`` [rad/s] (Savitzky-Golay), channel noise
     floors ``noise[c]`` (in the channel's unit), ``dt`` [s]."""
@@ -225,7 +225,7 @@ class Record:
 
     @classmethod
     def from_columns(cls, label: str, cols: Mapping[str, np.ndarray], dt: float,
-                     params: Mapping[str, float]) -> "Record":
+                     params: Mapping[str, float]) -> "ApvseaRecord":
         q = quanta(params)
         y = {"theta_m": np.asarray(cols["theta_m"], float) + 0.5 * q["theta_m"],
              "theta_o": np.asarray(cols["theta_o"], float) + 0.5 * q["theta_o"],
@@ -279,7 +279,7 @@ def substeps_of(model: Model, dt: float) -> int:
     return 1
 
 
-def replay(models: Sequence[Model], rec: Record, length: int, iterations: int | None = None) -> list[MultiReplay]:
+def replay_apvsea(models: Sequence[Model], rec: ApvseaRecord, length: int, iterations: int | None = None) -> list[MultiReplay]:
     """Windowed replay of ``rec`` through each of ``models`` (one batch); see the module doc.
     ``iterations`` Gauss-Newton updates of the windows' initial states (default 2, 3 with
     backlash: the play makes the start non-smooth)."""
@@ -303,7 +303,7 @@ def replay(models: Sequence[Model], rec: Record, length: int, iterations: int | 
 BATCH_FLOATS = 4_000_000
 
 
-def _replay_group(models, rec: Record, L: int, W: int, iterations: int, substeps: int):
+def _replay_group(models, rec: ApvseaRecord, L: int, W: int, iterations: int, substeps: int):
     n = W * L
     M = len(models)
     backlash = models[0].variant == "backlash"
@@ -322,7 +322,7 @@ def _replay_group(models, rec: Record, L: int, W: int, iterations: int, substeps
                         dict(rec.noise)) for i in range(M)]
 
 
-def _replay_chunk(models, rec: Record, L: int, w0: int, w1: int, iterations: int, substeps: int,
+def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iterations: int, substeps: int,
                   steps: np.ndarray) -> np.ndarray:
     """Replayed readings of windows ``w0:w1``, shape ``(3, M, w1 - w0, L)`` (module doc)."""
     W = w1 - w0

@@ -30,7 +30,7 @@ import numpy as np
 from plant_model.axis import Axis
 from discrepancy import DataError
 from discrepancy.confirm import confirm_axis_fmu
-from discrepancy.apvsea import Record as ApvseaRecord
+from discrepancy.apvsea import ApvseaRecord
 from discrepancy.analysis import LARGE_QUANTILE, large, reversal_mask
 from discrepancy.band import residual_band
 from discrepancy.models import APVSEA
@@ -41,7 +41,7 @@ from discrepancy.calibrate import Fit, Free, Problem, effective_samples, fit
 from discrepancy.data import Log
 from discrepancy.effects import RULES, Evidence, select
 from discrepancy.models import AXIS
-from discrepancy.replay import WINDOW_S, Record, window_length
+from discrepancy.replay import WINDOW_S, AxisRecord, window_length
 
 ADEQUATE_RATIO = 1.5
 MIN_EXCESS_EXPLAINED = 0.9
@@ -189,8 +189,8 @@ def common_report(model: str, s: Steps, train: Any, held: Any, length: int, gain
     }
 
 
-def _record(log: Log, label: str) -> Record:
-    return Record.from_arrays(label, log["u"], log["y"], log.dt)
+def _record(log: Log, label: str) -> AxisRecord:
+    return AxisRecord.from_arrays(label, log["u"], log["y"], log.dt)
 
 
 def diagnose_axis(log: Log, nominal: Axis, validation: Log | None = None,

@@ -18,7 +18,7 @@ from plant_model.parameters import BY_NAME as PLANT_BY_NAME
 from discrepancy import apvsea
 from discrepancy.calibrate import Free
 from discrepancy.effects import Candidate
-from discrepancy.replay import Record, replay
+from discrepancy.replay import AxisRecord, replay_axis
 
 
 class AxisProblem:
@@ -45,13 +45,13 @@ class AxisProblem:
     def switch_on(self, model: axis_model.Axis, cand: Candidate, values: dict) -> axis_model.Axis:
         return model.with_effects({cand.effect: values})
 
-    def replay(self, model: axis_model.Axis, rec: Record, length: int):
-        return replay(model, rec, length)
+    def replay(self, model: axis_model.Axis, rec: AxisRecord, length: int):
+        return replay_axis(model, rec, length)
 
-    def residuals(self, models, rec: Record, length: int) -> list[np.ndarray]:
-        return [replay(m, rec, length).residual.ravel() for m in models]
+    def residuals(self, models, rec: AxisRecord, length: int) -> list[np.ndarray]:
+        return [replay_axis(m, rec, length).residual.ravel() for m in models]
 
-    def candidates(self, rec: Record, model: axis_model.Axis) -> list[Candidate]:
+    def candidates(self, rec: AxisRecord, model: axis_model.Axis) -> list[Candidate]:
         """The library's candidates, scaled to the record: force scale ``std(gain u)`` [N],
         position scale ``max|y|`` [m], travel ``ptp(y)`` [m], speed ``rms(v)`` [m/s]."""
         fs = max(float(np.std(model.params["gain"] * rec.u)), 1e-12)
@@ -88,7 +88,7 @@ class AxisProblem:
 class ApvseaProblem:
     """The APVSEA plant: every parameter is a plant parameter name; effects are switched on
     by their parameters (``tau_c_link``, ``F_c_screw``, ``k3``, ``backlash``, ``pot_delay``,
-    ``tau_max``); the replay is batched (:func:`discrepancy.apvsea.replay`)."""
+    ``tau_max``); the replay is batched (:func:`discrepancy.apvsea.replay_apvsea`)."""
 
     name = "apvsea"
     batched = True
@@ -113,13 +113,13 @@ class ApvseaProblem:
     def switch_on(self, model: apvsea.Model, cand: Candidate, values: dict) -> apvsea.Model:
         return model.with_values(values)
 
-    def replay(self, model: apvsea.Model, rec: apvsea.Record, length: int) -> apvsea.MultiReplay:
-        return apvsea.replay([model], rec, length)[0]
+    def replay(self, model: apvsea.Model, rec: apvsea.ApvseaRecord, length: int) -> apvsea.MultiReplay:
+        return apvsea.replay_apvsea([model], rec, length)[0]
 
-    def residuals(self, models, rec: apvsea.Record, length: int) -> list[np.ndarray]:
-        return [r.residual.ravel() for r in apvsea.replay(list(models), rec, length)]
+    def residuals(self, models, rec: apvsea.ApvseaRecord, length: int) -> list[np.ndarray]:
+        return [r.residual.ravel() for r in apvsea.replay_apvsea(list(models), rec, length)]
 
-    def candidates(self, rec: apvsea.Record, model: apvsea.Model) -> list[Candidate]:
+    def candidates(self, rec: apvsea.ApvseaRecord, model: apvsea.Model) -> list[Candidate]:
         """One candidate per effect and location of :data:`plant_model.effects.EFFECTS`, scaled to
         the record: motor torque scale ``std(tau_m)`` [N m] (at the nut ``/ beta`` [N]), link
         torque scale ``W l_c`` [N m], compression ``max|x|`` [m].  ``omega_s`` (Coulomb) and

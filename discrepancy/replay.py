@@ -28,7 +28,7 @@ SG_SAMPLES = 11
 
 
 @dataclass(frozen=True)
-class Record:
+class AxisRecord:
     """Measured input ``u``, position ``y`` [m], velocity estimate ``v`` [m/s], step ``dt`` [s]."""
 
     label: str
@@ -38,7 +38,7 @@ class Record:
     dt: float
 
     @classmethod
-    def from_arrays(cls, label: str, u: np.ndarray, y: np.ndarray, dt: float) -> "Record":
+    def from_arrays(cls, label: str, u: np.ndarray, y: np.ndarray, dt: float) -> "AxisRecord":
         u = np.asarray(u, dtype=float)
         y = np.asarray(y, dtype=float)
         v = savgol_filter(y, SG_SAMPLES, 2, deriv=1, delta=dt)
@@ -80,7 +80,7 @@ def window_length(dt: float, window_s: float = WINDOW_S) -> int:
     return max(20, int(round(window_s / dt)))
 
 
-def replay(axis: Axis, rec: Record, length: int, iterations: int = 2) -> Replay:
+def replay_axis(axis: Axis, rec: AxisRecord, length: int, iterations: int = 2) -> Replay:
     """Replay ``rec.u`` through ``axis`` in windows of ``length`` samples (see module doc);
     ``iterations`` Gauss-Newton updates of each window's initial state."""
     W = len(rec) // length

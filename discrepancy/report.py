@@ -4,19 +4,24 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from plant_model.axis import save_axis  # noqa: E402
-from discrepancy.analysis import spectrum  # noqa: E402
+from plant_model.axis import save_axis
+from discrepancy.analysis import spectrum
 from discrepancy.apvsea import UNITS
-from discrepancy.diagnose import Diagnosis  # noqa: E402
+from discrepancy.diagnose import Diagnosis
 
 PARAMS_FILE = "extended_params.json"
 PLOTS = ("replay.png", "residual_vs_state.png", "spectrum.png", "candidates.png")
+
+
+def _subplots(*grid, figsize, **kwargs):
+    """A figure on its own Agg canvas (no pyplot state, no backend switch) and its axes."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(*grid, **kwargs)
 
 
 def write(diag: Diagnosis, out: str | Path) -> dict[str, Path]:
@@ -59,7 +64,7 @@ def _states(diag: Diagnosis) -> list[tuple[np.ndarray, str]]:
 def _plot_replay(diag: Diagnosis, path: Path) -> None:
     dt = diag.held.dt
     base, ext = _channels(diag, "baseline_held"), _channels(diag, "extended_held")
-    fig, ax = plt.subplots(2 * len(base), 1, figsize=(10, 3 + 2.2 * len(base)), sharex=True, squeeze=False)
+    fig, ax = _subplots(2 * len(base), 1, figsize=(10, 3 + 2.2 * len(base)), sharex=True, squeeze=False)
     ax = ax[:, 0]
     for i, (ch, (rb, unit)) in enumerate(base.items()):
         t, y, pb, pe = rb.index.ravel() * dt, rb.y.ravel(), rb.pred.ravel(), ext[ch][0].pred.ravel()
@@ -78,13 +83,12 @@ def _plot_replay(diag: Diagnosis, path: Path) -> None:
     fig.suptitle(f"held-out replay ({diag.report['gain']['on']})", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _plot_state(diag: Diagnosis, path: Path) -> None:
     base, ext = _channels(diag, "baseline_held"), _channels(diag, "extended_held")
     states = _states(diag)
-    fig, ax = plt.subplots(len(base), len(states), figsize=(4.5 * len(states), 3.2 * len(base)),
+    fig, ax = _subplots(len(base), len(states), figsize=(4.5 * len(states), 3.2 * len(base)),
                            sharey="row", squeeze=False)
     for i, ch in enumerate(base):
         for rep, colour, label in ((base[ch][0], "C0", "calibrated nominal"), (ext[ch][0], "C3", "extended")):
@@ -99,12 +103,11 @@ def _plot_state(diag: Diagnosis, path: Path) -> None:
     ax[0, 0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _plot_spectrum(diag: Diagnosis, path: Path) -> None:
     base, ext = _channels(diag, "baseline_held"), _channels(diag, "extended_held")
-    fig, ax = plt.subplots(1, len(base), figsize=(6 * len(base), 4), squeeze=False)
+    fig, ax = _subplots(1, len(base), figsize=(6 * len(base), 4), squeeze=False)
     for i, ch in enumerate(base):
         for rep, colour, label in ((base[ch][0], "C0", "calibrated nominal"), (ext[ch][0], "C3", "extended")):
             f, p = spectrum(rep, diag.held.dt)
@@ -114,13 +117,12 @@ def _plot_spectrum(diag: Diagnosis, path: Path) -> None:
     ax[0, 0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _plot_candidates(diag: Diagnosis, path: Path) -> None:
     cands = diag.report["candidates"]
     r_model = diag.report["model"]
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig, ax = _subplots(figsize=(7, 3.5))
     names = [c["effect"] if r_model == "axis" else f"{c['effect']}\n({c['location']})" for c in cands]
     ve = [100 * max(c["evidence"]["variance_explained"], 0.0) for c in cands]
     colours = ["C2" if c["evidence"]["accepted"] else "0.6" for c in cands]
@@ -128,7 +130,6 @@ def _plot_candidates(diag: Diagnosis, path: Path) -> None:
     ax.set_xlabel("training residual variance explained alone [%] (green: accepted)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _fmt(x: float) -> str:

@@ -60,7 +60,7 @@ BY_NAME: dict[str, Parameter] = {p.name: p for p in PARAMETERS}
 
 
 @dataclass(frozen=True)
-class Effect:
+class AxisEffect:
     """An optional physical effect: where it acts and its declared parameters."""
 
     name: str
@@ -73,25 +73,25 @@ class Effect:
         return {p.name: p for p in self.parameters}
 
 
-EFFECTS: dict[str, Effect] = {e.name: e for e in (
-    Effect("coulomb_friction", "guide/screw friction", (
+EFFECTS: dict[str, AxisEffect] = {e.name: e for e in (
+    AxisEffect("coulomb_friction", "guide/screw friction", (
         Parameter("Fc", "N", 0.0, -1e6, 1e6, "mean Coulomb friction force"),
         Parameter("dFc", "N", 0.0, -1e6, 1e6, "asymmetry: Fc + dFc for v > 0, Fc - dFc for v < 0"),
         Parameter("v_s", "m/s", 1e-3, 1e-9, 1e3, "velocity scale of the smooth sign tanh(v / v_s)"),
     ), "F = Fc_dir tanh(v / v_s) opposing the motion"),
-    Effect("offset", "force measurement/actuator", (
+    AxisEffect("offset", "force measurement/actuator", (
         Parameter("F0", "N", 0.0, -1e6, 1e6, "constant force on the force side (EMPS 'offset')"),
     ), "F = F0"),
-    Effect("cubic_stiffness", "spring/guide", (
+    AxisEffect("cubic_stiffness", "spring/guide", (
         Parameter("k3", "N/m^3", 0.0, -1e15, 1e15, "cubic stiffness, F = k3 y^3"),
     ), "F = k3 y^3"),
-    Effect("backlash", "transmission to the position sensor", (
+    AxisEffect("backlash", "transmission to the position sensor", (
         Parameter("width", "m", 0.0, 0.0, 1.0, "total play between the mass and the sensor"),
     ), "measured position = play operator of the mass position"),
-    Effect("sensor_delay", "position sensor", (
+    AxisEffect("sensor_delay", "position sensor", (
         Parameter("tau", "s", 0.0, 0.0, 1.0, "delay of the measured position"),
     ), "y_meas(t) = y(t - tau)"),
-    Effect("torque_saturation", "actuator input", (
+    AxisEffect("torque_saturation", "actuator input", (
         Parameter("u_max", "unit of u", 1e300, 0.0, 1e300, "input limit |u| <= u_max"),
     ), "force = gain clip(u, -u_max, u_max)"),
 )}
