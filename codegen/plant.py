@@ -16,6 +16,7 @@ import sympy as sp
 
 from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, apvsea, derive
 from plant_model.parameters import PARAMETERS
+from plant_model.plant import NEWTON_ITERATIONS
 
 from .printer import Printer
 
@@ -148,6 +149,38 @@ def antiderivative(law, q, Q):
     return sp.integrate(rest, (q, 0, Q)) + total
 
 
+def static_equations():
+    """The static state at a link angle, symbolically, from the rigid graph: ``(g, dg, x0,
+    theta_m)`` with ``g(x)`` the link's rate at rest (zero at equilibrium), ``dg`` its
+    derivative in x, ``x0`` the root of its linearisation at 0 (Newton's start) and
+    ``theta_m(x, theta_o)`` from the kinematic relation.  Printed as Python here and as C by
+    :mod:`codegen.plant_c`, so both plants start from the same floats."""
+    eq = derive(apvsea("rigid"))
+    s = symbols_of(eq)
+    rest = {s["omega_m"]: 0, s["omega_o"]: 0, s["tau_act"]: 0, s["tau_h"]: 0, s["tau_ext"]: 0}
+    g = sp.sympify(eq.rates["omega_o"]).subs(rest)
+    dg = sp.diff(g, s["x"])
+    x0 = sp.solve(sp.Eq(g.subs(s["x"], 0) + dg.subs(s["x"], 0) * s["x"], 0), s["x"])[0]
+    kin = sp.sympify(eq.rates["x"]).subs({s["omega_m"]: s["theta_m"], s["omega_o"]: s["theta_o"]})
+    (theta_m,) = sp.solve(sp.Eq(kin, s["x"]), s["theta_m"])
+    return g, dg, x0, theta_m
+
+
+def _static(pr: Printer) -> str:
+    g, dg, x0, _ = static_equations()
+    lines = ["def static_compression(theta_o, p):",
+             '    """Spring compression x [m] at rest at link angle theta_o [rad]: Newton on the link\'s',
+             f'    rate at rest (the rigid graph), {NEWTON_ITERATIONS} steps from its linearisation."""',
+             f"    {', '.join(q.name for q in PARAMETERS)} = p",
+             f"    x = {pr.doprint(x0)}",
+             f"    for _ in range({NEWTON_ITERATIONS}):",
+             f"        g = {pr.doprint(g)}",
+             f"        dg = {pr.doprint(dg)}",
+             "        x -= g / dg",
+             "    return x"]
+    return "\n".join(lines) + "\n"
+
+
 def generate(flavour: str = "math") -> str:
     """Source text of the generated module in ``flavour`` (``math`` or ``numpy``)."""
     pr = Printer(flavour)
@@ -173,6 +206,8 @@ def generate(flavour: str = "math") -> str:
                                "derived from the graph's storages and displacement-modulated sources.", flat=False))
         parts.append(_substep(pr, f"substep_{variant}", substep(rates, jac),
                               f"X after one sub-step h [s] of the linearly implicit midpoint rule ({variant} belt)."))
+    if flavour == "math":
+        parts.append(_static(pr))
     return "\n".join(parts[:7]) + "\n\n" + "\n\n".join(parts[7:])
 
 

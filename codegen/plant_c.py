@@ -45,7 +45,7 @@ from plant_model.outputs import OUTPUTS
 from plant_model.parameters import PARAMETERS
 from plant_model.plant import NEWTON_ITERATIONS
 
-from .plant import INPUTS, STATES, storage_energy, substep, symbols_of
+from .plant import INPUTS, STATES, static_equations, storage_energy, substep, symbols_of
 from .printer import Printer, ldexp, rint
 
 TARGET_DIR = Path(__file__).resolve().parent.parent / "fmus" / "me_c"
@@ -279,14 +279,7 @@ def _variant(variant: str, n_z: int) -> str:
 
 def _equilibrium() -> str:
     """Static state at theta_o: Newton on the rigid graph's link rate at rest in x, theta_m from x."""
-    eq = derive(apvsea("rigid"))
-    s = symbols_of(eq)
-    rest = {s["omega_m"]: 0, s["omega_o"]: 0, s["tau_act"]: 0, s["tau_h"]: 0, s["tau_ext"]: 0}
-    g = sp.sympify(eq.rates["omega_o"]).subs(rest)
-    dg = sp.diff(g, s["x"])
-    x0 = sp.solve(sp.Eq(g.subs(s["x"], 0) + dg.subs(s["x"], 0) * s["x"], 0), s["x"])[0]
-    kin = sp.sympify(eq.rates["x"]).subs({s["omega_m"]: s["theta_m"], s["omega_o"]: s["theta_o"]})
-    (theta_m,) = sp.solve(sp.Eq(kin, s["x"]), s["theta_m"])
+    g, dg, x0, theta_m = static_equations()
     lines = [f"/* Static state at link angle theta_o [rad]: the link's rate vanishes at rest ({NEWTON_ITERATIONS} Newton steps",
              "   in x from its linearisation, as APVSEAPlant.equilibrium); theta_m from x = beta theta_m - alpha theta_o. */",
              "static void equilibrium(double theta_o, const double *p, double *X)", "{"]

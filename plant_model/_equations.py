@@ -304,3 +304,15 @@ def substep_backlash(X, u, p, h):
     _s23 = _s10*_s16
     _s24 = _J35*_s18*h/(_J55*h - _s21 - _s22 - 2*_s23 - 2)
     return [theta_m + _b0 + _s12*_s20, omega_m + _s20/((1/2)*_s0 - 1), theta_o + _b2 - _s17*(_s15 + 2*_s24), omega_o + -(_b3 + (1/2)*_s14 + _s24)/((1/2)*_s7 + (1/4)*_s8 - 1), x + (_J45*_s19 - _b4)/((1/2)*_s4 - 1), delta + _s18/((1/2)*_J55*h - 1/2*_s21 - 1/2*_s22 - _s23 - 1)]
+
+
+def static_compression(theta_o, p):
+    """Spring compression x [m] at rest at link angle theta_o [rad]: Newton on the link's
+    rate at rest (the rigid graph), 50 steps from its linearisation."""
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    x = W*l_c*sin(theta_o)/(alpha*k)
+    for _ in range(50):
+        g = (-W*l_c*sin(theta_o) + alpha*(k*x + k3*x**3))/I_o
+        dg = alpha*(k + 3*k3*(x)*(x))/I_o
+        x -= g / dg
+    return x

@@ -127,14 +127,11 @@ class APVSEAPlant:
     # ------------------------------------------------------------------ set-up
     def equilibrium(self, theta_o: float) -> np.ndarray:
         """Static state at link angle ``theta_o`` [rad]: the spring carries the gravity torque,
-        alpha (k x + k3 x^3) = W l_c sin(theta_o); with backlash belt 02 carries the same force
+        alpha (k x + k3 x^3) = W l_c sin(theta_o) (Newton, generated from the bond graph:
+        :func:`plant_model._equations.static_compression`); with backlash belt 02 carries the same force
         (:func:`belt_stretch_at_rest`); the motor angle follows from x and the stretch."""
         p = self.params
-        torque = p["W"] * p["l_c"] * math.sin(theta_o)
-        x = torque / (p["alpha"] * p["k"])
-        for _ in range(NEWTON_ITERATIONS):   # Newton on k x + k3 x^3 = torque / alpha
-            g = p["k"] * x + p["k3"] * x ** 3 - torque / p["alpha"]
-            x -= g / (p["k"] + 3 * p["k3"] * x * x)
+        x = eqs.static_compression(theta_o, self._p)      # generated from the graph, as in C
         delta = belt_stretch_at_rest(p, x)
         theta_m = (x + delta + p["alpha"] * theta_o) / p["beta"]
         return np.array([theta_m, 0.0, theta_o, 0.0, x, delta])
