@@ -115,7 +115,7 @@ def quanta(params: Mapping[str, float]) -> dict[str, float]:
             "x": 2 * params["pot_range"] / (1 << int(params["pot_bits"]))}
 
 
-def _ptuple(models: Sequence[Model], repeat: int) -> tuple:
+def parameter_tuple(models: Sequence[Model], repeat: int) -> tuple:
     """Generated-code parameter tuple for a batch: ``repeat`` columns per model; an entry
     shared by all models stays a float."""
     out = []
@@ -144,7 +144,7 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
     f = SUBSTEP[variant]
     B, L = tau.shape
     rep = B // len(models)
-    p = _ptuple(models, rep)
+    p = parameter_tuple(models, rep)
     tmax = p[INDEX["tau_max"]]
     tmax_arr = np.broadcast_to(np.asarray(tmax, float), (B,))
     if np.any(tmax_arr > 0.0):

@@ -30,7 +30,7 @@ from rfdi_fmu._arrs import UNITS
 from rfdi_fmu.differentiator import Differentiator
 from rfdi_fmu.residuals import ARRS, Residuals
 from rfdi_fmu.settings import resolve as supervisor_params
-from discrepancy.apvsea import RHS, Model, _ptuple
+from discrepancy.apvsea import RHS, Model, parameter_tuple
 
 #: Samples of the held-out record skipped while the residual filters start [s].
 WARMUP_S = 0.25
@@ -64,8 +64,8 @@ def residuals(rec, model: Model, effects: bool = False) -> np.ndarray:
     rigid = model.with_values({"backlash": 0.0, "pot_delay": 0.0})
     X = [th_m, w_m, th_o, w_o, x, np.zeros_like(th_m)]
     tmax = p["tau_max"]
-    f_ext = RHS["rigid"](X, (np.clip(applied, -tmax, tmax) if tmax > 0 else applied, 0.0, 0.0), _ptuple([rigid], 1))
-    f_nom = RHS["rigid"](X, (applied, 0.0, 0.0), _ptuple([nominal], 1))
+    f_ext = RHS["rigid"](X, (np.clip(applied, -tmax, tmax) if tmax > 0 else applied, 0.0, 0.0), parameter_tuple([rigid], 1))
+    f_nom = RHS["rigid"](X, (applied, 0.0, 0.0), parameter_tuple([nominal], 1))
     cutoff = sup["fdi_cutoff"]
     for arr, state, inertia in ((0, 3, p["I_o"]), (3, 1, p["J_m"])):
         delta = inertia * (np.asarray(f_ext[state]) - np.asarray(f_nom[state]))
