@@ -16,14 +16,17 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
+from common.slave_table import FmiGuard
+
 _KINDS = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
 _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 
-class APVSEA_System(Fmi2Slave):
+class APVSEA_System(FmiGuard, Fmi2Slave):
     author = "apvsea-rfdi"
     description = ("APVSEA actuator and RFDI+FTC supervisor co-simulated as one FMU by the project's "
                    "master; fault inputs pass through. SI units.")
+    can_save_state = False      # the inner FMUs' states are not saved: refused (FmiGuard)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
-from .isolate import build_fmu, source_tag
+from .isolate import STATE_OPTIONS, build_fmu, build_lock, source_tag
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = Path("fmus")
@@ -27,7 +27,7 @@ SOURCES = {
 
 def _build(name: str, dest: Path) -> Path:
     script, packages = SOURCES[name]
-    return build_fmu(script, packages, Path(dest))
+    return build_fmu(script, packages, Path(dest), **STATE_OPTIONS)
 
 
 def build_plant(dest: Path = FMU_DIR) -> Path:

@@ -25,6 +25,8 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+from .isolate import atomic_output, build_lock, publish
+
 SRC = Path(__file__).resolve().parent / "me_c"
 MODEL_IDENTIFIER = "APVSEA_Plant_ME"
 FMU_NAME = f"{MODEL_IDENTIFIER}.fmu"
@@ -98,14 +100,13 @@ def build_plant_me(dest: Path = Path("fmus"), co_simulation: bool = True) -> Pat
         if not (SRC / name).exists():
             raise BuildError(f"{SRC / name} is missing: run `python -m codegen`")
     dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
+    with build_lock(dest), atomic_output(dest) as staging, tempfile.TemporaryDirectory() as tmp:
         lib = Path(tmp) / f"{MODEL_IDENTIFIER}{ext}"
         cmd = [cc, *CFLAGS, "-I", str(SRC), "-I", str(headers), "-o", str(lib), str(SRC / "apvsea_fmi2.c"), "-lm"]
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:
             raise BuildError(f"compiling {FMU_NAME} failed ({' '.join(cmd)}):\n{r.stderr}")
-        out = dest / FMU_NAME
+        out = staging / FMU_NAME          # written aside, then renamed into dest (fmus.isolate)
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
             md = (SRC / "modelDescription.xml").read_text()
             if not co_simulation:
@@ -117,7 +118,7 @@ def build_plant_me(dest: Path = Path("fmus"), co_simulation: bool = True) -> Pat
             for name in HEADERS:
                 z.write(headers / name, f"sources/{name}")
             z.writestr("sources/buildDescription.xml", _build_description())
-    return out
+        return publish(out, dest)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@ than ``time``: the timing rule of the master's scenarios (:mod:`cosim.manipulato
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.variables import Integer, Real
 
+from common.slave_table import FmiGuard
+
 C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial
 
 #: (output name, FMI type, unit, component fed): the plant's fault inputs
@@ -29,7 +31,7 @@ NO_STEP_TIME = 1e30
 """Default switching time [s]: the source stays at 0."""
 
 
-class APVSEA_FaultSource(Fmi2Slave):
+class APVSEA_FaultSource(FmiGuard, Fmi2Slave):
     author = "apvsea-rfdi"
     description = "Fault and disturbance steps for the APVSEA plant's inputs (an SSP's scenario)."
 

@@ -14,16 +14,98 @@ statement of a staged package is rewritten (relative imports need nothing).  The
 sources give the same tag, so FMUs built from one checkout share identical modules; other
 sources give other modules.  (The bundled ``pythonfmu`` runtime keeps its name: it is
 pythonfmu's own and the same for all our FMUs.)
+
+An FMU is written to a temporary file in its destination folder and renamed over the old
+one (a reader sees the old FMU or the new one, never half of one), under the folder's build
+lock (:func:`build_lock`, an advisory ``flock`` on ``DEST/.build.lock``) so that concurrent
+commands build one after the other and the later ones find the FMUs fresh.
 """
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
+import io
+import os
 import re
 import shutil
+import sys
+import tempfile
+import zipfile
 from pathlib import Path
 from typing import Sequence
 
+from pythonfmu.builder import FmuBuilder
+
 TAG_LENGTH = 10
+STATE_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
+"""Builder options of a slave whose whole state :class:`common.slave_table.FmiGuard` saves."""
+_held: dict[str, int] = {}
+
+
+class CorruptFMUError(ValueError):
+    """An FMU file that is not a readable zip archive with a modelDescription.xml."""
+
+
+def check_fmu_file(path: Path) -> None:
+    """:class:`CorruptFMUError` (one line, naming the file) unless ``path`` is a complete FMU
+    archive: a zip whose members read back with their checksums, with a modelDescription.xml."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            bad = z.testzip()
+            names = z.namelist()
+    except (zipfile.BadZipFile, EOFError, OSError) as e:
+        if isinstance(e, (FileNotFoundError, IsADirectoryError, PermissionError)):
+            raise
+        raise CorruptFMUError(f"{path}: not a valid FMU (truncated or corrupt zip archive: {e}); "
+                              "rebuild it with `apvsea build`") from None
+    if bad is not None:
+        raise CorruptFMUError(f"{path}: corrupt FMU (member {bad} fails its checksum); rebuild it with `apvsea build`")
+    if "modelDescription.xml" not in names:
+        raise CorruptFMUError(f"{path}: not an FMU (no modelDescription.xml)")
+
+
+@contextlib.contextmanager
+def build_lock(dest: Path):
+    """Hold the build lock of folder ``dest`` (created if missing); reentrant in a process."""
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    key = str(dest.resolve())
+    if _held.get(key):
+        _held[key] += 1
+        try:
+            yield
+        finally:
+            _held[key] -= 1
+        return
+    with open(dest / ".build.lock", "a+") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        _held[key] = 1
+        try:
+            yield
+        finally:
+            _held[key] = 0
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+@contextlib.contextmanager
+def atomic_output(dest: Path):
+    """A temporary folder inside ``dest`` to write into; :func:`publish` moves its files
+    into ``dest`` by rename. Removed on exit whatever happens."""
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".tmp_build_", dir=dest))
+    try:
+        yield tmp
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def publish(built: Path, dest: Path) -> Path:
+    """Rename ``built`` (a file in a temporary folder of ``dest``) to ``dest/<its name>``."""
+    out = Path(dest) / Path(built).name
+    os.replace(built, out)
+    return out
 
 
 def _sources(package: Path):
@@ -78,20 +160,17 @@ def build_fmu(script: Path, packages: Sequence[Path], dest: Path, extra_files: S
     """``FmuBuilder.build_FMU`` of ``script`` with ``packages`` staged under tagged names
     (module doc) and ``extra_files`` (copied into the resources as they are); ``options``
     go to the builder (e.g. ``canHandleVariableCommunicationStepSize``).  pythonfmu's log
-    output is swallowed; returns the FMU's path."""
-    import contextlib
-    import io
-    import sys
-    import tempfile
-    from pythonfmu.builder import FmuBuilder
+    output is swallowed.  Written atomically under the build lock (module doc); returns the
+    FMU's path."""
     dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="apvsea_stage_") as tmp:
+    with build_lock(dest), atomic_output(dest) as out_dir, \
+            tempfile.TemporaryDirectory(prefix="apvsea_stage_") as tmp:
         staged_script, staged = stage(Path(script), packages, Path(tmp))
         try:
             with contextlib.redirect_stdout(io.StringIO()):
-                out = FmuBuilder.build_FMU(staged_script, dest=dest, project_files=[*staged, *extra_files], **options)
+                out = FmuBuilder.build_FMU(staged_script, dest=out_dir, project_files=[*staged, *extra_files],
+                                           **options)
         finally:   # the builder leaves the staging folder on sys.path
             while tmp in sys.path:
                 sys.path.remove(tmp)
-    return Path(out)
+        return publish(Path(out), dest)

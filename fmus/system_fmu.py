@@ -32,7 +32,7 @@ from fmpy import read_model_description
 
 from cosim import System
 from .fault_source_slave import OUTPUTS as FAULT_SOURCE_OUTPUTS
-from .isolate import build_fmu
+from .isolate import STATE_OPTIONS, build_fmu
 
 ROOT = Path(__file__).resolve().parent.parent
 _TYPES = ("Real", "Integer", "Boolean", "String")
@@ -91,7 +91,7 @@ def build_system_fmu(dest, system: System, algorithm: str = "gauss-seidel", orde
                   "parameters": system.parameters,
                   "variables": _interface(files, system.connections, system.parameters)}
         (tmp / "system.json").write_text(json.dumps(config, indent=1), encoding="utf-8")
-        out = build_fmu(ROOT / "fmus" / "apvsea_system_slave.py", [ROOT / "cosim"], dest,
+        out = build_fmu(ROOT / "fmus" / "apvsea_system_slave.py", [ROOT / "cosim", ROOT / "common"], dest,
                         extra_files=[*files.values(), tmp / "system.json"],
                         canHandleVariableCommunicationStepSize=False)
     return Path(out)
@@ -101,7 +101,7 @@ def build_fault_source(dest) -> Path:
     """Write ``dest/APVSEA_FaultSource.fmu`` (the SSP's scenario component)."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    return build_fmu(ROOT / "fmus" / "fault_source_slave.py", [], dest)
+    return build_fmu(ROOT / "fmus" / "fault_source_slave.py", [ROOT / "common"], dest, **STATE_OPTIONS)
 
 
 def scenario_parameters(events) -> dict:

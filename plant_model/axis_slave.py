@@ -12,12 +12,13 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, 
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
 
+from common.slave_table import FmiGuard
 from plant_model.axis import EFFECTS, PARAMETERS, Axis, AxisParameterError
 
 C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial
 
 
-class APVSEA_Axis(Fmi2Slave):
+class APVSEA_Axis(FmiGuard, Fmi2Slave):
     author = "apvsea-rfdi"
     description = "single mechanical axis m y'' + c y' + k y = gain u with optional effects (SI)"
 
