@@ -17,12 +17,22 @@ not depend on how they are split over workers):
   potentiometer spikes, to compare the policies' robustness to outliers).
 
 A faulty run stops 1 s after the onset; a fault-free run lasts 6 s.
+
+Nothing is lost (:class:`Checkpoint`): every completed run is appended to
+``OUT/checkpoint.jsonl`` beside ``OUT/campaign.json`` (what was asked for), so that
+``apvsea campaign ... --resume`` runs only the missing ones (each run depends only on the
+seed and its index: the metrics are those of an uninterrupted campaign).  A new campaign
+first removes an older campaign's files from ``OUT``; the report files are written to a
+temporary file and renamed.
 """
 from __future__ import annotations
 
+import io
 import json
 import math
-from concurrent.futures import ProcessPoolExecutor
+import os
+import signal
+import tempfile
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
@@ -31,6 +41,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from cosim import Interrupted, watching_interrupt
+from cosim.execution import interrupt_requested
 from common.names import COMPONENTS, MODES, NONE, NORMAL, STOP_TIME, STRATEGY, UNMATCHED_LABEL
 from plant_model.faults import BY_COMPONENT
 from plant_model.parameters import defaults, resolve
@@ -114,30 +126,123 @@ def _run_packed(args):
     return run_one(*args)
 
 
+def _worker_init():
+    """Workers leave SIGINT to the parent, which stops them (the terminal sends it to all)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+REPORT_FILES = ("metrics.json", "runs.json", "report.md", "confusion.png", "delays.png")
+"""What :func:`write_report` writes."""
+
+
+def write_atomic(path: Path, data: bytes | str) -> Path:
+    """Write ``path`` through a temporary file in its folder and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode() if isinstance(data, str) else data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+class Checkpoint:
+    """The completed runs of a campaign in ``out``: ``campaign.json`` (the request) and
+    ``checkpoint.jsonl`` (one completed run per line, appended and flushed as it ends)."""
+
+    def __init__(self, out: Path, request: dict, resume: bool = False):
+        self.out = Path(out)
+        self.request = json.loads(json.dumps(request))
+        self.done: dict[int, dict] = {}
+        self.out.mkdir(parents=True, exist_ok=True)
+        journal, header = self.out / "checkpoint.jsonl", self.out / "campaign.json"
+        if resume:
+            if not header.exists():
+                raise ValueError(f"--resume: {self.out} holds no interrupted campaign ({header.name} missing)")
+            old = json.loads(header.read_text())
+            diff = [k for k in sorted(set(old) | set(self.request)) if old.get(k) != self.request.get(k)]
+            if diff:
+                raise ValueError(f"--resume: the campaign in {self.out} was started with other "
+                                 + ", ".join(f"{k} ({old.get(k)!r}, not {self.request.get(k)!r})" for k in diff))
+            if journal.exists():
+                for line in journal.read_text().splitlines():
+                    try:
+                        r = json.loads(line)
+                    except json.JSONDecodeError:     # the last line of a killed process
+                        continue
+                    self.done[r["index"]] = r
+        else:
+            for name in REPORT_FILES + (journal.name,):
+                (self.out / name).unlink(missing_ok=True)
+            write_atomic(header, json.dumps(self.request, indent=1) + "\n")
+        self._journal = open(journal, "a", encoding="utf-8")
+
+    def add(self, result: dict) -> None:
+        self.done[result["index"]] = result
+        self._journal.write(json.dumps(result) + "\n")
+        self._journal.flush()
+        os.fsync(self._journal.fileno())
+
+    def finish(self) -> None:
+        """The report is written: the journal and header are no longer needed."""
+        self._journal.close()
+        for name in ("checkpoint.jsonl", "campaign.json"):
+            (self.out / name).unlink(missing_ok=True)
+
+    def close(self) -> None:
+        self._journal.close()
+
+
 def run_campaign(specs: list[RunSpec], fmu_dir: Path, policies: tuple[str, ...], workers: int = 1,
-                 dask_address: str | None = None, progress=None) -> list[dict]:
-    """Run every spec (local worker processes, or a Dask cluster); results in spec order."""
+                 dask_address: str | None = None, progress=None, checkpoint: Checkpoint | None = None) -> list[dict]:
+    """Run every spec (local worker processes, or a Dask cluster); results in spec order.
+
+    With ``checkpoint``, runs it holds are not run again and each completed run is added to
+    it.  :class:`cosim.Interrupted` after :func:`cosim.request_interrupt` (the runs
+    completed until then are in the checkpoint; local workers are stopped)."""
+    done = dict(checkpoint.done) if checkpoint else {}
     jobs = [(s, str(fmu_dir), tuple(policies)) for s in specs]
-    results: list[dict | None] = [None] * len(jobs)
+    results: list[dict | None] = [done.get(s.index) for s in specs]
+    todo = [k for k, r in enumerate(results) if r is None]
+
+    def finished(k, r):
+        results[k] = r
+        if checkpoint:
+            checkpoint.add(r)
+        if progress:
+            progress(sum(x is not None for x in results), len(jobs))
+
     if dask_address:
         from dask.distributed import Client, as_completed
         with Client(dask_address) as client:
-            futures = {client.submit(_run_packed, j, pure=False): k for k, j in enumerate(jobs)}
+            futures = {client.submit(_run_packed, jobs[k], pure=False): k for k in todo}
             for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
-                if progress:
-                    progress(sum(r is not None for r in results), len(jobs))
+                finished(futures[fut], fut.result())
+                if interrupt_requested():
+                    raise Interrupted(math.nan)
     elif workers <= 1:
-        for k, j in enumerate(jobs):
-            results[k] = _run_packed(j)
-            if progress:
-                progress(k + 1, len(jobs))
+        for k in todo:
+            finished(k, _run_packed(jobs[k]))
     else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            for k, r in enumerate(pool.map(_run_packed, jobs, chunksize=1)):
-                results[k] = r
-                if progress:
-                    progress(k + 1, len(jobs))
+        pool = get_context("spawn").Pool(workers, initializer=_worker_init)
+        try:
+            with watching_interrupt():
+                pending = {k: pool.apply_async(_run_packed, (jobs[k],)) for k in todo}
+                while pending:
+                    for k, a in list(pending.items()):
+                        if a.ready():
+                            finished(k, a.get())
+                            del pending[k]
+                    if interrupt_requested():
+                        raise Interrupted(math.nan)
+                    if pending:
+                        next(iter(pending.values())).wait(0.05)
+        finally:
+            pool.terminate()
+            pool.join()
     return results
 
 
@@ -199,11 +304,12 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
 
 
 def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Path]:
-    """``metrics.json``, ``runs.json``, ``report.md`` and the plots; return the paths."""
+    """``metrics.json``, ``runs.json``, ``report.md`` and the plots, each written to a
+    temporary file and renamed; return the paths."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "metrics.json", out / "runs.json", out / "report.md"]
-    paths[0].write_text(json.dumps(m, indent=2) + "\n")
-    paths[1].write_text(json.dumps({"meta": meta, "runs": results}, indent=1) + "\n")
+    write_atomic(paths[0], json.dumps(m, indent=2) + "\n")
+    write_atomic(paths[1], json.dumps({"meta": meta, "runs": results}, indent=1) + "\n")
     policies = list(m)
     labels = list(CHOICES) + [UNMATCHED_LABEL]
     fig = Figure(figsize=(4.2 * len(policies), 4.2))
@@ -223,7 +329,7 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
     axes[0][0].set_ylabel("true fault")
     fig.tight_layout()
     paths.append(out / "confusion.png")
-    fig.savefig(paths[-1], dpi=100)
+    _save_figure(fig, paths[-1])
     fig = Figure(figsize=(7, 4))
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -237,7 +343,7 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
     ax.legend()
     fig.tight_layout()
     paths.append(out / "delays.png")
-    fig.savefig(paths[-1], dpi=100)
+    _save_figure(fig, paths[-1])
     lines = [f"# Fault campaign: {meta['runs']} runs, seed {meta['seed']}", "",
              f"Parameter mismatch +-{100 * meta['mismatch']:.0f} % on {', '.join(MISMATCHED)}; "
              + (f"in every run {', '.join(f'{k} = {v:g}' for k, v in meta['plant'].items())}; " if meta.get("plant") else "")
@@ -249,8 +355,14 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
         lines.append(f"| {c} | {v['runs']} | {v['detected']} | {v['isolated']} | {1e3 * v['delay_median_s']:.0f} | "
                      f"{1e3 * v['delay_p95_s']:.0f} | {1e3 * v['delay_max_s']:.0f} |")
     lines += ["", "![confusion](confusion.png)", "", "![delays](delays.png)", ""]
-    paths[2].write_text("\n".join(lines))
+    write_atomic(paths[2], "\n".join(lines))
     return paths
+
+
+def _save_figure(fig, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=100, format="png")
+    write_atomic(path, buf.getvalue())
 
 
 def table(m: dict) -> str:

@@ -9,19 +9,29 @@
                                              Monte Carlo fault campaign, metrics per policy
     apvsea diagnose DATA.csv ... --out DIR   measured data: what the simulation gets wrong
 
-Every failure the user can cause (bad parameter, bad file, FMU error: the project's own
-error types, :data:`USER_ERRORS`) ends with a one-line message on stderr and exit status 2;
-anything else is a bug and shows its traceback.  Subcommands import what they need when they
-run (lazy dispatch).
+Every failure the user can cause (bad option, bad parameter, bad file, FMU error: the
+project's own error types, :data:`USER_ERRORS`) ends with a one-line message on stderr and
+exit status 2; anything else is a bug and shows its traceback.  Numeric options are checked
+(finite, in range) when parsed.  A run that would record more than the observer's memory
+bound is refused before it starts, with the memory it would need (results are kept in
+memory, not streamed).  SIGINT stops any command within a second and keeps what was
+computed: ``simulate`` writes the rows until then, ``campaign`` keeps its completed runs for
+``--resume``; exit status 130.  Subcommands import what they need when they run (lazy
+dispatch).
 """
 from __future__ import annotations
 
 import argparse
+import math
+import signal
 import sys
+import threading
 from pathlib import Path
 
 
-from cosim import SimulationError
+from cosim import (Interrupted, RecordLimitError, SimulationError, clear_interrupt, interrupt_watched,
+                   request_interrupt)
+from fmus.isolate import CorruptFMUError
 from discrepancy import DataError
 from fmus.build_me import BuildError
 from plant_model.parameters import ParameterError
@@ -33,8 +43,46 @@ class UserError(Exception):
 
 
 USER_ERRORS = (UserError, ParameterError, InputError, DataError, SimulationError, BuildError,
-               FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
+               RecordLimitError, CorruptFMUError, FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
 """What a user can cause: reported in one line with exit status 2."""
+
+
+MAX_RUNS = 10**7
+MAX_WORKERS = 1024
+INTERRUPTED = 130
+"""Exit status after SIGINT (128 + 2, as shells report it)."""
+
+
+def _number(low: float, high: float = math.inf, low_open: bool = False, integer: bool = False, unit: str = ""):
+    """argparse type: a finite number (an integer if ``integer``) in ``[low, high]``
+    (``(low, high]`` if ``low_open``)."""
+    def parse(text: str):
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if integer else 'a number'}") from None
+        if not math.isfinite(value) or value < low or (low_open and value == low) or value > high:
+            lo = "(" if low_open else "["
+            u = f" {unit}" if unit else ""
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number in {lo}{low:g}, {high:g}]{u}")
+        return value
+    return parse
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors in one line (``apvsea: error: argument --x: ...``), exit status 2."""
+
+    def error(self, message):
+        self.exit(2, f"apvsea: error: {message} (see `{self.prog} --help`)\n")
+
+
+def _check_fmus(folder: Path, names) -> None:
+    """:class:`CorruptFMUError` naming the first FMU of ``names`` in ``folder`` that is not a
+    complete archive (a truncated or foreign file)."""
+    from fmus.isolate import check_fmu_file
+    for n in names:
+        if (Path(folder) / n).exists():
+            check_fmu_file(Path(folder) / n)
 
 
 def _cmd_build(args) -> int:
@@ -47,6 +95,14 @@ def _cmd_build(args) -> int:
 def _cmd_plant(args) -> int:
     from apvsea import plant_run
     out = Path(args.out)
+    if Path(args.fmu).exists():
+        from fmus.isolate import check_fmu_file
+        check_fmu_file(Path(args.fmu))
+    from cosim.observer import MAX_RECORD_BYTES
+    need = (args.stop_time / 1e-3 + 1) * 8 * 32        # input and result rows of fmpy's run
+    if need > MAX_RECORD_BYTES:
+        raise RecordLimitError(f"--stop-time {args.stop_time:g} s needs about {need / 2**30:.3g} GiB of "
+                               f"results, more than the bound of {MAX_RECORD_BYTES / 2**30:.3g} GiB")
     params = _read_params(args.params)
     result = plant_run.run_plant_fmu(Path(args.fmu), stop_time=args.stop_time, params=params,
                                      fault=args.fault, fault_time=args.fault_time)
@@ -61,11 +117,15 @@ def _fmu_dir(path: str) -> Path:
     tagged names, :mod:`fmus.isolate`, and the tag is read back from the FMU)."""
     from apvsea.build import build_all
     from fmus.build import stale
+    from fmus.isolate import build_lock
     d = Path(path)
-    old = stale(d)
-    if old:
-        print(f"building the FMUs into {d} ({', '.join(old)} missing or built from other sources)", file=sys.stderr)
-        build_all(d)
+    with build_lock(d):                  # concurrent commands: one builds, the others wait
+        old = stale(d)
+        if old:
+            print(f"building the FMUs into {d} ({', '.join(old)} missing or built from other sources)",
+                  file=sys.stderr)
+            build_all(d)
+    _check_fmus(d, ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"))
     return d
 
 
@@ -89,8 +149,18 @@ def _cmd_simulate(args) -> int:
     out = Path(args.out)
     rows = []
     for n in names:
-        result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, rig=params)
-        summary, paths = run_scenario.write(result, catalog[n], out / n if len(names) > 1 else out)
+        where = out / n if len(names) > 1 else out
+        try:
+            result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, rig=params)
+        except Interrupted as e:
+            if e.result is not None and len(e.result):
+                _, paths = run_scenario.write(e.result, catalog[n], where)
+                print(f"apvsea: interrupted at t = {e.time:.3f} s; the rows until then: "
+                      + ", ".join(map(str, paths)), file=sys.stderr)
+            else:
+                print("apvsea: interrupted before the first step", file=sys.stderr)
+            return INTERRUPTED
+        summary, paths = run_scenario.write(result, catalog[n], where)
         rows.append(summary)
         if len(names) == 1:
             for p in paths:
@@ -110,8 +180,6 @@ def _cmd_campaign(args) -> int:
     import time
     from apvsea import campaign
     from rfdi_fmu.settings import POLICIES
-    if args.runs < 1:
-        raise UserError("--runs must be at least 1")
     policies = tuple(args.policies.split(",")) if args.policies else POLICIES
     for p in policies:
         if p not in POLICIES:
@@ -122,6 +190,14 @@ def _cmd_campaign(args) -> int:
         rate, amp = args.pot_spikes
         plant = {"pot_spike_rate": rate, "pot_spike_amp": amp}
     specs = campaign.sample_runs(args.runs, args.seed, args.mismatch, plant)
+    request = {"runs": args.runs, "seed": args.seed, "mismatch": args.mismatch, "plant": plant,
+               "policies": list(policies), "fmus": str(fmu_dir)}
+    try:
+        checkpoint = campaign.Checkpoint(Path(args.out), request, resume=args.resume)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if checkpoint.done:
+        print(f"resuming: {len(checkpoint.done)} of {args.runs} runs done", file=sys.stderr)
     t0 = time.monotonic()
 
     def progress(done, total):
@@ -130,12 +206,19 @@ def _cmd_campaign(args) -> int:
             rate = done / max(time.monotonic() - t0, 1e-9)
             print(f"\r[{'#' * (30 * done // total):30s}] {done}/{total} runs, {rate:.2f} runs/s",
                   end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
-    results = campaign.run_campaign(specs, fmu_dir, policies, args.workers, args.dask, progress)
+    try:
+        results = campaign.run_campaign(specs, fmu_dir, policies, args.workers, args.dask, progress, checkpoint)
+    except Interrupted:
+        checkpoint.close()
+        print(f"\napvsea: interrupted; {len(checkpoint.done)} of {args.runs} runs completed and kept in "
+              f"{args.out}/checkpoint.jsonl: the same command with --resume continues", file=sys.stderr)
+        return INTERRUPTED
     m = campaign.metrics(results, policies)
     meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch, "plant": plant,
             "policies": list(policies), "default_policy": POLICIES[3] if POLICIES[3] in policies else policies[0],
             "wall_s": time.monotonic() - t0}
     paths = campaign.write_report(results, m, Path(args.out), meta)
+    checkpoint.finish()
     print(campaign.table(m))
     for p in paths:
         print(f"wrote {p}")
@@ -155,39 +238,42 @@ def _read_params(path: str | None) -> dict:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="apvsea", description=__doc__.split("\n")[0])
+    ap = _Parser(prog="apvsea", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="build the FMUs")
     b.add_argument("--out", default="fmus", help="destination folder (default: fmus/)")
     b.set_defaults(func=_cmd_build)
     p = sub.add_parser("plant", help="simulate the plant FMU alone on an open-loop test input")
     p.add_argument("--fmu", default="fmus/APVSEA_Plant.fmu", help="the plant FMU (apvsea build)")
-    p.add_argument("--stop-time", type=float, default=4.0, help="[s]")
+    p.add_argument("--stop-time", type=_number(0.0, low_open=True, unit="s"), default=4.0, help="[s]")
     p.add_argument("--params", help="JSON file of plant parameters (rig file)")
     p.add_argument("--fault", default="timing_belt", help="component to fail, or none")
-    p.add_argument("--fault-time", type=float, default=2.5, help="[s]")
+    p.add_argument("--fault-time", type=_number(0.0, unit="s"), default=2.5, help="[s]")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_plant)
     sc = sub.add_parser("scenarios", help="list the paper's fault scenarios")
     sc.set_defaults(func=_cmd_scenarios)
     si = sub.add_parser("simulate", help="co-simulate plant + supervisor on a scenario")
     si.add_argument("--scenario", required=True, help="scenario name, or all")
-    si.add_argument("--stop-time", type=float, default=None, help="[s] (default: the scenario's)")
+    si.add_argument("--stop-time", type=_number(0.0, low_open=True, unit="s"), default=None, help="[s] (default: the scenario's)")
     si.add_argument("--out", default="out", help="output folder (default: out/)")
     si.add_argument("--params", help="JSON rig file of plant parameters (plant and supervisor model)")
     si.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
     si.set_defaults(func=_cmd_simulate)
     ca = sub.add_parser("campaign", help="Monte Carlo fault campaign")
-    ca.add_argument("--runs", type=int, required=True)
-    ca.add_argument("--workers", type=int, default=1, help="local worker processes")
-    ca.add_argument("--seed", type=int, default=0)
+    ca.add_argument("--runs", type=_number(1, MAX_RUNS, integer=True), required=True)
+    ca.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), default=1, help="local worker processes")
+    ca.add_argument("--seed", type=_number(0, 2**63 - 1, integer=True), default=0)
     ca.add_argument("--dask", default=None, metavar="ADDRESS", help="run on a Dask distributed scheduler")
-    ca.add_argument("--mismatch", type=float, default=0.10, help="relative plant/model mismatch bound")
+    ca.add_argument("--mismatch", type=_number(0.0, 0.5), default=0.10,
+                    help="relative plant/model mismatch bound, 0 to 0.5")
     ca.add_argument("--policies", default=None, help="comma-separated subset of the decision policies")
-    ca.add_argument("--pot-spikes", type=float, nargs=2, metavar=("RATE", "AMP"), default=None,
+    ca.add_argument("--pot-spikes", type=_number(0.0), nargs=2, metavar=("RATE", "AMP"), default=None,
                     help="potentiometer spikes in every run: rate [1/s] and size [m] (pot_spike_rate, pot_spike_amp)")
     ca.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
     ca.add_argument("--out", required=True)
+    ca.add_argument("--resume", action="store_true",
+                    help="continue the interrupted campaign in --out (same options): only the missing runs")
     ca.set_defaults(func=_cmd_campaign)
     from discrepancy import cli as dcli
     d = sub.add_parser("diagnose", help="measured data: what the simulation gets wrong, why, and the gain")
@@ -198,15 +284,31 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    previous = signal.signal(signal.SIGINT, _on_sigint) if threading.current_thread() is threading.main_thread() else None
     try:
         args = _parser().parse_args(argv)
         return args.func(args)
+    except KeyboardInterrupt:
+        print("apvsea: interrupted", file=sys.stderr)
+        return INTERRUPTED
     except UserError as e:
         print(f"apvsea: error: {e}", file=sys.stderr)
         return 2
     except USER_ERRORS as e:
         print(f"apvsea: error: {type(e).__name__}: {e}", file=sys.stderr)
         return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+        clear_interrupt()
+
+
+def _on_sigint(signum, frame):
+    """SIGINT: a step loop or a campaign that watches the flag stops at its next check and
+    keeps what it computed; anything else stops at once (KeyboardInterrupt)."""
+    request_interrupt()
+    if not interrupt_watched():
+        raise KeyboardInterrupt
 
 
 if __name__ == "__main__":

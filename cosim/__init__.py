@@ -11,13 +11,14 @@
 description; :class:`Execution` is the lower-level, libcosim-like interface.
 """
 from .algorithm import GaussSeidel, Jacobi, gauss_seidel_order
-from .execution import Execution, SimulationError
-from .observer import TimeSeriesObserver
+from .execution import (Execution, Interrupted, SimulationError, clear_interrupt, interrupt_watched,
+                        request_interrupt, watching_interrupt)
+from .observer import RecordLimitError, TimeSeriesObserver
 from .progress import ProgressBar
 from .manipulator import Event, Scenario
 from .simulation import simulate_system
 from .system import System, load_system
 
-__all__ = ["Event", "Execution", "GaussSeidel", "Jacobi", "ProgressBar", "Scenario",
-           "SimulationError", "System", "TimeSeriesObserver", "gauss_seidel_order",
+__all__ = ["Event", "Execution", "GaussSeidel", "Interrupted", "Jacobi", "ProgressBar", "RecordLimitError",
+           "Scenario", "SimulationError", "clear_interrupt", "interrupt_watched", "request_interrupt", "watching_interrupt", "System", "TimeSeriesObserver", "gauss_seidel_order",
            "load_system", "simulate_system"]

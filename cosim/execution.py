@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import shutil
 import sys
+import threading
 import warnings
 from typing import Any, Protocol
 
@@ -31,6 +32,60 @@ from .system import System, Value, load_system, split_name
 NEVER = sys.maxsize
 #: Rounding tolerance of the grid rule, in steps.
 GRID_TOLERANCE = 1e-9
+#: The step loop looks at the interrupt flag every this many steps (a power of two).
+INTERRUPT_EVERY = 64
+_interrupt = threading.Event()
+
+
+class Interrupted(Exception):
+    """The run was stopped by :func:`request_interrupt` (e.g. from a SIGINT handler).
+
+    Attributes:
+        time: the communication point reached [s] (every step before it is complete).
+        result: results recorded until then, set by :func:`cosim.simulate_system`.
+    """
+
+    def __init__(self, time: float):
+        super().__init__(f"interrupted at t = {time:.9g} s")
+        self.time = time
+        self.result = None
+
+
+def request_interrupt() -> None:
+    """Ask every running step loop to stop at its next check (safe from a signal handler);
+    :class:`Interrupted` is raised from :meth:`Execution.simulate_until`."""
+    _interrupt.set()
+
+
+def clear_interrupt() -> None:
+    """Forget an earlier :func:`request_interrupt`."""
+    _interrupt.clear()
+
+
+def interrupt_requested() -> bool:
+    """Whether :func:`request_interrupt` was called (and not cleared since)."""
+    return _interrupt.is_set()
+
+
+_watching = [0]
+
+
+class watching_interrupt:
+    """Context manager: code that checks :func:`interrupt_requested` often runs inside it
+    (the step loop, a campaign's wait for its workers); see :func:`interrupt_watched`."""
+
+    def __enter__(self):
+        _watching[0] += 1
+        return self
+
+    def __exit__(self, *exc):
+        _watching[0] -= 1
+
+
+def interrupt_watched() -> bool:
+    """Whether some running code checks the interrupt flag (so a SIGINT handler may just set
+    it; otherwise it should raise KeyboardInterrupt)."""
+    return _watching[0] > 0
 
 
 def grid_index(time: float, start: float, step: float) -> int:
@@ -225,12 +280,16 @@ class Execution:
         it are called; after it the observers record ``t_{k+1}``; at the end
         ``progress.finish(k, t)``, if it has one. Raises
         :class:`SimulationError` if a slave fails (``time`` = start of the failing step);
-        returns early (``terminated_by`` set, a warning issued) if a slave asks to terminate.
+        returns early (``terminated_by`` set, a warning issued) if a slave asks to terminate;
+        raises :class:`Interrupted` within :data:`INTERRUPT_EVERY` steps of
+        :func:`request_interrupt`.
         """
         if not self._initialized:
             self.initialize()
         if self.terminated_by is not None:
             raise RuntimeError(f"execution was terminated by {self.terminated_by}")
+        if not math.isfinite(stop_time):
+            raise ValueError(f"stop time {stop_time} s is not a finite number")
         k, k_end = self.step_count, self.grid_index(stop_time)
         if k_end < k:
             raise ValueError(f"stop time {stop_time} s is before the current time {self.time} s")
@@ -243,8 +302,12 @@ class Execution:
         step = self.algorithm.step
         observe = [o.observe for o in self.observers]
         t = t0 + k * h
+        interrupted = _interrupt.is_set
+        _watching[0] += 1
         try:
             while k < k_end:
+                if not k % INTERRUPT_EVERY and interrupted():
+                    raise Interrupted(t)
                 if k >= wake:
                     for i, hook in enumerate(hooks):
                         if wakes[i] <= k:
@@ -263,6 +326,7 @@ class Execution:
             e.time = t
             raise
         finally:
+            _watching[0] -= 1
             self.step_count = k
             if progress is not None and hasattr(progress, "finish"):
                 progress.finish(k, t)

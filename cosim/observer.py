@@ -14,6 +14,12 @@ import numpy as np
 from .execution import DTYPES, TYPES
 
 _RESULT_DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_}
+MAX_RECORD_BYTES = 2 * 2**30
+"""Default bound of the memory a :class:`TimeSeriesObserver` may hold [bytes]."""
+
+
+class RecordLimitError(ValueError):
+    """A run would record more than the observer's memory bound: refused before it starts."""
 
 
 class TimeSeriesObserver:
@@ -27,10 +33,15 @@ class TimeSeriesObserver:
     Args:
         variables: ``"component.variable"`` names to record, or None for all outputs.
         capacity: rows preallocated before the first ``reserve``.
+        max_bytes: bound of the recorded data [bytes]; a ``reserve`` beyond it raises
+            :class:`RecordLimitError` with the memory the run would need (the run is refused,
+            not started: results are kept in memory, not streamed).
     """
 
-    def __init__(self, variables: Sequence[str] | None = None, capacity: int = 1024):
+    def __init__(self, variables: Sequence[str] | None = None, capacity: int = 1024,
+                 max_bytes: int = MAX_RECORD_BYTES):
         self.variables = list(variables) if variables is not None else None
+        self.max_bytes = max_bytes
         self._capacity = max(1, int(capacity))
         self._n = 0
 
@@ -79,6 +90,12 @@ class TimeSeriesObserver:
     def reserve(self, rows: int):
         """Make room for ``rows`` more communication points."""
         need = self._n + rows
+        row_bytes = 8 + sum(a.shape[1] * a.itemsize for a in self._data.values())
+        if need * row_bytes > self.max_bytes:
+            raise RecordLimitError(
+                f"recording {need} communication points x {len(self.names)} variables needs "
+                f"{need * row_bytes / 2**30:.3g} GiB, more than the bound of {self.max_bytes / 2**30:.3g} GiB: "
+                "shorten the run (stop time) or record fewer variables")
         if need > self._capacity:
             self._capacity = max(need, 2 * self._capacity)
             self._time = np.resize(self._time, self._capacity)

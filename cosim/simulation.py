@@ -6,7 +6,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from .execution import Execution, SimulationError
+from .execution import Execution, Interrupted, SimulationError
 from .observer import TimeSeriesObserver
 from .progress import ProgressBar
 from .manipulator import Event, Scenario, as_scenario
@@ -41,6 +41,8 @@ def simulate_system(system: System | Any, stop_time: float | None = None, step: 
 
     Raises:
         SimulationError: an FMU call failed; ``.result`` holds the rows recorded until then.
+        Interrupted: :func:`cosim.request_interrupt` was called; ``.result`` as above.
+        RecordLimitError: the run would record more than the observer's memory bound.
     """
     system = load_system(system)
     changes = {k: v for k, v in (("step", step), ("start_time", start_time)) if v is not None}
@@ -63,7 +65,7 @@ def simulate_system(system: System | Any, stop_time: float | None = None, step: 
             execution.add_manipulator(hook)
         try:
             execution.simulate_until(stop_time, progress=progress)
-        except SimulationError as e:
+        except (SimulationError, Interrupted) as e:
             e.result = observer.result()
             raise
         return observer.result()
