@@ -79,6 +79,7 @@ static fmi2Status fail(Model *m, const char *fmt, ...)
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
     logf_(m, fmi2Error, "logStatusError", "%s", buf);
+    m->phase = PH_ERROR;          /* FMI 2.0: after fmi2Error only gets, fmi2Reset and fmi2FreeInstance */
     return fmi2Error;
 }
 
@@ -363,6 +364,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real
 {
     (void)tolDefined; (void)tol; (void)stopDefined; (void)stopTime;
     Model *m = c;
+    if (m->phase != PH_INSTANTIATED) return fail(m, "fmi2SetupExperiment is only allowed once, before initialization");
     m->start_time = m->time = startTime;
     m->ready = 0;
     return fmi2OK;
@@ -370,13 +372,16 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    ((Model *)c)->phase = PH_INIT;
+    Model *m = c;
+    if (m->phase != PH_INSTANTIATED) return fail(m, "fmi2EnterInitializationMode is only allowed once, after instantiation");
+    m->phase = PH_INIT;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     Model *m = c;
+    if (m->phase != PH_INIT) return fail(m, "fmi2ExitInitializationMode is only allowed in initialization mode");
     if (check_params(m) != fmi2OK) {
         m->phase = PH_ERROR;
         return fmi2Error;
@@ -388,7 +393,10 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    ((Model *)c)->phase = PH_TERMINATED;
+    Model *m = c;
+    if (m->phase == PH_TERMINATED || m->phase == PH_ERROR || m->phase == PH_INSTANTIATED)
+        return fail(m, "fmi2Terminate is only allowed after fmi2EnterInitializationMode, once, and after no error");
+    m->phase = PH_TERMINATED;
     return fmi2OK;
 }
 
@@ -461,6 +469,8 @@ static fmi2Status set_value(Model *m, fmi2ValueReference r, double v)
 {
     const VarInfo *var = &VARS[r];
     const int before_start = m->phase == PH_INSTANTIATED || m->phase == PH_INIT;
+    if (m->phase == PH_ERROR || m->phase == PH_TERMINATED)
+        return fail(m, "%s cannot be set after fmi2Terminate or an error (only fmi2Reset)", var->name);
     switch (var->kind) {
     case K_PARAM:
     case K_THETA_O_START:
@@ -742,6 +752,17 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     (void)noSetFMUStatePriorToCurrentPoint;
     Model *m = c;
     double p[N_P], u[N_U];
+    if (m->phase != PH_STEP)
+        return fail(m, "t = %.6f s: fmi2DoStep is only allowed after initialization, before fmi2Terminate "
+                    "and after no error (phase %d)", t, m->phase);
+    if (!(h > 0.0 && isfinite(h))) {
+        m->phase = PH_ERROR;
+        return fail(m, "t = %.6f s: communication step %g s is not a finite positive number", t, h);
+    }
+    if (!(fabs(t - m->time) <= 1e-9 * (h + fabs(m->time)))) {
+        m->phase = PH_ERROR;
+        return fail(m, "fmi2DoStep at t = %.9g s, but the instance is at t = %.9g s", t, m->time);
+    }
     ensure_ready(m);
     for (int i = 0; i < N_U; i++)
         if (!isfinite(m->u[i]))
