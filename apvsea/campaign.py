@@ -11,12 +11,26 @@ not depend on how they are split over workers):
   supervisor is told for the human interaction torque;
 * the plant's true k, b, I_o, W each off the supervisor's nominal value by U(-m, m)
   (m = 10 % by default; the supervisor is told these bounds as its delta_k, ...);
-* the sensor noise seed; the sine reference: amplitude U(0.2, 0.8) rad, frequency U(0.2, 1) Hz;
-* a human torque tau_h = A sin(2 pi f t), A U(0, 1) tau_h_max, f U(0.2, 1.5) Hz;
+* the sensor noise seed;
+* the operating condition, uniformly among :data:`CONDITIONS` (``apvsea campaign
+  --conditions``), each with its own parameters (:func:`condition`): the link held at an
+  angle, slow and fast sines, steps, a chirp through ``supervisor.theta_ref``
+  (``ref_internal = 0``, the plant starting at rest on the reference's first value), a human
+  moving the link by hand, or the supervisor's internal sine with a human sine torque (the
+  campaign as it was before operating conditions);
+* the master, uniformly among :data:`MASTERS`: Gauss-Seidel in :data:`apvsea.system.ORDER`, or
+  Jacobi with the supervisor told of the one-step torque delay (``torque_delay = 1``,
+  docs/rfdi.md section 7);
 * optionally, plant parameters fixed for every run (``apvsea campaign --pot-spikes RATE AMP``:
   potentiometer spikes, to compare the policies' robustness to outliers).
 
-A faulty run stops 1 s after the onset; a fault-free run lasts 6 s.
+A faulty run stops 1 s after the onset; a fault-free run lasts 6 s.  A faulty run that is
+not detected is re-run without its fault (same noise, same everything): if no sensor reading
+differs from that fault-free twin's by more than one count (one LSB for the potentiometer)
+over the whole second after the onset, the fault has no physical trace yet — a *latent*
+miss, counted apart with that reason; otherwise a miss with a trace (a supervisor miss).
+For a failed sensor the test is sharper and needs no twin: its reading against the true
+quantity in the same run (a frozen encoder on a link at rest still reads the truth).
 
 Nothing is lost (:class:`Checkpoint`): every completed run is appended to
 ``OUT/checkpoint.jsonl`` beside ``OUT/campaign.json`` (what was asked for), so that
@@ -33,7 +47,7 @@ import math
 import os
 import signal
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -43,13 +57,14 @@ from matplotlib.figure import Figure
 
 from cosim import Interrupted, watching_interrupt
 from cosim.execution import interrupt_requested
-from common.names import COMPONENTS, MODES, NONE, NORMAL, STOP_TIME, STRATEGY, UNMATCHED_LABEL
+from common.names import COMPONENTS, ESTOP, MODES, NONE, NORMAL, STOP_TIME, STRATEGY, UNMATCHED_LABEL, ZGC
 from plant_model.faults import BY_COMPONENT
 from plant_model.parameters import defaults, resolve
 from rfdi_fmu.settings import BY_NAME as SUP
 from rfdi_fmu.settings import POLICIES
 
-from .run import run, summarize
+from .confidence import clopper_pearson, poisson_rate
+from .run import profile, run, summarize
 from .scenarios import FaultScenario
 
 EXPECTED_MODE = dict(STRATEGY, **{NONE: MODES[NORMAL]})
@@ -58,6 +73,16 @@ CHOICES = COMPONENTS + (NONE,)
 MISMATCHED = ("k", "b", "I_o", "W")
 POST_FAULT = 1.0
 FAULT_FREE_STOP = STOP_TIME
+CONDITIONS = ("held", "sine_slow", "sine_fast", "steps", "chirp", "human", "sine_internal")
+"""Operating conditions a run samples from (:func:`condition`)."""
+MASTERS = ("gauss-seidel", "jacobi")
+HELD_RANGE = 1.4
+"""Held angles U(-1.4, 1.4) rad (+-80 deg): the gravity compression stays below 2.9 mm of
+``x_max`` = 4 mm, the rest is left for the dynamics."""
+PEAK_INERTIAL = 0.8
+"""Largest inertial torque ``I_o A (2 pi f)^2`` [N m] a fast reference asks for (fast sine,
+chirp): with gravity it keeps the spring within ``x_max`` (alpha k x_max = 3 N m)."""
+SENSOR_FIELDS = ("theta_m", "theta_o", "x")
 
 
 @dataclass(frozen=True)
@@ -69,22 +94,99 @@ class RunSpec:
     plant: dict = field(default_factory=dict)
     supervisor: dict = field(default_factory=dict)
     human: tuple = ()
+    condition: str = "sine_internal"
+    master: str = "gauss-seidel"
+    reference: tuple = ()
 
     def scenario(self) -> FaultScenario:
+        common = dict(human=self.human, reference=self.reference, algorithm=self.master)
         if self.component == NONE:
-            return FaultScenario(f"run{self.index}", "fault-free", stop_time=FAULT_FREE_STOP, human=self.human)
+            return FaultScenario(f"run{self.index}", "fault-free", stop_time=FAULT_FREE_STOP, **common)
         inp = "tau_ext" if self.component == "external_force" else f"fault_{self.component}"
         return FaultScenario(f"run{self.index}", f"{self.component} at {self.fault_time:.3f} s", self.component,
-                             self.fault_time, inp, self.value, stop_time=self.fault_time + POST_FAULT,
-                             human=self.human)
+                             self.fault_time, inp, self.value, stop_time=self.fault_time + POST_FAULT, **common)
 
 
-def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = None) -> list[RunSpec]:
-    """``n`` run specifications; run ``i`` depends only on (seed, i).  ``plant``: plant
-    parameters set in every run as they are (e.g. ``pot_spike_rate`` / ``pot_spike_amp``),
-    checked by name and range."""
+def condition(name: str, g: np.random.Generator) -> tuple[tuple, tuple, dict]:
+    """``(reference, human, supervisor)`` of operating condition ``name`` drawn with ``g``:
+    the ``theta_ref`` profile (:func:`apvsea.run.profile`; empty for the internal sine), the
+    ``tau_h`` profile (empty: none) and supervisor settings.  Angles [rad], frequencies [Hz],
+    torques [N m]:
+
+    * ``held``: ``theta_ref`` constant, U(-1.4, 1.4); no human torque (the link at rest: every
+      sensor reads still);
+    * ``sine_slow``: offset U(-0.3, 0.3), amplitude U(0.2, 1), f U(0.05, 0.2);
+    * ``sine_fast``: offset U(-0.5, 0.5), f U(1, 2.5), amplitude U(0.1, 0.4) capped at
+      ``PEAK_INERTIAL / (I_o (2 pi f)^2)``;
+    * ``steps``: level U(-1, 1), then a step every U(0.3, 1) s from U(0.5, 1) s on, by
+      +-U(0.1, 0.5) (kept within +-1.2): true discontinuities of the reference;
+    * ``chirp``: offset U(-0.5, 0.5), f from 0.1 to U(1.5, 2.5) over 6 s, amplitude U(0.1, 0.3)
+      capped as for the fast sine at the end frequency;
+    * ``human``: the supervisor holds U(-1.2, 1.2) while a hand pushes the link: ``tau_h`` a sum
+      of 3 sines (f U(0.2, 2), random phases, soft start 0.5 s) whose amplitudes sum to
+      U(0.5, 0.95) ``tau_h_max`` — well beyond ARR1's noise, within the bound the supervisor is
+      told (a push beyond ``tau_h_max`` is by definition the external-force fault).  The
+      nominal controller is a position controller: the hand moves the link against its
+      stiffness (``kp_link`` + gravity), by up to ``tau_h_max / kp_link`` = 0.05 rad;
+    * ``sine_internal``: the supervisor's own sine (``ref_internal = 1``), amplitude
+      U(0.2, 0.8), f U(0.2, 1), and a human sine torque of amplitude U(0, 1) ``tau_h_max``, f
+      U(0.2, 1.5) (the campaign before operating conditions).
+    """
+    tau_h_max = SUP["tau_h_max"].default
+    i_o = defaults()["I_o"]
+    ramp = SUP["ref_ramp"].default
+    if name == "held":
+        return ("hold", float(g.uniform(-HELD_RANGE, HELD_RANGE))), (), {}
+    if name == "sine_slow":
+        return ("sine", float(g.uniform(-0.3, 0.3)), float(g.uniform(0.2, 1.0)), float(g.uniform(0.05, 0.2)),
+                ramp), (), {}
+    if name == "sine_fast":
+        off, f = float(g.uniform(-0.5, 0.5)), float(g.uniform(1.0, 2.5))
+        a = min(float(g.uniform(0.1, 0.4)), PEAK_INERTIAL / (i_o * (2 * math.pi * f) ** 2))
+        return ("sine", off, a, f, ramp), (), {}
+    if name == "steps":
+        level = float(g.uniform(-1.0, 1.0))
+        steps, t = [], float(g.uniform(0.5, 1.0))
+        while t < STOP_TIME:
+            d = float(g.uniform(0.1, 0.5) * g.choice([-1.0, 1.0]))
+            prev = steps[-1][1] if steps else level
+            nxt = prev + d if abs(prev + d) <= 1.2 else prev - d
+            steps.append((round(t, 3), nxt))
+            t += float(g.uniform(0.3, 1.0))
+        return ("steps", level, *steps), (), {}
+    if name == "chirp":
+        off, f1 = float(g.uniform(-0.5, 0.5)), float(g.uniform(1.5, 2.5))
+        a = min(float(g.uniform(0.1, 0.3)), PEAK_INERTIAL / (i_o * (2 * math.pi * f1) ** 2))
+        return ("chirp", off, a, 0.1, f1, STOP_TIME, ramp), (), {}
+    if name == "human":
+        held = float(g.uniform(-1.2, 1.2))
+        w = g.uniform(0.2, 1.0, 3)
+        peak = float(g.uniform(0.5, 0.95)) * tau_h_max
+        terms = tuple((float(peak * wi / w.sum()), float(g.uniform(0.2, 2.0)), float(g.uniform(0, 2 * math.pi)))
+                      for wi in w)
+        return ("hold", held), ("multisine", ramp, *terms), {}
+    if name == "sine_internal":
+        sup = {"ref_internal": 1, "ref_amplitude": float(g.uniform(0.2, 0.8)),
+               "ref_frequency": float(g.uniform(0.2, 1.0))}
+        return (), (float(g.uniform(0.0, 1.0) * tau_h_max), float(g.uniform(0.2, 1.5))), sup
+    raise ValueError(f"unknown operating condition {name!r}; known: {', '.join(CONDITIONS)}")
+
+
+def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = None,
+                conditions: tuple[str, ...] = CONDITIONS, masters: tuple[str, ...] = MASTERS) -> list[RunSpec]:
+    """``n`` run specifications; run ``i`` depends only on (seed, i) (and the lists of
+    conditions and masters it draws from).  ``plant``: plant parameters set in every run as
+    they are (e.g. ``pot_spike_rate`` / ``pot_spike_amp``), checked by name and range."""
     fixed = dict(plant or {})
     resolve(fixed)
+    for c in conditions:
+        if c not in CONDITIONS:
+            raise ValueError(f"unknown operating condition {c!r}; known: {', '.join(CONDITIONS)}")
+    for a in masters:
+        if a not in MASTERS:
+            raise ValueError(f"unknown master {a!r}; known: {', '.join(MASTERS)}")
+    if not conditions or not masters:
+        raise ValueError("at least one operating condition and one master are needed")
     nominal = defaults()
     tau_h_max = SUP["tau_h_max"].default
     specs = []
@@ -101,25 +203,83 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
             value = 0
         plant = {p: nominal[p] * (1.0 + float(g.uniform(-mismatch, mismatch))) for p in MISMATCHED}
         plant["seed"] = int(g.integers(2**31 - 1))
+        cond = conditions[int(g.integers(len(conditions)))]
+        master = masters[int(g.integers(len(masters)))]
+        reference, human, sup = condition(cond, g)
+        if reference:
+            sup["ref_internal"] = 0
+            plant["theta_o_start"] = float(profile(reference)(0.0))
+        if master == "jacobi":
+            sup["torque_delay"] = 1
         plant.update(fixed)
-        sup = {"ref_internal": 1, "ref_amplitude": float(g.uniform(0.2, 0.8)),
-               "ref_frequency": float(g.uniform(0.2, 1.0))}
         sup.update({f"delta_{p}": max(SUP[f"delta_{p}"].default, mismatch) for p in MISMATCHED})
-        human = (float(g.uniform(0.0, 1.0) * tau_h_max), float(g.uniform(0.2, 1.5)))
-        specs.append(RunSpec(i, comp, t_f, value, plant, sup, human))
+        specs.append(RunSpec(i, comp, t_f, value, plant, sup, human, cond, master, reference))
     return specs
 
 
 def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...]) -> dict:
-    """Co-simulate one run under every policy; return its per-policy summaries."""
+    """Co-simulate one run under every policy; return its per-policy summaries (a missed
+    fault with its :func:`trace` against the fault-free twin run)."""
     sc = spec.scenario()
     out = {"index": spec.index, "component": spec.component, "fault_time": spec.fault_time,
+           "value": spec.value, "condition": spec.condition, "master": spec.master,
            "duration": sc.stop_time, "policies": {}}
+    twin = None
     for name in policies:
         sup = dict(spec.supervisor, policy=POLICIES.index(name))
         result = run(sc, Path(fmu_dir), supervisor=sup, truth=spec.plant, progress=False)
-        out["policies"][name] = summarize(result, sc)
+        summary = summarize(result, sc)
+        if spec.component != NONE and summary["detected_at"] is None:
+            if twin is None and spec.component not in SENSOR_OF:
+                twin = run(replace(sc, component=NONE, fault_time=None), Path(fmu_dir), supervisor=sup,
+                           truth=spec.plant, progress=False)
+            rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
+            summary["trace"] = trace(result, twin, spec.component, spec.fault_time, resolve(rig))
+        out["policies"][name] = summary
     return out
+
+
+def quanta(plant: dict) -> dict:
+    """The resolution of each sensor reading: one encoder count [rad], one potentiometer LSB
+    plus its noise bound (``noise_sigmas`` standard deviations) [m]."""
+    return {"theta_m": 2 * math.pi / plant["enc_m_cpr"], "theta_o": 2 * math.pi / plant["enc_o_cpr"],
+            "x": 2 * plant["pot_range"] / 2 ** plant["pot_bits"] + SUP["noise_sigmas"].default * plant["pot_noise"]}
+
+
+SENSOR_OF = {"motor_encoder": "theta_m", "link_encoder": "theta_o", "potentiometer": "x"}
+
+
+def trace(faulty: np.ndarray, twin: np.ndarray | None, component: str, fault_time: float, plant: dict) -> dict:
+    """The fault's physical trace from ``fault_time`` on, in sensor resolutions (:func:`quanta`).
+
+    A failed sensor: the difference between its reading and the true quantity it measures
+    in the same run (the motor angle from ``x_true`` and ``theta_o_true``); at most one
+    resolution: the sensor still reads the truth, the failure has no trace.  Any other
+    fault: the difference between every reading and the fault-free ``twin`` run's (same
+    noise); at most one resolution: nothing the fault did reached a sensor.  ``counts`` per
+    compared reading, ``first_s`` [s after the onset] when one first exceeded a resolution
+    (None: never), ``latent``: it never did."""
+    q = quanta(plant)
+    t = faulty["time"]
+    if component in SENSOR_OF:
+        truth = {"theta_o": faulty["plant.theta_o_true"], "x": faulty["plant.x_true"],
+                 "theta_m": (faulty["plant.x_true"] + plant["alpha"] * faulty["plant.theta_o_true"]) / plant["beta"]}
+        name = SENSOR_OF[component]
+        pairs = {name: (faulty[f"plant.{name}"], truth[name])}
+    else:
+        n = min(len(faulty), len(twin))
+        t = t[:n]
+        pairs = {s: (faulty[f"plant.{s}"][:n], twin[f"plant.{s}"][:n]) for s in SENSOR_FIELDS}
+    after = t >= fault_time - 1e-9
+    counts, first = {}, math.inf
+    for s, (a, b) in pairs.items():
+        d = np.abs(a - b)[after] / q[s]
+        counts[s] = float(np.max(d)) if d.size else 0.0
+        beyond = np.flatnonzero(d > 1.0 + 1e-6)
+        if beyond.size:
+            first = min(first, float(t[after][beyond[0]]) - fault_time)
+    latent = all(c <= 1.0 + 1e-6 for c in counts.values())
+    return {"counts": counts, "first_s": None if latent else first, "latent": latent}
 
 
 def _run_packed(args):
@@ -246,60 +406,118 @@ def run_campaign(specs: list[RunSpec], fmu_dir: Path, policies: tuple[str, ...],
     return results
 
 
+def _block(results: list[dict], pol: str) -> dict:
+    """The rates of ``results`` under policy ``pol``, each proportion with its Clopper-Pearson
+    ``_ci95`` and the false alarms per hour with its Poisson ``_ci95``."""
+    fault_free_s = 0.0
+    false_alarms = faulty = detected = latent = missed = correct_iso = correct_ftc = unsafe = 0
+    delays = []
+    for r in results:
+        s = r["policies"][pol]
+        t_f = r["fault_time"]
+        fault_free_s += r["duration"] if t_f is None else t_f
+        false_alarms += s["false_alarms"]
+        correct_ftc += s["mode"] == EXPECTED_MODE[r["component"]]
+        unsafe += unsafe_reason(r, s) is not None
+        if r["component"] == NONE:
+            continue
+        faulty += 1
+        if s["detected_at"] is None:
+            missed += 1
+            latent += bool(s.get("trace", {}).get("latent"))
+            continue
+        detected += 1
+        delays.append(s["detected_at"] - t_f)
+        correct_iso += s["isolated"] == r["component"]
+    hours = fault_free_s / 3600.0
+    d = np.array(delays) if delays else np.array([math.nan])
+
+    def rate(k, n):
+        return k / n if n else math.nan
+    out = {"runs": len(results), "faulty": faulty, "detected": detected, "fault_free_hours": hours,
+           "false_alarms": false_alarms,
+           "false_alarms_per_hour": false_alarms / hours if hours else math.nan,
+           "false_alarms_per_hour_ci95": poisson_rate(false_alarms, hours)}
+    for key, k, n in (("missed_detection_rate", missed, faulty), ("latent_miss_rate", latent, faulty),
+                      ("missed_with_trace_rate", missed - latent, faulty),
+                      ("isolation_accuracy", correct_iso, faulty),
+                      ("isolation_accuracy_detected", correct_iso, detected),
+                      ("correct_ftc_rate", correct_ftc, len(results)), ("unsafe_rate", unsafe, len(results))):
+        out[key] = rate(k, n)
+        out[key + "_ci95"] = clopper_pearson(k, n)
+    out.update(missed=missed, latent_misses=latent, unsafe=unsafe, isolated_right=correct_iso,
+               delay_median_s=float(np.median(d)), delay_p95_s=float(np.percentile(d, 95)),
+               delay_max_s=float(np.max(d)))
+    return out
+
+
+def unsafe_reason(r: dict, s: dict) -> str | None:
+    """Why run ``r``'s decision ``s`` is unsafe, or None: a fault that needs the emergency stop
+    (table II) handled with ZGC, or a fault-free run stopped."""
+    if r["component"] == NONE and s["mode"] == MODES[ESTOP]:
+        return f"fault-free run stopped (isolated {s['isolated']})"
+    if r["component"] != NONE and STRATEGY[r["component"]] == MODES[ESTOP] and s["mode"] == MODES[ZGC]:
+        return f"{r['component']} needs the stop, handled with ZGC (isolated {s['isolated']})"
+    return None
+
+
+def _case(r: dict, s: dict, reason: str) -> dict:
+    return {"index": r["index"], "condition": r.get("condition", CONDITIONS[-1]),
+            "master": r.get("master", MASTERS[0]), "component": r["component"], "value": r.get("value"),
+            "fault_time": r["fault_time"], "detected_at": s["detected_at"], "isolated": s["isolated"],
+            "mode": s["mode"], "reason": reason}
+
+
+def _miss_reason(t: dict) -> str:
+    c = t.get("counts", {})
+    counts = ", ".join(f"{k} {v:.1f}" for k, v in c.items())
+    if t.get("latent"):
+        return f"latent: no reading differs from the fault-free twin by more than 1 count/LSB ({counts})"
+    return f"trace from +{1e3 * t['first_s']:.0f} ms, largest difference {counts} counts/LSB, not detected"
+
+
 def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
-    """Per policy: false alarms per hour of fault-free operation, missed-detection rate,
-    detection delay (median, p95, max) [s], isolation confusion matrix, isolation accuracy,
-    rate of correct FTC action."""
+    """Per policy: false alarms per hour of fault-free operation, missed-detection rate (and
+    its latent part), detection delay (median, p95, max) [s], isolation confusion matrix,
+    isolation accuracy (of all faults and of the detected ones), rate of correct FTC action,
+    unsafe decisions; every rate with ``<rate>_ci95``; the same per operating condition, per
+    master and per component; and the list of every unsafe, missed and wrongly isolated run
+    with its reason."""
     labels = list(CHOICES) + [UNMATCHED_LABEL]
     out = {}
     for pol in policies:
-        fault_free_s = 0.0
-        false_alarms = 0
-        delays, missed, faulty, correct_iso, correct_ftc = [], 0, 0, 0, 0
         confusion = {a: {b: 0 for b in labels} for a in CHOICES}
-        per_component = {c: {"runs": 0, "detected": 0, "isolated": 0, "delays": []} for c in COMPONENTS}
+        cases = {"unsafe": [], "latent": [], "missed": [], "wrong_isolation": []}
         for r in results:
             s = r["policies"][pol]
-            t_f = r["fault_time"]
-            fault_free_s += r["duration"] if t_f is None else t_f
-            false_alarms += s["false_alarms"]
-            iso = s["isolated"]
-            confusion[r["component"]][iso] += 1
-            if s["mode"] == EXPECTED_MODE[r["component"]]:
-                correct_ftc += 1
+            confusion[r["component"]][s["isolated"]] += 1
+            why = unsafe_reason(r, s)
+            if why:
+                cases["unsafe"].append(_case(r, s, why))
             if r["component"] == NONE:
                 continue
-            faulty += 1
-            pc = per_component[r["component"]]
-            pc["runs"] += 1
             if s["detected_at"] is None:
-                missed += 1
-                continue
-            pc["detected"] += 1
-            delays.append(s["detected_at"] - t_f)
-            pc["delays"].append(s["detected_at"] - t_f)
-            if iso == r["component"]:
-                correct_iso += 1
-                pc["isolated"] += 1
-        for pc in per_component.values():
-            dc = np.array(pc.pop("delays") or [math.nan])
-            pc.update(delay_median_s=float(np.median(dc)), delay_p95_s=float(np.percentile(dc, 95)),
-                      delay_max_s=float(np.max(dc)))
-        d = np.array(delays) if delays else np.array([math.nan])
-        out[pol] = {
-            "runs": len(results),
-            "fault_free_hours": fault_free_s / 3600.0,
-            "false_alarms": false_alarms,
-            "false_alarms_per_hour": false_alarms / (fault_free_s / 3600.0) if fault_free_s else math.nan,
-            "missed_detection_rate": missed / faulty if faulty else math.nan,
-            "isolation_accuracy": correct_iso / faulty if faulty else math.nan,
-            "correct_ftc_rate": correct_ftc / len(results) if results else math.nan,
-            "delay_median_s": float(np.median(d)),
-            "delay_p95_s": float(np.percentile(d, 95)),
-            "delay_max_s": float(np.max(d)),
-            "per_component": per_component,
-            "confusion": confusion,
-        }
+                t = s.get("trace", {})
+                cases["latent" if t.get("latent") else "missed"].append(_case(r, s, _miss_reason(t)))
+            elif s["isolated"] != r["component"]:
+                cases["wrong_isolation"].append(_case(r, s, f"isolated {s['isolated']}, mode {s['mode']}"))
+
+        def groups(key, names, default):
+            present = [n for n in names if any(r.get(key, default) == n for r in results)]
+            return {n: _block([r for r in results if r.get(key, default) == n], pol) for n in present}
+        block = _block(results, pol)
+        per_component = {}
+        for c in COMPONENTS:
+            b = _block([r for r in results if r["component"] == c], pol)
+            per_component[c] = {"runs": b["runs"], "detected": b["detected"], "isolated": b["isolated_right"],
+                                "latent_misses": b["latent_misses"],
+                                "isolation_accuracy_detected": b["isolation_accuracy_detected"],
+                                "isolation_accuracy_detected_ci95": b["isolation_accuracy_detected_ci95"],
+                                "delay_median_s": b["delay_median_s"], "delay_p95_s": b["delay_p95_s"],
+                                "delay_max_s": b["delay_max_s"]}
+        out[pol] = dict(block, per_condition=groups("condition", CONDITIONS, CONDITIONS[-1]),
+                        per_master=groups("master", MASTERS, MASTERS[0]), per_component=per_component,
+                        confusion=confusion, cases=cases)
     return out
 
 
@@ -354,6 +572,8 @@ def write_report(results: list[dict], m: dict, out: Path, meta: dict) -> list[Pa
     for c, v in m[meta["default_policy"]]["per_component"].items():
         lines.append(f"| {c} | {v['runs']} | {v['detected']} | {v['isolated']} | {1e3 * v['delay_median_s']:.0f} | "
                      f"{1e3 * v['delay_p95_s']:.0f} | {1e3 * v['delay_max_s']:.0f} |")
+    dv = m[meta["default_policy"]]
+    lines += ["", "## Per operating condition (default policy)", "", condition_table(dv), "", cases_text(dv)]
     lines += ["", "![confusion](confusion.png)", "", "![delays](delays.png)", ""]
     write_atomic(paths[2], "\n".join(lines))
     return paths
@@ -365,12 +585,55 @@ def _save_figure(fig, path: Path) -> None:
     write_atomic(path, buf.getvalue())
 
 
+def _pct(v: float, ci: list[float]) -> str:
+    return f"{100 * v:.1f} % [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if not math.isnan(v) else "-"
+
+
+def _ms(v: float) -> str:
+    return "-" if math.isnan(v) else f"{1e3 * v:.0f}"
+
+
 def table(m: dict) -> str:
-    """The comparison table (markdown) of the policies."""
-    rows = ["| policy | false alarms / h | missed | isolation accuracy | correct FTC | delay median [ms] | p95 [ms] | max [ms] |",
-            "|---|---|---|---|---|---|---|---|"]
+    """The comparison table (markdown) of the policies, each rate with its 95 % interval."""
+    rows = ["| policy | false alarms / h [95 % CI] | unsafe | missed (latent) | isolation accuracy, detected "
+            "[95 % CI] | correct FTC | delay median [ms] | p95 [ms] | max [ms] |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for pol, v in m.items():
-        rows.append(f"| {pol} | {v['false_alarms_per_hour']:.1f} | {100 * v['missed_detection_rate']:.1f} % | "
-                    f"{100 * v['isolation_accuracy']:.1f} % | {100 * v['correct_ftc_rate']:.1f} % | "
-                    f"{1e3 * v['delay_median_s']:.0f} | {1e3 * v['delay_p95_s']:.0f} | {1e3 * v['delay_max_s']:.0f} |")
+        fa = v["false_alarms_per_hour_ci95"]
+        rows.append(f"| {pol} | {v['false_alarms_per_hour']:.1f} [{fa[0]:.1f}, {fa[1]:.1f}] | {v['unsafe']} | "
+                    f"{v['missed']} ({v['latent_misses']}) of {v['faulty']} | "
+                    f"{_pct(v['isolation_accuracy_detected'], v['isolation_accuracy_detected_ci95'])} | "
+                    f"{100 * v['correct_ftc_rate']:.1f} % | {_ms(v['delay_median_s'])} | {_ms(v['delay_p95_s'])} | "
+                    f"{_ms(v['delay_max_s'])} |")
     return "\n".join(rows)
+
+
+def condition_table(v: dict) -> str:
+    """One policy's metrics per operating condition and per master (markdown)."""
+    rows = ["| condition | runs | faults | unsafe | false alarms (/h, 95 % CI) | missed (latent) | "
+            "isolation accuracy, detected [95 % CI] | delay median [ms] | p95 [ms] |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    groups = list(v["per_condition"].items()) + [(f"master: {k}", b) for k, b in v["per_master"].items()] \
+        + [("all", v)]
+    for name, b in groups:
+        fa = b["false_alarms_per_hour_ci95"]
+        rows.append(f"| {name} | {b['runs']} | {b['faulty']} | {b['unsafe']} | {b['false_alarms']} "
+                    f"({b['false_alarms_per_hour']:.1f}, [{fa[0]:.1f}, {fa[1]:.1f}]) | "
+                    f"{b['missed']} ({b['latent_misses']}) | "
+                    f"{_pct(b['isolation_accuracy_detected'], b['isolation_accuracy_detected_ci95'])} | "
+                    f"{_ms(b['delay_median_s'])} | {_ms(b['delay_p95_s'])} |")
+    return "\n".join(rows)
+
+
+def cases_text(v: dict) -> str:
+    """Every unsafe, latent-missed, missed and wrongly isolated run of one policy (markdown)."""
+    lines = []
+    for key, title in (("unsafe", "Unsafe decisions"), ("wrong_isolation", "Wrong isolations"),
+                       ("missed", "Misses with a physical trace"), ("latent", "Latent misses (no physical trace)")):
+        lines += [f"### {title}: {len(v['cases'][key])}", ""]
+        for c in v["cases"][key]:
+            when = f"{c['fault_time']:.3f} s" if c["fault_time"] is not None else "-"
+            lines.append(f"- run {c['index']} ({c['condition']}, {c['master']}): {c['component']} "
+                         f"{c['value']} at {when}: {c['reason']}")
+        lines.append("")
+    return "\n".join(lines)

@@ -5,8 +5,8 @@
     apvsea scenarios                         list the paper's fault scenarios
     apvsea simulate --scenario NAME|all [--stop-time T] [--out DIR] [--params RIG.json]
                                              co-simulate plant + supervisor with our master
-    apvsea campaign --runs N [--workers K] [--seed S] [--dask ADDRESS] --out DIR
-                                             Monte Carlo fault campaign, metrics per policy
+    apvsea campaign --runs N [--workers K] [--seed S] [--dask ADDRESS] [--conditions A,B] --out DIR
+                                             Monte Carlo fault campaign, metrics per policy and condition
     apvsea diagnose DATA.csv ... --out DIR   measured data: what the simulation gets wrong
 
 Every failure the user can cause (bad option, bad parameter, bad file, FMU error: the
@@ -189,9 +189,18 @@ def _cmd_campaign(args) -> int:
     if args.pot_spikes:
         rate, amp = args.pot_spikes
         plant = {"pot_spike_rate": rate, "pot_spike_amp": amp}
-    specs = campaign.sample_runs(args.runs, args.seed, args.mismatch, plant)
+    conditions = tuple(args.conditions.split(",")) if args.conditions else campaign.CONDITIONS
+    masters = tuple(args.masters.split(",")) if args.masters else campaign.MASTERS
+    for c in conditions:
+        if c not in campaign.CONDITIONS:
+            raise UserError(f"unknown operating condition {c!r}; known: {', '.join(campaign.CONDITIONS)}")
+    for a in masters:
+        if a not in campaign.MASTERS:
+            raise UserError(f"unknown master {a!r}; known: {', '.join(campaign.MASTERS)}")
+    specs = campaign.sample_runs(args.runs, args.seed, args.mismatch, plant, conditions, masters)
     request = {"runs": args.runs, "seed": args.seed, "mismatch": args.mismatch, "plant": plant,
-               "policies": list(policies), "fmus": str(fmu_dir)}
+               "policies": list(policies), "conditions": list(conditions),
+               "masters": list(masters), "fmus": str(fmu_dir)}
     try:
         checkpoint = campaign.Checkpoint(Path(args.out), request, resume=args.resume)
     except ValueError as e:
@@ -215,11 +224,13 @@ def _cmd_campaign(args) -> int:
         return INTERRUPTED
     m = campaign.metrics(results, policies)
     meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch, "plant": plant,
-            "policies": list(policies), "default_policy": POLICIES[3] if POLICIES[3] in policies else policies[0],
+            "policies": list(policies), "conditions": list(conditions), "masters": list(masters),
+            "default_policy": POLICIES[3] if POLICIES[3] in policies else policies[0],
             "wall_s": time.monotonic() - t0}
     paths = campaign.write_report(results, m, Path(args.out), meta)
     checkpoint.finish()
     print(campaign.table(m))
+    print(campaign.condition_table(m[meta["default_policy"]]))
     for p in paths:
         print(f"wrote {p}")
     return 0
@@ -268,6 +279,9 @@ def _parser() -> argparse.ArgumentParser:
     ca.add_argument("--mismatch", type=_number(0.0, 0.5), default=0.10,
                     help="relative plant/model mismatch bound, 0 to 0.5")
     ca.add_argument("--policies", default=None, help="comma-separated subset of the decision policies")
+    ca.add_argument("--conditions", default=None,
+                    help="comma-separated subset of the operating conditions (default: all; apvsea.campaign.CONDITIONS)")
+    ca.add_argument("--masters", default=None, help="comma-separated subset of gauss-seidel,jacobi (default: both)")
     ca.add_argument("--pot-spikes", type=_number(0.0), nargs=2, metavar=("RATE", "AMP"), default=None,
                     help="potentiometer spikes in every run: rate [1/s] and size [m] (pot_spike_rate, pot_spike_amp)")
     ca.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")

@@ -1,7 +1,9 @@
 """Run a paper scenario on the coupled plant + supervisor FMUs with our master; summarise.
 
 The system is :func:`apvsea.system.apvsea_system` stepped Gauss-Seidel in
-:data:`apvsea.system.ORDER`; the figures are :mod:`apvsea.figures`.
+:data:`apvsea.system.ORDER` (or Jacobi, ``scenario.algorithm``); the figures are
+:mod:`apvsea.figures`.  Time profiles (:func:`profile`) drive the supervisor's ``theta_ref``
+(a manipulated reference, ``ref_internal = 0``) and the plant's ``tau_h`` as step hooks.
 """
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ import numpy as np
 from fmpy.util import write_csv
 
 from common.names import SENSORS, isolated_label, mode_label
-from cosim import GaussSeidel, Scenario, simulate_system
+from cosim import GaussSeidel, Jacobi, Scenario, simulate_system
 from rfdi_fmu.residuals import ARRS
 
 from .figures import plot
@@ -21,18 +23,69 @@ from .scenarios import FaultScenario
 from .system import ORDER, apvsea_system
 
 
-class HumanTorque:
-    """Manipulator: ``plant.tau_h = amplitude sin(2 pi f t)`` [N m] before every step."""
+def _envelope(t: float, ramp: float) -> float:
+    """Soft start ``3u^2 - 2u^3``, ``u = t/ramp`` clipped to [0, 1] (1 if ``ramp`` = 0)."""
+    if ramp <= 0:
+        return 1.0
+    u = min(max(t / ramp, 0.0), 1.0)
+    return u * u * (3.0 - 2.0 * u)
 
-    def __init__(self, amplitude: float, frequency: float, variable: str = "plant.tau_h"):
-        self.amplitude, self.frequency, self.variable = amplitude, frequency, variable
+
+def profile(spec: tuple):
+    """A pure function ``f(t)`` of time [s] from a profile spec ``(kind, *parameters)``:
+
+    * ``("hold", v)``: ``v``;
+    * ``("sine", offset, amplitude, f, ramp)``: ``offset + A s(t) sin(2 pi f t)`` (``s`` the
+      soft-start envelope over ``ramp`` [s], as the supervisor's internal sine);
+    * ``("steps", v0, (t1, v1), (t2, v2), ...)``: ``v0``, then ``v_i`` from ``t_i`` [s] on;
+    * ``("chirp", offset, amplitude, f0, f1, duration, ramp)``: linear chirp from ``f0`` to
+      ``f1`` [Hz] over ``duration`` [s], ``offset + A s(t) sin(2 pi (f0 t + (f1-f0) t^2/(2 T)))``;
+    * ``("multisine", (A1, f1, phi1), ...)`` with ``ramp`` first: ``s(t) sum A_i sin(2 pi f_i t + phi_i)``;
+    * ``(amplitude, frequency)``: ``A sin(2 pi f t)`` (the paper scenarios' human torque).
+
+    Units are the driven variable's ([rad] for a reference, [N m] for a torque)."""
+    if not isinstance(spec[0], str):
+        a, f = spec
+        return lambda t: a * math.sin(2 * math.pi * f * t)
+    kind, *p = spec
+    if kind == "hold":
+        v = float(p[0])
+        return lambda t: v
+    if kind == "sine":
+        off, a, f, ramp = p
+        return lambda t: off + a * _envelope(t, ramp) * math.sin(2 * math.pi * f * t)
+    if kind == "steps":
+        v0, *steps = p
+        times, levels = [s[0] for s in steps], [s[1] for s in steps]
+
+        def steps_at(t):
+            v = v0
+            for ti, vi in zip(times, levels):
+                if t >= ti - 1e-9:
+                    v = vi
+            return v
+        return steps_at
+    if kind == "chirp":
+        off, a, f0, f1, dur, ramp = p
+        return lambda t: off + a * _envelope(t, ramp) * math.sin(2 * math.pi * (f0 * t + (f1 - f0) * t * t / (2 * dur)))
+    if kind == "multisine":
+        ramp, *terms = p
+        return lambda t: _envelope(t, ramp) * sum(a * math.sin(2 * math.pi * f * t + ph) for a, f, ph in terms)
+    raise ValueError(f"unknown profile kind {kind!r}")
+
+
+class Profile:
+    """Manipulator: ``variable = f(t)`` before every step (``f`` from :func:`profile`)."""
+
+    def __init__(self, variable: str, spec: tuple):
+        self.variable, self.function = variable, profile(spec)
 
     def start(self, execution, k, k_end):
         self._execution = execution
         return k
 
     def commence(self, k, t):
-        self._execution.set_value(self.variable, self.amplitude * math.sin(2 * math.pi * self.frequency * t))
+        self._execution.set_value(self.variable, self.function(t))
         return k + 1
 
 
@@ -55,9 +108,12 @@ def run(scenario: FaultScenario, fmu_dir: Path, stop_time: float | None = None,
                            dict(scenario.truth, **(truth or {})))
     hooks = Scenario(scenario.events(), name=scenario.name)
     stop = scenario.stop_time if stop_time is None else stop_time
-    human = [HumanTorque(*scenario.human)] if scenario.human else []
-    return simulate_system(system, stop_time=stop, algorithm=GaussSeidel(list(ORDER)),
-                           scenario=hooks, manipulators=human, record=record_names(), progress=progress)
+    hooks_more = [Profile("plant.tau_h", scenario.human)] if scenario.human else []
+    if scenario.reference:
+        hooks_more.append(Profile("supervisor.theta_ref", scenario.reference))
+    algorithm = GaussSeidel(list(ORDER)) if scenario.algorithm == "gauss-seidel" else Jacobi()
+    return simulate_system(system, stop_time=stop, algorithm=algorithm,
+                           scenario=hooks, manipulators=hooks_more, record=record_names(), progress=progress)
 
 
 def summarize(result: np.ndarray, scenario: FaultScenario) -> dict:

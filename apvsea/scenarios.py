@@ -26,7 +26,9 @@ class FaultScenario:
     stop_time: float = STOP_TIME
     supervisor: dict = field(default_factory=dict)      # supervisor parameters (e.g. the policy)
     truth: dict = field(default_factory=dict)           # true plant parameters, off the model
-    human: tuple = ()                                   # (amplitude [N m], frequency [Hz]) of tau_h
+    human: tuple = ()                                   # (amplitude [N m], frequency [Hz]) of tau_h, or a profile
+    reference: tuple = ()                               # theta_ref profile (apvsea.run.profile), if manipulated
+    algorithm: str = "gauss-seidel"                     # master: "gauss-seidel" (apvsea.system.ORDER) or "jacobi"
     paper: str = ""
 
     def events(self) -> list[tuple[float, str, float]]:
