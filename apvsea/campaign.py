@@ -468,12 +468,14 @@ def _case(r: dict, s: dict, reason: str) -> dict:
             "mode": s["mode"], "reason": reason}
 
 
-def _miss_reason(t: dict) -> str:
-    c = t.get("counts", {})
-    counts = ", ".join(f"{k} {v:.1f}" for k, v in c.items())
-    if t.get("latent"):
-        return f"latent: no reading differs from the fault-free twin by more than 1 count/LSB ({counts})"
-    return f"trace from +{1e3 * t['first_s']:.0f} ms, largest difference {counts} counts/LSB, not detected"
+def _miss_reason(component: str, t: dict) -> str:
+    if not t:
+        return "not traced"
+    counts = ", ".join(f"{k} {v:.1f}" for k, v in t["counts"].items())
+    against = "its true value" if component in SENSOR_OF else "the fault-free twin's"
+    if t["latent"]:
+        return f"latent: the readings stay within one resolution of {against} ({counts})"
+    return f"trace from +{1e3 * t['first_s']:.0f} ms (largest difference from {against}: {counts} resolutions), not detected"
 
 
 def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
@@ -498,7 +500,7 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
                 continue
             if s["detected_at"] is None:
                 t = s.get("trace", {})
-                cases["latent" if t.get("latent") else "missed"].append(_case(r, s, _miss_reason(t)))
+                cases["latent" if t.get("latent") else "missed"].append(_case(r, s, _miss_reason(r["component"], t)))
             elif s["isolated"] != r["component"]:
                 cases["wrong_isolation"].append(_case(r, s, f"isolated {s['isolated']}, mode {s['mode']}"))
 

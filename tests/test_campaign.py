@@ -5,6 +5,7 @@ import math
 import pytest
 
 from apvsea import campaign
+from apvsea.confidence import clopper_pearson, poisson_rate
 
 POLICIES = ("doubt", "cusum")
 
@@ -22,14 +23,74 @@ def test_sampling_is_seeded_and_covers_the_design():
         if s.component == "external_force":
             from rfdi_fmu.settings import BY_NAME
             assert abs(s.value) >= 2 * BY_NAME["tau_h_max"].default      # beyond the human bound
-        assert s.human[0] <= 0.3 + 1e-12
+        if s.condition == "sine_internal":
+            assert s.human[0] <= 0.3 + 1e-12
     assert campaign.sample_runs(10, seed=3)[:10] == a[:10]               # run i depends on (seed, i) only
 
 
-def _fake(component, t_f, detected, isolated, mode, false_alarms=0, duration=None):
+def test_every_condition_and_master_is_sampled_within_its_bounds():
+    from apvsea.run import profile
+    from plant_model.parameters import defaults
+    from rfdi_fmu.settings import BY_NAME
+    specs = campaign.sample_runs(300, seed=8)
+    assert {s.condition for s in specs} == set(campaign.CONDITIONS)
+    assert {s.master for s in specs} == set(campaign.MASTERS)
+    tau_h_max, i_o = BY_NAME["tau_h_max"].default, defaults()["I_o"]
+    t = [0.001 * k for k in range(6000)]
+    for s in specs:
+        assert (s.supervisor.get("torque_delay", 0) == 1) == (s.master == "jacobi")
+        if s.condition == "sine_internal":
+            assert s.supervisor["ref_internal"] == 1 and not s.reference
+            continue
+        assert s.supervisor["ref_internal"] == 0
+        ref = [profile(s.reference)(x) for x in t]
+        assert s.plant["theta_o_start"] == ref[0]                 # the link starts on its reference
+        assert max(map(abs, ref)) <= campaign.HELD_RANGE + 1e-12
+        if s.condition in ("held", "human"):
+            assert len(set(ref)) == 1
+        if s.condition in ("sine_fast", "chirp"):
+            f = s.reference[3] if s.condition == "sine_fast" else s.reference[4]
+            assert i_o * s.reference[2] * (2 * math.pi * f) ** 2 <= campaign.PEAK_INERTIAL + 1e-9
+        if s.condition == "steps":
+            assert len(set(ref)) > 2
+        if s.condition == "human":
+            hand = [abs(profile(s.human)(x)) for x in t]
+            assert 0.5 * 0.5 * tau_h_max < max(hand) <= 0.95 * tau_h_max + 1e-12   # beyond noise, within the bound
+        else:
+            assert not s.human
+    only = campaign.sample_runs(30, seed=8, conditions=("held",), masters=("jacobi",))
+    assert {(s.condition, s.master) for s in only} == {("held", "jacobi")}
+    with pytest.raises(ValueError, match="spiral"):
+        campaign.sample_runs(3, seed=8, conditions=("spiral",))
+
+
+@pytest.mark.parametrize("k, n, low, high", [(0, 10, 0.0, 0.3085), (5, 10, 0.1871, 0.8129),
+                                             (10, 10, 0.6915, 1.0), (1, 100, 0.000253, 0.05446)])
+def test_clopper_pearson_against_textbook_values(k, n, low, high):
+    from apvsea.confidence import clopper_pearson
+    lo, hi = clopper_pearson(k, n)
+    assert lo == pytest.approx(low, abs=1e-4, rel=1e-3) and hi == pytest.approx(high, abs=1e-4, rel=1e-3)
+
+
+@pytest.mark.parametrize("k, low, high", [(0, 0.0, 3.689), (1, 0.02532, 5.5716), (10, 4.7954, 18.3904)])
+def test_poisson_interval_against_textbook_values(k, low, high):
+    """Garwood's exact interval (e.g. Ulm 1990, table 1), per unit and per 2 h of exposure."""
+    from apvsea.confidence import poisson_rate
+    lo, hi = poisson_rate(k, 1.0)
+    assert lo == pytest.approx(low, abs=1e-4) and hi == pytest.approx(high, rel=1e-4)
+    assert poisson_rate(k, 2.0) == pytest.approx([low / 2, high / 2], abs=1e-4, rel=1e-4)
+    assert all(map(math.isnan, poisson_rate(k, 0.0)))
+
+
+def _fake(component, t_f, detected, isolated, mode, false_alarms=0, duration=None, condition="sine_internal",
+          latent=None):
     s = {"detected_at": detected, "isolated": isolated, "mode": mode, "false_alarms": false_alarms}
-    return {"index": 0, "component": component, "fault_time": t_f,
-            "duration": duration or (6.0 if t_f is None else t_f + 1.0), "policies": {"p": s}}
+    if latent is not None:
+        s["trace"] = {"counts": {"theta_o": 0.5 if latent else 7.0}, "first_s": None if latent else 0.2,
+                      "latent": latent}
+    return {"index": 0, "component": component, "fault_time": t_f, "value": 1, "condition": condition,
+            "master": "gauss-seidel", "duration": duration or (6.0 if t_f is None else t_f + 1.0),
+            "policies": {"p": s}}
 
 
 def test_metrics_count_what_they_say():
@@ -44,6 +105,34 @@ def test_metrics_count_what_they_say():
     assert m["delay_median_s"] == pytest.approx(0.035)
     assert m["correct_ftc_rate"] == pytest.approx(3 / 4)
     assert m["confusion"]["cable"]["timing_belt"] == 1
+    assert m["isolation_accuracy_detected"] == pytest.approx(1 / 2)
+    assert m["isolation_accuracy_detected_ci95"] == pytest.approx(clopper_pearson(1, 2))
+    assert m["false_alarms_per_hour_ci95"] == pytest.approx(poisson_rate(1, (6 + 2 + 3 + 2) / 3600))
+    for key in [k for k in m if k.endswith("_rate") or k.startswith("isolation_accuracy") and not k.endswith("ci95")]:
+        assert len(m[key + "_ci95"]) == 2 and m[key + "_ci95"][0] <= m[key] <= m[key + "_ci95"][1]
+
+
+def test_metrics_per_condition_unsafe_and_latent_apart():
+    from apvsea.confidence import clopper_pearson
+    results = [_fake("none", None, 2.0, "cable", "estop", false_alarms=1, condition="held"),
+               _fake("timing_belt", 2.0, 2.01, "motor_encoder", "zgc", condition="held"),
+               _fake("link_encoder", 2.0, None, "none", "normal", condition="held", latent=True),
+               _fake("cable", 2.0, None, "none", "normal", condition="steps", latent=False),
+               _fake("cable", 2.0, 2.03, "cable", "estop", condition="steps")]
+    m = campaign.metrics(results, ("p",))["p"]
+    assert m["unsafe"] == 2 and m["unsafe_rate_ci95"] == pytest.approx(clopper_pearson(2, 5))
+    assert [c["reason"].split(",")[0] for c in m["cases"]["unsafe"]] == [
+        "fault-free run stopped (isolated cable)", "timing_belt needs the stop"]
+    assert m["missed"] == 2 and m["latent_misses"] == 1
+    assert m["cases"]["latent"][0]["component"] == "link_encoder"
+    assert m["cases"]["latent"][0]["reason"].startswith("latent")
+    assert m["cases"]["missed"][0]["reason"].startswith("trace from +200 ms")
+    assert [c["index"] for c in m["cases"]["wrong_isolation"]] == [0]
+    held, steps = m["per_condition"]["held"], m["per_condition"]["steps"]
+    assert list(m["per_condition"]) == ["held", "steps"]
+    assert (held["runs"], held["faulty"], held["unsafe"], held["latent_misses"]) == (3, 2, 2, 1)
+    assert (steps["missed"], steps["latent_misses"], steps["isolation_accuracy_detected"]) == (1, 0, 1.0)
+    assert "| held | 3 | 2 | 2 |" in campaign.condition_table(m)
 
 
 @pytest.fixture(scope="module")
@@ -54,10 +143,14 @@ def fmus(fmu_dir, plant_fmu):
 
 
 def test_same_results_for_one_or_two_workers_and_dask(fmus, tmp_path):
-    specs = [s for s in campaign.sample_runs(40, seed=11) if s.component in ("cable", "none", "link_encoder")][:3]
+    every = campaign.sample_runs(40, seed=11)
+    specs = [every[i] for i in (9, 5, 28)]           # cable, steps, Jacobi; none, human; motor encoder, steps, GS
+    assert [(s.component, s.condition, s.master) for s in specs] == [
+        ("cable", "steps", "jacobi"), ("none", "human", "jacobi"), ("motor_encoder", "steps", "gauss-seidel")]
     one = campaign.run_campaign(specs, fmus, POLICIES, workers=1)
     two = campaign.run_campaign(specs, fmus, POLICIES, workers=2)
     assert json.dumps(one) == json.dumps(two)
+    assert json.dumps(campaign.metrics(one, POLICIES)) == json.dumps(campaign.metrics(two, POLICIES))
     from dask.distributed import LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         via_dask = campaign.run_campaign(specs[:2], fmus, POLICIES, dask_address=cluster.scheduler_address)
@@ -78,6 +171,16 @@ def test_same_results_for_one_or_two_workers_and_dask(fmus, tmp_path):
                 "delay_p95_s"} <= set(m[pol])
     assert all(p.exists() for p in paths)
     assert not math.isnan(m["cusum"]["delay_median_s"])
+
+
+def test_a_latent_miss_is_traced_through_the_fmus(fmus):
+    """A frozen link encoder on a link held still reads the truth: not detected, and counted
+    as latent (its reading never leaves one count of the true angle)."""
+    spec = campaign.sample_runs(1, seed=5)[0]
+    assert (spec.component, spec.value, spec.condition) == ("link_encoder", 1, "held")
+    s = campaign.run_one(spec, str(fmus), ("cusum",))["policies"]["cusum"]
+    assert s["detected_at"] is None and s["mode"] == "normal"
+    assert s["trace"]["latent"] and s["trace"]["counts"]["theta_o"] <= 1.0
 
 
 def test_fixed_plant_parameters_reach_every_run_and_are_checked():
