@@ -65,20 +65,34 @@ class CompressionPID:
         return min(max(tau, -self.limit), self.limit)
 
 
+X_REF_FRACTION = 0.85
+"""The compression the controllers may ask for, as a fraction of ``x_max`` (the largest
+compression in fault-free use, ARR3's band): the rest, 0.6 mm at the default, is left to the
+compression loop's overshoot and the noise, so that the supervisor's own nominal command never
+takes the spring out of the band its ARR3 is told of (the link's torque is then limited to
+alpha k 0.85 x_max = 2.55 N m: a large step is followed more slowly, not faster than the
+spring allows in fault-free use).  Without it a 0.43 rad reference step at
+0.75 rad asked for 5.5 mm (kp_link 0.43 + gravity 1.5 N m over alpha k) and ARR3 alarmed,
+fault-free (campaign over operating conditions, docs/campaign_conditions)."""
+
+
 class CompressionReference:
-    """x_ref [m] of the nominal and the ZGC controllers, parameters bound once (per-sample use)."""
+    """x_ref [m] of the nominal and the ZGC controllers, parameters bound once (per-sample use);
+    the nominal one limited to +-:data:`X_REF_FRACTION` ``x_max`` (ZGC is not: after the
+    decision ARR3 no longer decides, and the link must be held against gravity)."""
 
     def __init__(self, p: dict):
         self.wl = p["W"] * p["l_c"]
         self.ak = p["alpha"] * p["k"]
         self.kp, self.kd, self.damping = p["kp_link"], p["kd_link"], p["zgc_damping"]
+        self.x_lim = X_REF_FRACTION * p["x_max"]
 
     def nominal(self, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
         """x_ref [m] of the nominal sine-tracking controller: the gravity-compensated PD
         torque on the link, W l_c sin th_o + kp (th_ref - th_o) + kd (w_ref - w_o) [N m],
         carried by the spring through belt 02 (divided by alpha k)."""
         tau = self.wl * math.sin(theta_o) + self.kp * (theta_ref - theta_o) + self.kd * (omega_ref - omega_o)
-        return tau / self.ak
+        return min(max(tau / self.ak, -self.x_lim), self.x_lim)
 
     def zgc(self, theta_o: float, omega_o: float) -> float:
         """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k), less
