@@ -60,6 +60,7 @@ from cosim.execution import interrupt_requested
 from common.names import COMPONENTS, ESTOP, MODES, NONE, NORMAL, STOP_TIME, STRATEGY, UNMATCHED_LABEL, ZGC
 from plant_model.faults import BY_COMPONENT
 from plant_model.parameters import defaults, resolve
+from rfdi_fmu.residuals import ARRS
 from rfdi_fmu.settings import BY_NAME as SUP
 from rfdi_fmu.settings import POLICIES
 
@@ -258,7 +259,8 @@ def trace(faulty: np.ndarray, twin: np.ndarray | None, component: str, fault_tim
     fault: the difference between every reading and the fault-free ``twin`` run's (same
     noise); at most one resolution: nothing the fault did reached a sensor.  ``counts`` per
     compared reading, ``first_s`` [s after the onset] when one first exceeded a resolution
-    (None: never), ``latent``: it never did."""
+    (None: never), ``latent``: it never did; ``band``: per residual its largest ``|r_i| / thr_i``
+    after the onset (below 1: a trace, but within what the declared uncertainty allows)."""
     q = quanta(plant)
     t = faulty["time"]
     if component in SENSOR_OF:
@@ -279,7 +281,10 @@ def trace(faulty: np.ndarray, twin: np.ndarray | None, component: str, fault_tim
         if beyond.size:
             first = min(first, float(t[after][beyond[0]]) - fault_time)
     latent = all(c <= 1.0 + 1e-6 for c in counts.values())
-    return {"counts": counts, "first_s": None if latent else first, "latent": latent}
+    post = faulty["time"] >= fault_time - 1e-9
+    band = {f"r{i}": float(np.max(np.abs(faulty[f"supervisor.r{i}"][post]) / faulty[f"supervisor.thr{i}"][post]))
+            for i in range(1, len(ARRS) + 1)}
+    return {"counts": counts, "first_s": None if latent else first, "latent": latent, "band": band}
 
 
 def _run_packed(args):
@@ -475,7 +480,12 @@ def _miss_reason(component: str, t: dict) -> str:
     against = "its true value" if component in SENSOR_OF else "the fault-free twin's"
     if t["latent"]:
         return f"latent: the readings stay within one resolution of {against} ({counts})"
-    return f"trace from +{1e3 * t['first_s']:.0f} ms (largest difference from {against}: {counts} resolutions), not detected"
+    band = t.get("band", {})
+    peak = max(band, key=band.get) if band else None
+    within = (f"; within the residual bands (largest |r|/thr: {peak} {band[peak]:.2f})" if peak and band[peak] < 1
+              else f"; {peak} crossed its band ({band[peak]:.2f}) without an alarm" if peak else "")
+    return (f"trace from +{1e3 * t['first_s']:.0f} ms (largest difference from {against}: {counts} resolutions)"
+            f"{within}, not detected")
 
 
 def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:

@@ -87,7 +87,7 @@ def _fake(component, t_f, detected, isolated, mode, false_alarms=0, duration=Non
     s = {"detected_at": detected, "isolated": isolated, "mode": mode, "false_alarms": false_alarms}
     if latent is not None:
         s["trace"] = {"counts": {"theta_o": 0.5 if latent else 7.0}, "first_s": None if latent else 0.2,
-                      "latent": latent}
+                      "latent": latent, "band": {"r1": 0.5, "r2": 0.8}}
     return {"index": 0, "component": component, "fault_time": t_f, "value": 1, "condition": condition,
             "master": "gauss-seidel", "duration": duration or (6.0 if t_f is None else t_f + 1.0),
             "policies": {"p": s}}
@@ -127,6 +127,7 @@ def test_metrics_per_condition_unsafe_and_latent_apart():
     assert m["cases"]["latent"][0]["component"] == "link_encoder"
     assert m["cases"]["latent"][0]["reason"].startswith("latent")
     assert m["cases"]["missed"][0]["reason"].startswith("trace from +200 ms")
+    assert "within the residual bands (largest |r|/thr: r2 0.80)" in m["cases"]["missed"][0]["reason"]
     assert [c["index"] for c in m["cases"]["wrong_isolation"]] == [0]
     held, steps = m["per_condition"]["held"], m["per_condition"]["steps"]
     assert list(m["per_condition"]) == ["held", "steps"]
@@ -181,6 +182,7 @@ def test_a_latent_miss_is_traced_through_the_fmus(fmus):
     s = campaign.run_one(spec, str(fmus), ("cusum",))["policies"]["cusum"]
     assert s["detected_at"] is None and s["mode"] == "normal"
     assert s["trace"]["latent"] and s["trace"]["counts"]["theta_o"] <= 1.0
+    assert max(s["trace"]["band"].values()) < 1.0
 
 
 def test_fixed_plant_parameters_reach_every_run_and_are_checked():
