@@ -512,7 +512,11 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
                 t = s.get("trace", {})
                 cases["latent" if t.get("latent") else "missed"].append(_case(r, s, _miss_reason(r["component"], t)))
             elif s["isolated"] != r["component"]:
-                cases["wrong_isolation"].append(_case(r, s, f"isolated {s['isolated']}, mode {s['mode']}"))
+                why = f"isolated {s['isolated']}, mode {s['mode']}"
+                if s["mode"] == MODES[NORMAL]:
+                    why += (f": detected at +{1e3 * (s['detected_at'] - r['fault_time']):.0f} ms, no decision yet"
+                            f" when the run ended at +{1e3 * (r['duration'] - r['fault_time']):.0f} ms")
+                cases["wrong_isolation"].append(_case(r, s, why))
 
         def groups(key, names, default):
             present = [n for n in names if any(r.get(key, default) == n for r in results)]
