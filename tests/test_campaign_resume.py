@@ -48,7 +48,9 @@ def test_interrupted_then_resumed_campaign_has_the_uninterrupted_metrics(tmp_pat
     assert main(ARGS + ["--out", str(whole)]) == 0
     runs = json.loads((whole / "runs.json").read_text())["runs"]
     # an interruption after the first run: what the checkpoint then holds
+    from apvsea.campaign import CONDITIONS, MASTERS
     request = json.loads(json.dumps({"runs": 3, "seed": 5, "mismatch": 0.10, "plant": {}, "policies": ["cusum"],
+                                     "conditions": list(CONDITIONS), "masters": list(MASTERS),
                                      "fmus": str((ROOT / "fmus").resolve())}))
     c = Checkpoint(part, request)
     c.add(runs[0])
