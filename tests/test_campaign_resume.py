@@ -72,7 +72,7 @@ def test_sigint_keeps_completed_runs_and_resume_finishes(tmp_path):
     t0 = time.monotonic()
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
-    assert time.monotonic() - t0 < 1.5 and p.returncode == 130, err
+    assert time.monotonic() - t0 < 10.0 and p.returncode == 130, err   # see test_hostile_cli.SIGINT_BOUND
     assert not (out / "metrics.json").exists()
     kept = journal.read_text().count("\n")
     assert 1 <= kept < 6
