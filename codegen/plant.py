@@ -21,7 +21,7 @@ from plant_model.plant import NEWTON_ITERATIONS
 from .printer import Printer
 
 STATES = ("theta_m", "omega_m", "theta_o", "omega_o", "x", "delta")
-INPUTS = ("tau_act", "tau_h", "tau_ext")
+INPUTS = ("tau_act", "tau_h", "tau_ext", "brake", "theta_brake")
 ROOT = Path(__file__).resolve().parent.parent
 TARGETS = {"math": ROOT / "plant_model" / "_equations.py", "numpy": ROOT / "plant_model" / "_equations_np.py"}
 IMPORTS = {"math": "from math import sin, cos, tanh",
@@ -157,7 +157,7 @@ def static_equations():
     :mod:`codegen.plant_c`, so both plants start from the same floats."""
     eq = derive(apvsea("rigid"))
     s = symbols_of(eq)
-    rest = {s["omega_m"]: 0, s["omega_o"]: 0, s["tau_act"]: 0, s["tau_h"]: 0, s["tau_ext"]: 0}
+    rest = {s["omega_m"]: 0, s["omega_o"]: 0, s["tau_act"]: 0, s["tau_h"]: 0, s["tau_ext"]: 0, s["brake"]: 0}
     g = sp.sympify(eq.rates["omega_o"]).subs(rest)
     dg = sp.diff(g, s["x"])
     x0 = sp.solve(sp.Eq(g.subs(s["x"], 0) + dg.subs(s["x"], 0) * s["x"], 0), s["x"])[0]

@@ -132,6 +132,9 @@ def variables() -> list[Variable]:
                                       ("tau_ext", "unexpected external torque on the output link"))):
         add(name=name, type="Real", causality="input", variability="continuous", initial=None, start=0.0,
             description=desc, unit="N m", kind="INPUT", index=i)
+    add(name="brake", type="Integer", causality="input", variability="discrete", initial=None, start=0,
+        description="holding brake on motor 01: 0 released, 1 engaged (spring-applied, power-off)",
+        kind="INPUT", index=INPUTS.index("brake"), low=0, high=1)
     for i, f in enumerate(FAULT_INPUTS):
         modes = "; ".join(f"{k} {m}" for k, m in f.modes.items())
         add(name=f.name, type="Integer", causality="input", variability="discrete", initial=None, start=0,
@@ -310,6 +313,7 @@ def _tables() -> str:
     L += [f"#define P_{q.name} {i}" for i, q in enumerate(PARAMETERS)]
     L += [f"#define F_{f.component} {i}" for i, f in enumerate(FAULT_INPUTS)]
     L += [f"#define X_{s} {i}" for i, s in enumerate(STATES)]
+    L += [f"#define U_{s} {i}" for i, s in enumerate(INPUTS)]
 
     def arr(ctype, name, vals):
         return f"static const {ctype} {name}[] = {{{', '.join(vals)}}};"

@@ -158,7 +158,7 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
     out[0, :, 0], out[1, :, 0], out[2, :, 0] = X[0], X[2], X[4]
     th = np.broadcast_to(np.asarray(tau_h, float), (B, L)) if np.ndim(tau_h) else None
     for n in range(L - 1):
-        u = (tau[:, n], th[:, n] if th is not None else float(tau_h), 0.0)
+        u = (tau[:, n], th[:, n] if th is not None else float(tau_h), 0.0, 0.0, 0.0)
         Xn = X
         if fine > substeps:
             mode = contact_mode(X[5], half)

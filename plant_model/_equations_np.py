@@ -2,51 +2,60 @@
 from numpy import sin, cos, tanh, maximum, minimum, where
 
 STATES = ('theta_m', 'omega_m', 'theta_o', 'omega_o', 'x', 'delta')
-INPUTS = ('tau_act', 'tau_h', 'tau_ext')
-PARAMETERS = ('J_m', 'b_m', 'beta', 'alpha', 'k', 'b', 'I_o', 'b_o', 'W', 'l_c', 'enc_m_cpr', 'enc_o_cpr', 'pot_range', 'pot_bits', 'pot_noise', 'seed', 'pot_spike_rate', 'pot_spike_amp', 'tau_c_link', 'F_c_screw', 'omega_s', 'k3', 'backlash', 'k_belt', 'pot_delay', 'tau_max', 'h_int')
+INPUTS = ('tau_act', 'tau_h', 'tau_ext', 'brake', 'theta_brake')
+PARAMETERS = ('J_m', 'b_m', 'beta', 'alpha', 'k', 'b', 'I_o', 'b_o', 'W', 'l_c', 'enc_m_cpr', 'enc_o_cpr', 'pot_range', 'pot_bits', 'pot_noise', 'seed', 'pot_spike_rate', 'pot_spike_amp', 'tau_c_link', 'F_c_screw', 'omega_s', 'k3', 'backlash', 'k_belt', 'pot_delay', 'tau_max', 'theta_stop', 'k_stop', 'b_stop', 'tau_brake', 'k_brake', 'c_brake', 'h_int')
 
 
 def rhs_rigid(X, u, p):
     """dX/dt [SI] of the rigid-belt APVSEA, X = theta_m, omega_m, theta_o, omega_o, x, delta."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(omega_s)
     _c1 = beta*omega_m
     _c2 = -_c1 + alpha*omega_o
     _c3 = -_c2*b + k*x + k3*x**3
-    return [omega_m, -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c3*beta + b_m*omega_m - tau_act)/J_m, omega_o, -(W*l_c*sin(theta_o) - _c3*alpha + b_o*omega_o + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o, -_c2, 0]
+    _c4 = minimum(0, theta_o + theta_stop)
+    _c5 = maximum(0, theta_o - theta_stop)
+    return [omega_m, -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c3*beta + b_m*omega_m + brake*tau_brake*tanh((c_brake*omega_m - k_brake*(theta_brake - theta_m))/tau_brake) - tau_act)/J_m, omega_o, -(W*l_c*sin(theta_o) - _c3*alpha + b_o*omega_o + b_stop*omega_o*(-_c4 + _c5) + k_stop*(_c4 + _c5) + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o, -_c2, 0]
 
 
 def jac_rigid(X, u, p):
     """d(rhs_rigid)/dX, 36 entries, row-major."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(J_m)
-    _c1 = (beta)*(beta)
-    _c2 = 1.0/(omega_s)
-    _c3 = _c2/alpha
-    _c4 = _c0*beta
-    _c5 = k + 3*k3*(x)*(x)
-    _c6 = 1.0/(I_o)
-    _c7 = _c6*alpha
-    return [0, 1, 0, 0, 0, 0, 0, -_c0*(-F_c_screw*_c1*_c3*((tanh(_c3*beta*omega_m))*(tanh(_c3*beta*omega_m)) - 1) + _c1*b + b_m), 0, _c4*alpha*b, -_c4*_c5, 0, 0, 0, 0, 1, 0, 0, 0, _c7*b*beta, -W*_c6*l_c*cos(theta_o), -_c6*(-_c2*tau_c_link*((tanh(_c2*omega_o))*(tanh(_c2*omega_o)) - 1) + (alpha)*(alpha)*b + b_o), _c5*_c7, 0, 0, beta, 0, -alpha, 0, 0, 0, 0, 0, 0, 0, 0]
+    _c1 = 1.0/(tau_brake)
+    _c2 = c_brake*omega_m
+    _c3 = theta_brake - theta_m
+    _c4 = (beta)*(beta)
+    _c5 = 1.0/(omega_s)
+    _c6 = _c5/alpha
+    _c7 = _c0*beta
+    _c8 = k + 3*k3*(x)*(x)
+    _c9 = 1.0/(I_o)
+    _c10 = _c9*alpha
+    _c11 = theta_o - theta_stop
+    _c12 = where(_c11 > 0, 1.0, 0.0)
+    _c13 = theta_o + theta_stop
+    _c14 = where(-_c13 > 0, 1.0, 0.0)
+    return [0, 1, 0, 0, 0, 0, _c0*brake*k_brake*((tanh(_c1*(_c2 - _c3*k_brake)))*(tanh(_c1*(_c2 - _c3*k_brake))) - 1), -_c0*(-F_c_screw*_c4*_c6*((tanh(_c6*beta*omega_m))*(tanh(_c6*beta*omega_m)) - 1) + _c4*b + b_m - brake*c_brake*((tanh(_c1*(_c2 - _c3*k_brake)))*(tanh(_c1*(_c2 - _c3*k_brake))) - 1)), 0, _c7*alpha*b, -_c7*_c8, 0, 0, 0, 0, 1, 0, 0, 0, _c10*b*beta, -_c9*(W*l_c*cos(theta_o) - b_stop*omega_o*(-_c12 + _c14) + k_stop*(_c12 + _c14)), -_c9*(-_c5*tau_c_link*((tanh(_c5*omega_o))*(tanh(_c5*omega_o)) - 1) + (alpha)*(alpha)*b + b_o + b_stop*(maximum(0, _c11) - minimum(0, _c13))), _c10*_c8, 0, 0, beta, 0, -alpha, 0, 0, 0, 0, 0, 0, 0, 0]
 
 
 def force_rigid(X, u, p):
     """Spring force F = k x + k3 x^3 + b dx/dt [N]."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     return -b*(alpha*omega_o - beta*omega_m) + k*x + k3*x**3
 
 
 def energy_rigid(X, u, p):
     """Stored energy [J]: kinetic, spring, belt-02 contact, gravity (0 hanging down); derived from the graph's storages and displacement-modulated sources."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = W*l_c
     return (1/2)*I_o*(omega_o)*(omega_o) + (1/2)*J_m*(omega_m)*(omega_m) - _c0*cos(theta_o) + _c0 + (1/2)*k*(x)*(x) + (1/4)*k3*x**4
 
@@ -54,102 +63,128 @@ def energy_rigid(X, u, p):
 def substep_rigid(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (rigid belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = beta*omega_m
     _c2 = 1.0/(omega_s)
     _c3 = _c2/alpha
     _c4 = tanh(_c1*_c3)
-    _c5 = -_c1 + alpha*omega_o
-    _c6 = -_c5*b + k*x + k3*x**3
-    _c7 = 1.0/(I_o)
-    _c8 = W*l_c
-    _c9 = tanh(_c2*omega_o)
-    _c10 = (beta)*(beta)
-    _c11 = _c0*beta
-    _c12 = k + 3*k3*(x)*(x)
-    _c13 = _c7*alpha
+    _c5 = 1.0/(tau_brake)
+    _c6 = c_brake*omega_m
+    _c7 = theta_brake - theta_m
+    _c8 = tanh(_c5*(_c6 - _c7*k_brake))
+    _c9 = -_c1 + alpha*omega_o
+    _c10 = -_c9*b + k*x + k3*x**3
+    _c11 = 1.0/(I_o)
+    _c12 = W*l_c
+    _c13 = tanh(_c2*omega_o)
+    _c14 = theta_o + theta_stop
+    _c15 = minimum(0, _c14)
+    _c16 = theta_o - theta_stop
+    _c17 = maximum(0, _c16)
+    _c18 = b_stop*(-_c15 + _c17)
+    _c19 = (beta)*(beta)
+    _c20 = _c0*beta
+    _c21 = k + 3*k3*(x)*(x)
+    _c22 = _c11*alpha
+    _c23 = where(_c16 > 0, 1.0, 0.0)
+    _c24 = where(-_c14 > 0, 1.0, 0.0)
     _b0 = h*(omega_m)
-    _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c6*beta + b_m*omega_m - tau_act))
+    _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c10*beta + _c8*brake*tau_brake + b_m*omega_m - tau_act))
     _b2 = h*(omega_o)
-    _b3 = h*(-_c7*(-_c6*alpha + _c8*sin(theta_o) + _c9*tau_c_link + b_o*omega_o - tau_ext - tau_h))
-    _b4 = h*(-_c5)
+    _b3 = h*(-_c11*(-_c10*alpha + _c12*sin(theta_o) + _c13*tau_c_link + _c18*omega_o + b_o*omega_o + k_stop*(_c15 + _c17) - tau_ext - tau_h))
+    _b4 = h*(-_c9)
     _b5 = h*(0)
-    _J11 = -_c0*(-F_c_screw*_c10*_c3*((_c4)*(_c4) - 1) + _c10*b + b_m)
-    _J13 = _c11*alpha*b
-    _J14 = -_c11*_c12
-    _J31 = _c13*b*beta
-    _J32 = -_c7*_c8*cos(theta_o)
-    _J33 = -_c7*(-_c2*tau_c_link*((_c9)*(_c9) - 1) + (alpha)*(alpha)*b + b_o)
-    _J34 = _c12*_c13
+    _J10 = _c0*brake*k_brake*((_c8)*(_c8) - 1)
+    _J11 = -_c0*(-F_c_screw*_c19*_c3*((_c4)*(_c4) - 1) + _c19*b + b_m - brake*c_brake*((tanh(_c5*(_c6 - _c7*k_brake)))*(tanh(_c5*(_c6 - _c7*k_brake))) - 1))
+    _J13 = _c20*alpha*b
+    _J14 = -_c20*_c21
+    _J31 = _c22*b*beta
+    _J32 = -_c11*(_c12*cos(theta_o) - b_stop*omega_o*(-_c23 + _c24) + k_stop*(_c23 + _c24))
+    _J33 = -_c11*(_c18 - _c2*tau_c_link*((_c13)*(_c13) - 1) + (alpha)*(alpha)*b + b_o)
+    _J34 = _c21*_c22
     _J41 = beta
     _J43 = -alpha
-    _s0 = _J11*h
-    _s1 = _s0 - 2
-    _s2 = -1/_s1
-    _s3 = _J14*_s2
-    _s4 = (h)*(h)
-    _s5 = _J41*_s4
-    _s6 = _J13*h
-    _s7 = _J41*_s2*_s6 + _J43
-    _s8 = 2*_J33*h
-    _s9 = _J32*_s4
-    _s10 = _J13*_J31*_s4
-    _s11 = 2*_s10
-    _s12 = _s11*_s2 + _s8 + _s9 - 4
-    _s13 = _J31*_s3*h + _J34
-    _s14 = _s13*_s4
-    _s15 = 1.0/(_s1)
-    _s16 = _s15*h
-    _s17 = _b1*_s16
-    _s18 = _J32*_b2*h
-    _s19 = _J31*_s17
-    _s20 = 2*_s19
-    _s21 = 1.0/(_s12)
-    _s22 = _s21*_s7
-    _s23 = _J41*_s17 - _b4 + _s22*h*(2*_b3 + _s18 - _s20)
-    _s24 = -_s23*h/(_s3*_s5 - 2 - 2*_s14*_s7/_s12)
-    _s25 = _s13*_s24
-    _s26 = -_J32*_b2*h - 2*_b3 + _s20 + 2*_s25
-    _s27 = _J14*_s24 - _b1 - _s21*_s26*_s6
-    _s28 = (1/2)*_s15
-    return [theta_m + _b0 + _s16*_s27, omega_m + _s27/((1/2)*_s0 - 1), theta_o + _b2 + _s26*h/(-_s11*_s15 + _s8 + _s9 - 4), omega_o + (-_b3 - 1/2*_s18 + _s19 + _s25)/((1/4)*_J32*_s4 + (1/2)*_J33*h - _s10*_s28 - 1), x + -_s23/(_J14*_s28*_s5 + _s14*_s22 + 1), delta + _b5]
+    _s0 = (h)*(h)
+    _s1 = 2*h
+    _s2 = _J10*_s0
+    _s3 = _J11*_s1 + _s2 - 4
+    _s4 = 1.0/(_s3)
+    _s5 = _s0*_s4
+    _s6 = _J14*_J41
+    _s7 = _J33*_s1
+    _s8 = _J32*_s0
+    _s9 = -1/_s3
+    _s10 = _s0*_s9
+    _s11 = _J13*_J31
+    _s12 = 4*_s10*_s11 + _s7 + _s8 - 4
+    _s13 = _s1*_s9
+    _s14 = _J13*_J41*_s13 + _J43
+    _s15 = _s14/_s12
+    _s16 = _J14*_J31*_s13 + _J34
+    _s17 = _s0*_s16
+    _s18 = _J10*_b0*h
+    _s19 = 2*_b1 + _s18
+    _s20 = _s4*h
+    _s21 = _s19*_s20
+    _s22 = 2*_b3
+    _s23 = _J32*_b2*h
+    _s24 = _J31*_s1*_s19*_s4
+    _s25 = _J41*_s21 - _b4 + _s15*h*(_s22 + _s23 - _s24)
+    _s26 = _s25/(_s15*_s17 + _s5*_s6 + 1)
+    _s27 = _J14*_s26
+    _s28 = _s11*_s5
+    _s29 = -_s16*_s25/(_s10*_s6 - 1 - _s14*_s17/_s12)
+    _s30 = (-_s22 - _s23 + _s24 + _s29*h)/(-4*_s28 + _s7 + _s8 - 4)
+    _s31 = (1/2)*h
+    _s32 = _s30*h
+    return [theta_m + _b0 - _s20*(_J13*_s1*_s30 + _s19 - _s27*h), omega_m + -(_J13*_s32 + _b1 + (1/2)*_s18 - _s27*_s31)/(_J11*_s31 + (1/4)*_s2 - 1), theta_o + _b2 + _s32, omega_o + (_J31*_s21 - _b3 - 1/2*_s23 + _s29*_s31)/((1/4)*_J32*_s0 + (1/2)*_J33*h - _s28 - 1), x + -_s26, delta + _b5]
 
 
 def rhs_broken(X, u, p):
     """dX/dt [SI] of the broken-belt APVSEA, X = theta_m, omega_m, theta_o, omega_o, x, delta."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(omega_s)
-    return [omega_m, -(F_c_screw*beta*tanh(_c0*beta*omega_m/alpha) + b_m*omega_m - tau_act)/J_m, omega_o, -(W*l_c*sin(theta_o) + b_o*omega_o + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o, -x*(k + k3*(x)*(x))/b, 0]
+    _c1 = minimum(0, theta_o + theta_stop)
+    _c2 = maximum(0, theta_o - theta_stop)
+    return [omega_m, -(F_c_screw*beta*tanh(_c0*beta*omega_m/alpha) + b_m*omega_m + brake*tau_brake*tanh((c_brake*omega_m - k_brake*(theta_brake - theta_m))/tau_brake) - tau_act)/J_m, omega_o, -(W*l_c*sin(theta_o) + b_o*omega_o + b_stop*omega_o*(-_c1 + _c2) + k_stop*(_c1 + _c2) + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o, -x*(k + k3*(x)*(x))/b, 0]
 
 
 def jac_broken(X, u, p):
     """d(rhs_broken)/dX, 36 entries, row-major."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
-    _c0 = 1.0/(omega_s)
-    _c1 = _c0/alpha
-    _c2 = 1.0/(I_o)
-    return [0, 1, 0, 0, 0, 0, 0, -(-F_c_screw*_c1*(beta)*(beta)*((tanh(_c1*beta*omega_m))*(tanh(_c1*beta*omega_m)) - 1) + b_m)/J_m, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, -W*_c2*l_c*cos(theta_o), -_c2*(-_c0*tau_c_link*((tanh(_c0*omega_o))*(tanh(_c0*omega_o)) - 1) + b_o), 0, 0, 0, 0, 0, 0, -(k + 3*k3*(x)*(x))/b, 0, 0, 0, 0, 0, 0, 0]
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
+    _c0 = 1.0/(J_m)
+    _c1 = 1.0/(tau_brake)
+    _c2 = c_brake*omega_m
+    _c3 = theta_brake - theta_m
+    _c4 = 1.0/(omega_s)
+    _c5 = _c4/alpha
+    _c6 = 1.0/(I_o)
+    _c7 = theta_o - theta_stop
+    _c8 = where(_c7 > 0, 1.0, 0.0)
+    _c9 = theta_o + theta_stop
+    _c10 = where(-_c9 > 0, 1.0, 0.0)
+    return [0, 1, 0, 0, 0, 0, _c0*brake*k_brake*((tanh(_c1*(_c2 - _c3*k_brake)))*(tanh(_c1*(_c2 - _c3*k_brake))) - 1), -_c0*(-F_c_screw*_c5*(beta)*(beta)*((tanh(_c5*beta*omega_m))*(tanh(_c5*beta*omega_m)) - 1) + b_m - brake*c_brake*((tanh(_c1*(_c2 - _c3*k_brake)))*(tanh(_c1*(_c2 - _c3*k_brake))) - 1)), 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, -_c6*(W*l_c*cos(theta_o) - b_stop*omega_o*(_c10 - _c8) + k_stop*(_c10 + _c8)), -_c6*(-_c4*tau_c_link*((tanh(_c4*omega_o))*(tanh(_c4*omega_o)) - 1) + b_o + b_stop*(maximum(0, _c7) - minimum(0, _c9))), 0, 0, 0, 0, 0, 0, -(k + 3*k3*(x)*(x))/b, 0, 0, 0, 0, 0, 0, 0]
 
 
 def force_broken(X, u, p):
     """Spring force F = k x + k3 x^3 + b dx/dt [N]."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     return 0
 
 
 def energy_broken(X, u, p):
     """Stored energy [J]: kinetic, spring, belt-02 contact, gravity (0 hanging down); derived from the graph's storages and displacement-modulated sources."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = W*l_c
     return (1/2)*I_o*(omega_o)*(omega_o) + (1/2)*J_m*(omega_m)*(omega_m) - _c0*cos(theta_o) + _c0 + (1/2)*k*(x)*(x) + (1/4)*k3*x**4
 
@@ -157,71 +192,95 @@ def energy_broken(X, u, p):
 def substep_broken(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (broken belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = 1.0/(omega_s)
     _c2 = _c1/alpha
     _c3 = tanh(_c2*beta*omega_m)
-    _c4 = 1.0/(I_o)
-    _c5 = W*l_c
-    _c6 = tanh(_c1*omega_o)
-    _c7 = 1.0/(b)
-    _c8 = k3*(x)*(x)
+    _c4 = 1.0/(tau_brake)
+    _c5 = c_brake*omega_m
+    _c6 = theta_brake - theta_m
+    _c7 = tanh(_c4*(_c5 - _c6*k_brake))
+    _c8 = 1.0/(I_o)
+    _c9 = W*l_c
+    _c10 = tanh(_c1*omega_o)
+    _c11 = theta_o + theta_stop
+    _c12 = minimum(0, _c11)
+    _c13 = theta_o - theta_stop
+    _c14 = maximum(0, _c13)
+    _c15 = b_stop*(-_c12 + _c14)
+    _c16 = 1.0/(b)
+    _c17 = k3*(x)*(x)
+    _c18 = where(_c13 > 0, 1.0, 0.0)
+    _c19 = where(-_c11 > 0, 1.0, 0.0)
     _b0 = h*(omega_m)
-    _b1 = h*(-_c0*(F_c_screw*_c3*beta + b_m*omega_m - tau_act))
+    _b1 = h*(-_c0*(F_c_screw*_c3*beta + _c7*brake*tau_brake + b_m*omega_m - tau_act))
     _b2 = h*(omega_o)
-    _b3 = h*(-_c4*(_c5*sin(theta_o) + _c6*tau_c_link + b_o*omega_o - tau_ext - tau_h))
-    _b4 = h*(-_c7*x*(_c8 + k))
+    _b3 = h*(-_c8*(_c10*tau_c_link + _c15*omega_o + _c9*sin(theta_o) + b_o*omega_o + k_stop*(_c12 + _c14) - tau_ext - tau_h))
+    _b4 = h*(-_c16*x*(_c17 + k))
     _b5 = h*(0)
-    _J11 = -_c0*(-F_c_screw*_c2*(beta)*(beta)*((_c3)*(_c3) - 1) + b_m)
-    _J32 = -_c4*_c5*cos(theta_o)
-    _J33 = -_c4*(-_c1*tau_c_link*((_c6)*(_c6) - 1) + b_o)
-    _J44 = -_c7*(3*_c8 + k)
-    _s0 = _J11*h
-    _s1 = _J32*_b2*h
-    _s2 = _J33*h
-    _s3 = _J32*(h)*(h)
-    return [theta_m + _b0 - _b1*h/(_s0 - 2), omega_m + -_b1/((1/2)*_s0 - 1), theta_o + _b2 - h*(2*_b3 + _s1)/(2*_s2 + _s3 - 4), omega_o + -(_b3 + (1/2)*_s1)/((1/2)*_s2 + (1/4)*_s3 - 1), x + -_b4/((1/2)*_J44*h - 1), delta + _b5]
+    _J10 = _c0*brake*k_brake*((_c7)*(_c7) - 1)
+    _J11 = -_c0*(-F_c_screw*_c2*(beta)*(beta)*((_c3)*(_c3) - 1) + b_m - brake*c_brake*((tanh(_c4*(_c5 - _c6*k_brake)))*(tanh(_c4*(_c5 - _c6*k_brake))) - 1))
+    _J32 = -_c8*(_c9*cos(theta_o) - b_stop*omega_o*(-_c18 + _c19) + k_stop*(_c18 + _c19))
+    _J33 = -_c8*(-_c1*tau_c_link*((_c10)*(_c10) - 1) + _c15 + b_o)
+    _J44 = -_c16*(3*_c17 + k)
+    _s0 = _J10*_b0*h
+    _s1 = _J11*h
+    _s2 = (h)*(h)
+    _s3 = _J10*_s2
+    _s4 = _J32*_b2*h
+    _s5 = _J33*h
+    _s6 = _J32*_s2
+    return [theta_m + _b0 - h*(2*_b1 + _s0)/(2*_s1 + _s3 - 4), omega_m + -(_b1 + (1/2)*_s0)/((1/2)*_s1 + (1/4)*_s3 - 1), theta_o + _b2 - h*(2*_b3 + _s4)/(2*_s5 + _s6 - 4), omega_o + -(_b3 + (1/2)*_s4)/((1/2)*_s5 + (1/4)*_s6 - 1), x + -_b4/((1/2)*_J44*h - 1), delta + _b5]
 
 
 def rhs_backlash(X, u, p):
     """dX/dt [SI] of the backlash-belt APVSEA, X = theta_m, omega_m, theta_o, omega_o, x, delta."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(omega_s)
     _c1 = beta*omega_m
     _c2 = (1/2)*alpha*backlash
     _c3 = maximum(0, -_c2 + delta)
     _c4 = minimum(0, _c2 + delta)
     _c5 = k_belt*(_c3 + _c4)
-    _c6 = (-_c3*k_belt - _c4*k_belt + k*x + k3*x**3)/b
-    return [omega_m, -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c5*beta + b_m*omega_m - tau_act)/J_m, omega_o, -(W*l_c*sin(theta_o) - _c5*alpha + b_o*omega_o + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o, -_c6, _c1 + _c6 - alpha*omega_o]
+    _c6 = minimum(0, theta_o + theta_stop)
+    _c7 = maximum(0, theta_o - theta_stop)
+    _c8 = (-_c3*k_belt - _c4*k_belt + k*x + k3*x**3)/b
+    return [omega_m, -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c5*beta + b_m*omega_m + brake*tau_brake*tanh((c_brake*omega_m - k_brake*(theta_brake - theta_m))/tau_brake) - tau_act)/J_m, omega_o, -(W*l_c*sin(theta_o) - _c5*alpha + b_o*omega_o + b_stop*omega_o*(-_c6 + _c7) + k_stop*(_c6 + _c7) + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o, -_c8, _c1 + _c8 - alpha*omega_o]
 
 
 def jac_backlash(X, u, p):
     """d(rhs_backlash)/dX, 36 entries, row-major."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(J_m)
-    _c1 = 1.0/(omega_s)
-    _c2 = _c1/alpha
-    _c3 = (1/2)*alpha*backlash
-    _c4 = k_belt*(where(-_c3 - delta > 0, 1.0, 0.0) + where(-_c3 + delta > 0, 1.0, 0.0))
-    _c5 = 1.0/(I_o)
-    _c6 = 1.0/(b)
-    _c7 = _c6*(k + 3*k3*(x)*(x))
-    _c8 = _c4*_c6
-    return [0, 1, 0, 0, 0, 0, 0, -_c0*(-F_c_screw*_c2*(beta)*(beta)*((tanh(_c2*beta*omega_m))*(tanh(_c2*beta*omega_m)) - 1) + b_m), 0, 0, 0, -_c0*_c4*beta, 0, 0, 0, 1, 0, 0, 0, 0, -W*_c5*l_c*cos(theta_o), -_c5*(-_c1*tau_c_link*((tanh(_c1*omega_o))*(tanh(_c1*omega_o)) - 1) + b_o), 0, _c4*_c5*alpha, 0, 0, 0, 0, -_c7, _c8, 0, beta, 0, -alpha, _c7, -_c8]
+    _c1 = 1.0/(tau_brake)
+    _c2 = c_brake*omega_m
+    _c3 = theta_brake - theta_m
+    _c4 = 1.0/(omega_s)
+    _c5 = _c4/alpha
+    _c6 = (1/2)*alpha*backlash
+    _c7 = k_belt*(where(-_c6 - delta > 0, 1.0, 0.0) + where(-_c6 + delta > 0, 1.0, 0.0))
+    _c8 = 1.0/(I_o)
+    _c9 = theta_o - theta_stop
+    _c10 = where(_c9 > 0, 1.0, 0.0)
+    _c11 = theta_o + theta_stop
+    _c12 = where(-_c11 > 0, 1.0, 0.0)
+    _c13 = 1.0/(b)
+    _c14 = _c13*(k + 3*k3*(x)*(x))
+    _c15 = _c13*_c7
+    return [0, 1, 0, 0, 0, 0, _c0*brake*k_brake*((tanh(_c1*(_c2 - _c3*k_brake)))*(tanh(_c1*(_c2 - _c3*k_brake))) - 1), -_c0*(-F_c_screw*_c5*(beta)*(beta)*((tanh(_c5*beta*omega_m))*(tanh(_c5*beta*omega_m)) - 1) + b_m - brake*c_brake*((tanh(_c1*(_c2 - _c3*k_brake)))*(tanh(_c1*(_c2 - _c3*k_brake))) - 1)), 0, 0, 0, -_c0*_c7*beta, 0, 0, 0, 1, 0, 0, 0, 0, -_c8*(W*l_c*cos(theta_o) - b_stop*omega_o*(-_c10 + _c12) + k_stop*(_c10 + _c12)), -_c8*(-_c4*tau_c_link*((tanh(_c4*omega_o))*(tanh(_c4*omega_o)) - 1) + b_o + b_stop*(maximum(0, _c9) - minimum(0, _c11))), 0, _c7*_c8*alpha, 0, 0, 0, 0, -_c14, _c15, 0, beta, 0, -alpha, _c14, -_c15]
 
 
 def force_backlash(X, u, p):
     """Spring force F = k x + k3 x^3 + b dx/dt [N]."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = (1/2)*alpha*backlash
     return k_belt*(maximum(0, -_c0 + delta) + minimum(0, _c0 + delta))
 
@@ -229,8 +288,8 @@ def force_backlash(X, u, p):
 def energy_backlash(X, u, p):
     """Stored energy [J]: kinetic, spring, belt-02 contact, gravity (0 hanging down); derived from the graph's storages and displacement-modulated sources."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = W*l_c
     _c1 = (1/2)*alpha*backlash
     _c2 = (1/2)*k_belt
@@ -240,8 +299,8 @@ def energy_backlash(X, u, p):
 def substep_backlash(X, u, p, h):
     """X after one sub-step h [s] of the linearly implicit midpoint rule (backlash belt)."""
     theta_m, omega_m, theta_o, omega_o, x, delta = X
-    tau_act, tau_h, tau_ext = u
-    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, h_int = p
+    tau_act, tau_h, tau_ext, brake, theta_brake = u
+    J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c, enc_m_cpr, enc_o_cpr, pot_range, pot_bits, pot_noise, seed, pot_spike_rate, pot_spike_amp, tau_c_link, F_c_screw, omega_s, k3, backlash, k_belt, pot_delay, tau_max, theta_stop, k_stop, b_stop, tau_brake, k_brake, c_brake, h_int = p
     _c0 = 1.0/(J_m)
     _c1 = beta*omega_m
     _c2 = 1.0/(omega_s)
@@ -253,54 +312,69 @@ def substep_backlash(X, u, p, h):
     _c8 = _c5 + delta
     _c9 = minimum(0, _c8)
     _c10 = k_belt*(_c7 + _c9)
-    _c11 = 1.0/(I_o)
-    _c12 = W*l_c
-    _c13 = tanh(_c2*omega_o)
-    _c14 = 1.0/(b)
-    _c15 = _c14*(-_c7*k_belt - _c9*k_belt + k*x + k3*x**3)
-    _c16 = k_belt*(where(_c6 > 0, 1.0, 0.0) + where(-_c8 > 0, 1.0, 0.0))
-    _c17 = _c14*(k + 3*k3*(x)*(x))
-    _c18 = _c14*_c16
+    _c11 = 1.0/(tau_brake)
+    _c12 = c_brake*omega_m
+    _c13 = theta_brake - theta_m
+    _c14 = tanh(_c11*(_c12 - _c13*k_brake))
+    _c15 = 1.0/(I_o)
+    _c16 = W*l_c
+    _c17 = tanh(_c2*omega_o)
+    _c18 = theta_o + theta_stop
+    _c19 = minimum(0, _c18)
+    _c20 = theta_o - theta_stop
+    _c21 = maximum(0, _c20)
+    _c22 = b_stop*(-_c19 + _c21)
+    _c23 = 1.0/(b)
+    _c24 = _c23*(-_c7*k_belt - _c9*k_belt + k*x + k3*x**3)
+    _c25 = k_belt*(where(_c6 > 0, 1.0, 0.0) + where(-_c8 > 0, 1.0, 0.0))
+    _c26 = where(_c20 > 0, 1.0, 0.0)
+    _c27 = where(-_c18 > 0, 1.0, 0.0)
+    _c28 = _c23*(k + 3*k3*(x)*(x))
+    _c29 = _c23*_c25
     _b0 = h*(omega_m)
-    _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c10*beta + b_m*omega_m - tau_act))
+    _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c10*beta + _c14*brake*tau_brake + b_m*omega_m - tau_act))
     _b2 = h*(omega_o)
-    _b3 = h*(-_c11*(-_c10*alpha + _c12*sin(theta_o) + _c13*tau_c_link + b_o*omega_o - tau_ext - tau_h))
-    _b4 = h*(-_c15)
-    _b5 = h*(_c1 + _c15 - alpha*omega_o)
-    _J11 = -_c0*(-F_c_screw*_c3*(beta)*(beta)*((_c4)*(_c4) - 1) + b_m)
-    _J15 = -_c0*_c16*beta
-    _J32 = -_c11*_c12*cos(theta_o)
-    _J33 = -_c11*(-_c2*tau_c_link*((_c13)*(_c13) - 1) + b_o)
-    _J35 = _c11*_c16*alpha
-    _J44 = -_c17
-    _J45 = _c18
+    _b3 = h*(-_c15*(-_c10*alpha + _c16*sin(theta_o) + _c17*tau_c_link + _c22*omega_o + b_o*omega_o + k_stop*(_c19 + _c21) - tau_ext - tau_h))
+    _b4 = h*(-_c24)
+    _b5 = h*(_c1 + _c24 - alpha*omega_o)
+    _J10 = _c0*brake*k_brake*((_c14)*(_c14) - 1)
+    _J11 = -_c0*(-F_c_screw*_c3*(beta)*(beta)*((_c4)*(_c4) - 1) + b_m - brake*c_brake*((tanh(_c11*(_c12 - _c13*k_brake)))*(tanh(_c11*(_c12 - _c13*k_brake))) - 1))
+    _J15 = -_c0*_c25*beta
+    _J32 = -_c15*(_c16*cos(theta_o) - b_stop*omega_o*(-_c26 + _c27) + k_stop*(_c26 + _c27))
+    _J33 = -_c15*(-_c2*tau_c_link*((_c17)*(_c17) - 1) + _c22 + b_o)
+    _J35 = _c15*_c25*alpha
+    _J44 = -_c28
+    _J45 = _c29
     _J51 = beta
     _J53 = -alpha
-    _J54 = _c17
-    _J55 = -_c18
-    _s0 = _J11*h
-    _s1 = _s0 - 2
-    _s2 = (h)*(h)
-    _s3 = _J15*_J51*_s2
-    _s4 = _J44*h
-    _s5 = _s4 - 2
-    _s6 = _J45*_J54*_s2
-    _s7 = _J33*h
-    _s8 = _J32*_s2
-    _s9 = 2*_s7 + _s8 - 4
-    _s10 = _J35*_J53*_s2
-    _s11 = 1.0/(_s1)
-    _s12 = _s11*h
-    _s13 = 1.0/(_s5)
-    _s14 = _J32*_b2*h
-    _s15 = 2*_b3 + _s14
-    _s16 = 1.0/(_s9)
-    _s17 = _s16*h
-    _s18 = _J51*_b1*_s12 + _J53*_s15*_s17 + _J54*_b4*_s13*h - _b5
-    _s19 = -_s18*h/(_J55*h - 2*_s10/_s9 - 2 - _s6/_s5 - _s3/_s1)
-    _s20 = _J15*_s19 - _b1
-    _s21 = _s11*_s3
-    _s22 = _s13*_s6
-    _s23 = _s10*_s16
-    _s24 = _J35*_s18*h/(_J55*h - _s21 - _s22 - 2*_s23 - 2)
-    return [theta_m + _b0 + _s12*_s20, omega_m + _s20/((1/2)*_s0 - 1), theta_o + _b2 - _s17*(_s15 + 2*_s24), omega_o + -(_b3 + (1/2)*_s14 + _s24)/((1/2)*_s7 + (1/4)*_s8 - 1), x + (_J45*_s19 - _b4)/((1/2)*_s4 - 1), delta + _s18/((1/2)*_J55*h - 1/2*_s21 - 1/2*_s22 - _s23 - 1)]
+    _J54 = _c28
+    _J55 = -_c29
+    _s0 = 2*h
+    _s1 = _J44*h
+    _s2 = _s1 - 2
+    _s3 = _J54/_s2
+    _s4 = _J10*_b0*h
+    _s5 = 2*_b1 + _s4
+    _s6 = (h)*(h)
+    _s7 = _J10*_s6
+    _s8 = _J11*_s0 + _s7 - 4
+    _s9 = 1.0/(_s8)
+    _s10 = _s9*h
+    _s11 = _J32*_b2*h
+    _s12 = 2*_b3 + _s11
+    _s13 = _J32*_s6
+    _s14 = _J33*_s0 + _s13 - 4
+    _s15 = 1.0/(_s14)
+    _s16 = _s15*h
+    _s17 = _J51*_s10*_s5 + _J53*_s12*_s16 + _b4*_s3*h - _b5
+    _s18 = _J45*_s6
+    _s19 = _s18*_s3
+    _s20 = _J15*_J51*_s6
+    _s21 = _s20*_s9
+    _s22 = _J35*_J53*_s6
+    _s23 = _s15*_s22
+    _s24 = _s17/(_J55*h - _s19 - 2*_s21 - 2*_s23 - 2)
+    _s25 = _s0*_s24
+    _s26 = (1/2)*h
+    _s27 = _s24*h
+    return [theta_m + _b0 - _s10*(_J15*_s25 + _s5), omega_m + -(_J15*_s27 + _b1 + (1/2)*_s4)/(_J11*_s26 + (1/4)*_s7 - 1), theta_o + _b2 - _s16*(_J35*_s25 + _s12), omega_o + -(_J35*_s27 + _b3 + (1/2)*_s11)/(_J33*_s26 + (1/4)*_s13 - 1), x + (-_J45*_s17*h/(-_J54*_s18/_s2 + _J55*h - 2*_s20/_s8 - 2 - 2*_s22/_s14) - _b4)/((1/2)*_s1 - 1), delta + _s17/((1/2)*_J55*h - 1/2*_s19 - _s21 - _s23 - 1)]

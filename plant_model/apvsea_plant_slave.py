@@ -42,6 +42,11 @@ class APVSEA_Plant(TableAccess, Fmi2Slave):
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=C.input, variability=V.continuous, start=0.0,
                                         description=desc))
+        self.brake = 0
+        self.register_variable(Integer("brake", causality=C.input, variability=V.discrete, start=0,
+                                       description="holding brake on motor 01: 0 released, 1 engaged "
+                                       "(spring-applied, power-off; holding torque tau_brake)",
+                                       setter=self._brake_setter))
         for f in FAULT_INPUTS:
             setattr(self, f.name, 0)
             modes = "; ".join(f"{k} {m}" for k, m in f.modes.items())
@@ -91,6 +96,13 @@ class APVSEA_Plant(TableAccess, Fmi2Slave):
                 raise
         return set_
 
+    def _brake_setter(self, value):
+        if value not in (0, 1):
+            msg = f"input brake: {value!r} is not 0 (released) or 1 (engaged)"
+            self.log(msg, Fmi2Status.error)
+            raise ValueError(msg)
+        self.brake = int(value)
+
     def plant(self) -> APVSEAPlant:
         """The plant for the current parameters (rebuilt after a parameter changes)."""
         if self._plant is None:
@@ -130,6 +142,7 @@ class APVSEA_Plant(TableAccess, Fmi2Slave):
         plant = self._plant if self._plant is not None else self.plant()
         for name in _FAULT_NAMES:
             setattr(plant, name, getattr(self, name))
+        plant.brake = self.brake
         try:
             plant.step(step_size, self.tau_m, self.tau_h, self.tau_ext)
         except (InputError, FloatingPointError) as e:

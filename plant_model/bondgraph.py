@@ -104,7 +104,9 @@ def _apvsea(belt: str) -> BondGraph:
         E("MSe_m", "Se", "tau_act", label="motor-01 torque (after cable, saturation)"),
         E("1_m", "1", label="motor-01 speed"),
         E("I_Jm", "I", "J_m", state="omega_m", label="motor-side inertia"),
-        E("R_bm", "R", "b_m*f + beta*F_c_screw*tanh(beta*f/(alpha*omega_s))", label="motor/screw friction"),
+        E("R_bm", "R", "b_m*f + beta*F_c_screw*tanh(beta*f/(alpha*omega_s))"
+          " + brake*tau_brake*tanh((k_brake*(theta_m - theta_brake) + c_brake*f)/tau_brake)",
+          label="motor/screw friction, holding brake (brake = 1)"),
         E("TF_beta", "TF", "beta", label="timing belt 01 + ball screw"),
         E("0_s", "0", label="spring force"),
         E("1_k", "1", label="spring compression rate"),
@@ -113,6 +115,9 @@ def _apvsea(belt: str) -> BondGraph:
         E("1_o", "1", label="output-link speed"),
         E("I_Io", "I", "I_o", state="omega_o", label="output link (and moving plant)"),
         E("R_bo", "R", "b_o*f + tau_c_link*tanh(f/omega_s)", label="link joint friction"),
+        E("R_stop", "R", "k_stop*(Max(theta_o - theta_stop, 0) + Min(theta_o + theta_stop, 0))"
+          " + b_stop*f*(Max(theta_o - theta_stop, 0) - Min(theta_o + theta_stop, 0))",
+          label="end stops of the joint range (Hunt-Crossley contact)"),
         E("MSe_g", "Se", "-W*l_c*sin(theta_o)", label="gravity torque"),
         E("Se_h", "Se", "tau_h", label="human torque"),
         E("Se_ext", "Se", "tau_ext", label="unexpected external torque"),
@@ -122,7 +127,7 @@ def _apvsea(belt: str) -> BondGraph:
         B(1, "MSe_m", "1_m"), B(2, "1_m", "I_Jm"), B(3, "1_m", "R_bm"), B(4, "1_m", "TF_beta"),
         B(5, "TF_beta", "0_s"), B(6, "0_s", "1_k"), B(14, "1_k", "C_k"), B(15, "1_k", "R_b"),
         B(9, "1_o", "I_Io"), B(10, "1_o", "R_bo"), B(11, "MSe_g", "1_o"), B(12, "Se_h", "1_o"),
-        B(13, "Se_ext", "1_o"),
+        B(13, "Se_ext", "1_o"), B(19, "1_o", "R_stop"),
     ]
     if belt == "rigid":
         el.append(E("TF_alpha", "TF", "1/alpha", label="timing belt 02"))
@@ -142,7 +147,7 @@ def _apvsea(belt: str) -> BondGraph:
         raise ValueError(f"belt variant {belt!r}: expected rigid, broken or backlash")
     return BondGraph(name=f"APVSEA ({belt} belt 02)", elements=tuple(el), bonds=tuple(bonds),
                      displacements={"theta_m": "1_m", "theta_o": "1_o"},
-                     inputs=("tau_act", "tau_h", "tau_ext"))
+                     inputs=("tau_act", "tau_h", "tau_ext", "brake", "theta_brake"))
 
 
 BELT_VARIANTS = ("rigid", "broken", "backlash")

@@ -159,6 +159,24 @@ PARAMETERS: tuple[Parameter, ...] = (
        "effect sensor_delay, off by default (filter / ADC pipeline)", group="effect"),
     _P("tau_max", "N m", 0.0, 0.0, 100.0, "motor torque saturation |tau| <= tau_max (0 = off)",
        "effect torque_saturation, off by default (current limit times Kt)", group="effect"),
+    # --- safety hardware: end stops of the joint range, holding brake on motor 01 ---
+    _P("theta_stop", "rad", 2.5, 0.0, 10.0, "end stops of the output-link joint at +- theta_stop "
+       "(0 = hanging down)", "elbow-like joint range +-143 deg, inside the human elbow's 0-145 deg "
+       "(docs/model.md, end stops)", group="safety", low_open=True),
+    _P("k_stop", "N m/rad", 500.0, 0.0, 1.0e7, "stiffness of an end-stop bumper (link-angle penetration)",
+       "polyurethane bumper: 5 N m at 0.01 rad; a 1 rad/s impact of the link penetrates 0.007 rad "
+       "(docs/model.md, end stops)", group="safety"),
+    _P("b_stop", "N m s/rad^2", 500.0, 0.0, 1.0e9, "Hunt-Crossley damping of an end stop: torque "
+       "b_stop |penetration| omega_o", "restitution about 0.5 at 1 rad/s (docs/model.md, end stops)",
+       group="safety"),
+    _P("tau_brake", "N m", 0.318, 0.0, 100.0, "holding torque of the spring-applied, power-off brake "
+       "on motor 01 (input brake = 1)", "100 W servomotor holding brake, e.g. Yaskawa SGM7J-01 "
+       "0.318 N m; holds 15 N m at the link through beta/alpha", group="safety", low_open=True),
+    _P("k_brake", "N m/rad", 100.0, 0.0, 1.0e7, "torsional stiffness of the engaged brake (armature hub, "
+       "motor shaft) seen by motor 01", "motor shaft 8 mm x 30 mm (about 1e3 N m/rad) in series with the "
+       "hub's spline play (docs/model.md, brake)", group="safety", low_open=True),
+    _P("c_brake", "N m s/rad", 0.05, 0.0, 100.0, "damping of the engaged brake's torsional mode",
+       "damping ratio 0.4 with k_brake and J_m (docs/model.md, brake)", group="safety"),
     # --- numerics ---
     _P("h_int", "s", 5.0e-4, 0.0, 0.01, "internal fixed integration sub-step (rounded to divide the step)",
        "accuracy test against solve_ivp (tests/test_integration.py)", group="numerics", low_open=True),

@@ -105,7 +105,8 @@ class InputError(ValueError):
 
 class APVSEAPlant:
     """APVSEA actuator: ``step(dt, tau_m, tau_h, tau_ext)`` advances by ``dt`` [s] and samples
-    the sensors; the fault modes are the attributes ``fault_<component>`` (Integer)."""
+    the sensors; the fault modes are the attributes ``fault_<component>`` (Integer), the
+    holding brake on motor 01 the attribute ``brake`` (0 released, 1 engaged)."""
 
     def __init__(self, params: Mapping[str, float] | None = None, theta_o0: float = 0.0):
         self.params = resolve(params)
@@ -114,8 +115,11 @@ class APVSEAPlant:
         self.gamma = p["alpha"] / p["beta"]
         for name in FAULT_NAMES:
             setattr(self, name, 0)
+        self.brake = 0
+        self.theta_brake = 0.0
         self.time = 0.0
         self.X = self.equilibrium(theta_o0)
+        self.theta_brake = float(self.X[0])
         self.tau_act = 0.0
         self.enc_m = Encoder(p["enc_m_cpr"])
         self.enc_o = Encoder(p["enc_o_cpr"])
@@ -151,12 +155,14 @@ class APVSEAPlant:
 
     def spring_force(self) -> float:
         """F = k x + k3 x^3 + b dx/dt [N] in the current state."""
-        return EQUATIONS[self.variant()].force(self.X, (self.tau_act, 0.0, 0.0), self._p)
+        return EQUATIONS[self.variant()].force(self.X, (self.tau_act, 0.0, 0.0, float(self.brake), self.theta_brake),
+                                                   self._p)
 
     def energy(self) -> float:
         """Stored energy [J]: kinetic, spring, belt-02 contact (with backlash), and gravity
         (zero with the link hanging down), derived from the bond graph's storages."""
-        return EQUATIONS[self.variant()].energy(self.X, (self.tau_act, 0.0, 0.0), self._p)
+        return EQUATIONS[self.variant()].energy(self.X, (self.tau_act, 0.0, 0.0, float(self.brake), self.theta_brake),
+                                                    self._p)
 
     def step(self, dt: float, tau_m: float, tau_h: float = 0.0, tau_ext: float = 0.0) -> tuple:
         """Advance by ``dt`` [s] with inputs held; return the sensor readings (theta_m, theta_o, x)."""
@@ -166,6 +172,8 @@ class APVSEAPlant:
         for name, modes in _FAULT_MODES:
             if getattr(self, name) not in modes:
                 raise InputError(f"input {name} = {getattr(self, name)}: not a fault mode {sorted(modes)}")
+        if self.brake not in (0, 1):
+            raise InputError(f"input brake = {self.brake}: expected 0 (released) or 1 (engaged)")
         variant = self.variant()
         substep = EQUATIONS[variant].substep
         p = self._p
@@ -174,14 +182,15 @@ class APVSEAPlant:
             self.X[4] = 0.0
             p = p[:_B] + (1.0,) + p[_B + 1:]
         self.tau_act = self.applied_torque(tau_m)
-        u = (self.tau_act, tau_h, tau_ext)
+        u = (self.tau_act, tau_h, tau_ext, float(self.brake))
         n = substeps(self.params, dt)
         if variant == "backlash":
             X = self._backlash_step(u, p, dt, n)
         else:
             X, h = self.X, dt / n
             for _ in range(n):
-                X = substep(X, u, p, h)
+                X = substep(X, u + (self.theta_brake,), p, h)
+                self._slip(X[0])
         if not all(map(math.isfinite, X)):
             raise FloatingPointError(f"plant state not finite at t = {self.time + dt:.6f} s: {X}")
         self.X = np.array(X)
@@ -195,17 +204,34 @@ class APVSEAPlant:
         substep = EQUATIONS["backlash"].substep
         half = half_play(self.params)
         mode = contact_mode(self.X[5], half)
-        X, h, switched = self.X, dt / n, False
+        X, h, switched, anchor = self.X, dt / n, False, self.theta_brake
         for _ in range(n):
-            X = substep(X, u, p, h)
+            X = substep(X, u + (self.theta_brake,), p, h)
+            self._slip(X[0])
             switched = switched or contact_mode(X[5], half) != mode
         if switched:
             nf = contact_substeps(self.params, dt)
             if nf > n:
-                X, h = self.X, dt / nf
+                X, h, self.theta_brake = self.X, dt / nf, anchor
                 for _ in range(nf):
-                    X = substep(X, u, p, h)
+                    X = substep(X, u + (self.theta_brake,), p, h)
+                    self._slip(X[0])
         return X
+
+    def _slip(self, theta_m: float) -> None:
+        """The brake's anchor angle ``theta_brake`` [rad] after a sub-step: released, it follows
+        the motor; engaged, it stays put while the hub's torque ``k_brake (theta_m -
+        theta_brake)`` is within the holding torque and slides to keep it there beyond
+        (elasto-plastic stiction, docs/model.md)."""
+        if not self.brake:
+            self.theta_brake = theta_m
+            return
+        p = self.params
+        e = p["k_brake"] * (theta_m - self.theta_brake)
+        if e > p["tau_brake"]:
+            self.theta_brake = theta_m - p["tau_brake"] / p["k_brake"]
+        elif e < -p["tau_brake"]:
+            self.theta_brake = theta_m + p["tau_brake"] / p["k_brake"]
 
     def _sample(self, dt: float) -> tuple:
         X = self.X

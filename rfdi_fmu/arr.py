@@ -118,7 +118,10 @@ def equations(bg: BondGraph) -> list[Equation]:
     f = {b.number: _fn(f"f{b.number}") for b in bg.bonds}
     disp = {name: _fn(f"{name}_disp") for name in bg.displacements}
     effects_off = {P[p.name]: p.default for p in PARAMETERS if p.group == "effect"}
-    ns = dict(P, sin=sp.sin, cos=sp.cos, tanh=sp.tanh, Max=sp.Max, Min=sp.Min,
+    # the supervisor's model: the link inside its joint range (no end-stop torque), the
+    # brake released (fault detection runs only while the motor drives, docs/rfdi.md)
+    effects_off.update({P[p.name]: 0 for p in PARAMETERS if p.group == "safety"})
+    ns = dict(P, sin=sp.sin, brake=sp.Integer(0), cos=sp.cos, tanh=sp.tanh, Max=sp.Max, Min=sp.Min,
               theta_o=disp["theta_o"], theta_m=disp["theta_m"],
               tau_act=sp.Symbol(TORQUE_GAIN, real=True) * measured(INPUT_CMD),
               **{n: sp.Symbol(n, real=True) for n in BOUNDED})

@@ -28,7 +28,7 @@ def _reference(pl, X0, hold, stop=5.0):
     rhs = EQUATIONS["rigid"].rhs
     X, out = X0.copy(), []
     for i in range(int(round(stop / DT))):    # inputs held over each step, as in co-simulation
-        u = (_torque(i * DT, hold), 0.05 * math.sin(3 * i * DT), 0.0)
+        u = (_torque(i * DT, hold), 0.05 * math.sin(3 * i * DT), 0.0, 0.0, 0.0)
         s = solve_ivp(lambda t, y: rhs(y, u, pl._p), (i * DT, (i + 1) * DT), X, method="DOP853",
                       rtol=1e-11, atol=1e-13)
         X = s.y[:, -1]
@@ -64,7 +64,7 @@ def test_generated_substep_equals_a_dense_linear_solve():
         rhs, jac, substep = eqs.rhs, eqs.jac, eqs.substep
         for _ in range(100):
             X = rng.normal(size=6) * [10, 50, 1, 5, 5e-3, 2e-3]
-            u, h = (0.05, 0.1, -0.2), 5e-4
+            u, h = (0.05, 0.1, -0.2, 1.0, X[0] - 1e-3), 5e-4
             J = np.array(jac(X, u, p)).reshape(6, 6)
             ref = X + np.linalg.solve(np.eye(6) - 0.5 * h * J, h * np.array(rhs(X, u, p)))
             assert np.allclose(substep(X, u, p, h), ref, rtol=1e-9, atol=1e-14), variant
@@ -97,7 +97,7 @@ def test_backlash_contact_is_resolved_at_the_default_step(monkeypatch):
     rhs = EQUATIONS["backlash"].rhs
     X, ref = X0.copy(), []
     for i in range(int(round(stop / DT))):
-        u = (_wobble(i * DT, hold), 0.0, 0.0)
+        u = (_wobble(i * DT, hold), 0.0, 0.0, 0.0, 0.0)
         s = solve_ivp(lambda t, y: rhs(y, u, pl._p), (i * DT, (i + 1) * DT), X, method="LSODA",
                       rtol=1e-10, atol=1e-13)
         X = s.y[:, -1]
@@ -127,7 +127,7 @@ def test_backlash_equilibrium_is_at_rest_with_the_play_taken_up():
         assert abs(X[5]) > half and math.copysign(1.0, X[5]) == math.copysign(1.0, theta)
         assert X[5] == belt_stretch_at_rest(p, X[4])
         np.testing.assert_allclose(X[4] + X[5], p["beta"] * X[0] - p["alpha"] * X[2], rtol=0, atol=1e-15)
-        rates = EQUATIONS["backlash"].rhs(X, (p["beta"] * pl.spring_force(), 0.0, 0.0), pl._p)
+        rates = EQUATIONS["backlash"].rhs(X, (p["beta"] * pl.spring_force(), 0.0, 0.0, 0.0, 0.0), pl._p)
         assert np.abs(rates).max() < 1e-6, rates
     assert belt_stretch_at_rest(APVSEAPlant({"backlash": 0.01}).params, 0.0) == 0.0
 

@@ -182,8 +182,22 @@ static double applied_torque(const Model *m, const int *fault)
 static void inputs(const Model *m, double *u)
 {
     u[0] = (m->type == fmi2CoSimulation && m->steps > 0) ? m->tau_act : applied_torque(m, m->fault);
-    u[1] = m->u[1];
-    u[2] = m->u[2];
+    for (int i = 1; i < N_U; i++) u[i] = m->u[i];
+}
+
+/* the brake's anchor after a sub-step (plant_model.plant.APVSEAPlant._slip): released it
+   follows the motor; engaged it slides only to keep k_brake (theta_m - anchor) within tau_brake */
+static void slip(Model *m, double *u)
+{
+    const double th = m->X[X_theta_m];
+    if (m->u[U_brake] == 0.0) {
+        m->u[U_theta_brake] = th;
+    } else {
+        const double e = m->p[P_k_brake] * (th - m->u[U_theta_brake]);
+        if (e > m->p[P_tau_brake]) m->u[U_theta_brake] = th - m->p[P_tau_brake] / m->p[P_k_brake];
+        else if (e < -m->p[P_tau_brake]) m->u[U_theta_brake] = th + m->p[P_tau_brake] / m->p[P_k_brake];
+    }
+    if (u) u[U_theta_brake] = m->u[U_theta_brake];
 }
 
 /* plant_model.sensors.Potentiometer._delayed */
@@ -288,6 +302,7 @@ static void prepare(Model *m)
             m->X[0] = (m->X[4] + d + m->p[P_alpha] * m->X[2]) / m->p[P_beta];
         }
     }
+    m->u[U_theta_brake] = m->X[X_theta_m];
     memset(m->fault, 0, sizeof m->fault);
     seed_rng(m, (uint64_t)m->p[P_seed]);
     m->n_hist = 0;
@@ -492,6 +507,8 @@ static fmi2Status set_value(Model *m, fmi2ValueReference r, double v)
         m->ready = 0;
         return fmi2OK;
     case K_INPUT:
+        if (var->index == U_brake && v != 0.0 && v != 1.0)
+            return fail(m, "input brake: %g is not 0 (released) or 1 (engaged)", v);
         m->u[var->index] = v;
         return fmi2OK;
     case K_FAULT:
@@ -650,6 +667,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
         m->samples++;
     }
     if (latch_faults(m)) info->valuesOfContinuousStatesChanged = fmi2True;
+    slip(m, NULL);
     update_modes(m);
     info->nextEventTimeDefined = fmi2True;
     info->nextEventTime = next_sample_time(m);
@@ -665,7 +683,8 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
 {
-    (void)c; (void)noSetFMUStatePriorToCurrentPoint;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    slip((Model *)c, NULL);   /* the brake's anchor slides between integrator steps (ME) */
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
@@ -744,7 +763,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return n ? fail(c, "output derivatives are not provided") : fmi2OK;
 }
 
-static const char *const INPUT_NAME[N_U] = {"tau_m", "tau_h", "tau_ext"};
+static const char *const INPUT_NAME[N_U] = {"tau_m", "tau_h", "tau_ext", "brake", "theta_brake"};
 
 /* plant_model.plant.APVSEAPlant.step */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
@@ -774,8 +793,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     effective_params(m, p);
     m->tau_act = applied_torque(m, m->fault);
     u[0] = m->tau_act;
-    u[1] = m->u[1];
-    u[2] = m->u[2];
+    for (int i = 1; i < N_U; i++) u[i] = m->u[i];
+    const double anchor = m->u[U_theta_brake];
     const long n = substep_count(m, h);
     if (v == V_backlash) {
         /* a step across an edge of the play is retaken with contact sub-steps
@@ -787,16 +806,24 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         int switched = 0;
         for (long i = 0; i < n; i++) {
             SUBSTEP[v](m->X, u, p, h / n);
+            slip(m, u);
             switched = switched || contact_mode(m->X[5], half) != mode;
         }
         const long nf = contact_substep_count(m, h);
         if (switched && nf > n) {
             memcpy(m->X, X0, sizeof X0);
-            for (long i = 0; i < nf; i++) SUBSTEP[v](m->X, u, p, h / nf);
+            m->u[U_theta_brake] = u[U_theta_brake] = anchor;
+            for (long i = 0; i < nf; i++) {
+                SUBSTEP[v](m->X, u, p, h / nf);
+                slip(m, u);
+            }
         }
     } else {
         const double hs = h / n;
-        for (long i = 0; i < n; i++) SUBSTEP[v](m->X, u, p, hs);
+        for (long i = 0; i < n; i++) {
+            SUBSTEP[v](m->X, u, p, hs);
+            slip(m, u);
+        }
     }
     for (int i = 0; i < N_X; i++)
         if (!isfinite(m->X[i])) {

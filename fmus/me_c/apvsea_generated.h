@@ -3,10 +3,10 @@
 #include <math.h>
 
 #define N_X 6
-#define N_P 27
-#define N_U 3
+#define N_P 33
+#define N_U 5
 #define N_FAULTS 5
-#define N_VARS 55
+#define N_VARS 62
 #define P_J_m 0
 #define P_b_m 1
 #define P_beta 2
@@ -33,7 +33,13 @@
 #define P_k_belt 23
 #define P_pot_delay 24
 #define P_tau_max 25
-#define P_h_int 26
+#define P_theta_stop 26
+#define P_k_stop 27
+#define P_b_stop 28
+#define P_tau_brake 29
+#define P_k_brake 30
+#define P_c_brake 31
+#define P_h_int 32
 #define F_motor_encoder 0
 #define F_link_encoder 1
 #define F_potentiometer 2
@@ -45,14 +51,19 @@
 #define X_omega_o 3
 #define X_x 4
 #define X_delta 5
-static const char *const PARAM_NAME[] = {"J_m", "b_m", "beta", "alpha", "k", "b", "I_o", "b_o", "W", "l_c", "enc_m_cpr", "enc_o_cpr", "pot_range", "pot_bits", "pot_noise", "seed", "pot_spike_rate", "pot_spike_amp", "tau_c_link", "F_c_screw", "omega_s", "k3", "backlash", "k_belt", "pot_delay", "tau_max", "h_int"};
-static const char *const PARAM_UNIT[] = {"kg m^2", "N m s/rad", "m/rad", "m/rad", "N/m", "N s/m", "kg m^2", "N m s/rad", "N", "m", "1/rev", "1/rev", "m", "1", "m", "1", "1/s", "m", "N m", "N", "rad/s", "N/m^3", "rad", "N/m", "s", "N m", "s"};
-static const char *const PARAM_DESC[] = {"motor-01 side inertia: rotor, pulleys of timing belt 01, ball screw", "motor-side viscous friction (bearings, screw)", "timing belt 01 + ball screw: nut travel per motor radian (lead 4 mm, belt 01 1:1)", "timing belt 02: belt travel per output-link radian (link pulley radius 30 mm)", "linear stiffness of the series spring", "viscous damping parallel to the spring", "output-link inertia about its joint, including the reflected moving plant (alpha^2 m_p)", "viscous friction of the output-link joint", "weight of the output link and its load", "distance from the joint to the centroid of link and load", "motor-01 encoder counts per revolution (2000 lines, x4)", "output-link encoder counts per revolution (4096 lines, x4)", "potentiometer measuring range, +- this deflection", "ADC resolution of the potentiometer channel", "standard deviation of the potentiometer's white noise", "seed of the sensor noise generator", "mean rate of single-sample spikes on the potentiometer reading (0 = off)", "size of a potentiometer spike, added with random sign", "Coulomb friction torque of the output-link joint (0 = off)", "Coulomb friction force at the ball-screw nut (0 = off)", "velocity scale of the smooth sign tanh(omega/omega_s) of Coulomb friction (link-angle equivalent)", "cubic stiffening of the spring, F = k x + k3 x^3 (0 = off)", "total backlash of timing belt 02, in output-link angle (0 = off)", "contact stiffness of timing belt 02 once the backlash is taken up (used only with backlash > 0)", "delay of the potentiometer channel (0 = off)", "motor torque saturation |tau| <= tau_max (0 = off)", "internal fixed integration sub-step (rounded to divide the step)"};
-static const double PARAM_DEFAULT[] = {4e-05, 0.0001, 0.0006366197723675814, 0.03, 25000.0, 100.0, 0.025, 0.02, 14.7, 0.15, 8000.0, 16384.0, 0.01, 12.0, 2e-06, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 2000000.0, 0.0, 0.0, 0.0005};
-static const double PARAM_LOW[] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-static const double PARAM_HIGH[] = {1.0, 1.0, 0.1, 1.0, 100000000.0, 1000000.0, 100.0, 100.0, 10000.0, 10.0, 16777216.0, 16777216.0, 1.0, 32.0, 0.01, 2147483647.0, 1000.0, 1.0, 100.0, 10000.0, 10.0, 100000000000000.0, 0.5, 10000000000.0, 1.0, 100.0, 0.01};
-static const int PARAM_LOW_OPEN[] = {1, 0, 1, 1, 1, 0, 1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1};
-static const int PARAM_INTEGER[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+#define U_tau_act 0
+#define U_tau_h 1
+#define U_tau_ext 2
+#define U_brake 3
+#define U_theta_brake 4
+static const char *const PARAM_NAME[] = {"J_m", "b_m", "beta", "alpha", "k", "b", "I_o", "b_o", "W", "l_c", "enc_m_cpr", "enc_o_cpr", "pot_range", "pot_bits", "pot_noise", "seed", "pot_spike_rate", "pot_spike_amp", "tau_c_link", "F_c_screw", "omega_s", "k3", "backlash", "k_belt", "pot_delay", "tau_max", "theta_stop", "k_stop", "b_stop", "tau_brake", "k_brake", "c_brake", "h_int"};
+static const char *const PARAM_UNIT[] = {"kg m^2", "N m s/rad", "m/rad", "m/rad", "N/m", "N s/m", "kg m^2", "N m s/rad", "N", "m", "1/rev", "1/rev", "m", "1", "m", "1", "1/s", "m", "N m", "N", "rad/s", "N/m^3", "rad", "N/m", "s", "N m", "rad", "N m/rad", "N m s/rad^2", "N m", "N m/rad", "N m s/rad", "s"};
+static const char *const PARAM_DESC[] = {"motor-01 side inertia: rotor, pulleys of timing belt 01, ball screw", "motor-side viscous friction (bearings, screw)", "timing belt 01 + ball screw: nut travel per motor radian (lead 4 mm, belt 01 1:1)", "timing belt 02: belt travel per output-link radian (link pulley radius 30 mm)", "linear stiffness of the series spring", "viscous damping parallel to the spring", "output-link inertia about its joint, including the reflected moving plant (alpha^2 m_p)", "viscous friction of the output-link joint", "weight of the output link and its load", "distance from the joint to the centroid of link and load", "motor-01 encoder counts per revolution (2000 lines, x4)", "output-link encoder counts per revolution (4096 lines, x4)", "potentiometer measuring range, +- this deflection", "ADC resolution of the potentiometer channel", "standard deviation of the potentiometer's white noise", "seed of the sensor noise generator", "mean rate of single-sample spikes on the potentiometer reading (0 = off)", "size of a potentiometer spike, added with random sign", "Coulomb friction torque of the output-link joint (0 = off)", "Coulomb friction force at the ball-screw nut (0 = off)", "velocity scale of the smooth sign tanh(omega/omega_s) of Coulomb friction (link-angle equivalent)", "cubic stiffening of the spring, F = k x + k3 x^3 (0 = off)", "total backlash of timing belt 02, in output-link angle (0 = off)", "contact stiffness of timing belt 02 once the backlash is taken up (used only with backlash > 0)", "delay of the potentiometer channel (0 = off)", "motor torque saturation |tau| <= tau_max (0 = off)", "end stops of the output-link joint at +- theta_stop (0 = hanging down)", "stiffness of an end-stop bumper (link-angle penetration)", "Hunt-Crossley damping of an end stop: torque b_stop |penetration| omega_o", "holding torque of the spring-applied, power-off brake on motor 01 (input brake = 1)", "torsional stiffness of the engaged brake (armature hub, motor shaft) seen by motor 01", "damping of the engaged brake's torsional mode", "internal fixed integration sub-step (rounded to divide the step)"};
+static const double PARAM_DEFAULT[] = {4e-05, 0.0001, 0.0006366197723675814, 0.03, 25000.0, 100.0, 0.025, 0.02, 14.7, 0.15, 8000.0, 16384.0, 0.01, 12.0, 2e-06, 0.0, 0.0, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 2000000.0, 0.0, 0.0, 2.5, 500.0, 500.0, 0.318, 100.0, 0.05, 0.0005};
+static const double PARAM_LOW[] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+static const double PARAM_HIGH[] = {1.0, 1.0, 0.1, 1.0, 100000000.0, 1000000.0, 100.0, 100.0, 10000.0, 10.0, 16777216.0, 16777216.0, 1.0, 32.0, 0.01, 2147483647.0, 1000.0, 1.0, 100.0, 10000.0, 10.0, 100000000000000.0, 0.5, 10000000000.0, 1.0, 100.0, 10.0, 10000000.0, 1000000000.0, 100.0, 10000000.0, 100.0, 0.01};
+static const int PARAM_LOW_OPEN[] = {1, 0, 1, 1, 1, 0, 1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1, 1, 0, 1};
+static const int PARAM_INTEGER[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
 static const char *const FAULT_NAME[] = {"fault_motor_encoder", "fault_link_encoder", "fault_potentiometer", "fault_timing_belt", "fault_cable"};
 static const int FAULT_MAX_MODE[] = {2, 2, 2, 1, 1};
 static const double STATE_NOMINAL[] = {1.0, 10.0, 1.0, 1.0, 0.001, 1e-05};
@@ -87,12 +98,19 @@ static const VarInfo VARS[N_VARS] = {
     {"k_belt", 0, K_PARAM, 23},
     {"pot_delay", 0, K_PARAM, 24},
     {"tau_max", 0, K_PARAM, 25},
-    {"h_int", 0, K_PARAM, 26},
+    {"theta_stop", 0, K_PARAM, 26},
+    {"k_stop", 0, K_PARAM, 27},
+    {"b_stop", 0, K_PARAM, 28},
+    {"tau_brake", 0, K_PARAM, 29},
+    {"k_brake", 0, K_PARAM, 30},
+    {"c_brake", 0, K_PARAM, 31},
+    {"h_int", 0, K_PARAM, 32},
     {"theta_o_start", 0, K_THETA_O_START, 0},
     {"sample_period", 0, K_SAMPLE_PERIOD, 0},
     {"tau_m", 0, K_INPUT, 0},
     {"tau_h", 0, K_INPUT, 1},
     {"tau_ext", 0, K_INPUT, 2},
+    {"brake", 1, K_INPUT, 3},
     {"fault_motor_encoder", 1, K_FAULT, 0},
     {"fault_link_encoder", 1, K_FAULT, 1},
     {"fault_potentiometer", 1, K_FAULT, 2},
@@ -118,7 +136,7 @@ static const VarInfo VARS[N_VARS] = {
     {"der(delta_true)", 0, K_DER, 5},
 };
 
-#define N_Z 2
+#define N_Z 4
 #define N_VARIANTS 3
 #define V_rigid 0
 #define V_broken 1
@@ -127,6 +145,7 @@ static const VarInfo VARS[N_VARS] = {
 /* dX/dt [SI] of the rigid-belt APVSEA for Model Exchange; contact modes m[] frozen between events. */
 static void rhs_rigid(const double *X, const double *u, const double *p, const int *m, double *dX)
 {
+    const double theta_m = X[0];
     const double omega_m = X[1];
     const double theta_o = X[2];
     const double omega_o = X[3];
@@ -134,6 +153,8 @@ static void rhs_rigid(const double *X, const double *u, const double *p, const i
     const double tau_act = u[0];
     const double tau_h = u[1];
     const double tau_ext = u[2];
+    const double brake = u[3];
+    const double theta_brake = u[4];
     const double J_m = p[0];
     const double b_m = p[1];
     const double beta = p[2];
@@ -148,15 +169,24 @@ static void rhs_rigid(const double *X, const double *u, const double *p, const i
     const double F_c_screw = p[19];
     const double omega_s = p[20];
     const double k3 = p[21];
-    (void)m;
+    const double theta_stop = p[26];
+    const double k_stop = p[27];
+    const double b_stop = p[28];
+    const double tau_brake = p[29];
+    const double k_brake = p[30];
+    const double c_brake = p[31];
+    const double m0 = (double)m[0];
+    const double m1 = (double)m[1];
     const double _c0 = 1.0/(omega_s);
     const double _c1 = beta*omega_m;
     const double _c2 = -_c1 + alpha*omega_o;
     const double _c3 = -_c2*b + k*x + k3*pow(x, 3);
+    const double _c4 = m1*(theta_o + theta_stop);
+    const double _c5 = m0*(theta_o - theta_stop);
     dX[0] = omega_m;
-    dX[1] = -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c3*beta + b_m*omega_m - tau_act)/J_m;
+    dX[1] = -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c3*beta + b_m*omega_m + brake*tau_brake*tanh((c_brake*omega_m - k_brake*(theta_brake - theta_m))/tau_brake) - tau_act)/J_m;
     dX[2] = omega_o;
-    dX[3] = -(W*l_c*sin(theta_o) - _c3*alpha + b_o*omega_o + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o;
+    dX[3] = -(W*l_c*sin(theta_o) - _c3*alpha + b_o*omega_o + b_stop*omega_o*(-_c4 + _c5) + k_stop*(_c4 + _c5) + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o;
     dX[4] = -_c2;
     dX[5] = 0;
 }
@@ -164,14 +194,16 @@ static void rhs_rigid(const double *X, const double *u, const double *p, const i
 /* Event indicators of the rigid belt: the argument a of each Max(0, a) (side +1: contact when a > 0) / Min(0, a) (side -1: contact when a < 0); 1 where the variant has none. */
 static void indicators_rigid(const double *X, const double *u, const double *p, double *z)
 {
-    (void)X;
     (void)u;
-    (void)p;
-    z[0] = 1.0;
-    z[1] = 1.0;
+    const double theta_o = X[2];
+    const double theta_stop = p[26];
+    z[0] = theta_o - theta_stop;
+    z[1] = theta_o + theta_stop;
+    z[2] = 1.0;
+    z[3] = 1.0;
 }
 
-static const int Z_SIDE_rigid[N_Z] = {0, 0};
+static const int Z_SIDE_rigid[N_Z] = {1, -1, 0, 0};
 
 /* X after one sub-step h [s] of the linearly implicit midpoint rule (rigid belt), in place. */
 static void substep_rigid(double *X, const double *u, const double *p, double h)
@@ -185,6 +217,8 @@ static void substep_rigid(double *X, const double *u, const double *p, double h)
     const double tau_act = u[0];
     const double tau_h = u[1];
     const double tau_ext = u[2];
+    const double brake = u[3];
+    const double theta_brake = u[4];
     const double J_m = p[0];
     const double b_m = p[1];
     const double beta = p[2];
@@ -199,69 +233,91 @@ static void substep_rigid(double *X, const double *u, const double *p, double h)
     const double F_c_screw = p[19];
     const double omega_s = p[20];
     const double k3 = p[21];
+    const double theta_stop = p[26];
+    const double k_stop = p[27];
+    const double b_stop = p[28];
+    const double tau_brake = p[29];
+    const double k_brake = p[30];
+    const double c_brake = p[31];
     const double _c0 = 1.0/(J_m);
     const double _c1 = beta*omega_m;
     const double _c2 = 1.0/(omega_s);
     const double _c3 = _c2/alpha;
     const double _c4 = tanh(_c1*_c3);
-    const double _c5 = -_c1 + alpha*omega_o;
-    const double _c6 = -_c5*b + k*x + k3*pow(x, 3);
-    const double _c7 = 1.0/(I_o);
-    const double _c8 = W*l_c;
-    const double _c9 = tanh(_c2*omega_o);
-    const double _c10 = (beta)*(beta);
-    const double _c11 = _c0*beta;
-    const double _c12 = k + 3*k3*(x)*(x);
-    const double _c13 = _c7*alpha;
+    const double _c5 = 1.0/(tau_brake);
+    const double _c6 = c_brake*omega_m;
+    const double _c7 = theta_brake - theta_m;
+    const double _c8 = tanh(_c5*(_c6 - _c7*k_brake));
+    const double _c9 = -_c1 + alpha*omega_o;
+    const double _c10 = -_c9*b + k*x + k3*pow(x, 3);
+    const double _c11 = 1.0/(I_o);
+    const double _c12 = W*l_c;
+    const double _c13 = tanh(_c2*omega_o);
+    const double _c14 = theta_o + theta_stop;
+    const double _c15 = fmin(0, _c14);
+    const double _c16 = theta_o - theta_stop;
+    const double _c17 = fmax(0, _c16);
+    const double _c18 = b_stop*(-_c15 + _c17);
+    const double _c19 = (beta)*(beta);
+    const double _c20 = _c0*beta;
+    const double _c21 = k + 3*k3*(x)*(x);
+    const double _c22 = _c11*alpha;
+    const double _c23 = ((_c16 > 0) ? 1.0 : 0.0);
+    const double _c24 = ((-_c14 > 0) ? 1.0 : 0.0);
     const double _b0 = h*(omega_m);
-    const double _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c6*beta + b_m*omega_m - tau_act));
+    const double _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c10*beta + _c8*brake*tau_brake + b_m*omega_m - tau_act));
     const double _b2 = h*(omega_o);
-    const double _b3 = h*(-_c7*(-_c6*alpha + _c8*sin(theta_o) + _c9*tau_c_link + b_o*omega_o - tau_ext - tau_h));
-    const double _b4 = h*(-_c5);
+    const double _b3 = h*(-_c11*(-_c10*alpha + _c12*sin(theta_o) + _c13*tau_c_link + _c18*omega_o + b_o*omega_o + k_stop*(_c15 + _c17) - tau_ext - tau_h));
+    const double _b4 = h*(-_c9);
     const double _b5 = h*(0);
-    const double _J11 = -_c0*(-F_c_screw*_c10*_c3*((_c4)*(_c4) - 1) + _c10*b + b_m);
-    const double _J13 = _c11*alpha*b;
-    const double _J14 = -_c11*_c12;
-    const double _J31 = _c13*b*beta;
-    const double _J32 = -_c7*_c8*cos(theta_o);
-    const double _J33 = -_c7*(-_c2*tau_c_link*((_c9)*(_c9) - 1) + (alpha)*(alpha)*b + b_o);
-    const double _J34 = _c12*_c13;
+    const double _J10 = _c0*brake*k_brake*((_c8)*(_c8) - 1);
+    const double _J11 = -_c0*(-F_c_screw*_c19*_c3*((_c4)*(_c4) - 1) + _c19*b + b_m - brake*c_brake*((tanh(_c5*(_c6 - _c7*k_brake)))*(tanh(_c5*(_c6 - _c7*k_brake))) - 1));
+    const double _J13 = _c20*alpha*b;
+    const double _J14 = -_c20*_c21;
+    const double _J31 = _c22*b*beta;
+    const double _J32 = -_c11*(_c12*cos(theta_o) - b_stop*omega_o*(-_c23 + _c24) + k_stop*(_c23 + _c24));
+    const double _J33 = -_c11*(_c18 - _c2*tau_c_link*((_c13)*(_c13) - 1) + (alpha)*(alpha)*b + b_o);
+    const double _J34 = _c21*_c22;
     const double _J41 = beta;
     const double _J43 = -alpha;
-    const double _s0 = _J11*h;
-    const double _s1 = _s0 - 2;
-    const double _s2 = -1/_s1;
-    const double _s3 = _J14*_s2;
-    const double _s4 = (h)*(h);
-    const double _s5 = _J41*_s4;
-    const double _s6 = _J13*h;
-    const double _s7 = _J41*_s2*_s6 + _J43;
-    const double _s8 = 2*_J33*h;
-    const double _s9 = _J32*_s4;
-    const double _s10 = _J13*_J31*_s4;
-    const double _s11 = 2*_s10;
-    const double _s12 = _s11*_s2 + _s8 + _s9 - 4;
-    const double _s13 = _J31*_s3*h + _J34;
-    const double _s14 = _s13*_s4;
-    const double _s15 = 1.0/(_s1);
-    const double _s16 = _s15*h;
-    const double _s17 = _b1*_s16;
-    const double _s18 = _J32*_b2*h;
-    const double _s19 = _J31*_s17;
-    const double _s20 = 2*_s19;
-    const double _s21 = 1.0/(_s12);
-    const double _s22 = _s21*_s7;
-    const double _s23 = _J41*_s17 - _b4 + _s22*h*(2*_b3 + _s18 - _s20);
-    const double _s24 = -_s23*h/(_s3*_s5 - 2 - 2*_s14*_s7/_s12);
-    const double _s25 = _s13*_s24;
-    const double _s26 = -_J32*_b2*h - 2*_b3 + _s20 + 2*_s25;
-    const double _s27 = _J14*_s24 - _b1 - _s21*_s26*_s6;
-    const double _s28 = (1.0/2.0)*_s15;
-    X[0] = theta_m + _b0 + _s16*_s27;
-    X[1] = omega_m + _s27/((1.0/2.0)*_s0 - 1);
-    X[2] = theta_o + _b2 + _s26*h/(-_s11*_s15 + _s8 + _s9 - 4);
-    X[3] = omega_o + (-_b3 - 1.0/2.0*_s18 + _s19 + _s25)/((1.0/4.0)*_J32*_s4 + (1.0/2.0)*_J33*h - _s10*_s28 - 1);
-    X[4] = x + -_s23/(_J14*_s28*_s5 + _s14*_s22 + 1);
+    const double _s0 = (h)*(h);
+    const double _s1 = 2*h;
+    const double _s2 = _J10*_s0;
+    const double _s3 = _J11*_s1 + _s2 - 4;
+    const double _s4 = 1.0/(_s3);
+    const double _s5 = _s0*_s4;
+    const double _s6 = _J14*_J41;
+    const double _s7 = _J33*_s1;
+    const double _s8 = _J32*_s0;
+    const double _s9 = -1/_s3;
+    const double _s10 = _s0*_s9;
+    const double _s11 = _J13*_J31;
+    const double _s12 = 4*_s10*_s11 + _s7 + _s8 - 4;
+    const double _s13 = _s1*_s9;
+    const double _s14 = _J13*_J41*_s13 + _J43;
+    const double _s15 = _s14/_s12;
+    const double _s16 = _J14*_J31*_s13 + _J34;
+    const double _s17 = _s0*_s16;
+    const double _s18 = _J10*_b0*h;
+    const double _s19 = 2*_b1 + _s18;
+    const double _s20 = _s4*h;
+    const double _s21 = _s19*_s20;
+    const double _s22 = 2*_b3;
+    const double _s23 = _J32*_b2*h;
+    const double _s24 = _J31*_s1*_s19*_s4;
+    const double _s25 = _J41*_s21 - _b4 + _s15*h*(_s22 + _s23 - _s24);
+    const double _s26 = _s25/(_s15*_s17 + _s5*_s6 + 1);
+    const double _s27 = _J14*_s26;
+    const double _s28 = _s11*_s5;
+    const double _s29 = -_s16*_s25/(_s10*_s6 - 1 - _s14*_s17/_s12);
+    const double _s30 = (-_s22 - _s23 + _s24 + _s29*h)/(-4*_s28 + _s7 + _s8 - 4);
+    const double _s31 = (1.0/2.0)*h;
+    const double _s32 = _s30*h;
+    X[0] = theta_m + _b0 - _s20*(_J13*_s1*_s30 + _s19 - _s27*h);
+    X[1] = omega_m + -(_J13*_s32 + _b1 + (1.0/2.0)*_s18 - _s27*_s31)/(_J11*_s31 + (1.0/4.0)*_s2 - 1);
+    X[2] = theta_o + _b2 + _s32;
+    X[3] = omega_o + (_J31*_s21 - _b3 - 1.0/2.0*_s23 + _s29*_s31)/((1.0/4.0)*_J32*_s0 + (1.0/2.0)*_J33*h - _s28 - 1);
+    X[4] = x + -_s26;
     X[5] = delta + _b5;
 }
 
@@ -303,6 +359,7 @@ static double energy_rigid(const double *X, const double *u, const double *p)
 /* dX/dt [SI] of the broken-belt APVSEA for Model Exchange; contact modes m[] frozen between events. */
 static void rhs_broken(const double *X, const double *u, const double *p, const int *m, double *dX)
 {
+    const double theta_m = X[0];
     const double omega_m = X[1];
     const double theta_o = X[2];
     const double omega_o = X[3];
@@ -310,6 +367,8 @@ static void rhs_broken(const double *X, const double *u, const double *p, const 
     const double tau_act = u[0];
     const double tau_h = u[1];
     const double tau_ext = u[2];
+    const double brake = u[3];
+    const double theta_brake = u[4];
     const double J_m = p[0];
     const double b_m = p[1];
     const double beta = p[2];
@@ -324,12 +383,21 @@ static void rhs_broken(const double *X, const double *u, const double *p, const 
     const double F_c_screw = p[19];
     const double omega_s = p[20];
     const double k3 = p[21];
-    (void)m;
+    const double theta_stop = p[26];
+    const double k_stop = p[27];
+    const double b_stop = p[28];
+    const double tau_brake = p[29];
+    const double k_brake = p[30];
+    const double c_brake = p[31];
+    const double m0 = (double)m[0];
+    const double m1 = (double)m[1];
     const double _c0 = 1.0/(omega_s);
+    const double _c1 = m1*(theta_o + theta_stop);
+    const double _c2 = m0*(theta_o - theta_stop);
     dX[0] = omega_m;
-    dX[1] = -(F_c_screw*beta*tanh(_c0*beta*omega_m/alpha) + b_m*omega_m - tau_act)/J_m;
+    dX[1] = -(F_c_screw*beta*tanh(_c0*beta*omega_m/alpha) + b_m*omega_m + brake*tau_brake*tanh((c_brake*omega_m - k_brake*(theta_brake - theta_m))/tau_brake) - tau_act)/J_m;
     dX[2] = omega_o;
-    dX[3] = -(W*l_c*sin(theta_o) + b_o*omega_o + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o;
+    dX[3] = -(W*l_c*sin(theta_o) + b_o*omega_o + b_stop*omega_o*(-_c1 + _c2) + k_stop*(_c1 + _c2) + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o;
     dX[4] = -x*(k + k3*(x)*(x))/b;
     dX[5] = 0;
 }
@@ -337,14 +405,16 @@ static void rhs_broken(const double *X, const double *u, const double *p, const 
 /* Event indicators of the broken belt: the argument a of each Max(0, a) (side +1: contact when a > 0) / Min(0, a) (side -1: contact when a < 0); 1 where the variant has none. */
 static void indicators_broken(const double *X, const double *u, const double *p, double *z)
 {
-    (void)X;
     (void)u;
-    (void)p;
-    z[0] = 1.0;
-    z[1] = 1.0;
+    const double theta_o = X[2];
+    const double theta_stop = p[26];
+    z[0] = theta_o - theta_stop;
+    z[1] = theta_o + theta_stop;
+    z[2] = 1.0;
+    z[3] = 1.0;
 }
 
-static const int Z_SIDE_broken[N_Z] = {0, 0};
+static const int Z_SIDE_broken[N_Z] = {1, -1, 0, 0};
 
 /* X after one sub-step h [s] of the linearly implicit midpoint rule (broken belt), in place. */
 static void substep_broken(double *X, const double *u, const double *p, double h)
@@ -358,6 +428,8 @@ static void substep_broken(double *X, const double *u, const double *p, double h
     const double tau_act = u[0];
     const double tau_h = u[1];
     const double tau_ext = u[2];
+    const double brake = u[3];
+    const double theta_brake = u[4];
     const double J_m = p[0];
     const double b_m = p[1];
     const double beta = p[2];
@@ -372,33 +444,54 @@ static void substep_broken(double *X, const double *u, const double *p, double h
     const double F_c_screw = p[19];
     const double omega_s = p[20];
     const double k3 = p[21];
+    const double theta_stop = p[26];
+    const double k_stop = p[27];
+    const double b_stop = p[28];
+    const double tau_brake = p[29];
+    const double k_brake = p[30];
+    const double c_brake = p[31];
     const double _c0 = 1.0/(J_m);
     const double _c1 = 1.0/(omega_s);
     const double _c2 = _c1/alpha;
     const double _c3 = tanh(_c2*beta*omega_m);
-    const double _c4 = 1.0/(I_o);
-    const double _c5 = W*l_c;
-    const double _c6 = tanh(_c1*omega_o);
-    const double _c7 = 1.0/(b);
-    const double _c8 = k3*(x)*(x);
+    const double _c4 = 1.0/(tau_brake);
+    const double _c5 = c_brake*omega_m;
+    const double _c6 = theta_brake - theta_m;
+    const double _c7 = tanh(_c4*(_c5 - _c6*k_brake));
+    const double _c8 = 1.0/(I_o);
+    const double _c9 = W*l_c;
+    const double _c10 = tanh(_c1*omega_o);
+    const double _c11 = theta_o + theta_stop;
+    const double _c12 = fmin(0, _c11);
+    const double _c13 = theta_o - theta_stop;
+    const double _c14 = fmax(0, _c13);
+    const double _c15 = b_stop*(-_c12 + _c14);
+    const double _c16 = 1.0/(b);
+    const double _c17 = k3*(x)*(x);
+    const double _c18 = ((_c13 > 0) ? 1.0 : 0.0);
+    const double _c19 = ((-_c11 > 0) ? 1.0 : 0.0);
     const double _b0 = h*(omega_m);
-    const double _b1 = h*(-_c0*(F_c_screw*_c3*beta + b_m*omega_m - tau_act));
+    const double _b1 = h*(-_c0*(F_c_screw*_c3*beta + _c7*brake*tau_brake + b_m*omega_m - tau_act));
     const double _b2 = h*(omega_o);
-    const double _b3 = h*(-_c4*(_c5*sin(theta_o) + _c6*tau_c_link + b_o*omega_o - tau_ext - tau_h));
-    const double _b4 = h*(-_c7*x*(_c8 + k));
+    const double _b3 = h*(-_c8*(_c10*tau_c_link + _c15*omega_o + _c9*sin(theta_o) + b_o*omega_o + k_stop*(_c12 + _c14) - tau_ext - tau_h));
+    const double _b4 = h*(-_c16*x*(_c17 + k));
     const double _b5 = h*(0);
-    const double _J11 = -_c0*(-F_c_screw*_c2*(beta)*(beta)*((_c3)*(_c3) - 1) + b_m);
-    const double _J32 = -_c4*_c5*cos(theta_o);
-    const double _J33 = -_c4*(-_c1*tau_c_link*((_c6)*(_c6) - 1) + b_o);
-    const double _J44 = -_c7*(3*_c8 + k);
-    const double _s0 = _J11*h;
-    const double _s1 = _J32*_b2*h;
-    const double _s2 = _J33*h;
-    const double _s3 = _J32*(h)*(h);
-    X[0] = theta_m + _b0 - _b1*h/(_s0 - 2);
-    X[1] = omega_m + -_b1/((1.0/2.0)*_s0 - 1);
-    X[2] = theta_o + _b2 - h*(2*_b3 + _s1)/(2*_s2 + _s3 - 4);
-    X[3] = omega_o + -(_b3 + (1.0/2.0)*_s1)/((1.0/2.0)*_s2 + (1.0/4.0)*_s3 - 1);
+    const double _J10 = _c0*brake*k_brake*((_c7)*(_c7) - 1);
+    const double _J11 = -_c0*(-F_c_screw*_c2*(beta)*(beta)*((_c3)*(_c3) - 1) + b_m - brake*c_brake*((tanh(_c4*(_c5 - _c6*k_brake)))*(tanh(_c4*(_c5 - _c6*k_brake))) - 1));
+    const double _J32 = -_c8*(_c9*cos(theta_o) - b_stop*omega_o*(-_c18 + _c19) + k_stop*(_c18 + _c19));
+    const double _J33 = -_c8*(-_c1*tau_c_link*((_c10)*(_c10) - 1) + _c15 + b_o);
+    const double _J44 = -_c16*(3*_c17 + k);
+    const double _s0 = _J10*_b0*h;
+    const double _s1 = _J11*h;
+    const double _s2 = (h)*(h);
+    const double _s3 = _J10*_s2;
+    const double _s4 = _J32*_b2*h;
+    const double _s5 = _J33*h;
+    const double _s6 = _J32*_s2;
+    X[0] = theta_m + _b0 - h*(2*_b1 + _s0)/(2*_s1 + _s3 - 4);
+    X[1] = omega_m + -(_b1 + (1.0/2.0)*_s0)/((1.0/2.0)*_s1 + (1.0/4.0)*_s3 - 1);
+    X[2] = theta_o + _b2 - h*(2*_b3 + _s4)/(2*_s5 + _s6 - 4);
+    X[3] = omega_o + -(_b3 + (1.0/2.0)*_s4)/((1.0/2.0)*_s5 + (1.0/4.0)*_s6 - 1);
     X[4] = x + -_b4/((1.0/2.0)*_J44*h - 1);
     X[5] = delta + _b5;
 }
@@ -435,6 +528,7 @@ static double energy_broken(const double *X, const double *u, const double *p)
 /* dX/dt [SI] of the backlash-belt APVSEA for Model Exchange; contact modes m[] frozen between events. */
 static void rhs_backlash(const double *X, const double *u, const double *p, const int *m, double *dX)
 {
+    const double theta_m = X[0];
     const double omega_m = X[1];
     const double theta_o = X[2];
     const double omega_o = X[3];
@@ -443,6 +537,8 @@ static void rhs_backlash(const double *X, const double *u, const double *p, cons
     const double tau_act = u[0];
     const double tau_h = u[1];
     const double tau_ext = u[2];
+    const double brake = u[3];
+    const double theta_brake = u[4];
     const double J_m = p[0];
     const double b_m = p[1];
     const double beta = p[2];
@@ -459,42 +555,56 @@ static void rhs_backlash(const double *X, const double *u, const double *p, cons
     const double k3 = p[21];
     const double backlash = p[22];
     const double k_belt = p[23];
+    const double theta_stop = p[26];
+    const double k_stop = p[27];
+    const double b_stop = p[28];
+    const double tau_brake = p[29];
+    const double k_brake = p[30];
+    const double c_brake = p[31];
     const double m0 = (double)m[0];
     const double m1 = (double)m[1];
+    const double m2 = (double)m[2];
+    const double m3 = (double)m[3];
     const double _c0 = 1.0/(omega_s);
     const double _c1 = beta*omega_m;
     const double _c2 = 2*delta;
     const double _c3 = alpha*backlash;
     const double _c4 = -_c2 + _c3;
-    const double _c5 = _c4*m0;
+    const double _c5 = _c4*m1;
     const double _c6 = _c2 + _c3;
     const double _c7 = (1.0/2.0)*k_belt;
-    const double _c8 = _c7*(-_c5 + _c6*m1);
-    const double _c9 = 1.0/(b);
-    const double _c10 = k*x;
-    const double _c11 = k3*pow(x, 3);
-    const double _c12 = _c6*k_belt*m1;
+    const double _c8 = _c7*(-_c5 + _c6*m3);
+    const double _c9 = m2*(theta_o + theta_stop);
+    const double _c10 = m0*(theta_o - theta_stop);
+    const double _c11 = 1.0/(b);
+    const double _c12 = k*x;
+    const double _c13 = k3*pow(x, 3);
+    const double _c14 = _c6*k_belt*m3;
     dX[0] = omega_m;
-    dX[1] = -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c8*beta + b_m*omega_m - tau_act)/J_m;
+    dX[1] = -(F_c_screw*beta*tanh(_c0*_c1/alpha) + _c8*beta + b_m*omega_m + brake*tau_brake*tanh((c_brake*omega_m - k_brake*(theta_brake - theta_m))/tau_brake) - tau_act)/J_m;
     dX[2] = omega_o;
-    dX[3] = -(W*l_c*sin(theta_o) - _c8*alpha + b_o*omega_o + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o;
-    dX[4] = -_c9*(_c10 + _c11 - 1.0/2.0*_c12 + _c5*_c7);
-    dX[5] = _c1 + (1.0/2.0)*_c9*(2*_c10 + 2*_c11 - _c12 + _c4*k_belt*m0) - alpha*omega_o;
+    dX[3] = -(W*l_c*sin(theta_o) - _c8*alpha + b_o*omega_o + b_stop*omega_o*(_c10 - _c9) + k_stop*(_c10 + _c9) + tau_c_link*tanh(_c0*omega_o) - tau_ext - tau_h)/I_o;
+    dX[4] = -_c11*(_c12 + _c13 - 1.0/2.0*_c14 + _c5*_c7);
+    dX[5] = _c1 + (1.0/2.0)*_c11*(2*_c12 + 2*_c13 - _c14 + _c4*k_belt*m1) - alpha*omega_o;
 }
 
 /* Event indicators of the backlash belt: the argument a of each Max(0, a) (side +1: contact when a > 0) / Min(0, a) (side -1: contact when a < 0); 1 where the variant has none. */
 static void indicators_backlash(const double *X, const double *u, const double *p, double *z)
 {
     (void)u;
+    const double theta_o = X[2];
     const double delta = X[5];
     const double alpha = p[3];
     const double backlash = p[22];
+    const double theta_stop = p[26];
     const double _c0 = (1.0/2.0)*alpha*backlash;
-    z[0] = -_c0 + delta;
-    z[1] = _c0 + delta;
+    z[0] = theta_o - theta_stop;
+    z[1] = -_c0 + delta;
+    z[2] = theta_o + theta_stop;
+    z[3] = _c0 + delta;
 }
 
-static const int Z_SIDE_backlash[N_Z] = {1, -1};
+static const int Z_SIDE_backlash[N_Z] = {1, 1, -1, -1};
 
 /* X after one sub-step h [s] of the linearly implicit midpoint rule (backlash belt), in place. */
 static void substep_backlash(double *X, const double *u, const double *p, double h)
@@ -508,6 +618,8 @@ static void substep_backlash(double *X, const double *u, const double *p, double
     const double tau_act = u[0];
     const double tau_h = u[1];
     const double tau_ext = u[2];
+    const double brake = u[3];
+    const double theta_brake = u[4];
     const double J_m = p[0];
     const double b_m = p[1];
     const double beta = p[2];
@@ -524,6 +636,12 @@ static void substep_backlash(double *X, const double *u, const double *p, double
     const double k3 = p[21];
     const double backlash = p[22];
     const double k_belt = p[23];
+    const double theta_stop = p[26];
+    const double k_stop = p[27];
+    const double b_stop = p[28];
+    const double tau_brake = p[29];
+    const double k_brake = p[30];
+    const double c_brake = p[31];
     const double _c0 = 1.0/(J_m);
     const double _c1 = beta*omega_m;
     const double _c2 = 1.0/(omega_s);
@@ -535,62 +653,77 @@ static void substep_backlash(double *X, const double *u, const double *p, double
     const double _c8 = _c5 + delta;
     const double _c9 = fmin(0, _c8);
     const double _c10 = k_belt*(_c7 + _c9);
-    const double _c11 = 1.0/(I_o);
-    const double _c12 = W*l_c;
-    const double _c13 = tanh(_c2*omega_o);
-    const double _c14 = 1.0/(b);
-    const double _c15 = _c14*(-_c7*k_belt - _c9*k_belt + k*x + k3*pow(x, 3));
-    const double _c16 = k_belt*(((_c6 > 0) ? 1.0 : 0.0) + ((-_c8 > 0) ? 1.0 : 0.0));
-    const double _c17 = _c14*(k + 3*k3*(x)*(x));
-    const double _c18 = _c14*_c16;
+    const double _c11 = 1.0/(tau_brake);
+    const double _c12 = c_brake*omega_m;
+    const double _c13 = theta_brake - theta_m;
+    const double _c14 = tanh(_c11*(_c12 - _c13*k_brake));
+    const double _c15 = 1.0/(I_o);
+    const double _c16 = W*l_c;
+    const double _c17 = tanh(_c2*omega_o);
+    const double _c18 = theta_o + theta_stop;
+    const double _c19 = fmin(0, _c18);
+    const double _c20 = theta_o - theta_stop;
+    const double _c21 = fmax(0, _c20);
+    const double _c22 = b_stop*(-_c19 + _c21);
+    const double _c23 = 1.0/(b);
+    const double _c24 = _c23*(-_c7*k_belt - _c9*k_belt + k*x + k3*pow(x, 3));
+    const double _c25 = k_belt*(((_c6 > 0) ? 1.0 : 0.0) + ((-_c8 > 0) ? 1.0 : 0.0));
+    const double _c26 = ((_c20 > 0) ? 1.0 : 0.0);
+    const double _c27 = ((-_c18 > 0) ? 1.0 : 0.0);
+    const double _c28 = _c23*(k + 3*k3*(x)*(x));
+    const double _c29 = _c23*_c25;
     const double _b0 = h*(omega_m);
-    const double _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c10*beta + b_m*omega_m - tau_act));
+    const double _b1 = h*(-_c0*(F_c_screw*_c4*beta + _c10*beta + _c14*brake*tau_brake + b_m*omega_m - tau_act));
     const double _b2 = h*(omega_o);
-    const double _b3 = h*(-_c11*(-_c10*alpha + _c12*sin(theta_o) + _c13*tau_c_link + b_o*omega_o - tau_ext - tau_h));
-    const double _b4 = h*(-_c15);
-    const double _b5 = h*(_c1 + _c15 - alpha*omega_o);
-    const double _J11 = -_c0*(-F_c_screw*_c3*(beta)*(beta)*((_c4)*(_c4) - 1) + b_m);
-    const double _J15 = -_c0*_c16*beta;
-    const double _J32 = -_c11*_c12*cos(theta_o);
-    const double _J33 = -_c11*(-_c2*tau_c_link*((_c13)*(_c13) - 1) + b_o);
-    const double _J35 = _c11*_c16*alpha;
-    const double _J44 = -_c17;
-    const double _J45 = _c18;
+    const double _b3 = h*(-_c15*(-_c10*alpha + _c16*sin(theta_o) + _c17*tau_c_link + _c22*omega_o + b_o*omega_o + k_stop*(_c19 + _c21) - tau_ext - tau_h));
+    const double _b4 = h*(-_c24);
+    const double _b5 = h*(_c1 + _c24 - alpha*omega_o);
+    const double _J10 = _c0*brake*k_brake*((_c14)*(_c14) - 1);
+    const double _J11 = -_c0*(-F_c_screw*_c3*(beta)*(beta)*((_c4)*(_c4) - 1) + b_m - brake*c_brake*((tanh(_c11*(_c12 - _c13*k_brake)))*(tanh(_c11*(_c12 - _c13*k_brake))) - 1));
+    const double _J15 = -_c0*_c25*beta;
+    const double _J32 = -_c15*(_c16*cos(theta_o) - b_stop*omega_o*(-_c26 + _c27) + k_stop*(_c26 + _c27));
+    const double _J33 = -_c15*(-_c2*tau_c_link*((_c17)*(_c17) - 1) + _c22 + b_o);
+    const double _J35 = _c15*_c25*alpha;
+    const double _J44 = -_c28;
+    const double _J45 = _c29;
     const double _J51 = beta;
     const double _J53 = -alpha;
-    const double _J54 = _c17;
-    const double _J55 = -_c18;
-    const double _s0 = _J11*h;
-    const double _s1 = _s0 - 2;
-    const double _s2 = (h)*(h);
-    const double _s3 = _J15*_J51*_s2;
-    const double _s4 = _J44*h;
-    const double _s5 = _s4 - 2;
-    const double _s6 = _J45*_J54*_s2;
-    const double _s7 = _J33*h;
-    const double _s8 = _J32*_s2;
-    const double _s9 = 2*_s7 + _s8 - 4;
-    const double _s10 = _J35*_J53*_s2;
-    const double _s11 = 1.0/(_s1);
-    const double _s12 = _s11*h;
-    const double _s13 = 1.0/(_s5);
-    const double _s14 = _J32*_b2*h;
-    const double _s15 = 2*_b3 + _s14;
-    const double _s16 = 1.0/(_s9);
-    const double _s17 = _s16*h;
-    const double _s18 = _J51*_b1*_s12 + _J53*_s15*_s17 + _J54*_b4*_s13*h - _b5;
-    const double _s19 = -_s18*h/(_J55*h - 2*_s10/_s9 - 2 - _s6/_s5 - _s3/_s1);
-    const double _s20 = _J15*_s19 - _b1;
-    const double _s21 = _s11*_s3;
-    const double _s22 = _s13*_s6;
-    const double _s23 = _s10*_s16;
-    const double _s24 = _J35*_s18*h/(_J55*h - _s21 - _s22 - 2*_s23 - 2);
-    X[0] = theta_m + _b0 + _s12*_s20;
-    X[1] = omega_m + _s20/((1.0/2.0)*_s0 - 1);
-    X[2] = theta_o + _b2 - _s17*(_s15 + 2*_s24);
-    X[3] = omega_o + -(_b3 + (1.0/2.0)*_s14 + _s24)/((1.0/2.0)*_s7 + (1.0/4.0)*_s8 - 1);
-    X[4] = x + (_J45*_s19 - _b4)/((1.0/2.0)*_s4 - 1);
-    X[5] = delta + _s18/((1.0/2.0)*_J55*h - 1.0/2.0*_s21 - 1.0/2.0*_s22 - _s23 - 1);
+    const double _J54 = _c28;
+    const double _J55 = -_c29;
+    const double _s0 = 2*h;
+    const double _s1 = _J44*h;
+    const double _s2 = _s1 - 2;
+    const double _s3 = _J54/_s2;
+    const double _s4 = _J10*_b0*h;
+    const double _s5 = 2*_b1 + _s4;
+    const double _s6 = (h)*(h);
+    const double _s7 = _J10*_s6;
+    const double _s8 = _J11*_s0 + _s7 - 4;
+    const double _s9 = 1.0/(_s8);
+    const double _s10 = _s9*h;
+    const double _s11 = _J32*_b2*h;
+    const double _s12 = 2*_b3 + _s11;
+    const double _s13 = _J32*_s6;
+    const double _s14 = _J33*_s0 + _s13 - 4;
+    const double _s15 = 1.0/(_s14);
+    const double _s16 = _s15*h;
+    const double _s17 = _J51*_s10*_s5 + _J53*_s12*_s16 + _b4*_s3*h - _b5;
+    const double _s18 = _J45*_s6;
+    const double _s19 = _s18*_s3;
+    const double _s20 = _J15*_J51*_s6;
+    const double _s21 = _s20*_s9;
+    const double _s22 = _J35*_J53*_s6;
+    const double _s23 = _s15*_s22;
+    const double _s24 = _s17/(_J55*h - _s19 - 2*_s21 - 2*_s23 - 2);
+    const double _s25 = _s0*_s24;
+    const double _s26 = (1.0/2.0)*h;
+    const double _s27 = _s24*h;
+    X[0] = theta_m + _b0 - _s10*(_J15*_s25 + _s5);
+    X[1] = omega_m + -(_J15*_s27 + _b1 + (1.0/2.0)*_s4)/(_J11*_s26 + (1.0/4.0)*_s7 - 1);
+    X[2] = theta_o + _b2 - _s16*(_J35*_s25 + _s12);
+    X[3] = omega_o + -(_J35*_s27 + _b3 + (1.0/2.0)*_s11)/(_J33*_s26 + (1.0/4.0)*_s13 - 1);
+    X[4] = x + (-_J45*_s17*h/(-_J54*_s18/_s2 + _J55*h - 2*_s20/_s8 - 2 - 2*_s22/_s14) - _b4)/((1.0/2.0)*_s1 - 1);
+    X[5] = delta + _s17/((1.0/2.0)*_J55*h - 1.0/2.0*_s19 - _s21 - _s23 - 1);
 }
 
 /* Spring force F = effort of bond 6 [N]. */
@@ -642,9 +775,11 @@ static void equilibrium(double theta_o, const double *p, double *X)
     const double W = p[8];
     const double l_c = p[9];
     const double k3 = p[21];
-    double x = W*l_c*sin(theta_o)/(alpha*k);
+    const double theta_stop = p[26];
+    const double k_stop = p[27];
+    double x = (W*l_c*sin(theta_o) + k_stop*fmax(0, theta_o - theta_stop) + k_stop*fmin(0, theta_o + theta_stop))/(alpha*k);
     for (int i = 0; i < 50; i++) {
-        const double g = (-W*l_c*sin(theta_o) + alpha*(k*x + k3*pow(x, 3)))/I_o;
+        const double g = (-W*l_c*sin(theta_o) + alpha*(k*x + k3*pow(x, 3)) - k_stop*(fmax(0, theta_o - theta_stop) + fmin(0, theta_o + theta_stop)))/I_o;
         const double dg = alpha*(k + 3*k3*(x)*(x))/I_o;
         x -= g / dg;
     }
@@ -686,4 +821,4 @@ static const ScalarFn FORCE[N_VARIANTS] = {force_rigid, force_broken, force_back
 static const ScalarFn ENERGY[N_VARIANTS] = {energy_rigid, energy_broken, energy_backlash};
 static const IndicatorFn INDICATORS[N_VARIANTS] = {indicators_rigid, indicators_broken, indicators_backlash};
 static const int *const Z_SIDE[N_VARIANTS] = {Z_SIDE_rigid, Z_SIDE_broken, Z_SIDE_backlash};
-#define MODEL_GUID "{c014b50f-150c-53c5-9601-026c82a4fb10}"
+#define MODEL_GUID "{29e615d1-a2f1-5aef-a0cf-a2de681f4747}"

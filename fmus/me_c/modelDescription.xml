@@ -1,8 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{c014b50f-150c-53c5-9601-026c82a4fb10}"
+<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{29e615d1-a2f1-5aef-a0cf-a2de681f4747}"
   description="APVSEA actuator (Cheng &amp; Huang), compiled from its bond graph: Model Exchange (sensors sampled at time events, backlash contact edges as state events) and Co-Simulation (linearly implicit midpoint rule). SI units."
   generationTool="apvsea-rfdi codegen/plant_c.py" variableNamingConvention="structured"
-  numberOfEventIndicators="2">
+  numberOfEventIndicators="4">
   <ModelExchange modelIdentifier="APVSEA_Plant_ME" canGetAndSetFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
   <CoSimulation modelIdentifier="APVSEA_Plant_ME" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
   <UnitDefinitions>
@@ -11,6 +11,8 @@
     <Unit name="N"/>
     <Unit name="N m"/>
     <Unit name="N m s/rad"/>
+    <Unit name="N m s/rad^2"/>
+    <Unit name="N m/rad"/>
     <Unit name="N s/m"/>
     <Unit name="N/m"/>
     <Unit name="N/m^3"/>
@@ -103,124 +105,138 @@
     <ScalarVariable name="tau_max" valueReference="25" description="motor torque saturation |tau| &lt;= tau_max (0 = off)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="N m" min="0.0" max="100.0" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="h_int" valueReference="26" description="internal fixed integration sub-step (rounded to divide the step)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="theta_stop" valueReference="26" description="end stops of the output-link joint at +- theta_stop (0 = hanging down)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="rad" min="0.0" max="10.0" start="2.5"/>
+    </ScalarVariable>
+    <ScalarVariable name="k_stop" valueReference="27" description="stiffness of an end-stop bumper (link-angle penetration)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N m/rad" min="0.0" max="10000000.0" start="500.0"/>
+    </ScalarVariable>
+    <ScalarVariable name="b_stop" valueReference="28" description="Hunt-Crossley damping of an end stop: torque b_stop |penetration| omega_o" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N m s/rad^2" min="0.0" max="1000000000.0" start="500.0"/>
+    </ScalarVariable>
+    <ScalarVariable name="tau_brake" valueReference="29" description="holding torque of the spring-applied, power-off brake on motor 01 (input brake = 1)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N m" min="0.0" max="100.0" start="0.318"/>
+    </ScalarVariable>
+    <ScalarVariable name="k_brake" valueReference="30" description="torsional stiffness of the engaged brake (armature hub, motor shaft) seen by motor 01" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N m/rad" min="0.0" max="10000000.0" start="100.0"/>
+    </ScalarVariable>
+    <ScalarVariable name="c_brake" valueReference="31" description="damping of the engaged brake's torsional mode" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="N m s/rad" min="0.0" max="100.0" start="0.05"/>
+    </ScalarVariable>
+    <ScalarVariable name="h_int" valueReference="32" description="internal fixed integration sub-step (rounded to divide the step)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" max="0.01" start="0.0005"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_o_start" valueReference="27" description="initial output-link angle, at static equilibrium" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="theta_o_start" valueReference="33" description="initial output-link angle, at static equilibrium" causality="parameter" variability="fixed" initial="exact">
       <Real unit="rad" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="sample_period" valueReference="28" description="sensor sampling period of the Model Exchange interface (time events); Co-Simulation samples at every communication point" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="sample_period" valueReference="34" description="sensor sampling period of the Model Exchange interface (time events); Co-Simulation samples at every communication point" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="1e-06" max="1.0" start="0.001"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_m" valueReference="29" description="motor-01 torque command" causality="input" variability="continuous">
+    <ScalarVariable name="tau_m" valueReference="35" description="motor-01 torque command" causality="input" variability="continuous">
       <Real unit="N m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_h" valueReference="30" description="human torque on the output link" causality="input" variability="continuous">
+    <ScalarVariable name="tau_h" valueReference="36" description="human torque on the output link" causality="input" variability="continuous">
       <Real unit="N m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_ext" valueReference="31" description="unexpected external torque on the output link" causality="input" variability="continuous">
+    <ScalarVariable name="tau_ext" valueReference="37" description="unexpected external torque on the output link" causality="input" variability="continuous">
       <Real unit="N m" start="0.0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_motor_encoder" valueReference="32" description="fault mode of motor_encoder: 0 healthy; 1 unplugged: no more A/B edges reach the counter, theta_m stays at its last count; 2 decoder reset (power loss): theta_m reads 0 rad from then on" causality="input" variability="discrete">
-      <Integer min="0" max="2" start="0"/>
-    </ScalarVariable>
-    <ScalarVariable name="fault_link_encoder" valueReference="33" description="fault mode of link_encoder: 0 healthy; 1 unplugged: theta_o stays at its last count; 2 decoder reset (power loss): theta_o reads 0 rad from then on" causality="input" variability="discrete">
-      <Integer min="0" max="2" start="0"/>
-    </ScalarVariable>
-    <ScalarVariable name="fault_potentiometer" valueReference="34" description="fault mode of potentiometer: 0 healthy; 1 wiper open: the ADC reads its lower rail, x = -pot_range; 2 seized: x stays at its last reading" causality="input" variability="discrete">
-      <Integer min="0" max="2" start="0"/>
-    </ScalarVariable>
-    <ScalarVariable name="fault_timing_belt" valueReference="35" description="fault mode of timing_belt: 0 healthy; 1 timing belt 02 broken: no force between moving plant and output link; the link swings freely under gravity, the spring relaxes (x -&gt; 0 with time constant b/k), motor and nut run on unloaded" causality="input" variability="discrete">
+    <ScalarVariable name="brake" valueReference="38" description="holding brake on motor 01: 0 released, 1 engaged (spring-applied, power-off)" causality="input" variability="discrete">
       <Integer min="0" max="1" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_cable" valueReference="36" description="fault mode of cable: 0 healthy; 1 motor power cable broken: the motor produces no torque whatever the command; the sensors keep reading the (now unpowered) mechanism" causality="input" variability="discrete">
+    <ScalarVariable name="fault_motor_encoder" valueReference="39" description="fault mode of motor_encoder: 0 healthy; 1 unplugged: no more A/B edges reach the counter, theta_m stays at its last count; 2 decoder reset (power loss): theta_m reads 0 rad from then on" causality="input" variability="discrete">
+      <Integer min="0" max="2" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="fault_link_encoder" valueReference="40" description="fault mode of link_encoder: 0 healthy; 1 unplugged: theta_o stays at its last count; 2 decoder reset (power loss): theta_o reads 0 rad from then on" causality="input" variability="discrete">
+      <Integer min="0" max="2" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="fault_potentiometer" valueReference="41" description="fault mode of potentiometer: 0 healthy; 1 wiper open: the ADC reads its lower rail, x = -pot_range; 2 seized: x stays at its last reading" causality="input" variability="discrete">
+      <Integer min="0" max="2" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="fault_timing_belt" valueReference="42" description="fault mode of timing_belt: 0 healthy; 1 timing belt 02 broken: no force between moving plant and output link; the link swings freely under gravity, the spring relaxes (x -&gt; 0 with time constant b/k), motor and nut run on unloaded" causality="input" variability="discrete">
       <Integer min="0" max="1" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_m" valueReference="37" description="motor-01 encoder reading" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="fault_cable" valueReference="43" description="fault mode of cable: 0 healthy; 1 motor power cable broken: the motor produces no torque whatever the command; the sensors keep reading the (now unpowered) mechanism" causality="input" variability="discrete">
+      <Integer min="0" max="1" start="0"/>
+    </ScalarVariable>
+    <ScalarVariable name="theta_m" valueReference="44" description="motor-01 encoder reading" causality="output" variability="discrete" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_o" valueReference="38" description="output-link encoder reading" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="theta_o" valueReference="45" description="output-link encoder reading" causality="output" variability="discrete" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="x" valueReference="39" description="potentiometer reading of the spring compression" causality="output" variability="discrete" initial="calculated">
+    <ScalarVariable name="x" valueReference="46" description="potentiometer reading of the spring compression" causality="output" variability="discrete" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_m_true" valueReference="40" description="true motor angle" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_m_true" valueReference="47" description="true motor angle" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_m_true" valueReference="41" description="true motor speed" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_m_true" valueReference="48" description="true motor speed" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="theta_o_true" valueReference="42" description="true output-link angle" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="theta_o_true" valueReference="49" description="true output-link angle" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad"/>
     </ScalarVariable>
-    <ScalarVariable name="omega_o_true" valueReference="43" description="true output-link speed" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="omega_o_true" valueReference="50" description="true output-link speed" causality="output" variability="continuous" initial="calculated">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <ScalarVariable name="x_true" valueReference="44" description="true spring compression x = beta theta_m - alpha theta_o" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="x_true" valueReference="51" description="true spring compression x = beta theta_m - alpha theta_o" causality="output" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="delta_true" valueReference="45" description="true belt-02 contact stretch (backlash variant)" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="delta_true" valueReference="52" description="true belt-02 contact stretch (backlash variant)" causality="local" variability="continuous" initial="calculated">
       <Real unit="m"/>
     </ScalarVariable>
-    <ScalarVariable name="F_true" valueReference="46" description="true spring force k x + k3 x^3 + b dx/dt" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="F_true" valueReference="53" description="true spring force k x + k3 x^3 + b dx/dt" causality="output" variability="continuous" initial="calculated">
       <Real unit="N"/>
     </ScalarVariable>
-    <ScalarVariable name="tau_act_true" valueReference="47" description="torque actually applied by motor 01 (after cable and saturation)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="tau_act_true" valueReference="54" description="torque actually applied by motor 01 (after cable and saturation)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N m"/>
     </ScalarVariable>
-    <ScalarVariable name="energy_true" valueReference="48" description="stored energy: kinetic + spring + gravity" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="energy_true" valueReference="55" description="stored energy: kinetic + spring + gravity" causality="output" variability="continuous" initial="calculated">
       <Real unit="J"/>
     </ScalarVariable>
-    <ScalarVariable name="der(theta_m_true)" valueReference="49" description="time derivative of theta_m_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" derivative="41"/>
+    <ScalarVariable name="der(theta_m_true)" valueReference="56" description="time derivative of theta_m_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s" derivative="48"/>
     </ScalarVariable>
-    <ScalarVariable name="der(omega_m_true)" valueReference="50" description="time derivative of omega_m_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s/s" derivative="42"/>
+    <ScalarVariable name="der(omega_m_true)" valueReference="57" description="time derivative of omega_m_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s/s" derivative="49"/>
     </ScalarVariable>
-    <ScalarVariable name="der(theta_o_true)" valueReference="51" description="time derivative of theta_o_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s" derivative="43"/>
+    <ScalarVariable name="der(theta_o_true)" valueReference="58" description="time derivative of theta_o_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s" derivative="50"/>
     </ScalarVariable>
-    <ScalarVariable name="der(omega_o_true)" valueReference="52" description="time derivative of omega_o_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="rad/s/s" derivative="44"/>
+    <ScalarVariable name="der(omega_o_true)" valueReference="59" description="time derivative of omega_o_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="rad/s/s" derivative="51"/>
     </ScalarVariable>
-    <ScalarVariable name="der(x_true)" valueReference="53" description="time derivative of x_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s" derivative="45"/>
+    <ScalarVariable name="der(x_true)" valueReference="60" description="time derivative of x_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="m/s" derivative="52"/>
     </ScalarVariable>
-    <ScalarVariable name="der(delta_true)" valueReference="54" description="time derivative of delta_true" causality="local" variability="continuous" initial="calculated">
-      <Real unit="m/s" derivative="46"/>
+    <ScalarVariable name="der(delta_true)" valueReference="61" description="time derivative of delta_true" causality="local" variability="continuous" initial="calculated">
+      <Real unit="m/s" derivative="53"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="38"/>
-      <Unknown index="39"/>
-      <Unknown index="40"/>
-      <Unknown index="41"/>
-      <Unknown index="42"/>
-      <Unknown index="43"/>
-      <Unknown index="44"/>
       <Unknown index="45"/>
+      <Unknown index="46"/>
       <Unknown index="47"/>
       <Unknown index="48"/>
       <Unknown index="49"/>
-    </Outputs>
-    <Derivatives>
       <Unknown index="50"/>
       <Unknown index="51"/>
       <Unknown index="52"/>
-      <Unknown index="53"/>
       <Unknown index="54"/>
       <Unknown index="55"/>
+      <Unknown index="56"/>
+    </Outputs>
+    <Derivatives>
+      <Unknown index="57"/>
+      <Unknown index="58"/>
+      <Unknown index="59"/>
+      <Unknown index="60"/>
+      <Unknown index="61"/>
+      <Unknown index="62"/>
     </Derivatives>
     <InitialUnknowns>
-      <Unknown index="38"/>
-      <Unknown index="39"/>
-      <Unknown index="40"/>
-      <Unknown index="41"/>
-      <Unknown index="42"/>
-      <Unknown index="43"/>
-      <Unknown index="44"/>
       <Unknown index="45"/>
       <Unknown index="46"/>
       <Unknown index="47"/>
@@ -232,6 +248,13 @@
       <Unknown index="53"/>
       <Unknown index="54"/>
       <Unknown index="55"/>
+      <Unknown index="56"/>
+      <Unknown index="57"/>
+      <Unknown index="58"/>
+      <Unknown index="59"/>
+      <Unknown index="60"/>
+      <Unknown index="61"/>
+      <Unknown index="62"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
