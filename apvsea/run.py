@@ -92,6 +92,7 @@ class Profile:
 def record_names() -> list[str]:
     names = [f"plant.{s}" for s in SENSORS]
     names += ["plant.theta_o_true", "plant.x_true", "plant.tau_act_true", "plant.tau_ext", "plant.tau_h"]
+    names += ["plant.omega_o_true", "plant.brake"]
     names += ["supervisor.tau_m", "supervisor.theta_ref_used", "supervisor.mode", "supervisor.isolated"]
     for i in range(1, len(ARRS) + 1):
         names += [f"supervisor.r{i}", f"supervisor.thr{i}", f"supervisor.alarm{i}", f"supervisor.doubt{i}"]

@@ -2,7 +2,7 @@
 defaults, and the artefacts built from it (``APVSEA_System.fmu``, ``APVSEA_System.ssp``).
 
 Connection graph (:func:`coupled_system`): ``plant.theta_m/theta_o/x -> supervisor.theta_m/
-theta_o/x`` and ``supervisor.tau_m -> plant.tau_m``; every other input is left to the
+theta_o/x`` and ``supervisor.tau_m -> plant.tau_m``, ``supervisor.brake -> plant.brake``; every other input is left to the
 scenario (fault inputs, ``tau_h``, ``tau_ext``, the supervisor's ``theta_ref`` if it has one).
 Gauss-Seidel with the supervisor first (:data:`ORDER`): the torque computed from the samples
 at ``t_k`` acts over ``[t_k, t_k+1]``, as on a real 1 kHz controller with negligible computing
@@ -22,7 +22,8 @@ from fmus.system_fmu import build_fault_source, build_system_fmu, build_system_s
 from rfdi_fmu.settings import BY_NAME as SUPERVISOR_PARAMETERS
 
 NAME = "APVSEA_System"
-CONNECTIONS = [(f"plant.{s}", f"supervisor.{s}") for s in SENSORS] + [("supervisor.tau_m", "plant.tau_m")]
+CONNECTIONS = [(f"plant.{s}", f"supervisor.{s}") for s in SENSORS] + [("supervisor.tau_m", "plant.tau_m"),
+                                                                        ("supervisor.brake", "plant.brake")]
 ORDER = ("supervisor", "plant")
 """Gauss-Seidel order of ``apvsea simulate``: the supervisor reads the sensors at ``t_k``,
 the plant then steps with the command computed from them."""

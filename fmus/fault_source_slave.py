@@ -15,7 +15,7 @@ from common.slave_table import FmiGuard
 C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial
 
 #: (output name, FMI type, unit, component fed): the plant's fault inputs
-#: (plant_model.faults), its disturbance torques, the supervisor's reference offset.
+#: (plant_model.faults), its disturbance torques, the supervisor's reference offset and operator command.
 OUTPUTS = (
     ("fault_motor_encoder", "Integer", "1", "plant"),
     ("fault_link_encoder", "Integer", "1", "plant"),
@@ -26,6 +26,7 @@ OUTPUTS = (
     ("tau_ext", "Real", "N m", "plant"),
     ("theta_ref", "Real", "rad", "supervisor"),
     ("tau_applied", "Real", "N m", "supervisor"),
+    ("command", "Integer", "1", "supervisor"),
 )
 NO_STEP_TIME = 1e30
 """Default switching time [s]: the source stays at 0."""

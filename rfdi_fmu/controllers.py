@@ -18,7 +18,9 @@ statically; the derivative acts on the measured compression rate ``x_rate`` [m/s
   ``zgc_damping = 0``, a link released at 1.2 rad/s travelled another 1.5 rad, slowed only
   by the joint friction b_o).  The estimates of ``th_o`` and ``x`` that the supervisor feeds it
   follow the failed sensor (eqs. 20-21; see :class:`rfdi_fmu.supervisor.Supervisor`).
-* Emergency stop: ``tau_m = 0``.
+  Beyond ``SPEED_ONSET omega_safe`` a speed-limiting damping opposes the link's motion
+  (speed supervision, docs/rfdi.md); the supervisor stops past ``omega_stop``.
+* Emergency stop: ``tau_m = 0`` and the holding brake engaged.
 
 The torque is limited to ``|tau_m| <= tau_limit``; the integral is clamped so that its part
 alone never exceeds the limit (anti-windup).
@@ -74,6 +76,8 @@ alpha k 0.85 x_max = 2.55 N m: a large step is followed more slowly, not faster 
 spring allows in fault-free use).  Without it a 0.43 rad reference step at
 0.75 rad asked for 5.5 mm (kp_link 0.43 + gravity 1.5 N m over alpha k) and ARR3 alarmed,
 fault-free (campaign over operating conditions, docs/campaign_conditions)."""
+SPEED_ONSET = 0.5
+"""Fraction of ``omega_safe`` at which the speed-limiting damping of ZGC sets in."""
 
 
 class CompressionReference:
@@ -86,6 +90,7 @@ class CompressionReference:
         self.ak = p["alpha"] * p["k"]
         self.kp, self.kd, self.damping = p["kp_link"], p["kd_link"], p["zgc_damping"]
         self.x_lim = X_REF_FRACTION * p["x_max"]
+        self.onset, self.speed_gain = SPEED_ONSET * p["omega_safe"], p["zgc_speed_gain"]
 
     def nominal(self, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
         """x_ref [m] of the nominal sine-tracking controller: the gravity-compensated PD
@@ -97,5 +102,11 @@ class CompressionReference:
     def zgc(self, theta_o: float, omega_o: float) -> float:
         """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k), less
         a light virtual damping ``zgc_damping`` omega_o [N m] so that a link released while
-        moving comes to rest instead of coasting (``zgc_damping = 0``: the paper's pure ZGC)."""
-        return (self.wl * math.sin(theta_o) - self.damping * omega_o) / self.ak
+        moving comes to rest instead of coasting (``zgc_damping = 0``: the paper's pure ZGC), and
+        beyond ``SPEED_ONSET omega_safe`` the speed limiter ``zgc_speed_gain (|omega_o| - onset)``
+        [N m] against the motion (an external torque that would whirl the link meets it)."""
+        tau = self.wl * math.sin(theta_o) - self.damping * omega_o
+        excess = abs(omega_o) - self.onset
+        if excess > 0.0:
+            tau -= math.copysign(self.speed_gain * excess, omega_o)
+        return tau / self.ak

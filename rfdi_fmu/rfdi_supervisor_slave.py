@@ -41,7 +41,7 @@ def _fast_outputs(slave):
     the values :func:`_outputs` computes, from the supervisor's plain-float state."""
     out = {"tau_m": lambda: slave._sup.tau, "theta_ref_used": lambda: slave._sup.theta_ref,
            "mode": lambda: slave._sup.mode, "isolated": lambda: slave._sup.isolated,
-           "candidates": lambda: slave._sup.isolator.candidates}
+           "candidates": lambda: slave._sup.isolator.candidates, "brake": lambda: slave._sup.brake}
     for i in range(len(ARRS)):
         out[f"r{i + 1}"] = lambda i=i: slave._sup.r_values[i]
         out[f"thr{i + 1}"] = lambda i=i: slave._sup.active_values[i]
@@ -61,7 +61,9 @@ def _outputs():
             lambda s: s.isolated),
            ("candidates", Integer, V.discrete, "components still consistent with the evidence, bitmask: "
             "bit i-1 set = component i of 'isolated' (1 motor_encoder ... 6 external_force); 0 before an alarm",
-            lambda s: s.candidates)]
+            lambda s: s.candidates),
+           ("brake", Integer, V.discrete, "holding brake command to the plant: 1 engaged (emergency stop), "
+            "0 released", lambda s: s.brake)]
     for i, name in enumerate(ARRS):
         u = _UNITS[i]
         out += [(f"r{i + 1}", Real, V.continuous, f"residual of {name} [{u}]", lambda s, i=i: float(s.r[i])),
@@ -90,6 +92,11 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=C.input, variability=V.continuous, start=0.0,
                                         description=desc))
+        self.command = 0
+        self.register_variable(Integer("command", causality=C.input, variability=V.discrete, start=0,
+                                       description="operator command: 0 run the task, 1 motor off and brake "
+                                       "released (the user moves the link), 2 hand guiding under ZGC",
+                                       setter=self._command_setter))
         for name, kind, var, desc, get in _outputs():
             self.register_variable(kind(name, causality=C.output, variability=var, initial=I.exact,
                                         description=desc, getter=self._getter(get)))
@@ -108,6 +115,13 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
             setattr(self, prm.name, value)
             self._sup = None
         return set_
+
+    def _command_setter(self, value):
+        if value not in (0, 1, 2):
+            msg = f"input command: {value!r} is not 0 (task), 1 (motor off) or 2 (hand guiding)"
+            self.log(msg, Fmi2Status.error)
+            raise ValueError(msg)
+        self.command = int(value)
 
     def _getter(self, get):
         return lambda: get(self.supervisor())
@@ -129,5 +143,6 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
                    f"{sup.period} s or set control_period")
             self.log(msg, Fmi2Status.error)
             raise ValueError(msg)
+        sup.command = self.command
         sup.step(self.theta_m, self.theta_o, self.x, self.theta_ref, current_time, self.tau_applied)
         return True

@@ -102,6 +102,19 @@ TUNABLES: tuple[Parameter, ...] = (
     _P("zgc_damping", "N m s/rad", 0.1, 0.0, 100.0, "virtual damping of zero-gravity control "
        "(0 = the paper's pure gravity compensation)", "link at rest 0.25 s (I_o / zgc_damping) after release",
        group=_R),
+    _P("omega_safe", "rad/s", 2.0, 0.0, 100.0, "speed bound of the link under ZGC and with the motor off: "
+       "beyond SPEED_ONSET omega_safe a speed-limiting damping opposes the motion (zgc_speed_gain)",
+       "link kinetic energy I_o omega^2 / 2 = 0.05 J, half ISO/TS 15066's lowest transient-contact "
+       "energy (face, 0.11 J); centroid speed 0.3 m/s, near ISO 10218-1's 250 mm/s reduced speed "
+       "(docs/rfdi.md, speed supervision)", group=_R, low_open=True),
+    _P("omega_stop", "rad/s", 3.0, 0.0, 100.0, "link speed beyond which ZGC (or the motor off) ends in the "
+       "emergency stop with the brake engaged", "kinetic energy 0.11 J = ISO/TS 15066 face limit "
+       "(docs/rfdi.md, speed supervision)", group=_R, low_open=True),
+    _P("zgc_speed_gain", "N m s/rad", 2.0, 0.0, 100.0, "speed-limiting damping of ZGC on the link speed "
+       "beyond SPEED_ONSET omega_safe", "1.5 N m of external torque held at 1.65 rad/s < omega_safe; 3 "
+       "makes the link loop unstable (docs/rfdi.md, speed supervision)", group=_R),
+    _P("overspeed_time", "s", 0.05, 0.0, 10.0, "how long the link may stay beyond omega_stop (the "
+       "limiter braking it) before the emergency stop", "docs/rfdi.md, speed supervision", group=_R),
     _P("ref_internal", "1", 0, 0, 1, "1: follow the internal sine reference, ignore input theta_ref",
        "section 5.3", group=_R, integer=True),
     _P("ref_amplitude", "rad", 0.5, 0.0, 3.2, "internal sine reference: amplitude", "section 5.3", group=_R),

@@ -53,6 +53,10 @@ from .isolation import MultipleModel
 from .thresholds import Thresholds
 
 STOP_COMPONENTS = {c for c, mode in STRATEGY.items() if mode == MODES[ESTOP]}
+TASK, MOTOR_OFF, HAND_GUIDING = 0, 1, 2
+"""Operator commands (input ``command``): run the task (follow the reference), motor off
+with the brake released (the user moves the link), hand guiding under ZGC.  They choose the
+controller in normal mode; fault detection runs on, and a fault's reaction (table II) wins."""
 TAU = CHANNELS.index("tau_cmd")
 
 
@@ -94,6 +98,11 @@ class Supervisor:
         self.switch_time = math.nan
         self.first_alarm_time = math.nan
         self.tau = 0.0
+        self.command = 0
+        self.overspeed_time = math.nan
+        self._omega_stop = p["omega_stop"]
+        self._overspeed_samples = round(p["overspeed_time"] / self.period)
+        self._overspeed = 0
         # per-sample state as plain floats (``r``, ``thresholds``, ``alarms`` give numpy arrays)
         self._floor = tuple(float(v) for v in self.thresholds_model.floor)
         self._constant = tuple(float(v) for v in self.thresholds_model.constant)
@@ -285,6 +294,11 @@ class Supervisor:
         if self.decision.policy != 0:
             self.active_values = thr
 
+    @property
+    def brake(self) -> int:
+        """Holding brake command: 1 (engaged) in the emergency stop, else 0 (released)."""
+        return 1 if self.mode == ESTOP else 0
+
     def _control(self, th_m, th_o, xs, ref, rates) -> float:
         if self.mode == ESTOP:
             return 0.0
@@ -294,10 +308,23 @@ class Supervisor:
         if link:
             th_o = (beta * th_m - xs) / alpha                      # eq. (20)
             w_o = (beta * w_m - x_dot) / alpha
+        command = self.command
+        if (self.mode == ZGC or command) and abs(w_o) > self._omega_stop:
+            self._overspeed += 1
+            if self._overspeed > self._overspeed_samples:
+                self.mode = ESTOP                                   # speed supervision: stop, brake
+                self.overspeed_time = self.time
+                if math.isnan(self.switch_time):
+                    self.switch_time = self.time
+                return 0.0
+        else:
+            self._overspeed = 0
+        if self.mode == NORMAL and command == MOTOR_OFF:
+            return 0.0
         if pot:
             xs = beta * th_m - alpha * th_o                        # eq. (20) for the potentiometer
         x_rate = x_dot if (motor or link) else beta * w_m - alpha * w_o
-        if self.mode == NORMAL:
+        if self.mode == NORMAL and command != HAND_GUIDING:
             if self._ref_internal:
                 w_ref = self.reference((self.k - 1) * self.period)[1]
             x_ref = self._x_ref.nominal(th_o, w_o, ref, w_ref)
