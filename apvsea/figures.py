@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from plant_model.parameters import defaults
 from rfdi_fmu.residuals import ARRS
 
 from .scenarios import FaultScenario
@@ -78,7 +79,34 @@ def plot(result: np.ndarray, scenario: FaultScenario, out: Path) -> list[Path]:
     for ax in axes:
         mark(ax)
     paths.append(finish(fig, axes, f"{scenario.name}: tracking and fault-tolerant control", out / "control.png"))
+    if scenario.released_at is not None:
+        switch = next(t for t, c in scenario.commands if c == 2)
+        paths.append(plot_hold(result, scenario, out, switch))
     return paths
+
+
+def plot_hold(result: np.ndarray, scenario: FaultScenario, out: Path, switch: float) -> Path:
+    """Figure 15's layout: output-link angle and motor angle (in link units, beta theta_m /
+    alpha) in stage 1 (motor off) and stage 2 (ZGC), the release marked; the motor torque and
+    the user's torque below."""
+    t = result["time"]
+    fig, axes = subplots(2, (9, 5.5))
+    ratio = defaults()["beta"] / defaults()["alpha"]       # the runs keep the transmission's defaults
+    axes[0].plot(t, result["plant.theta_o_true"], lw=1, label="output link theta_o")
+    axes[0].plot(t, result["plant.theta_m_true"] * ratio, lw=0.8, label="motor 01, beta theta_m / alpha")
+    axes[0].set_ylabel("angle [rad]")
+    axes[1].plot(t, result["supervisor.tau_m"], lw=0.8, label="motor torque command [N m]")
+    axes[1].plot(t, result["plant.tau_h"], lw=0.8, label="user torque on the link [N m]")
+    axes[1].set_ylabel("torque [N m]")
+    for ax in axes:
+        ax.axvline(switch, color="k", ls=":", lw=1)
+        ax.axvline(scenario.released_at, color="r", ls="--", lw=1)
+        ax.legend(loc="upper left", fontsize=7)
+    top = axes[0].get_ylim()[1]
+    axes[0].text(switch / 2, top * 0.9, "stage 1: motor off", ha="center", fontsize=8)
+    axes[0].text((switch + t[-1]) / 2, top * 0.9, "stage 2: ZGC (released at the dashed line)", ha="center",
+                 fontsize=8)
+    return finish(fig, axes, f"{scenario.name}: zero-gravity control ({scenario.paper})", out / "zgc.png")
 
 
 def finish(fig, axes, title: str, path: Path) -> Path:

@@ -89,10 +89,32 @@ class Profile:
         return k + 1
 
 
+class UserTorque:
+    """Manipulator: ``plant.tau_h`` [N m] from segments ``(start, end, amplitude, frequency)``:
+    ``amplitude sin(2 pi f (t - start))`` inside a segment (a constant for ``f = 0``), 0 outside."""
+
+    def __init__(self, segments, variable: str = "plant.tau_h"):
+        self.segments, self.variable = tuple(segments), variable
+
+    def start(self, execution, k, k_end):
+        self._execution = execution
+        return k
+
+    def value(self, t: float) -> float:
+        for t0, t1, amp, f in self.segments:
+            if t0 <= t < t1:
+                return amp * math.sin(2 * math.pi * f * (t - t0)) if f else amp
+        return 0.0
+
+    def commence(self, k, t):
+        self._execution.set_value(self.variable, self.value(t))
+        return k + 1
+
+
 def record_names() -> list[str]:
     names = [f"plant.{s}" for s in SENSORS]
     names += ["plant.theta_o_true", "plant.x_true", "plant.tau_act_true", "plant.tau_ext", "plant.tau_h"]
-    names += ["plant.omega_o_true", "plant.brake"]
+    names += ["plant.omega_o_true", "plant.theta_m_true", "plant.brake", "supervisor.command"]
     names += ["supervisor.tau_m", "supervisor.theta_ref_used", "supervisor.mode", "supervisor.isolated"]
     for i in range(1, len(ARRS) + 1):
         names += [f"supervisor.r{i}", f"supervisor.thr{i}", f"supervisor.alarm{i}", f"supervisor.doubt{i}"]
@@ -110,6 +132,8 @@ def run(scenario: FaultScenario, fmu_dir: Path, stop_time: float | None = None,
     hooks = Scenario(scenario.events(), name=scenario.name)
     stop = scenario.stop_time if stop_time is None else stop_time
     hooks_more = [Profile("plant.tau_h", scenario.human)] if scenario.human else []
+    if scenario.user:
+        hooks_more.append(UserTorque(scenario.user))
     if scenario.reference:
         hooks_more.append(Profile("supervisor.theta_ref", scenario.reference))
     algorithm = GaussSeidel(list(ORDER)) if scenario.algorithm == "gauss-seidel" else Jacobi()
@@ -138,7 +162,20 @@ def summarize(result: np.ndarray, scenario: FaultScenario) -> dict:
         "mode": mode_label(int(mode[-1])),
         "mode_switch_at": float(t[switched[0]]) if len(switched) else None,
         "false_alarms": int(len(onsets)),
-    }
+    } | (hold_summary(result, scenario) if scenario.released_at is not None else {})
+
+
+HOLD_WINDOW = 1.0
+"""[s] figure 15: the hold drift is measured over the last second of the run."""
+
+
+def hold_summary(result: np.ndarray, scenario: FaultScenario) -> dict:
+    """``released_at`` [s] and ``hold_drift_rad``: theta_o (true) at the end less theta_o one
+    second before [rad], the window after the release."""
+    t, th = result["time"], result["plant.theta_o_true"]
+    start = max(scenario.released_at, t[-1] - HOLD_WINDOW)
+    k = int(np.searchsorted(t, start))
+    return {"released_at": scenario.released_at, "hold_drift_rad": float(th[-1] - th[k])}
 
 
 def write(result: np.ndarray, scenario: FaultScenario, out: Path) -> tuple[dict, list[Path]]:

@@ -30,12 +30,17 @@ class FaultScenario:
     reference: tuple = ()                               # theta_ref profile (apvsea.run.profile), if manipulated
     algorithm: str = "gauss-seidel"                     # master: "gauss-seidel" (apvsea.system.ORDER) or "jacobi"
     paper: str = ""
+    commands: tuple = ()            # (time [s], supervisor command): 0 task, 1 motor off, 2 hand guiding
+    user: tuple = ()                # (start [s], end [s], amplitude [N m], frequency [Hz]; 0 Hz = constant)
+    released_at: float | None = None    # [s] the user lets go of the link (fig15)
 
     def events(self) -> list[tuple[float, str, float]]:
-        """``(time [s], "plant.<input>", value)`` events for :class:`cosim.manipulator.Scenario`."""
-        if self.component == NONE:
-            return []
-        return [(self.fault_time, f"plant.{self.input}", self.value)]
+        """``(time [s], "comp.<input>", value)`` events for :class:`cosim.manipulator.Scenario`:
+        the fault and the operator's commands."""
+        out = [(t, "supervisor.command", int(c)) for t, c in self.commands]
+        if self.component != NONE:
+            out.append((self.fault_time, f"plant.{self.input}", self.value))
+        return sorted(out, key=lambda e: e[0])
 
 
 EXTERNAL_TORQUE = 1.5
@@ -80,6 +85,23 @@ def figure14(policies: dict) -> tuple[FaultScenario, ...]:
                  for name, code in policies.items())
 
 
+FIG15_ZGC_AT = 3.0
+"""[s] figure 15: stage 1 (motor off, brake released) until then, stage 2 (ZGC) after."""
+FIG15_RELEASED_AT = 3.9
+"""[s] figure 15: the user lets go of the link (its torque is 0 from then on)."""
+FIG15 = FaultScenario(
+    "fig15", "figure 15: stage 1 motor off, brake released, the user swings the link (0.25 N m at 0.7 Hz, "
+    f"the pendulum's own frequency); stage 2 from {FIG15_ZGC_AT} s ZGC, the user lifts the link "
+    f"(0.2 N m) and lets go at {FIG15_RELEASED_AT} s", commands=((0.0, 1), (FIG15_ZGC_AT, 2)),
+    user=((0.0, FIG15_ZGC_AT, 0.25, 0.7), (FIG15_ZGC_AT + 0.3, FIG15_RELEASED_AT, 0.2, 0.0)),
+    released_at=FIG15_RELEASED_AT, supervisor={"ref_internal": 0}, paper="figure 15")
+"""The zero-gravity-control experiment of section 5.2: the user's torques stay within the
+human bound the supervisor is told of (``tau_h_max``), so fault detection runs on.  Let go
+at 1.0 rad/s and 0.45 rad, the link coasts under ZGC's virtual damping to 0.72 rad and is
+held there against gravity."""
+
+
 def all_scenarios() -> tuple[FaultScenario, ...]:
-    """The six faults, the nominal run, and the figure-14 run under each decision policy."""
-    return PAPER_SCENARIOS + figure14({name: code for code, name in enumerate(POLICIES)})
+    """The six faults, the nominal run, the figure-14 run under each decision policy, and the
+    figure-15 zero-gravity run."""
+    return PAPER_SCENARIOS + figure14({name: code for code, name in enumerate(POLICIES)}) + (FIG15,)

@@ -53,7 +53,11 @@ FAULT_INPUTS: tuple[FaultInput, ...] = (
         0: HEALTHY,
         1: "timing belt 02 broken: no force between moving plant and output link; the link "
            "swings freely under gravity, the spring relaxes (x -> 0 with time constant b/k), "
-           "motor and nut run on unloaded"}),
+           "motor and nut run on unloaded",
+        2: "timing belt 01 (motor to screw) broken: motor 01 spins free of the screw; the screw "
+           "side (screw, nut, moving plant: about 3 % of J_m, kept in J_m) is massless and "
+           "back-drivable, so the spring sheds its force as with belt 02 and the link swings "
+           "freely; the motor encoder reads the free motor"}),
     FaultInput("cable", {
         0: HEALTHY,
         1: "motor power cable broken: the motor produces no torque whatever the command; "

@@ -141,6 +141,8 @@ class APVSEAPlant:
         return np.array([theta_m, 0.0, theta_o, 0.0, x, delta])
 
     def variant(self) -> str:
+        """Belt variant of the equations: either broken belt (mode 1, belt 02; mode 2, belt 01)
+        leaves a massless, back-drivable part between motor and link (docs/model.md, 5)."""
         if self.fault_timing_belt:
             return "broken"
         return "backlash" if self.params["backlash"] > 0.0 else "rigid"

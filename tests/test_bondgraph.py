@@ -16,8 +16,10 @@ def test_rigid_graph_gives_the_two_inertia_sea():
     eq = derive(apvsea("rigid"))
     s = eq.symbols
     F = s["k"] * s["x"] + s["k3"] * s["x"] ** 3 + s["b"] * (s["beta"] * s["omega_m"] - s["alpha"] * s["omega_o"])
+    over, under = sp.Max(s["theta_o"] - s["theta_stop"], 0), sp.Min(s["theta_o"] + s["theta_stop"], 0)
+    stop = s["k_stop"] * (over + under) + s["b_stop"] * s["omega_o"] * (over - under)
     link = (s["alpha"] * F - s["b_o"] * s["omega_o"] - s["W"] * s["l_c"] * sp.sin(s["theta_o"])
-            - s["tau_c_link"] * sp.tanh(s["omega_o"] / s["omega_s"]) + s["tau_h"] + s["tau_ext"]) / s["I_o"]
+            - s["tau_c_link"] * sp.tanh(s["omega_o"] / s["omega_s"]) - stop + s["tau_h"] + s["tau_ext"]) / s["I_o"]
     assert sp.simplify(eq.rates["omega_o"] - link) == 0
     assert sp.simplify(eq.rates["x"] - (s["beta"] * s["omega_m"] - s["alpha"] * s["omega_o"])) == 0
 

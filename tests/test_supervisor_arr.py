@@ -48,7 +48,8 @@ def test_arr_coefficients_are_the_physics():
 
 def _trajectory(sensors: bool, steps=3000):
     """Open-loop plant run with a rich torque; residuals from true states or noise-free sensors."""
-    plant = APVSEAPlant({"pot_noise": 0.0, "enc_m_cpr": 1 << 24, "enc_o_cpr": 1 << 24, "pot_bits": 32},
+    plant = APVSEAPlant({"pot_noise": 0.0, "enc_m_cpr": 1 << 24, "enc_o_cpr": 1 << 24, "pot_bits": 32,
+                         "k_stop": 0.0, "b_stop": 0.0},    # the open-loop link whirls: end stops off
                         theta_o0=0.3)
     res = Residuals(P, T)
     out = []

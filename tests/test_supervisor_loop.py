@@ -45,6 +45,7 @@ def closed_loop(component=None, t_fault=None, value=1, stop=6.0, params=None):
                 tau_ext = value
             else:
                 setattr(plant, f"fault_{component}", value)
+        plant.brake = sup.brake
         y = plant.step(T, tau, 0.0, tau_ext)
     return sup, rec
 
@@ -59,14 +60,19 @@ def test_nominal_run_raises_no_alarm(policy):
     assert np.abs(rec["tau_m"]).max() <= sup.params["tau_limit"]
 
 
-def _check(component, t_fault, value, mode, policy, max_switch=0.2):
+def _check(component, t_fault, value, mode, policy, max_switch=0.2, overspeed=False):
+    """``overspeed``: the run may end in the emergency stop of the speed supervision instead
+    of ZGC (the link thrown beyond omega_stop before the switch)."""
     sup, rec = closed_loop(component, t_fault, value, stop=t_fault + 0.5, params={"policy": policy})
     delay = sup.first_alarm_time - t_fault
     switch = sup.switch_time - t_fault
     assert 0.0 <= delay <= 0.2, f"detection delay {delay:.3f} s"
     assert switch <= max_switch, f"mode switch after {switch:.3f} s"
     assert sup.isolated == COMPONENTS.index(component) + 1, sup.isolated_name()
-    assert sup.mode == mode
+    if overspeed and mode == ZGC and sup.mode == ESTOP:
+        assert sup.overspeed_time > sup.switch_time and sup.brake == 1
+    else:
+        assert sup.mode == mode
     before = rec["time"] < t_fault
     assert (rec["mode"][before] == NORMAL).all()
     after = rec["time"] > sup.switch_time
@@ -84,7 +90,9 @@ def test_fault_detected_isolated_switched_cusum(component, t_fault, value, mode)
 
 @pytest.mark.parametrize("component,t_fault,value,mode", FAULTS, ids=[c for c, *_ in FAULTS])
 def test_fault_detected_isolated_switched_doubt_index(component, t_fault, value, mode):
-    _, _, delay, _ = _check(component, t_fault, value, mode, policy=2)
+    # the doubt index's 0.1 s: the open potentiometer throws the link to 20 rad/s before the
+    # switch; the speed supervision then stops it (docs/rfdi.md, speed supervision)
+    _, _, delay, _ = _check(component, t_fault, value, mode, policy=2, overspeed=component == "potentiometer")
     assert delay >= 0.099       # the doubt index needs 100 consecutive samples by design
 
 
@@ -108,7 +116,7 @@ def hold_run(bad_sensor, theta_o0=0.6, stop=2.5, t_bad=0.3):
 @pytest.mark.parametrize("bad", [0, 1, 2], ids=["motor_encoder", "link_encoder", "potentiometer"])
 def test_zgc_holds_the_weightless_link(bad):
     """ZGC with the substitutes of eqs. (20)-(21): the link released at rest at 0.6 rad stays
-    there (gravity compensated), whichever sensor is lost; with the stop it falls."""
+    there (gravity compensated), whichever sensor is lost; with the stop the brake holds it."""
     sup, th = hold_run(bad)
     assert sup.mode == ZGC and sup.isolated == bad + 1
     assert np.abs(th - 0.6).max() < 0.02
@@ -117,5 +125,7 @@ def test_zgc_holds_the_weightless_link(bad):
     plant = APVSEAPlant({}, theta_o0=0.6)
     y = plant.readings
     for _ in range(500):
-        y = plant.step(T, stop.step(*y, 0.6))
-    assert plant.X[2] < 0.3
+        tau = stop.step(*y, 0.6)
+        plant.brake = stop.brake
+        y = plant.step(T, tau)
+    assert stop.brake == 1 and abs(plant.X[2] - 0.6) < 0.05

@@ -65,7 +65,7 @@ static const double PARAM_HIGH[] = {1.0, 1.0, 0.1, 1.0, 100000000.0, 1000000.0, 
 static const int PARAM_LOW_OPEN[] = {1, 0, 1, 1, 1, 0, 1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1, 1, 0, 1};
 static const int PARAM_INTEGER[] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 1, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
 static const char *const FAULT_NAME[] = {"fault_motor_encoder", "fault_link_encoder", "fault_potentiometer", "fault_timing_belt", "fault_cable"};
-static const int FAULT_MAX_MODE[] = {2, 2, 2, 1, 1};
+static const int FAULT_MAX_MODE[] = {2, 2, 2, 2, 1};
 static const double STATE_NOMINAL[] = {1.0, 10.0, 1.0, 1.0, 0.001, 1e-05};
 #define SAMPLE_PERIOD_DEFAULT 0.001
 enum VarKind { K_PARAM, K_THETA_O_START, K_SAMPLE_PERIOD, K_INPUT, K_FAULT, K_READING, K_STATE, K_FORCE, K_TAU_ACT, K_ENERGY, K_DER };
@@ -821,4 +821,4 @@ static const ScalarFn FORCE[N_VARIANTS] = {force_rigid, force_broken, force_back
 static const ScalarFn ENERGY[N_VARIANTS] = {energy_rigid, energy_broken, energy_backlash};
 static const IndicatorFn INDICATORS[N_VARIANTS] = {indicators_rigid, indicators_broken, indicators_backlash};
 static const int *const Z_SIDE[N_VARIANTS] = {Z_SIDE_rigid, Z_SIDE_broken, Z_SIDE_backlash};
-#define MODEL_GUID "{29e615d1-a2f1-5aef-a0cf-a2de681f4747}"
+#define MODEL_GUID "{3030d2e7-89ce-5638-9730-6ff234861762}"

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{29e615d1-a2f1-5aef-a0cf-a2de681f4747}"
+<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{3030d2e7-89ce-5638-9730-6ff234861762}"
   description="APVSEA actuator (Cheng &amp; Huang), compiled from its bond graph: Model Exchange (sensors sampled at time events, backlash contact edges as state events) and Co-Simulation (linearly implicit midpoint rule). SI units."
   generationTool="apvsea-rfdi codegen/plant_c.py" variableNamingConvention="structured"
   numberOfEventIndicators="4">
@@ -153,8 +153,8 @@
     <ScalarVariable name="fault_potentiometer" valueReference="41" description="fault mode of potentiometer: 0 healthy; 1 wiper open: the ADC reads its lower rail, x = -pot_range; 2 seized: x stays at its last reading" causality="input" variability="discrete">
       <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
-    <ScalarVariable name="fault_timing_belt" valueReference="42" description="fault mode of timing_belt: 0 healthy; 1 timing belt 02 broken: no force between moving plant and output link; the link swings freely under gravity, the spring relaxes (x -&gt; 0 with time constant b/k), motor and nut run on unloaded" causality="input" variability="discrete">
-      <Integer min="0" max="1" start="0"/>
+    <ScalarVariable name="fault_timing_belt" valueReference="42" description="fault mode of timing_belt: 0 healthy; 1 timing belt 02 broken: no force between moving plant and output link; the link swings freely under gravity, the spring relaxes (x -&gt; 0 with time constant b/k), motor and nut run on unloaded; 2 timing belt 01 (motor to screw) broken: motor 01 spins free of the screw; the screw side (screw, nut, moving plant: about 3 % of J_m, kept in J_m) is massless and back-drivable, so the spring sheds its force as with belt 02 and the link swings freely; the motor encoder reads the free motor" causality="input" variability="discrete">
+      <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
     <ScalarVariable name="fault_cable" valueReference="43" description="fault mode of cable: 0 healthy; 1 motor power cable broken: the motor produces no torque whatever the command; the sensors keep reading the (now unpowered) mechanism" causality="input" variability="discrete">
       <Integer min="0" max="1" start="0"/>
