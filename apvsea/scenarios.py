@@ -73,14 +73,23 @@ FIG14_MISMATCH = {name: defaults()[name] * factor for name, factor in FIG14_OFFS
 I_o +8 %, b +20 %, W +3 %) as on a real rig."""
 
 
+FIG14_FRICTION = 0.1
+"""[N m] Coulomb friction of the rig's link joint (``tau_c_link``) in the figure-14 runs: the
+disturbance a real rig has and the supervisor's model (viscous ``b_o`` only) lacks -- two
+deep-groove bearings and a lip seal on the joint shaft; the supervisor is told its bound
+(``tau_f_max``), as it is told the human's."""
+
+
 def figure14(policies: dict) -> tuple[FaultScenario, ...]:
     """The unexpected-force run of figure 14 under each decision policy: a bounded human
-    interaction torque and a plant whose parameters are off the model before the fault (what
-    makes constant thresholds raise false alarms)."""
+    interaction torque, a plant whose parameters are off the model and a link joint with
+    Coulomb friction the model lacks (:data:`FIG14_FRICTION`): what makes constant thresholds
+    raise false alarms before the fault."""
     ext = next(s for s in PAPER_SCENARIOS if s.name == "external_force")
     return tuple(FaultScenario(f"fig14_{name}", f"figure 14: {ext.description}, human torque, mismatch, "
                                f"policy {name}", ext.component, ext.fault_time, ext.input, ext.value,
-                               supervisor={"policy": code}, truth=FIG14_MISMATCH, human=(0.25, 0.7),
+                               supervisor={"policy": code, "tau_f_max": FIG14_FRICTION},
+                               truth=dict(FIG14_MISMATCH, tau_c_link=FIG14_FRICTION), human=(0.25, 0.7),
                                paper="figure 14")
                  for name, code in policies.items())
 

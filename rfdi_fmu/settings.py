@@ -42,6 +42,9 @@ TUNABLES: tuple[Parameter, ...] = (
        "motor torque constant tolerance", group=_R),
     _P("tau_h_max", "N m", 0.3, 0.0, 100.0, "bound on the human interaction torque on the link (ARR1)",
        "light guiding by a user; the figure-14 scenarios use 0.25 N m", group=_R),
+    _P("tau_f_max", "N m", 0.0, 0.0, 100.0, "bound on the link joint's friction that the model lacks "
+       "(Coulomb: bearings, seals), added to ARR1's band like tau_h_max", "0 = the model's viscous b_o "
+       "only; a rig's measured breakaway torque (figure 14: 0.1 N m)", group=_R),
     _P("x_max", "m", 4.0e-3, 0.0, 1.0, "largest spring compression in fault-free use (ARR3 band x_max/beta)",
        "gravity (2.9 mm at 90 deg) + tau_h_max (0.4 mm) + dynamics", group=_R, low_open=True),
     _P("noise_sigmas", "1", 5.0, 0.0, 20.0, "potentiometer noise bound in standard deviations",

@@ -12,8 +12,9 @@ an ARR, the residual splits into its nominal value and ``sum_p d_p z_p``, ``z_p 
   pot_noise`` (``q = 2 pot_range / 2^pot_bits``), ``sin theta_o`` by its Lipschitz bound 1;
   each multiplied by the l1 norm of the impulse response of the ARR's combined filter on
   that channel (:meth:`rfdi_fmu.differentiator.Differentiator.impulse_response`);
-* ``b_i``: unknown but bounded quantities: the human torque ``tau_h_max`` in ARR1 [N m], the
-  spring compression ``x_max / beta`` in ARR3 [rad].
+* ``b_i``: unknown but bounded quantities: the human torque ``tau_h_max`` and the link
+  joint's unmodelled friction ``tau_f_max`` in ARR1 [N m], the spring compression ``x_max /
+  beta`` in ARR3 [rad].
 
 Units: those of the residual (N m, N, rad, N m).
 """
@@ -63,6 +64,8 @@ class Thresholds:
         for i, entries in enumerate(_arrs.bound_terms(params)):
             for name, gain in entries.items():
                 self.bounds[i] += abs(gain) * params[BOUND_PARAMETER[name]]
+                if name == "tau_h":     # unmodelled joint friction acts where the human torque does
+                    self.bounds[i] += abs(gain) * params["tau_f_max"]
         self.constant = np.array([params[f"thr_const{i + 1}"] for i in range(len(_arrs.ARRS))])
         self.floor = self.noise + self.bounds
 

@@ -6,11 +6,15 @@ import pytest
 
 from apvsea import run as run_scenario
 from common.names import STRATEGY
-from apvsea.scenarios import PAPER_SCENARIOS
+from apvsea.scenarios import PAPER_SCENARIOS, all_scenarios
 from apvsea.regression import REFERENCE_DIR, compare, read_reference
+from common.names import ESTOP, NORMAL, ZGC
 from plant_model.faults import COMPONENTS
+from plant_model.parameters import defaults
+from rfdi_fmu.settings import BY_NAME as SUPERVISOR
 
 BY_NAME = {s.name: s for s in PAPER_SCENARIOS}
+ALL = {s.name: s for s in all_scenarios()}
 
 
 @pytest.fixture(scope="session")
@@ -22,7 +26,7 @@ def system_fmus(fmu_dir, plant_fmu):
 
 @pytest.fixture(scope="session")
 def runs(system_fmus):
-    return {s.name: run_scenario.run(s, system_fmus, progress=False) for s in PAPER_SCENARIOS}
+    return {s.name: run_scenario.run(s, system_fmus, progress=False) for s in ALL.values()}
 
 
 def test_nominal_run_raises_no_alarm(runs):
@@ -51,6 +55,41 @@ def test_outputs_written(runs, tmp_path):
     assert set(summary) == {"scenario", "fault", "fault_time", "detected_at", "isolated", "mode",
                             "mode_switch_at", "false_alarms"}
     assert all(p.exists() and p.stat().st_size > 0 for p in paths)
+
+
+@pytest.mark.parametrize("name", list(ALL))
+def test_safe_after_every_switch(runs, name):
+    """Issue 15: after the switch (and in every run) the link stays inside its end stops, a
+    ZGC link does not whirl (it rests, or moves below omega_safe, at the end), the emergency
+    stop engages the brake from the step after the switch and only it does; a broken cable's
+    stop holds the link within 0.05 rad, a broken belt 02's cannot (the link falls)."""
+    r, sc = runs[name], ALL[name]
+    th, w, mode, brake = (r[f] for f in ("plant.theta_o_true", "plant.omega_o_true", "supervisor.mode",
+                                         "plant.brake"))
+    assert np.abs(th).max() <= defaults()["theta_stop"] + 0.05
+    switched = np.flatnonzero(mode != NORMAL)
+    if not len(switched):
+        assert (brake == 0).all()
+        return
+    k = switched[0]
+    last = r["time"] > r["time"][-1] - 0.5
+    if mode[-1] == ESTOP:
+        assert (brake[k + 1:] == 1).all() and (brake[:k] == 0).all()
+    else:
+        assert mode[-1] == ZGC and (brake == 0).all()
+        assert np.abs(w[last]).max() < SUPERVISOR["omega_safe"].default
+    if sc.component == "cable":
+        assert np.abs(th[k:] - th[k]).max() <= 0.05
+    if sc.component == "timing_belt":
+        assert np.abs(th[k:] - th[k]).max() > 0.2          # falls: the brake holds motor 01 only
+
+
+def test_fig15_holds_the_released_link(runs, tmp_path):
+    sc = ALL["fig15"]
+    summary, paths = run_scenario.write(runs["fig15"], sc, tmp_path)
+    assert summary["released_at"] == sc.released_at and summary["false_alarms"] == 0
+    assert abs(summary["hold_drift_rad"]) <= 0.02, summary
+    assert summary["mode"] == "normal" and (tmp_path / "zgc.png").exists()
 
 
 @pytest.mark.parametrize("name", list(BY_NAME))

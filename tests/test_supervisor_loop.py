@@ -21,7 +21,7 @@ FAULTS = [  # component, time [s] (the paper's), fault mode, expected supervisor
     ("timing_belt", 3.0, 1, ESTOP),
 ]
 MORE_MODES = [("motor_encoder", 2.3, 2, ZGC), ("link_encoder", 3.2, 2, ZGC), ("potentiometer", 2.2, 2, ZGC),
-              ("timing_belt", 2.8, 1, ESTOP)]
+              ("timing_belt", 2.8, 1, ESTOP), ("timing_belt", 2.8, 2, ESTOP)]
 
 
 def closed_loop(component=None, t_fault=None, value=1, stop=6.0, params=None):
