@@ -147,7 +147,7 @@ def _cmd_simulate(args) -> int:
     params = _read_params(args.params)
     fmu_dir = _fmu_dir(args.fmus)
     out = Path(args.out)
-    rows = []
+    rows, fig14 = [], {}
     for n in names:
         where = out / n if len(names) > 1 else out
         try:
@@ -162,6 +162,8 @@ def _cmd_simulate(args) -> int:
             return INTERRUPTED
         summary, paths = run_scenario.write(result, catalog[n], where)
         rows.append(summary)
+        if n.startswith("fig14_"):
+            fig14[n[len("fig14_"):]] = result
         if len(names) == 1:
             for p in paths:
                 print(f"wrote {p}")
@@ -173,6 +175,9 @@ def _cmd_simulate(args) -> int:
             print(" | ".join("-" if r[k] is None else f"{r[k]:.3f}" if isinstance(r[k], float) else str(r[k])
                              for k in keys))
         print(f"results in {out}/<scenario>/")
+    if len(fig14) > 1:
+        from apvsea.figures import plot_figure14
+        print(f"wrote {plot_figure14(fig14, catalog['fig14_constant'].fault_time, out)}")
     return 0
 
 

@@ -109,6 +109,42 @@ def plot_hold(result: np.ndarray, scenario: FaultScenario, out: Path, switch: fl
     return finish(fig, axes, f"{scenario.name}: zero-gravity control ({scenario.paper})", out / "zgc.png")
 
 
+def plot_figure14(results: dict, fault_time: float, out: Path) -> Path:
+    """Figure 14's layout, one column per decision policy (``results``: policy name -> run):
+    (a) ARR1's residual with the policy's threshold, (b) the alarm index of every ARR; the
+    fault time marked.  Written as ``out/fig14.png``."""
+    fig = Figure(figsize=(4 * len(results), 6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, len(results), sharex=True, squeeze=False)
+    for j, (name, r) in enumerate(results.items()):
+        t = r["time"]
+        a, b = axes[0, j], axes[1, j]
+        a.plot(t, r["supervisor.r1"], lw=0.7, label="r1")
+        a.plot(t, r["supervisor.thr1"], "g", lw=0.8, label="threshold")
+        a.plot(t, -r["supervisor.thr1"], "r", lw=0.8)
+        before = t < fault_time
+        lim = 3 * max(np.abs(r["supervisor.thr1"][before]).max(), 1e-12)
+        a.set_ylim(-lim, lim)
+        a.set_title(f"(a) {name}: ARR1", fontsize=9)
+        any_alarm = np.zeros(len(t))
+        for i in range(1, N_ARR + 1):
+            any_alarm = np.maximum(any_alarm, r[f"supervisor.alarm{i}"])
+        b.step(t, any_alarm, where="post", lw=0.8)
+        b.set_title(f"(b) {name}: alarm index", fontsize=9)
+        b.set_ylim(-0.1, 1.1)
+        for ax in (a, b):
+            ax.axvline(fault_time, color="k", ls=":", lw=1)
+        a.legend(loc="upper left", fontsize=7)
+        b.set_xlabel("time [s]")
+    fig.suptitle("figure 14: thresholds and alarm index of each approach (external force at "
+                 f"{fault_time} s; human torque, model mismatch, joint friction)")
+    fig.tight_layout()
+    path = out / "fig14.png"
+    out.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    return path
+
+
 def finish(fig, axes, title: str, path: Path) -> Path:
     """Time axis label, title, save as PNG, close; return the path."""
     axes[-1].set_xlabel("time [s]")
