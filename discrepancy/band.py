@@ -64,8 +64,8 @@ def residuals(rec, model: Model, effects: bool = False) -> np.ndarray:
     rigid = model.with_values({"backlash": 0.0, "pot_delay": 0.0})
     X = [th_m, w_m, th_o, w_o, x, np.zeros_like(th_m)]
     tmax = p["tau_max"]
-    f_ext = RHS["rigid"](X, (np.clip(applied, -tmax, tmax) if tmax > 0 else applied, 0.0, 0.0), parameter_tuple([rigid], 1))
-    f_nom = RHS["rigid"](X, (applied, 0.0, 0.0), parameter_tuple([nominal], 1))
+    f_ext = RHS["rigid"](X, (np.clip(applied, -tmax, tmax) if tmax > 0 else applied, 0.0, 0.0, 0.0, 0.0), parameter_tuple([rigid], 1))
+    f_nom = RHS["rigid"](X, (applied, 0.0, 0.0, 0.0, 0.0), parameter_tuple([nominal], 1))
     cutoff = sup["fdi_cutoff"]
     for arr, state, inertia in ((0, 3, p["I_o"]), (3, 1, p["J_m"])):
         delta = inertia * (np.asarray(f_ext[state]) - np.asarray(f_nom[state]))

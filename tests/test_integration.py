@@ -146,5 +146,5 @@ def test_energy_derived_from_the_graph_is_the_textbook_sum():
             if variant == "backlash":
                 half = p["backlash"] * p["alpha"] / 2
                 e += 0.5 * p["k_belt"] * (max(X[5] - half, 0.0) + min(X[5] + half, 0.0)) ** 2
-            got = EQUATIONS[variant].energy(list(X), (0.0, 0.0, 0.0), pl._p)
+            got = EQUATIONS[variant].energy(list(X), (0.0, 0.0, 0.0, 0.0, 0.0), pl._p)
             assert got == pytest.approx(e, rel=1e-12, abs=1e-15)
