@@ -336,3 +336,33 @@ def test_potentiometer_spikes_are_the_python_plants(me_fmu, plant_fmu):
     jumps = np.abs(py["x"] - np.round(py["x_true"] / Q_POT) * Q_POT)
     n = int(np.count_nonzero(jumps > 30 * Q_POT))
     assert 20 <= n <= 65, n                       # 40 /s over 1 s (Poisson: 40 +- 19 at 3 sigma)
+
+
+def test_brake_and_end_stop_bit_equal_to_the_python_plant(me_fmu):
+    """Issue 15: the holding brake (engage, hold, release) and an end-stop contact do the same
+    floating-point operations in C (CS interface) as in the Python plant."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from plant_model.plant import APVSEAPlant
+    md = read_model_description(str(me_fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(me_fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="brake")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vr["theta_o_start"]], [1.0])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    plant = APVSEAPlant(theta_o0=1.0)
+    states = [vr[n] for n in ("theta_m_true", "omega_m_true", "theta_o_true", "omega_o_true", "x_true")]
+    for k in range(3000):
+        brake, tau_ext = (1 if 500 <= k < 2000 else 0), (3.0 if k >= 2000 else 0.0)
+        fmu.setInteger([vr["brake"]], [brake])
+        fmu.setReal([vr["tau_m"], vr["tau_ext"]], [0.02, tau_ext])
+        fmu.doStep(k * 1e-3, 1e-3)
+        plant.brake = brake
+        plant.step(1e-3, 0.02, 0.0, tau_ext)
+        assert fmu.getReal(states) == [float(v) for v in plant.X[:5]], k
+    assert plant.X[2] > 2.5           # pressed into the end stop, not through it
+    fmu.terminate()
+    fmu.freeInstance()
