@@ -61,9 +61,13 @@ def test_interrupted_then_resumed_campaign_has_the_uninterrupted_metrics(tmp_pat
 
 
 @pytest.mark.slow
-def test_sigint_keeps_completed_runs_and_resume_finishes(tmp_path):
+def test_sigint_keeps_completed_runs_and_resume_finishes(tmp_path, plant_fmu, fmu_dir):
+    from fmus.build import build_supervisor, is_fresh
+    if not is_fresh(fmu_dir / "RFDI_Supervisor.fmu"):
+        build_supervisor(fmu_dir)                     # fresh FMUs: the command builds nothing
     out = tmp_path / "c"
-    p = subprocess.Popen([sys.executable, "-m", "apvsea.cli", *ARGS[:2], "6", *ARGS[3:], "--out", str(out)],
+    fmus = ["--fmus", str(fmu_dir)]
+    p = subprocess.Popen([sys.executable, "-m", "apvsea.cli", *ARGS[:2], "6", *ARGS[3:], *fmus, "--out", str(out)],
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "checkpoint.jsonl"
     deadline = time.monotonic() + 240
@@ -76,5 +80,5 @@ def test_sigint_keeps_completed_runs_and_resume_finishes(tmp_path):
     assert not (out / "metrics.json").exists()
     kept = journal.read_text().count("\n")
     assert 1 <= kept < 6
-    assert main([*ARGS[:2], "6", *ARGS[3:], "--out", str(out), "--resume"]) == 0
+    assert main([*ARGS[:2], "6", *ARGS[3:], *fmus, "--out", str(out), "--resume"]) == 0
     assert len(json.loads((out / "runs.json").read_text())["runs"]) == 6
