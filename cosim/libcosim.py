@@ -103,7 +103,7 @@ def simulate_libcosim(system, stop_time: float | None = None, step: float | None
         (i, a, ta), (j, b, tb) = lookup(source), lookup(target)
         if ta != tb:
             raise ValueError(f"connection {source} -> {target}: types {ta} -> {tb}")
-        connect = {"Real": execution.connect_real_variables, "Integer": execution.connect_integer_variables,
+        connect = {"Real": execution.connect_real_variables, "Integer": _integer_connector(execution),
                    "Boolean": execution.connect_boolean_variables}[ta]
         check(connect(i, a, j, b) == 0, f"connection {source} -> {target}")
 
@@ -171,3 +171,15 @@ def _samples(observer, index: int, ref: int, type_name: str, n: int) -> tuple[li
         t_last, s_last, v_last = read(index, ref, n - 1, 1)
         times, steps, values = [*times, *t_last], [*steps, *s_last], [*values, *v_last]
     return list(times), list(steps), list(values)
+
+
+def _integer_connector(execution):
+    """``connect_integer_variables`` of a libcosimpy execution.  libcosimpy 0.0.6's own method
+    calls ``self.__connect_integer_variables`` while the C function is stored as
+    ``__connect_int_variables`` (AttributeError on every Integer connection, measured): then
+    the stored C wrapper is called with the execution's pointer, as the method would."""
+    if hasattr(execution, "_CosimExecution__connect_integer_variables"):    # a fixed libcosimpy
+        return execution.connect_integer_variables
+    wrapped = getattr(execution, "_CosimExecution__connect_int_variables")
+    pointer = getattr(execution, "_CosimExecution__ptr")
+    return lambda i, a, j, b: wrapped(pointer, i, a, j, b)

@@ -32,7 +32,7 @@ def test_variables_follow_the_design(supervisor_fmu):
     md = read_model_description(str(supervisor_fmu))
     var = {v.name: v for v in md.modelVariables}
     assert [n for n, v in var.items() if v.causality == "input"] == ["theta_m", "theta_o", "x", "theta_ref",
-                                                                               "tau_applied"]
+                                                                               "tau_applied", "command"]
     for n in ["tau_m", "r1", "r4", "thr1", "thr4", "doubt1", "cusum4"]:
         assert var[n].causality == "output" and var[n].type == "Real"
     for n in ["mode", "isolated", "candidates", "alarm1", "alarm4"]:
