@@ -6,7 +6,7 @@ Reference: ``theta_ref`` (input) plus ``A sin(2 pi f t)`` [rad].  Torque command
 W l_c sin(theta_o) / (alpha k beta)`` (the spring carries the gravity torque), ``omega_m`` the
 backward difference of ``theta_m``, ``gamma = alpha / beta``.  Residual ``r1 = theta_m - gamma theta_o - x / beta``
 [rad] (zero up to quantisation while the sensors agree); ``|r1| > thr1`` latches ``mode = 2`` (estop, zero torque)
-and ``isolated = 1``.
+and ``isolated = 1`` (and the holding brake, output ``brake`` = 1).
 """
 import math
 
@@ -33,7 +33,7 @@ class StandIn_Supervisor(Fmi2Slave):
         for name in ("tau_m", "r1"):
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=C.output, variability=V.continuous, initial=I.exact, start=0.0))
-        for name in ("mode", "isolated", "alarm1"):
+        for name in ("mode", "isolated", "alarm1", "brake"):
             setattr(self, name, 0)
             self.register_variable(Integer(name, causality=C.output, variability=V.discrete, initial=I.exact, start=0))
         self._last = None
@@ -48,7 +48,7 @@ class StandIn_Supervisor(Fmi2Slave):
             if self.mode == 0:
                 self.mode, self.isolated = 2, 1
         if self.mode == 2:
-            self.tau_m = 0.0
+            self.tau_m, self.brake = 0.0, 1
         else:
             ref = self.theta_ref + self.A * math.sin(2 * math.pi * self.f * t)
             target = self.gamma * ref + self.W_lc * math.sin(self.theta_o) / (self.alpha_k * self.beta)
