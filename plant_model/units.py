@@ -12,7 +12,8 @@ from .parameters import BY_NAME
 _BASE = {"kg": (1, 0, 0), "m": (0, 1, 0), "s": (0, 0, 1), "N": (1, 1, -2), "J": (1, 2, -2),
          "rad": (0, 0, 0), "rev": (0, 0, 0), "1": (0, 0, 0)}
 STATE_UNITS = {"theta_m": "rad", "theta_o": "rad", "omega_m": "rad/s", "omega_o": "rad/s",
-               "x": "m", "delta": "m", "tau_act": "N m", "tau_h": "N m", "tau_ext": "N m"}
+               "x": "m", "delta": "m", "tau_act": "N m", "tau_h": "N m", "tau_ext": "N m",
+               "brake": "1", "theta_brake": "rad"}   # brake: engaged 0/1; theta_brake: its anchor angle
 
 
 class UnitError(ValueError):
