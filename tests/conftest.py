@@ -36,10 +36,15 @@ SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_con
                 "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu"}
 
 
+#: Single tests that run a closed loop for seconds or start interpreters.
+SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_held_link_no_alarm_without_fault"}
+
+
 def pytest_collection_modifyitems(config, items):
     """Mark as ``slow`` every test of :data:`SLOW_MODULES` and every test using an FMU fixture;
     ``pytest -m "not slow"`` then runs the unit tests of the cores (README)."""
     for item in items:
         module = item.module.__name__.rsplit(".", 1)[-1]
-        if module in SLOW_MODULES or FMU_FIXTURES & set(getattr(item, "fixturenames", ())):
+        if (module in SLOW_MODULES or item.originalname in SLOW_TESTS
+                or FMU_FIXTURES & set(getattr(item, "fixturenames", ()))):
             item.add_marker(pytest.mark.slow)
