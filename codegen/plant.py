@@ -14,7 +14,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, apvsea, derive
+from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, derived
 from plant_model.parameters import PARAMETERS
 from plant_model.plant import NEWTON_ITERATIONS
 
@@ -90,7 +90,7 @@ def _substep(pr: Printer, name: str, st: Substep, doc: str) -> str:
 
 def variant_equations(variant: str):
     """(derived equations, rates in :data:`STATES` order, their Jacobian) of a belt variant."""
-    eq = derive(apvsea(variant))
+    eq = derived(variant)
     sym = eq.symbols
     rates = [eq.rates.get(s, sp.Integer(0)) for s in STATES]
     X = [sym[s] if s in sym else sp.Symbol(s, real=True) for s in STATES]
@@ -155,7 +155,7 @@ def static_equations():
     derivative in x, ``x0`` the root of its linearisation at 0 (Newton's start) and
     ``theta_m(x, theta_o)`` from the kinematic relation.  Printed as Python here and as C by
     :mod:`codegen.plant_c`, so both plants start from the same floats."""
-    eq = derive(apvsea("rigid"))
+    eq = derived("rigid")
     s = symbols_of(eq)
     rest = {s["omega_m"]: 0, s["omega_o"]: 0, s["tau_act"]: 0, s["tau_h"]: 0, s["tau_ext"]: 0, s["brake"]: 0}
     g = sp.sympify(eq.rates["omega_o"]).subs(rest)

@@ -39,7 +39,7 @@ from xml.sax import saxutils
 
 import sympy as sp
 
-from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, apvsea, derive
+from plant_model.bondgraph import BELT_VARIANTS, SPRING_BOND, derived
 from plant_model.faults import FAULT_INPUTS
 from plant_model.outputs import OUTPUTS
 from plant_model.parameters import PARAMETERS
@@ -240,7 +240,7 @@ def _substep(name: str, rates, jac) -> str:
 
 
 def _variant(variant: str, n_z: int) -> str:
-    eq = derive(apvsea(variant))
+    eq = derived(variant)
     sym = symbols_of(eq)
     rates = [eq.rates.get(s, sp.Integer(0)) for s in STATES]
     X = [sym[s] for s in STATES]
@@ -342,7 +342,7 @@ def _tables() -> str:
 
 
 def _n_z() -> int:
-    return max(len(_contact_modes([derive(apvsea(v)).rates.get(s, 0) for s in STATES])) for v in BELT_VARIANTS)
+    return max(len(_contact_modes([derived(v).rates.get(s, 0) for s in STATES])) for v in BELT_VARIANTS)
 
 
 def _header() -> str:

@@ -19,6 +19,7 @@ link), and the spring force ``F = k x + k3 x^3 + b dx/dt`` [N].
 """
 from __future__ import annotations
 
+
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Iterable
@@ -160,6 +161,13 @@ def apvsea(belt: str = "rigid") -> BondGraph:
     bg = _apvsea(belt)
     bg.validate()
     return bg
+
+
+@lru_cache(maxsize=None)
+def derived(belt: str = "rigid") -> StateEquations:
+    """``derive(apvsea(belt))``, once per process: the generators ask for each variant many
+    times (build time only; the result is shared, so callers must not mutate it)."""
+    return derive(apvsea(belt))
 
 
 # ----------------------------------------------------------------------------- causality

@@ -21,6 +21,7 @@ error bounded by ``eps`` gives an output error bounded by ``eps * gain`` (used b
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -137,12 +138,20 @@ class Differentiator:
         per unit bound on the channel error ``|e[k]|``."""
         if samples is None:
             samples = int(40.0 * self.order / (self.wc * self.period)) + 10
-        phi, gp, gn = discretise(self.order, self.wc, self.period, hold)
-        out = np.zeros((samples, self.order))
-        z = gn.copy()                      # u[0] = 1 enters as the newest sample
-        out[0] = z
-        z = phi @ z + gp                   # ... and then as the previous one (foh)
-        for k in range(1, samples):
-            out[k] = z
-            z = phi @ z
-        return out
+        return _impulse_response(self.order, self.wc, self.period, hold, samples)
+
+
+@functools.lru_cache(maxsize=32)
+def _impulse_response(order: int, wc: float, period: float, hold: str, samples: int) -> np.ndarray:
+    """:meth:`Differentiator.impulse_response`, computed once per filter (a read-only array:
+    every supervisor instance of the same settings shares it)."""
+    phi, gp, gn = discretise(order, wc, period, hold)
+    out = np.zeros((samples, order))
+    z = gn.copy()                      # u[0] = 1 enters as the newest sample
+    out[0] = z
+    z = phi @ z + gp                   # ... and then as the previous one (foh)
+    for k in range(1, samples):
+        out[k] = z
+        z = phi @ z
+    out.setflags(write=False)
+    return out

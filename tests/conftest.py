@@ -36,8 +36,8 @@ SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_con
                 "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu"}
 
 
-#: Single tests that run a closed loop for seconds or start interpreters.
-SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_held_link_no_alarm_without_fault"}
+#: Single tests that run a closed loop for seconds, start interpreters or run the generators.
+SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_generated_files_are_up_to_date", "test_held_link_no_alarm_without_fault"}
 
 
 def pytest_collection_modifyitems(config, items):

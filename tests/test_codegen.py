@@ -9,28 +9,32 @@ import pytest
 
 import codegen
 from fmus.build import SOURCES
+from tests.project_sources import parsed, python_files
 
 ROOT = Path(__file__).resolve().parent.parent
-GENERATED = codegen.files()
 SOURCE_DIRS = ("codegen", "plant_model", "rfdi_fmu", "cosim", "fmus", "discrepancy", "apvsea", "common",
                "tests", "benchmarks")
 
 
-@pytest.mark.parametrize("path", sorted(GENERATED), ids=lambda p: str(p.relative_to(ROOT)))
-def test_generated_file_is_up_to_date(path):
-    """Rerun ``python -m codegen`` after changing the bond graph or a declaration."""
-    assert path.read_text() == GENERATED[path], f"{path.relative_to(ROOT)} is stale: run python -m codegen"
+@pytest.mark.parametrize("generator", codegen.GENERATORS, ids=lambda g: g.__name__.rsplit(".", 1)[-1])
+def test_generated_files_are_up_to_date(generator):
+    """Rerun ``python -m codegen`` after changing the bond graph or a declaration.  (The
+    generators run here, not at collection: sympy takes tens of seconds for the plant.)"""
+    files = generator.files()
+    assert files, generator.__name__
+    stale = [str(p.relative_to(ROOT)) for p, text in files.items() if not p.is_file() or p.read_text() != text]
+    assert not stale, f"stale: {stale}: run python -m codegen"
 
 
 def _project_files():
     for d in SOURCE_DIRS:
-        yield from sorted(p for p in (ROOT / d).rglob("*.py") if "__pycache__" not in p.parts)
+        yield from python_files(d)
 
 
 def test_no_project_file_calls_exec_or_eval():
     calls = []
     for path in _project_files():
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        for node in ast.walk(parsed(path)):
             if isinstance(node, ast.Call):
                 f = node.func
                 name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else None

@@ -8,9 +8,12 @@ slave scripts (pythonfmu imports them from an FMU's resources) and the CLI's laz
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
+
+from tests.project_sources import parsed, python_files
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = ("common", "plant_model", "rfdi_fmu", "codegen", "cosim", "fmus", "discrepancy", "apvsea")
@@ -20,7 +23,7 @@ LAZY_ALLOWED = ("apvsea/cli.py",)
 
 def _sources():
     for pkg in LAYERS:
-        for f in sorted((ROOT / pkg).rglob("*.py")) if (ROOT / pkg).is_dir() else ():
+        for f in python_files(pkg):
             yield pkg, f
 
 
@@ -42,18 +45,19 @@ def _imports(pkg: str, tree: ast.AST):
     yield from visit(tree, False)
 
 
+@functools.lru_cache(maxsize=None)
 def _violations():
     upward, lazy = [], []
     for pkg, f in _sources():
         rel = f.relative_to(ROOT).as_posix()
-        tree = ast.parse(f.read_text(encoding="utf-8"), rel)
+        tree = parsed(f)
         for top, node, in_function in _imports(pkg, tree):
             where = f"{rel}:{node.lineno}"
             if top != pkg and (RANK[top] > RANK[pkg] or pkg == "cosim"):
                 upward.append(f"{where}: {pkg} imports {top}")
             if in_function and not f.name.endswith("_slave.py") and rel not in LAZY_ALLOWED:
                 lazy.append(f"{where}: import of {top} inside a function")
-    return upward, lazy
+    return tuple(upward), tuple(lazy)
 
 
 def test_packages_import_only_downwards():
