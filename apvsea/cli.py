@@ -154,9 +154,10 @@ def _cmd_simulate(args) -> int:
             result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, rig=params)
         except Interrupted as e:
             if e.result is not None and len(e.result):
-                _, paths = run_scenario.write(e.result, catalog[n], where)
+                # the rows only: drawing the figures would take seconds the user did not ask for
+                _, paths = run_scenario.write(e.result, catalog[n], where, figures=False)
                 print(f"apvsea: interrupted at t = {e.time:.3f} s; the rows until then: "
-                      + ", ".join(map(str, paths)), file=sys.stderr)
+                      + ", ".join(map(str, paths)) + " (no figures)", file=sys.stderr)
             else:
                 print("apvsea: interrupted before the first step", file=sys.stderr)
             return INTERRUPTED

@@ -178,10 +178,11 @@ def hold_summary(result: np.ndarray, scenario: FaultScenario) -> dict:
     return {"released_at": scenario.released_at, "hold_drift_rad": float(th[-1] - th[k])}
 
 
-def write(result: np.ndarray, scenario: FaultScenario, out: Path) -> tuple[dict, list[Path]]:
-    """``out/result.csv``, ``out/summary.json`` and the figures; return (summary, paths)."""
+def write(result: np.ndarray, scenario: FaultScenario, out: Path, figures: bool = True) -> tuple[dict, list[Path]]:
+    """``out/result.csv``, ``out/summary.json`` and (``figures``) the figures; return (summary, paths)."""
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(result, scenario)
     write_csv(str(out / "result.csv"), result)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    return summary, [out / "result.csv", out / "summary.json", *plot(result, scenario, out)]
+    paths = [out / "result.csv", out / "summary.json"]
+    return summary, paths + (plot(result, scenario, out) if figures else [])

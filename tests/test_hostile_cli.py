@@ -101,15 +101,19 @@ def test_sigint_stops_simulate_within_a_second_and_writes_the_rows_so_far(tmp_pa
     from fmus.build import build_supervisor, is_fresh
     if not is_fresh(fmu_dir / "RFDI_Supervisor.fmu"):
         build_supervisor(fmu_dir)                     # fresh FMUs: the command builds nothing
-    p = subprocess.Popen([sys.executable, "-m", "apvsea.cli", "simulate", "--scenario", "motor_encoder",
-                          "--stop-time", "600", "--fmus", str(fmu_dir), "--out", str(tmp_path)], cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(8.0)                                   # imports, FMU loading, the first steps
-    assert p.poll() is None, p.communicate()[1]
-    t0 = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
-    assert time.monotonic() - t0 < SIGINT_BOUND, err
-    assert p.returncode == 130, err
+    for wait in (8.0, 20.0, 45.0):         # imports, FMU loading, the first steps (longer if loaded)
+        p = subprocess.Popen([sys.executable, "-m", "apvsea.cli", "simulate", "--scenario", "motor_encoder",
+                              "--stop-time", "600", "--fmus", str(fmu_dir), "--out", str(tmp_path)], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(wait)
+        assert p.poll() is None, p.communicate()[1]
+        t0 = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+        assert time.monotonic() - t0 < SIGINT_BOUND, err
+        assert p.returncode == 130, err
+        if "interrupted at t =" in err:
+            break             # else it was still loading (a busy machine): the same, waiting longer
+    assert (tmp_path / "result.csv").is_file(), err
     rows = (tmp_path / "result.csv").read_text().splitlines()
     assert len(rows) > 10 and "interrupted at t =" in err
