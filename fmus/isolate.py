@@ -37,6 +37,8 @@ from typing import Sequence
 
 from pythonfmu.builder import FmuBuilder
 
+from .metadata import finish_fmu
+
 TAG_LENGTH = 10
 STATE_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 """Builder options of a slave whose whole state :class:`common.slave_table.FmiGuard` saves."""
@@ -160,7 +162,8 @@ def build_fmu(script: Path, packages: Sequence[Path], dest: Path, extra_files: S
     """``FmuBuilder.build_FMU`` of ``script`` with ``packages`` staged under tagged names
     (module doc) and ``extra_files`` (copied into the resources as they are); ``options``
     go to the builder (e.g. ``canHandleVariableCommunicationStepSize``).  pythonfmu's log
-    output is swallowed.  Written atomically under the build lock (module doc); returns the
+    output is swallowed; the model description is finished by :func:`fmus.metadata.finish_fmu`
+    (content GUID, units, output dependencies, generation tool).  Written atomically under the build lock (module doc); returns the
     FMU's path."""
     dest = Path(dest)
     with build_lock(dest), atomic_output(dest) as out_dir, \
@@ -173,4 +176,4 @@ def build_fmu(script: Path, packages: Sequence[Path], dest: Path, extra_files: S
         finally:   # the builder leaves the staging folder on sys.path
             while tmp in sys.path:
                 sys.path.remove(tmp)
-        return publish(Path(out), dest)
+        return publish(finish_fmu(Path(out)), dest)
