@@ -30,9 +30,6 @@ compares.  Run ``python -m codegen`` after changing the graph.
 """
 from __future__ import annotations
 
-import hashlib
-import re
-import uuid
 from dataclasses import dataclass
 from pathlib import Path
 from xml.sax import saxutils
@@ -366,22 +363,50 @@ def _header() -> str:
         parts.append(f"static const {typ} {kind.upper()}[N_VARIANTS] = "
                      f"{{{', '.join(f'{kind}_{v}' for v in BELT_VARIANTS)}}};")
     parts.append(f"static const int *const Z_SIDE[N_VARIANTS] = {{{', '.join(f'Z_SIDE_{v}' for v in BELT_VARIANTS)}}};")
-    text = "\n".join(parts) + "\n"
-    guid = "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "apvsea-plant:" + hashlib.sha256(text.encode()).hexdigest())) + "}"
-    return text + f'#define MODEL_GUID "{guid}"\n'
+    return "\n".join(parts) + "\n"
 
 
-def guid_of(header: str) -> str:
-    """The GUID a generated header declares (``MODEL_GUID``)."""
-    return re.search(r'#define MODEL_GUID "([^"]+)"', header).group(1)
+GUID_PLACEHOLDER = "{content-hash: set by fmus.metadata at build time}"
+"""The committed description's guid: the build replaces it by the content GUID of the FMU
+(:func:`fmus.metadata.content_guid`) and writes the same into ``sources/apvsea_guid.h``."""
 
 
 def _fmt(v) -> str:
     return repr(v) if isinstance(v, float) else str(v)
 
 
-def model_description(guid: str) -> str:
-    """modelDescription.xml of the compiled plant (ME and CS, one binary), from :func:`variables`."""
+def output_dependencies(vs: list[Variable]) -> dict[int, list[int]]:
+    """Per output's value reference: the value references of the knowns it depends on
+    directly (FMI 2.0 section 2.2.8: inputs and, for Model Exchange, continuous states).
+
+    A true state is that state; a sensor reading is sampled (held between time events) from
+    the state it measures; the spring force and the stored energy are functions of the states
+    only (``(void)u`` in ``force_*`` / ``energy_*``; the variant changes at events), listed
+    as every state; the applied torque is the command in ME and, in CS before the first step,
+    the command through the cable fault."""
+    by_name = {v.name: v.vr for v in vs}
+    states = [v.vr for v in vs if v.kind == "STATE"]
+    sampled = {"theta_m": "theta_m_true", "theta_o": "theta_o_true", "x": "x_true"}
+    out = {}
+    for v in vs:
+        if v.causality != "output":
+            continue
+        if v.kind == "STATE":
+            out[v.vr] = [v.vr]
+        elif v.kind == "READING":
+            out[v.vr] = [by_name[sampled[v.name]]]
+        elif v.kind in ("FORCE", "ENERGY"):
+            out[v.vr] = states
+        elif v.kind == "TAU_ACT":
+            out[v.vr] = [by_name["tau_m"], by_name["fault_cable"]]
+        else:
+            raise ValueError(f"output {v.name}: no dependency rule for kind {v.kind}")
+    return out
+
+
+def model_description(guid: str = GUID_PLACEHOLDER) -> str:
+    """modelDescription.xml of the compiled plant (ME and CS, one binary), from :func:`variables`;
+    the build (:mod:`fmus.build_me`) adds BaseUnits, SourceFiles, the generation tool and the GUID."""
     vs = variables()
     esc = lambda t: saxutils.quoteattr(t)
     units = sorted({v.unit for v in vs if v.type == "Real" and v.unit})
@@ -424,7 +449,9 @@ def model_description(guid: str) -> str:
     ders = [v for v in vs if v.derivative_of is not None]
     initial = [v for v in vs if v.initial == "calculated"]
     L += ['  </ModelVariables>', '  <ModelStructure>', '    <Outputs>']
-    L += [f'      <Unknown index="{index[v.vr]}"/>' for v in outputs]
+    deps = output_dependencies(vs)
+    L += [f'      <Unknown index="{index[v.vr]}" dependencies="{" ".join(str(index[d]) for d in deps[v.vr])}"/>'
+          for v in outputs]
     L += ['    </Outputs>', '    <Derivatives>']
     L += [f'      <Unknown index="{index[v.vr]}"/>' for v in ders]
     L += ['    </Derivatives>', '    <InitialUnknowns>']
@@ -435,8 +462,7 @@ def model_description(guid: str) -> str:
 
 def generate() -> dict[str, str]:
     """Generated file name -> text: ``apvsea_generated.h`` and ``modelDescription.xml``."""
-    header = _header()
-    return {"apvsea_generated.h": header, "modelDescription.xml": model_description(guid_of(header))}
+    return {"apvsea_generated.h": _header(), "modelDescription.xml": model_description()}
 
 
 def files(folder: Path = TARGET_DIR) -> dict[Path, str]:

@@ -18,6 +18,9 @@
  *    Box-Muller (same seed, same readings; not numpy's sequence), its spikes come from a
  *    second xoshiro256** stream, the same as plant_model.sensors.Xoshiro's (same spikes as
  *    the Python plant), its delay line is that of plant_model.sensors.Potentiometer.
+ *
+ * MODEL_GUID comes from apvsea_guid.h, written into the FMU's sources/ by fmus/build_me.py:
+ * the content hash of the FMU (fmus/metadata.py), checked by fmi2Instantiate.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -28,6 +31,7 @@
 
 #include "fmi2Functions.h"
 #include "apvsea_generated.h"
+#include "apvsea_guid.h"
 
 enum Phase { PH_INSTANTIATED, PH_INIT, PH_EVENT, PH_CONTINUOUS, PH_STEP, PH_TERMINATED, PH_ERROR };
 

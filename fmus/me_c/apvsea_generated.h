@@ -821,4 +821,3 @@ static const ScalarFn FORCE[N_VARIANTS] = {force_rigid, force_broken, force_back
 static const ScalarFn ENERGY[N_VARIANTS] = {energy_rigid, energy_broken, energy_backlash};
 static const IndicatorFn INDICATORS[N_VARIANTS] = {indicators_rigid, indicators_broken, indicators_backlash};
 static const int *const Z_SIDE[N_VARIANTS] = {Z_SIDE_rigid, Z_SIDE_broken, Z_SIDE_backlash};
-#define MODEL_GUID "{3030d2e7-89ce-5638-9730-6ff234861762}"

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{3030d2e7-89ce-5638-9730-6ff234861762}"
+<fmiModelDescription fmiVersion="2.0" modelName="APVSEA_Plant_ME" guid="{content-hash: set by fmus.metadata at build time}"
   description="APVSEA actuator (Cheng &amp; Huang), compiled from its bond graph: Model Exchange (sensors sampled at time events, backlash contact edges as state events) and Co-Simulation (linearly implicit midpoint rule). SI units."
   generationTool="apvsea-rfdi codegen/plant_c.py" variableNamingConvention="structured"
   numberOfEventIndicators="4">
@@ -216,17 +216,17 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="45"/>
-      <Unknown index="46"/>
-      <Unknown index="47"/>
-      <Unknown index="48"/>
-      <Unknown index="49"/>
-      <Unknown index="50"/>
-      <Unknown index="51"/>
-      <Unknown index="52"/>
-      <Unknown index="54"/>
-      <Unknown index="55"/>
-      <Unknown index="56"/>
+      <Unknown index="45" dependencies="48"/>
+      <Unknown index="46" dependencies="50"/>
+      <Unknown index="47" dependencies="52"/>
+      <Unknown index="48" dependencies="48"/>
+      <Unknown index="49" dependencies="49"/>
+      <Unknown index="50" dependencies="50"/>
+      <Unknown index="51" dependencies="51"/>
+      <Unknown index="52" dependencies="52"/>
+      <Unknown index="54" dependencies="48 49 50 51 52 53"/>
+      <Unknown index="55" dependencies="36 44"/>
+      <Unknown index="56" dependencies="48 49 50 51 52 53"/>
     </Outputs>
     <Derivatives>
       <Unknown index="57"/>
