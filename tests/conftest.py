@@ -19,6 +19,13 @@ def plant_fmu(fmu_dir) -> Path:
     return build_plant(fmu_dir)
 
 
+@pytest.fixture(scope="session")
+def all_fmus(tmp_path_factory) -> list[Path]:
+    """Every artefact `apvsea build` writes, built once per session into a folder of its own."""
+    from apvsea.build import build_all
+    return build_all(tmp_path_factory.mktemp("all"))
+
+
 def fmpy_cli(*args: str) -> subprocess.CompletedProcess:
     """Run fmpy's own command line (``python -m fmpy.cli``) in this interpreter."""
     return subprocess.run([sys.executable, "-m", "fmpy.cli", *args], capture_output=True, text=True,

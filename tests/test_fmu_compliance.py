@@ -8,9 +8,8 @@ EXPECTED = {"APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Axis.fmu", "APVSE
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    from apvsea.build import build_all
-    return build_all(tmp_path_factory.mktemp("all"))
+def built(all_fmus):
+    return all_fmus
 
 
 def test_build_writes_every_artefact(built):
