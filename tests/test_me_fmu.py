@@ -95,7 +95,7 @@ def test_fmu_carries_sources_and_a_linux64_binary(me_fmu):
     import zipfile
     names = set(zipfile.ZipFile(me_fmu).namelist())
     assert {"modelDescription.xml", "binaries/linux64/APVSEA_Plant_ME.so", "sources/apvsea_fmi2.c",
-            "sources/apvsea_generated.h", "sources/fmi2Functions.h"} <= names
+            "sources/apvsea_generated.h", "sources/apvsea_guid.h", "sources/fmi2Functions.h"} <= names
 
 
 def test_no_compiler_is_a_clear_error(monkeypatch, tmp_path):
@@ -366,3 +366,64 @@ def test_brake_and_end_stop_bit_equal_to_the_python_plant(me_fmu):
     assert plant.X[2] > 2.5           # pressed into the end stop, not through it
     fmu.terminate()
     fmu.freeInstance()
+
+
+# ------------------------------------------------------------------ other hosts, other builds
+
+C_HOST = Path(__file__).parent / "c_host" / "fmi2_cs_host.c"
+HOST_START = {"theta_o_start": 0.4, "tau_m": 0.03, "tau_h": 0.02}
+
+
+def _fmpy_reference(fmu, outputs):
+    return simulate_fmu(str(fmu), fmi_type="CoSimulation", stop_time=1.0, step_size=STEP, output_interval=STEP,
+                        start_values=HOST_START, output=outputs)
+
+
+def test_a_plain_c_host_runs_it_like_fmpy(me_fmu, tmp_path):
+    """dlopen + the FMI 2.0 C API from a host compiled here with the system's cc, no Python in
+    the process: 1 s of co-simulation, every Real output bit-equal to fmpy's run."""
+    import subprocess
+    from fmpy import extract, read_model_description
+    from fmus.build_me import fmi2_headers
+    host = tmp_path / "host"
+    r = subprocess.run([find_compiler(), "-std=c99", "-O1", "-I", str(fmi2_headers()), "-o", str(host), str(C_HOST),
+                        "-ldl"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    md = read_model_description(str(me_fmu))
+    unzip = Path(extract(str(me_fmu), unzipdir=str(tmp_path / "unzip")))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    args = [str(unzip / "binaries" / "linux64" / "APVSEA_Plant_ME.so"), (unzip / "resources").as_uri(), md.guid,
+            repr(STEP), "1.0", *(f"r:{vr[n]}={v!r}" for n, v in HOST_START.items()), *(f"o:{vr[n]}" for n in outputs)]
+    r = subprocess.run([str(host), *args], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    rows = np.array([[float(x) for x in line.split(",")] for line in r.stdout.splitlines()])
+    ref = _fmpy_reference(me_fmu, outputs)
+    assert rows.shape == (len(ref), len(outputs) + 1)
+    np.testing.assert_array_equal(rows[:, 0], ref["time"])
+    for i, name in enumerate(outputs):
+        np.testing.assert_array_equal(rows[:, i + 1], ref[name], err_msg=name)
+    assert np.ptp(ref["theta_o_true"]) > 1e-3           # the link moved: a real comparison
+    # a wrong GUID is refused
+    bad = subprocess.run([str(host), args[0], args[1], "{00000000-0000-0000-0000-000000000000}", *args[3:]],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 1 and "wrong GUID" in bad.stderr
+
+
+def test_fmpy_compile_rebuilds_it_from_its_shipped_sources(me_fmu, tmp_path):
+    """`fmpy compile` (CMake, the <SourceFiles> of the description) in a copy: the rebuilt
+    binary replaces the shipped one and gives the same outputs bit for bit."""
+    import zipfile
+    copy = tmp_path / "APVSEA_Plant_ME.fmu"
+    shutil.copy2(me_fmu, copy)
+    with zipfile.ZipFile(copy) as z:
+        shipped = z.read("binaries/linux64/APVSEA_Plant_ME.so")
+    r = fmpy_cli("compile", str(copy))
+    assert r.returncode == 0, r.stdout + r.stderr
+    with zipfile.ZipFile(copy) as z:
+        assert z.read("binaries/linux64/APVSEA_Plant_ME.so") != shipped
+    outputs = ["theta_m", "theta_o", "x", "theta_o_true", "F_true", "energy_true", "tau_act_true"]
+    a, b = _fmpy_reference(me_fmu, outputs), _fmpy_reference(copy, outputs)
+    for name in outputs:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert fmpy_cli("validate", str(copy)).returncode == 0
