@@ -261,3 +261,21 @@ def test_every_output_lists_dependencies_that_cover_what_a_probe_sees(all_fmus, 
             assert inp in declared[out], f"{out} changes with {inp} but does not list it"
     if name in ("APVSEA_Plant.fmu", "APVSEA_Plant_ME.fmu"):   # the one feedthrough is seen
         assert {"tau_m", "fault_cable"} <= {i for i, outs in changed.items() if "tau_act_true" in outs}
+
+
+# ------------------------------------------------------------------ what a host must provide
+
+RUNTIME = {"APVSEA_Plant.fmu": ["numpy"], "RFDI_Supervisor.fmu": ["numpy"], "APVSEA_Axis.fmu": ["numpy"],
+           "APVSEA_FaultSource.fmu": [], "APVSEA_System.fmu": ["FMPy", "attrs", "lxml", "numpy"]}
+"""The distributions each pythonfmu FMU imports at run time (the README's table)."""
+
+
+@pytest.mark.parametrize("name", PYTHONFMU)
+def test_pythonfmu_fmus_import_only_what_the_readme_says(all_fmus, name):
+    import json
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, str(Path(__file__).parent / "fmu_runtime_imports.py"),
+                        str(_fmu(all_fmus, name))], capture_output=True, text=True, timeout=120, cwd="/")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout.splitlines()[-1]) == RUNTIME[name]
