@@ -25,8 +25,11 @@ contains, units as FMI 2.0 unit definitions, output dependencies, and our genera
   on no input (``dependencies=""``), except where a getter reads an input
   (:data:`FEEDTHROUGH`).  ``tests/test_fmu_metadata.py`` checks the lists by setting every
   input and watching every output, at t = 0 and after a step.  The compiled plant's lists
-  come from its generator (:mod:`codegen.plant_c`).  The pythonfmu outputs are declared
-  ``initial="exact"`` (pythonfmu's builder), so FMI requires no <InitialUnknowns> for them.
+  come from its generator (:mod:`codegen.plant_c`).
+* **Initial values**: pythonfmu declares every output ``initial="exact"`` with a start value,
+  which is not what the slaves do (their outputs after initialisation follow the parameters);
+  they become ``initial="calculated"``, listed in <InitialUnknowns> as FMI requires
+  (:func:`calculated_outputs`).
 * **generationTool**: ``apvsea-rfdi <version> (<what built it>)``; pythonfmu's
   ``generationDateAndTime`` is dropped, so that the same sources give the same description.
 """
@@ -96,10 +99,14 @@ def base_unit(unit: str) -> dict[str, str] | None:
     """The <BaseUnit> attributes of ``unit`` (SI exponents, and ``factor`` if not 1), or None
     when a symbol is not SI (e.g. ``unit of u``).  Grammar: factors ``sym`` or ``sym^n``
     separated by spaces multiply; each ``/`` divides by the factors after it
-    (``N m s/rad^2``, ``rad/s/s``); ``1`` is dimensionless."""
+    (``N m s/rad^2``, ``rad/s/s``) or by a parenthesised group (``N m/(m s)``); ``1`` is
+    dimensionless."""
     exponents = dict.fromkeys(BASE, 0)
     factor = 1.0
-    for i, part in enumerate(unit.split("/")):
+    flat = re.sub(r"/\(([^()]*)\)", lambda m: "/" + "/".join(m.group(1).split()), unit)   # a/(b c) = a/b/c
+    if "(" in flat or ")" in flat:
+        return None
+    for i, part in enumerate(flat.split("/")):
         sign = 1 if i == 0 else -1
         tokens = part.split()
         if not tokens:
@@ -185,6 +192,35 @@ def set_output_dependencies(root: ET.Element, feedthrough: Mapping[str, Iterable
         unknown.set("dependencies", " ".join(str(index[i]) for i in feedthrough.get(name, ())))
 
 
+def calculated_outputs(root: ET.Element) -> None:
+    """Declare the outputs ``initial="calculated"`` (no start value) and list them in
+    <InitialUnknowns> (FMI 2.0 section 2.2.8), depending on every known (no ``dependencies``
+    attribute: the values after initialisation follow the parameters and inputs).
+
+    pythonfmu 0.7 declares outputs ``initial="exact"`` with a start value, which claims the
+    value after initialisation is that start value whatever the parameters (false: the plant's
+    angles follow ``theta_o_start``, the supervisor's thresholds its settings)."""
+    variables = _variables(root)
+    calculated = []
+    for i, sv in enumerate(variables):
+        if sv.get("causality") != "output" or sv.get("initial") not in (None, "exact"):
+            continue
+        sv.set("initial", "calculated")
+        for typed in sv:
+            typed.attrib.pop("start", None)
+        calculated.append(i + 1)
+    if not calculated:
+        return
+    structure = root.find("ModelStructure")
+    old = structure.find("InitialUnknowns")
+    listed = {int(u.get("index")): u for u in (old if old is not None else ())}
+    if old is not None:
+        structure.remove(old)
+    unknowns = ET.SubElement(structure, "InitialUnknowns")
+    for index in sorted(set(listed) | set(calculated)):
+        unknowns.append(listed.get(index, ET.Element("Unknown", index=str(index))))
+
+
 def set_source_files(root: ET.Element, files: Iterable[str]) -> None:
     """<SourceFiles> (FMI 2.0 section 3.3 / 4.3) in every interface element: the C files under
     ``sources/`` that ``fmpy compile`` and other importers compile."""
@@ -197,10 +233,13 @@ def set_source_files(root: ET.Element, files: Iterable[str]) -> None:
 
 
 def finish_description(text: str | bytes, builder: str, feedthrough: Mapping[str, Iterable[str]] | None = None,
-                       source_files: Iterable[str] = ()) -> ET.Element:
+                       source_files: Iterable[str] = (), calculated: bool = False) -> ET.Element:
     """The parsed model description with units, dependencies, source files and generation tool
-    set (module doc); the GUID is set by :func:`set_guid`."""
+    set (module doc), the outputs made ``initial="calculated"`` if ``calculated``
+    (:func:`calculated_outputs`); the GUID is set by :func:`set_guid`."""
     root = ET.fromstring(text)
+    if calculated:
+        calculated_outputs(root)
     root.set("generationTool", generation_tool(builder))
     root.attrib.pop("generationDateAndTime", None)
     set_units(root)
@@ -261,7 +300,7 @@ def finish_fmu(fmu: Path) -> Path:
     with zipfile.ZipFile(fmu) as z:
         members = [(info, z.read(info)) for info in z.infolist()]
     files = {info.filename: data for info, data in members}
-    root = finish_description(files["modelDescription.xml"], pythonfmu_builder())
+    root = finish_description(files["modelDescription.xml"], pythonfmu_builder(), calculated=True)
     set_guid(root, files)
     xml = to_xml(root)
     tmp = fmu.with_name(fmu.name + ".meta")

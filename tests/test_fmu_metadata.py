@@ -279,3 +279,17 @@ def test_pythonfmu_fmus_import_only_what_the_readme_says(all_fmus, name):
                         str(_fmu(all_fmus, name))], capture_output=True, text=True, timeout=120, cwd="/")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout.splitlines()[-1]) == RUNTIME[name]
+
+
+@pytest.mark.parametrize("name", PYTHONFMU)
+def test_outputs_are_calculated_at_initialisation_and_listed_as_initial_unknowns(all_fmus, name):
+    """pythonfmu's initial="exact" would claim the start value is the value after
+    initialisation whatever the parameters."""
+    root = _root(_fmu(all_fmus, name))
+    variables = root.findall("ModelVariables/ScalarVariable")
+    outputs = [i + 1 for i, sv in enumerate(variables) if sv.get("causality") == "output"]
+    for i in outputs:
+        sv = variables[i - 1]
+        assert sv.get("initial") == "calculated" and sv[0].get("start") is None, sv.get("name")
+    listed = [int(u.get("index")) for u in root.findall("ModelStructure/InitialUnknowns/Unknown")]
+    assert listed == outputs
