@@ -13,6 +13,7 @@ import zipfile
 from pathlib import Path
 
 from .isolate import STATE_OPTIONS, build_fmu, build_lock, source_tag
+from .metadata import finished_by_this_version
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = Path("fmus")
@@ -46,14 +47,15 @@ def build_supervisor(dest: Path = FMU_DIR) -> Path:
 
 
 def is_fresh(fmu: Path) -> bool:
-    """Whether ``fmu`` (one of :data:`SOURCES`) exists and was built from today's sources."""
+    """Whether ``fmu`` (one of :data:`SOURCES`) exists and was built from today's sources, its
+    description finished by this version of the package (:mod:`fmus.metadata`)."""
     fmu = Path(fmu)
     script, packages = SOURCES[fmu.name]
     expected = f"resources/{script.stem}_{source_tag(script, packages)}.py"
     try:
         with zipfile.ZipFile(fmu) as z:
-            return expected in z.namelist()
-    except (OSError, zipfile.BadZipFile):
+            return expected in z.namelist() and finished_by_this_version(z.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile):
         return False
 
 

@@ -312,6 +312,12 @@ def finish_fmu(fmu: Path) -> Path:
     return fmu
 
 
+def finished_by_this_version(description: bytes) -> bool:
+    """Whether a pythonfmu FMU's description (bytes) names today's generation tool (this
+    package's and pythonfmu's versions): FMUs built before or by another version are stale."""
+    return ET.fromstring(description).get("generationTool") == generation_tool(pythonfmu_builder())
+
+
 def read_guid(fmu: Path) -> str:
     """The GUID of an FMU file."""
     with zipfile.ZipFile(fmu) as z:

@@ -100,6 +100,20 @@ def test_guids_are_distinct_content_hashes(all_fmus):
         assert metadata.content_guid(root, files) == guids[name]
 
 
+def test_pythonfmu_ignores_the_guid_it_is_instantiated_with(all_fmus):
+    """pythonfmu 0.7's fmi2Instantiate never reads its GUID argument (fmi2.cpp): rewriting the
+    GUID after pythonfmu built the FMU cannot break instantiation, and a host's GUID check
+    is the host's (fmpy, libcosim pass the description's)."""
+    path = _fmu(all_fmus, "APVSEA_FaultSource.fmu")
+    md = read_model_description(str(path))
+    unzip = extract(str(path))
+    fmu = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzip,
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="any")
+    fmu.instantiate()
+    fmu.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)
+
+
 def _build_plant_from(folder: Path, dest: Path) -> str:
     return metadata.read_guid(build_fmu(folder / "apvsea_plant_slave.py",
                                         [folder / "plant_model", folder / "common"], dest, **STATE_OPTIONS))
@@ -293,3 +307,17 @@ def test_outputs_are_calculated_at_initialisation_and_listed_as_initial_unknowns
         assert sv.get("initial") == "calculated" and sv[0].get("start") is None, sv.get("name")
     listed = [int(u.get("index")) for u in root.findall("ModelStructure/InitialUnknowns/Unknown")]
     assert listed == outputs
+
+
+def test_an_fmu_finished_by_another_version_is_stale(all_fmus, tmp_path):
+    from fmus.build import is_fresh
+    src = _fmu(all_fmus, "APVSEA_Plant.fmu")
+    assert is_fresh(src)
+    old = tmp_path / "APVSEA_Plant.fmu"         # as pythonfmu alone wrote it, before fmus.metadata
+    with zipfile.ZipFile(src) as z, zipfile.ZipFile(old, "w") as out:
+        for info in z.infolist():
+            data = z.read(info)
+            if info.filename == "modelDescription.xml":
+                data = re.sub(rb'generationTool="[^"]*"', b'generationTool="PythonFMU 0.7.0"', data)
+            out.writestr(info, data)
+    assert not is_fresh(old)
