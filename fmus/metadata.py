@@ -36,6 +36,7 @@ contains, units as FMI 2.0 unit definitions, output dependencies, and our genera
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 import os
 import re
@@ -281,7 +282,6 @@ def content_guid(root: ET.Element, files: Mapping[str, bytes]) -> str:
 
 def nested_guid(fmu_bytes: bytes) -> str:
     """The GUID in an FMU's model description (the FMU given as its zip bytes)."""
-    import io
     with zipfile.ZipFile(io.BytesIO(fmu_bytes)) as z:
         return ET.fromstring(z.read("modelDescription.xml")).get("guid")
 
@@ -315,7 +315,11 @@ def finish_fmu(fmu: Path) -> Path:
 def finished_by_this_version(description: bytes) -> bool:
     """Whether a pythonfmu FMU's description (bytes) names today's generation tool (this
     package's and pythonfmu's versions): FMUs built before or by another version are stale."""
-    return ET.fromstring(description).get("generationTool") == generation_tool(pythonfmu_builder())
+    try:
+        tool = ET.fromstring(description).get("generationTool")
+    except ET.ParseError:
+        return False
+    return tool == generation_tool(pythonfmu_builder())
 
 
 def read_guid(fmu: Path) -> str:
