@@ -44,7 +44,8 @@ SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_con
 
 
 #: Single tests that run a closed loop for seconds or start interpreters.
-SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_held_link_no_alarm_without_fault"}
+SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_held_link_no_alarm_without_fault",
+              "test_compiled_plant_guid_is_stable_follows_its_sources_and_is_checked"}
 
 
 def pytest_collection_modifyitems(config, items):
