@@ -19,6 +19,13 @@ def plant_fmu(fmu_dir) -> Path:
     return build_plant(fmu_dir)
 
 
+@pytest.fixture(scope="session")
+def all_fmus(tmp_path_factory) -> list[Path]:
+    """Every artefact `apvsea build` writes, built once per session into a folder of its own."""
+    from apvsea.build import build_all
+    return build_all(tmp_path_factory.mktemp("all"))
+
+
 def fmpy_cli(*args: str) -> subprocess.CompletedProcess:
     """Run fmpy's own command line (``python -m fmpy.cli``) in this interpreter."""
     return subprocess.run([sys.executable, "-m", "fmpy.cli", *args], capture_output=True, text=True,
@@ -36,8 +43,9 @@ SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_con
                 "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu"}
 
 
-#: Single tests that run a closed loop for seconds, start interpreters or run the generators.
-SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_generated_files_are_up_to_date", "test_held_link_no_alarm_without_fault"}
+#: Single tests that run a closed loop for seconds, start interpreters, compile or run the generators.
+SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_generated_files_are_up_to_date",
+              "test_held_link_no_alarm_without_fault", "test_compiled_plant_guid_is_stable_follows_its_sources_and_is_checked"}
 
 
 def pytest_collection_modifyitems(config, items):
