@@ -82,6 +82,26 @@ def _terms_src(terms) -> str:
     return "[" + ", ".join(f"({c}, {o}, {_coef(k)})" for c, o, k in terms) + "]"
 
 
+def fused_model():
+    """(plant parameter names, ARR names, filtered flags, nominal terms per ARR, uncertain parts
+    per ARR as [(parameter, terms)]): what ``fused_fdi`` is printed from (Python here, C in
+    :mod:`codegen.supervisor_c`)."""
+    arrs = derive_arrs()
+    names = tuple(p.name for p in PARAMETERS if p.group == "plant")
+    terms, unc, filtered = [], [], []
+    for a in arrs:
+        tt, _ = decompose(a.expr)
+        terms.append(tt)
+        filtered.append(any(o > 0 for _, o, _ in tt))
+        balance = sp.expand(a.expr / a.scale)
+        unc.append([])
+        for p in uncertain_parameters(balance):
+            sym = sp.Symbol(p, real=True)
+            z, _ = decompose(sp.expand(a.scale * sym * sp.diff(balance, sym)))
+            unc[-1].append((p, z))
+    return names, [a.spec.name for a in arrs], filtered, terms, unc
+
+
 def generate() -> str:
     arrs = derive_arrs()
     names = tuple(p.name for p in PARAMETERS if p.group == "plant")

@@ -1,0 +1,432 @@
+"""A translator from a restricted Python subset to C99, for the supervisor's per-sample classes.
+
+The supervisor's logic is written once, in Python; the compiled supervisor FMU needs it in C
+with the same IEEE operations in the same order.  This module reads a class's source
+(``inspect.getsource``) and prints it as a C struct (its ``self`` attributes) with one function
+per method, so the C is regenerated from the Python whenever that changes.
+
+The subset (anything else raises :class:`Unsupported`, naming the construct and the line):
+
+* a class whose ``__init__(self, p, ...)`` sets attributes from the parameter mapping
+  ``p["name"]`` (read as ``p->name`` of the generated ``Params`` struct), numbers, module-level
+  float constants and the other arguments; methods on float / int / bool arguments
+  (annotations ``float``, ``int``, ``bool``; unannotated = float);
+* statements: assignment (also to ``self.attr`` and tuples: all right-hand sides first, as
+  Python does), augmented assignment, ``if/elif/else``, ``for i in range(...)``, ``return`` of
+  a value or of a tuple (written to ``out[]``);
+* expressions: float and int arithmetic (``/`` always in double, as Python's true division),
+  comparisons (chained ones too), ``and``/``or``/``not`` on conditions, ``a if c else b``,
+  ``abs``, two-argument ``min``/``max`` (Python's: ``min(a, b) = b if b < a else a``, so NaN
+  behaves as in Python, not as ``fmin``), ``float()``/``int()``, ``math.<f>(...)`` (the same
+  libm function: ``sin``, ``cos``, ``copysign``, ``sqrt``, ``exp``, ``log``, ``fabs``...),
+  ``math.pi`` / ``math.inf`` / ``math.nan``, calls of the class's own methods.
+
+Locals are prefixed ``l_`` (so a local ``sin`` does not hide libm's).  Floats are printed with
+``repr`` (the shortest text that reads back as the same double).  Compile with
+``-ffp-contract=off`` (no fused multiply-add: Python rounds every operation).  Build time only.
+"""
+from __future__ import annotations
+
+import ast
+import inspect
+import math
+import textwrap
+
+C_TYPES = {"float": "double", "int": "int", "bool": "int"}
+MATH_FUNCTIONS = {"sin", "cos", "tan", "atan", "atan2", "asin", "acos", "exp", "log", "sqrt", "fabs",
+                  "copysign", "floor", "ceil", "tanh", "sinh", "cosh", "hypot", "fmod"}
+MATH_PREDICATES = {"isnan": "isnan", "isfinite": "isfinite", "isinf": "isinf"}
+MATH_CONSTANTS = {"pi": math.pi, "e": math.e, "tau": math.tau, "inf": math.inf, "nan": math.nan}
+_BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+_CMPOPS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
+
+
+class Unsupported(ValueError):
+    """A construct outside the translatable subset."""
+
+
+def c_float(v: float) -> str:
+    """A double literal that reads back as exactly ``v``."""
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    text = repr(float(v))
+    return f"({text})" if text.startswith("-") else text
+
+
+class _Function:
+    """Translation state of one method: local variable types, emitted lines."""
+
+    def __init__(self, cls: "ClassTranslator", node: ast.FunctionDef):
+        self.cls, self.node = cls, node
+        self.locals: dict[str, str] = {}
+        self.args: dict[str, str] = {}
+        self.lines: list[str] = []
+        self.returns_tuple = 0
+        self.returns_value: str | None = None
+        self.tmp = 0
+
+    def fail(self, node, what: str):
+        raise Unsupported(f"{self.cls.name}.{self.node.name}, line {getattr(node, 'lineno', '?')}: {what} "
+                          f"({ast.unparse(node) if isinstance(node, ast.AST) else node})")
+
+    # ------------------------------------------------------------------ expressions
+    def type_of(self, node) -> str:
+        """'double', 'int' or 'bool' (int in C) of an expression."""
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool):
+                return "bool"
+            return "int" if isinstance(node.value, int) else "double"
+        if isinstance(node, ast.Name):
+            if node.id in self.locals:
+                return self.locals[node.id]
+            if node.id in self.args:
+                return self.args[node.id]
+            if node.id in self.cls.constants:
+                return "int" if isinstance(self.cls.constants[node.id], int) else "double"
+            return "double"
+        if isinstance(node, ast.Attribute):
+            if isinstance(node.value, ast.Name) and node.value.id == "self":
+                return self.cls.fields.get(node.attr, "double")
+            return "double"
+        if isinstance(node, ast.BinOp):
+            if isinstance(node.op, ast.Div):
+                return "double"
+            a, b = self.type_of(node.left), self.type_of(node.right)
+            return "double" if "double" in (a, b) else "int"
+        if isinstance(node, ast.UnaryOp):
+            return "bool" if isinstance(node.op, ast.Not) else self.type_of(node.operand)
+        if isinstance(node, (ast.Compare, ast.BoolOp)):
+            return "bool"
+        if isinstance(node, ast.IfExp):
+            a, b = self.type_of(node.body), self.type_of(node.orelse)
+            return "double" if "double" in (a, b) else a
+        if isinstance(node, ast.Subscript):
+            return "double"
+        if isinstance(node, ast.Call):
+            f = node.func
+            if isinstance(f, ast.Name):
+                if f.id in ("int", "round", "bool"):
+                    return "int" if f.id != "bool" else "bool"
+                if f.id in ("min", "max"):
+                    a, b = (self.type_of(x) for x in node.args)
+                    return "double" if "double" in (a, b) else "int"
+                if f.id == "abs":
+                    return self.type_of(node.args[0])
+                return "double"
+            if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "math":
+                return "bool" if f.attr in MATH_PREDICATES else "double"
+            return "double"
+        return "double"
+
+    def expr(self, node) -> str:
+        if isinstance(node, ast.Constant):
+            v = node.value
+            if isinstance(v, bool):
+                return "1" if v else "0"
+            if isinstance(v, int):
+                return str(v)
+            if isinstance(v, float):
+                return c_float(v)
+            self.fail(node, "constant of this type")
+        if isinstance(node, ast.Name):
+            if node.id in self.locals:
+                return f"l_{node.id}"
+            if node.id in self.args:
+                return f"a_{node.id}"
+            if node.id in self.cls.constants:
+                v = self.cls.constants[node.id]
+                return str(v) if isinstance(v, int) and not isinstance(v, bool) else c_float(v)
+            self.fail(node, "unknown name")
+        if isinstance(node, ast.Attribute):
+            if isinstance(node.value, ast.Name) and node.value.id == "self":
+                if node.attr not in self.cls.fields:
+                    self.fail(node, "attribute not set in __init__")
+                return f"s->{node.attr}"
+            if isinstance(node.value, ast.Name) and node.value.id == "math" and node.attr in MATH_CONSTANTS:
+                return c_float(MATH_CONSTANTS[node.attr])
+            self.fail(node, "attribute")
+        if isinstance(node, ast.Subscript):
+            if (isinstance(node.value, ast.Name) and node.value.id == self.cls.params_arg
+                    and isinstance(node.slice, ast.Constant) and isinstance(node.slice.value, str)):
+                self.cls.params_used.add(node.slice.value)
+                return f"p->{node.slice.value}"
+            self.fail(node, "subscript (only p[\"name\"] of the parameters)")
+        if isinstance(node, ast.BinOp):
+            op = _BINOPS.get(type(node.op))
+            if op is None:
+                self.fail(node, "operator")
+            a, b = self.expr(node.left), self.expr(node.right)
+            if op == "/":
+                if self.type_of(node.left) != "double":
+                    a = f"(double)({a})"
+                if self.type_of(node.right) != "double":
+                    b = f"(double)({b})"
+            return f"({a} {op} {b})"
+        if isinstance(node, ast.UnaryOp):
+            if isinstance(node.op, ast.USub):
+                return f"(-{self.expr(node.operand)})"
+            if isinstance(node.op, ast.UAdd):
+                return self.expr(node.operand)
+            if isinstance(node.op, ast.Not):
+                return f"(!{self.expr(node.operand)})"
+            self.fail(node, "unary operator")
+        if isinstance(node, ast.BoolOp):
+            for v in node.values:
+                if self.type_of(v) != "bool":
+                    self.fail(node, "and/or on a non-condition (Python returns the operand)")
+            op = " && " if isinstance(node.op, ast.And) else " || "
+            return "(" + op.join(self.expr(v) for v in node.values) + ")"
+        if isinstance(node, ast.Compare):
+            parts, left = [], node.left
+            for op, right in zip(node.ops, node.comparators):
+                c = _CMPOPS.get(type(op))
+                if c is None:
+                    self.fail(node, "comparison")
+                parts.append(f"({self.expr(left)} {c} {self.expr(right)})")
+                left = right
+            return "(" + " && ".join(parts) + ")"
+        if isinstance(node, ast.IfExp):
+            return f"({self.expr(node.test)} ? {self.expr(node.body)} : {self.expr(node.orelse)})"
+        if isinstance(node, ast.Call):
+            return self.call(node)
+        self.fail(node, "expression")
+
+    def call(self, node: ast.Call) -> str:
+        f, args = node.func, node.args
+        if node.keywords:
+            self.fail(node, "keyword arguments")
+        if isinstance(f, ast.Name):
+            if f.id in ("min", "max"):
+                if len(args) != 2:
+                    self.fail(node, "min/max of two arguments only")
+                a, b = (self.expr(x) for x in args)
+                t = self.type_of(node)
+                name = "py_min" if f.id == "min" else "py_max"
+                return f"{name}_{'d' if t == 'double' else 'i'}({a}, {b})"
+            if f.id == "abs":
+                a = self.expr(args[0])
+                return f"fabs({a})" if self.type_of(args[0]) == "double" else f"abs({a})"
+            if f.id == "float":
+                return f"((double)({self.expr(args[0])}))"
+            if f.id == "int":
+                return f"((int)({self.expr(args[0])}))"
+            self.fail(node, "call")
+        if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name):
+            if f.value.id == "math":
+                if f.attr in MATH_FUNCTIONS:
+                    return f"{f.attr}({', '.join(self.expr(a) for a in args)})"
+                if f.attr in MATH_PREDICATES:
+                    return f"({MATH_PREDICATES[f.attr]}({self.expr(args[0])}) != 0)"
+                self.fail(node, "math function")
+            if f.value.id == "self" and f.attr in self.cls.methods:
+                m = self.cls.methods[f.attr]
+                if m.returns_tuple:
+                    self.fail(node, "a tuple-returning method inside an expression")
+                return f"{self.cls.name}_{f.attr}(s{''.join(', ' + self.expr(a) for a in args)})"
+        self.fail(node, "call")
+
+    # ------------------------------------------------------------------ statements
+    def declare(self, name: str, value) -> None:
+        t = self.type_of(value)
+        old = self.locals.get(name)
+        if old is None:
+            self.locals[name] = "double" if t == "double" else ("bool" if t == "bool" else "int")
+        elif old != "double" and t == "double":
+            self.locals[name] = "double"
+
+    def target(self, node) -> str:
+        if isinstance(node, ast.Name):
+            return f"l_{node.id}"
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "self":
+            if self.node.name == "__init__":
+                return f"s->{node.attr}"
+            if node.attr not in self.cls.fields:
+                self.fail(node, "attribute not set in __init__")
+            return f"s->{node.attr}"
+        self.fail(node, "assignment target")
+
+    def assign(self, targets, value, indent: str) -> None:
+        if len(targets) != 1:
+            self.fail(value, "chained assignment")
+        tgt = targets[0]
+        if isinstance(tgt, ast.Tuple):
+            if not isinstance(value, ast.Tuple) or len(value.elts) != len(tgt.elts):
+                self.fail(value, "tuple assignment needs a tuple of the same length")
+            temps = []
+            for t, v in zip(tgt.elts, value.elts):
+                self.tmp += 1
+                temps.append((t, v, f"t{self.tmp}", self.type_of(v)))
+            for _, v, name, typ in temps:
+                self.lines.append(f"{indent}const {'double' if typ == 'double' else 'int'} {name} = {self.expr(v)};")
+            for t, v, name, _ in temps:
+                self._store(t, v, name, indent)
+            return
+        self._store(tgt, value, self.expr(value), indent)
+
+    def _store(self, tgt, value, text: str, indent: str) -> None:
+        if isinstance(tgt, ast.Name):
+            self.declare(tgt.id, value)
+        elif self.node.name == "__init__" and isinstance(tgt, ast.Attribute):
+            t = self.type_of(value)
+            self.cls.fields.setdefault(tgt.attr, "double" if t == "double" else "int")
+        self.lines.append(f"{indent}{self.target(tgt)} = {text};")
+
+    def stmt(self, node, indent: str) -> None:
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
+            return                                          # docstring
+        if isinstance(node, ast.Assign):
+            return self.assign(node.targets, node.value, indent)
+        if isinstance(node, ast.AnnAssign) and node.value is not None:
+            return self.assign([node.target], node.value, indent)
+        if isinstance(node, ast.AugAssign):
+            op = _BINOPS.get(type(node.op))
+            if op is None:
+                self.fail(node, "augmented operator")
+            load = ast.BinOp(left=_load(node.target), op=node.op, right=node.value)
+            ast.copy_location(load, node)
+            return self.assign([node.target], load, indent)
+        if isinstance(node, ast.If):
+            self.lines.append(f"{indent}if ({self.expr(node.test)}) {{")
+            for s in node.body:
+                self.stmt(s, indent + "    ")
+            if node.orelse:
+                self.lines.append(f"{indent}}} else {{")
+                for s in node.orelse:
+                    self.stmt(s, indent + "    ")
+            self.lines.append(f"{indent}}}")
+            return
+        if isinstance(node, ast.For):
+            it = node.iter
+            if not (isinstance(node.target, ast.Name) and isinstance(it, ast.Call) and isinstance(it.func, ast.Name)
+                    and it.func.id == "range" and 1 <= len(it.args) <= 2 and not node.orelse):
+                self.fail(node, "for loop (only for i in range(a[, b]))")
+            lo, hi = (ast.Constant(0), it.args[0]) if len(it.args) == 1 else it.args
+            self.locals.setdefault(node.target.id, "int")
+            v = f"l_{node.target.id}"
+            self.lines.append(f"{indent}for ({v} = {self.expr(lo)}; {v} < {self.expr(hi)}; {v}++) {{")
+            for s in node.body:
+                self.stmt(s, indent + "    ")
+            self.lines.append(f"{indent}}}")
+            return
+        if isinstance(node, ast.Return):
+            if node.value is None:
+                self.lines.append(f"{indent}return;")
+            elif isinstance(node.value, ast.Tuple):
+                n = len(node.value.elts)
+                if self.returns_tuple not in (0, n):
+                    self.fail(node, "returns of different lengths")
+                self.returns_tuple = n
+                temps = []
+                for v in node.value.elts:
+                    self.tmp += 1
+                    temps.append(f"t{self.tmp}")
+                    self.lines.append(f"{indent}const double t{self.tmp} = {self.expr(v)};")
+                for i, name in enumerate(temps):
+                    self.lines.append(f"{indent}out[{i}] = {name};")
+                self.lines.append(f"{indent}return;")
+            else:
+                t = self.type_of(node.value)
+                self.returns_value = "double" if t == "double" else "int"
+                self.lines.append(f"{indent}return {self.expr(node.value)};")
+            return
+        if isinstance(node, ast.Pass):
+            return
+        self.fail(node, "statement")
+
+    def translate(self) -> None:
+        a = self.node.args
+        if a.vararg or a.kwarg or a.kwonlyargs:
+            self.fail(self.node, "signature (positional arguments only)")
+        names = [x.arg for x in a.args]
+        if not names or names[0] != "self":
+            self.fail(self.node, "a method's first argument must be self")
+        for x in a.args[1:]:
+            if self.node.name == "__init__" and x.arg == self.cls.params_arg:
+                continue
+            ann = x.annotation.id if isinstance(x.annotation, ast.Name) else "float"
+            if ann not in C_TYPES:
+                self.fail(x, f"argument type {ann}")
+            self.args[x.arg] = "bool" if ann == "bool" else C_TYPES[ann]
+        for s in self.node.body:
+            self.stmt(s, "    ")
+
+    def c_text(self) -> str:
+        cls = self.cls
+        params = [f"{cls.name} *s"]
+        if self.node.name == "__init__":
+            name = f"{cls.name}_init"
+            if cls.params_arg:
+                params.append("const Params *p")
+        else:
+            name = f"{cls.name}_{'call' if self.node.name == '__call__' else self.node.name}"
+        for arg, t in self.args.items():
+            params.append(f"{'int' if t == 'bool' else t} a_{arg}")
+        if self.returns_tuple:
+            params.append("double *out")
+        ret = self.returns_value or "void"
+        decl = [f"    {'double' if t == 'double' else 'int'} l_{n};" for n, t in self.locals.items()]
+        doc = ast.get_docstring(self.node)
+        head = [f"/* {cls.name}.{self.node.name}" + (f": {doc.splitlines()[0]}" if doc else "") + " */"]
+        return "\n".join(head + [f"static {ret} {name}({', '.join(params)})", "{"] + decl + self.lines + ["}"])
+
+
+def _load(target):
+    if isinstance(target, ast.Name):
+        return ast.Name(id=target.id, ctx=ast.Load())
+    return ast.Attribute(value=target.value, attr=target.attr, ctx=ast.Load())
+
+
+class ClassTranslator:
+    """``ClassTranslator(cls).struct()`` / ``.functions()``: the C of a class in the subset."""
+
+    def __init__(self, cls: type, constants: dict | None = None):
+        self.cls, self.name = cls, cls.__name__
+        src = textwrap.dedent(inspect.getsource(cls))
+        tree = ast.parse(src).body[0]
+        if not isinstance(tree, ast.ClassDef):
+            raise Unsupported(f"{cls!r}: not a class")
+        module = inspect.getmodule(cls)
+        self.constants = {k: v for k, v in vars(module).items()
+                          if isinstance(v, (int, float)) and not isinstance(v, bool) and k.isupper()}
+        self.constants.update(constants or {})
+        self.fields: dict[str, str] = {}
+        self.params_used: set[str] = set()
+        self.methods: dict[str, _Function] = {}
+        defs = [n for n in tree.body if isinstance(n, ast.FunctionDef)]
+        init = next((d for d in defs if d.name == "__init__"), None)
+        self.params_arg = None
+        if init is not None:
+            args = [x.arg for x in init.args.args]
+            self.params_arg = "p" if "p" in args else None
+        ordered = ([init] if init else []) + [d for d in defs if d.name != "__init__"]
+        for d in ordered:
+            if d.decorator_list:
+                raise Unsupported(f"{self.name}.{d.name}: decorators")
+            f = _Function(self, d)
+            self.methods[d.name] = f
+            f.translate()
+
+    def struct(self) -> str:
+        fields = [f"    {'double' if t == 'double' else 'int'} {n};" for n, t in self.fields.items()]
+        return "\n".join([f"typedef struct {{  /* {self.cls.__module__}.{self.name} */"] + fields
+                         + [f"}} {self.name};"])
+
+    def functions(self) -> str:
+        return "\n\n".join(f.c_text() for f in self.methods.values())
+
+
+PRELUDE = """\
+/* Python's min/max of two numbers: min(a, b) = b if b < a else a (NaN as in Python) */
+static inline double py_min_d(double a, double b) { return b < a ? b : a; }
+static inline double py_max_d(double a, double b) { return b > a ? b : a; }
+static inline int py_min_i(int a, int b) { return b < a ? b : a; }
+static inline int py_max_i(int a, int b) { return b > a ? b : a; }
+"""
+
+
+def params_struct(names) -> str:
+    """``typedef struct Params``: one double per parameter name (the supervisor's settings)."""
+    return "\n".join(["typedef struct {  /* rfdi_fmu.settings.PARAMETERS, in order */"]
+                     + [f"    double {n};" for n in names] + ["} Params;"])

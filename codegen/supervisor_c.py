@@ -1,0 +1,179 @@
+"""The supervisor's per-sample code as C: ``fmus/sup_c/rfdi_core_generated.h`` (stage a of issue 13 item 1).
+
+Printed from the same sources as the Python supervisor, so that the compiled supervisor does
+the same IEEE operations in the same order:
+
+* the residual filter, residuals and adaptive thresholds (``Fdi_*``): from the ARR terms of
+  :func:`codegen.arrs.fused_model`, the derivation ``rfdi_fmu/_arrs.py``'s ``fused_fdi`` is
+  printed from, statement for statement (coefficients through the one sympy printer);
+* the decision (``Decision_update_<policy>``) and the controllers' rate filter
+  (``Rates_step``): the statements of :mod:`codegen.unrolled`'s ``rfdi_fmu/_decision.py`` and
+  ``rfdi_fmu/_differentiator.py``, printed as C;
+* the controllers (``SineReference``, ``CompressionPID``, ``CompressionReference``): translated
+  from the source of :mod:`rfdi_fmu.controllers` by :mod:`codegen.pyc`.
+
+Not yet here (fmus/sup_c/README.md): the supervisor's own step (readings check, FTC switching,
+sensor substitution), the multiple-model isolation, and the start-up constants (filter
+discretisation by ``expm``, impulse-response gains), which the Python supervisor computes with
+numpy/BLAS (not reproducible in C bit for bit; measured in the README).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import sympy as sp
+
+from rfdi_fmu import controllers
+from rfdi_fmu.settings import PARAMETERS, POLICIES
+
+from . import arrs
+from .printer import Printer
+from .pyc import PRELUDE, ClassTranslator, params_struct
+from .unrolled import DECISION_SIZES, STEPPERS
+
+ROOT = Path(__file__).resolve().parent.parent
+TARGET = ROOT / "fmus" / "sup_c" / "rfdi_core_generated.h"
+CONTROLLER_CLASSES = (controllers.SineReference, controllers.CompressionPID, controllers.CompressionReference)
+
+_PC = Printer("c")
+
+
+def _coef_c(expr) -> str:
+    expr = sp.simplify(expr.subs(sp.Symbol(arrs.TORQUE_GAIN, real=True), 1))
+    return _PC.doprint(expr)
+
+
+def fdi() -> list[str]:
+    """C of ``fused_fdi``: struct ``Fdi``, ``Fdi_init``, ``Fdi_load``, ``Fdi_step``."""
+    names, arr_names, filtered, terms, unc = arrs.fused_model()
+    n, ch = arrs.FILTER_ORDER, arrs.CHANNELS
+    consts = [f"f{j}_{i}" for j in range(n) for i in range(n)]
+    consts += [f"gp{j}_{c}" for j in range(n) for c in ch] + [f"gn{j}_{c}" for j in range(n) for c in ch]
+    consts += [f"floor_{i}" for i in range(len(arr_names))]
+    coef_lines = []
+    for i, tt in enumerate(terms):
+        for k, (_, _, c) in enumerate(tt):
+            consts.append(f"c{i}_{k}")
+            coef_lines.append(f"    s->c{i}_{k} = (double)({_coef_c(c)});")
+        for m, (name, zt) in enumerate(unc[i]):
+            consts.append(f"d{i}_{m}")
+            coef_lines.append(f"    s->d{i}_{m} = p->delta_{name};")
+            for k, (_, _, c) in enumerate(zt):
+                consts.append(f"c{i}_{m}_{k}")
+                coef_lines.append(f"    s->c{i}_{m}_{k} = (double)({_coef_c(c)});")
+    state = [f"h{j}_{c}" for c in ch for j in range(n)] + [f"u_{c}" for c in ch]
+    out = ["typedef struct {  /* rfdi_fmu._arrs.fused_fdi: constants, then the filter state */"]
+    out += [f"    double {v};" for v in consts + state]
+    out += ["} Fdi;", "",
+            "static void Fdi_init(Fdi *s, const Params *p, const double phi[%d][%d], const double g_prev[%d][%d],"
+            % (n, n, n, len(ch)),
+            "                     const double g_now[%d][%d], const double floor_[%d])" % (n, len(ch), len(arr_names)),
+            "{"]
+    out += [f"    const double {v} = p->{v};" for v in names]
+    out += [f"    s->f{j}_{i} = phi[{j}][{i}];" for j in range(n) for i in range(n)]
+    out += [f"    s->gp{j}_{c} = g_prev[{j}][{k}];" for j in range(n) for k, c in enumerate(ch)]
+    out += [f"    s->gn{j}_{c} = g_now[{j}][{k}];" for j in range(n) for k, c in enumerate(ch)]
+    out += [f"    s->floor_{i} = floor_[{i}];" for i in range(len(arr_names))]
+    out += coef_lines
+    out += [f"    (void){v};" for v in names]
+    out += [f"    s->{v} = 0.0;" for v in state]
+    out += ["}", "", f"static void Fdi_load(Fdi *s, const double z[{n}][{len(ch)}], const double u_prev[{len(ch)}])", "{"]
+    out += [f"    s->h{j}_{c} = z[{j}][{k}];" for k, c in enumerate(ch) for j in range(n)]
+    out += [f"    s->u_{c} = u_prev[{k}];" for k, c in enumerate(ch)]
+    out += ["}", "",
+            "/* one sample: out = (r_1..r_n, a_1..a_n) */",
+            "static void Fdi_step(Fdi *s, double theta_m, double theta_o, double x, double tau_cmd, double *out)",
+            "{", "    const double sin_theta_o = sin(theta_o);"]
+
+    def v(name):
+        return name if name in ch else f"s->{name}"
+
+    for c in ch:
+        for j in range(n):
+            rhs = " + ".join(f"s->f{j}_{i} * s->h{i}_{c}" for i in range(n)) + f" + s->gp{j}_{c} * s->u_{c} + s->gn{j}_{c} * {c}"
+            out.append(f"    const double n{j}_{c} = {rhs};")
+        out += [f"    s->h{j}_{c} = n{j}_{c};" for j in range(n)]
+        out.append(f"    s->u_{c} = {c};")
+
+    def value(i, c, o):
+        return f"s->h{o}_{ch[c]}" if filtered[i] else ch[c]
+
+    def linear(i, tt, prefix):
+        return " + ".join(f"s->{prefix}_{k} * {value(i, c, o)}" for k, (c, o, _) in enumerate(tt)) or "0.0"
+
+    for i in range(len(arr_names)):
+        out.append(f"    out[{i}] = {linear(i, terms[i], f'c{i}')};")
+        parts = [f"s->d{i}_{m} * fabs({linear(i, zt, f'c{i}_{m}')})" for m, (_, zt) in enumerate(unc[i])]
+        out.append(f"    out[{len(arr_names) + i}] = {' + '.join(parts + [f's->floor_{i}'])};")
+    out += ["}", ""]
+    return out
+
+
+def decision() -> list[str]:
+    """C of ``rfdi_fmu._decision.update_<n>_<policy>``."""
+    (n,) = DECISION_SIZES
+    idx = range(n)
+    out = ["typedef struct {  /* rfdi_fmu.decision.Decision (plain-float state) */",
+           "    double nu, doubt_limit, h, cap;",
+           f"    double doubt_state[{n}], cusum_state[{n}];",
+           f"    int alarm_state[{n}];",
+           "} Decision;", ""]
+    alarm = {0: "m{i} > constant[{i}]", 1: "m{i} > a{i}", 2: "d{i} >= s->doubt_limit", 3: "g{i} >= s->h"}
+    for policy in range(len(POLICIES)):
+        out += [f"/* Decision.update for {n} ARRs, policy {policy} ({POLICIES[policy]}) */",
+                f"static void Decision_update_{policy}(Decision *s, const double *r, const double *adaptive, "
+                "const double *constant)", "{"]
+        out += [f"    const double m{i} = fabs(r[{i}]), a{i} = adaptive[{i}];" for i in idx]
+        out += [f"    const double d{i} = m{i} > a{i} ? s->doubt_state[{i}] + 1.0 : 0.0;" for i in idx]
+        out += [f"    const double z{i} = m{i} / (a{i} < 1e-300 ? 1e-300 : a{i});" for i in idx]
+        out += [f"    double g{i} = s->cusum_state[{i}] + (z{i} > s->cap ? s->cap : z{i}) - s->nu;" for i in idx]
+        out += [f"    g{i} = g{i} <= 0.0 ? 0.0 : g{i};" for i in idx]
+        out += [f"    s->doubt_state[{i}] = d{i};" for i in idx]
+        out += [f"    s->cusum_state[{i}] = g{i};" for i in idx]
+        out += [f"    s->alarm_state[{i}] = {alarm[policy].format(i=i)};" for i in idx]
+        out += ["    (void)constant;", "}", ""]
+    return out
+
+
+def rates() -> list[str]:
+    """C of ``rfdi_fmu._differentiator.make_<order>_<channels>_<output>``."""
+    ((n, m, output),) = STEPPERS
+    out = ["typedef struct {  /* Differentiator.scalar_stepper: constants, started, state */",
+           f"    double F[{n}][{n}], GP[{n}][{m}], GN[{n}][{m}];",
+           "    int started;",
+           f"    double z[{n}][{m}], p[{m}];",
+           "} Rates;", "",
+           f"/* one sample of the order-{n} filter over {m} channels: out[c] = s^{output} H u_c */",
+           f"static void Rates_step(Rates *s, const double *u, double *out)", "{",
+           "    int c;",
+           "    if (!s->started) {",
+           "        s->started = 1;",
+           f"        for (c = 0; c < {m}; c++) {{",
+           "            s->z[0][c] = s->p[c] = u[c];"]
+    out += [f"            s->z[{j}][c] = 0.0;" for j in range(1, n)]
+    out += [f"            out[c] = s->z[{output}][c];", "        }", "        return;", "    }",
+            f"    for (c = 0; c < {m}; c++) {{"]
+    for j in range(n):
+        rhs = " + ".join(f"s->F[{j}][{i}] * s->z[{i}][c]" for i in range(n)) + f" + s->GP[{j}][c] * s->p[c] + s->GN[{j}][c] * u[c]"
+        out.append(f"        const double n{j} = {rhs};")
+    out += [f"        s->z[{j}][c] = n{j};" for j in range(n)]
+    out += ["        s->p[c] = u[c];", f"        out[c] = s->z[{output}][c];", "    }", "}", ""]
+    return out
+
+
+def generate() -> str:
+    parts = ["/* GENERATED by codegen/supervisor_c.py from the Python supervisor's sources -- do not edit.",
+             " * Compile with -ffp-contract=off: every operation rounded as in Python. */",
+             "#ifndef RFDI_CORE_GENERATED_H", "#define RFDI_CORE_GENERATED_H", "#include <math.h>", "#include <stdlib.h>", "",
+             PRELUDE, params_struct([p.name for p in PARAMETERS]), ""]
+    for cls in CONTROLLER_CLASSES:
+        t = ClassTranslator(cls)
+        parts += [t.struct(), "", t.functions(), ""]
+    parts += fdi() + decision() + rates()
+    parts.append("#endif")
+    return "\n".join(parts) + "\n"
+
+
+def files() -> dict[Path, str]:
+    """Generated path -> text."""
+    return {TARGET: generate()}

@@ -1,0 +1,137 @@
+"""The generated C of the supervisor's per-sample code (fmus/sup_c/rfdi_core_generated.h) is bit
+for bit the Python supervisor's: the Python supervisor runs the paper's scenarios in process
+(plant + supervisor at 1 ms), every call of its residual filter / residuals / thresholds, decision,
+rate filter and controllers is logged with its result, and a C harness compiled with
+``-O2 -ffp-contract=off`` replays the log and compares every double by its bits."""
+import math
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from apvsea.scenarios import EXTERNAL_TORQUE
+from fmus.build_me import CompilerNotFoundError, find_compiler
+from plant_model.plant import APVSEAPlant
+from rfdi_fmu.settings import PARAMETERS
+from rfdi_fmu.supervisor import Supervisor
+
+SRC = Path(__file__).resolve().parent.parent / "fmus" / "sup_c"
+T = 1e-3
+PAPER_FAULTS = [("motor_encoder", 2.3, 1), ("link_encoder", 3.2, 1), ("potentiometer", 2.2, 1),
+                ("external_force", 4.1, EXTERNAL_TORQUE), ("cable", 3.2, 1), ("timing_belt", 3.0, 1)]
+
+
+def _hex(values) -> str:
+    return " ".join(float(v).hex() for v in values)
+
+
+def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1, stop=6.0) -> Supervisor:
+    """Closed loop of the Python plant and supervisor; every per-sample call of the supervisor's
+    core appended to ``lines`` as a harness record (fmus/sup_c/core_harness.c)."""
+    plant = APVSEAPlant({}, theta_o0=0.0)
+    sup = Supervisor(params, T)
+    p = sup.params
+    lines.append("P " + _hex(p[prm.name] for prm in PARAMETERS))
+    flt = sup.residuals.filter
+    lines.append("F " + _hex([*flt.phi.ravel(), *flt.g_prev.ravel(), *flt.g_now.ravel(), *sup.thresholds_model.floor]))
+    lines.append("R " + _hex([*sup.rates.phi.ravel(), *sup.rates.g_prev.ravel(), *sup.rates.g_now.ravel()]))
+    load, step, decide, rates = sup._fdi_load, sup._fdi_step, sup._decide, sup._rates
+    torque, nominal, zgc, reference = sup.pid.torque, sup._x_ref.nominal, sup._x_ref.zgc, sup.reference
+
+    def log(kind, args, result):
+        lines.append(f"{kind} " + _hex([*args, *result]))
+        return result
+
+    def load_(z, u_prev):
+        lines.append("L " + _hex([*np.asarray(z).ravel(), *u_prev]))
+        return load(z, u_prev)
+
+    def decide_(r, thr, const):
+        alarms = decide(r, thr, const)
+        d = sup.decision
+        lines.append(f"D {d.policy} " + _hex([*r, *thr, *const, *d.doubt_state, *d.cusum_state, *alarms]))
+        return alarms
+
+    sup._fdi_load = load_
+    sup._fdi_step = lambda *a: log("S", a, step(*a))
+    sup._decide = decide_
+    sup._rates = lambda *a: log("r", a, rates(*a))
+    sup.pid.torque = lambda *a: log("T", a, (torque(*a),))[0]
+    sup._x_ref.nominal = lambda *a: log("N", a, (nominal(*a),))[0]
+    sup._x_ref.zgc = lambda *a: log("Z", a, (zgc(*a),))[0]
+    sup.reference = lambda t: log("E", (t,), reference(t))
+    y = plant.readings
+    for k in range(int(round(stop / T))):
+        t = k * T
+        tau = sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t))
+        tau_ext = 0.0
+        if component is not None and t >= t_fault - 1e-9:
+            if component == "external_force":
+                tau_ext = value
+            else:
+                setattr(plant, f"fault_{component}", value)
+        plant.brake = sup.brake
+        y = plant.step(T, tau, 0.0, tau_ext)
+    return sup
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory):
+    try:
+        cc = find_compiler()
+    except CompilerNotFoundError as e:
+        pytest.skip(str(e))
+    exe = tmp_path_factory.mktemp("sup_c") / "core_harness"
+    cmd = [cc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Werror", "-Wno-unused-function", "-I", str(SRC),
+           "-o", str(exe), str(SRC / "core_harness.c"), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+def _replay(harness, tmp_path, lines):
+    log = tmp_path / "calls.log"
+    log.write_text("\n".join(lines) + "\n")
+    r = subprocess.run([str(harness), str(log)], capture_output=True, text=True)
+    return r
+
+
+@pytest.mark.parametrize("policy", [0, 1, 2, 3], ids=["constant", "adaptive", "doubt", "cusum"])
+def test_c_core_matches_python_nominal(harness, tmp_path, policy):
+    lines = []
+    logged_run(lines, {"policy": policy})
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+    n = int(r.stdout.split()[1])
+    assert n >= 4 * 6000 - 10          # fdi, decision, rates, pid each about once per sample
+
+
+@pytest.mark.parametrize("component,t_fault,value", PAPER_FAULTS, ids=[f[0] for f in PAPER_FAULTS])
+def test_c_core_matches_python_paper_faults(harness, tmp_path, component, t_fault, value):
+    lines = []
+    sup = logged_run(lines, {}, component, t_fault, value, stop=t_fault + 0.5)
+    assert sup.isolated != 0                             # the run reached isolation and the switch
+    assert any(line.startswith("Z") for line in lines) or sup.mode == 2
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_c_core_matches_python_internal_reference(harness, tmp_path):
+    lines = []
+    logged_run(lines, {"ref_internal": 1}, stop=2.0)
+    assert sum(line.startswith("E") for line in lines) >= 2000
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_harness_detects_a_flipped_bit(harness, tmp_path):
+    """The comparison can fail: one expected residual off by one ulp is reported."""
+    lines = []
+    logged_run(lines, {}, stop=0.1)
+    i = next(k for k, line in enumerate(lines) if line.startswith("S") and k > 20)
+    fields = lines[i].split()
+    fields[5] = float.hex(math.nextafter(float.fromhex(fields[5]), math.inf))
+    lines[i] = " ".join(fields)
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 1 and "mismatches 1" in r.stdout
