@@ -66,6 +66,10 @@ class _Function:
         self.returns_tuple = 0
         self.returns_value: str | None = None
         self.tmp = 0
+        self.arrays: dict[str, tuple[str, int]] = {}
+        self.is_property = False
+        self.pending: list[str] = []
+        self.c_name = "init" if node.name == "__init__" else "call" if node.name == "__call__" else node.name
 
     def fail(self, node, what: str):
         raise Unsupported(f"{self.cls.name}.{self.node.name}, line {getattr(node, 'lineno', '?')}: {what} "
@@ -88,7 +92,11 @@ class _Function:
             return "double"
         if isinstance(node, ast.Attribute):
             if isinstance(node.value, ast.Name) and node.value.id == "self":
-                return self.cls.fields.get(node.attr, "double")
+                m = self.cls.methods.get(node.attr)
+                if m is not None and m.is_property:
+                    return m.returns_value or "double"
+                f = self.cls.field(node.attr)
+                return f if isinstance(f, str) else "double"
             return "double"
         if isinstance(node, ast.BinOp):
             if isinstance(node.op, ast.Div):
@@ -103,10 +111,19 @@ class _Function:
             a, b = self.type_of(node.body), self.type_of(node.orelse)
             return "double" if "double" in (a, b) else a
         if isinstance(node, ast.Subscript):
+            base = node.value
+            if isinstance(base, ast.Attribute) and isinstance(base.value, ast.Name) and base.value.id == "self":
+                f = self.cls.field(base.attr)
+                if isinstance(f, tuple) and f[0] == "array":
+                    return f[1]
+            if isinstance(base, ast.Name) and base.id in self.arrays:
+                return self.arrays[base.id][0]
             return "double"
         if isinstance(node, ast.Call):
             f = node.func
             if isinstance(f, ast.Name):
+                if f.id == "sum":
+                    return self.type_of(ast.Subscript(value=node.args[0], slice=ast.Constant(0)))
                 if f.id in ("int", "round", "bool"):
                     return "int" if f.id != "bool" else "bool"
                 if f.id in ("min", "max"):
@@ -120,7 +137,51 @@ class _Function:
             return "double"
         return "double"
 
-    def expr(self, node) -> str:
+    def cond(self, node) -> str:
+        """``node`` as a condition (Python's truth value: and/or on ints allowed)."""
+        return self.expr(node, condition=True)
+
+    def expr(self, node, condition: bool = False) -> str:
+        if isinstance(node, ast.BoolOp):
+            return self._boolop(node, condition)
+        return self._expr(node)
+
+    def _boolop(self, node, condition):
+        for v in node.values:
+            if self.type_of(v) != "bool" and not (condition and self.type_of(v) == "int"):
+                self.fail(node, "and/or on a non-condition (Python returns the operand)")
+        op = " && " if isinstance(node.op, ast.And) else " || "
+        return "(" + op.join(self.expr(v, condition) for v in node.values) + ")"
+
+    def hoist_tuple_call(self, node: ast.Call) -> str:
+        """A call returning a tuple, evaluated before the statement into a temporary array."""
+        target, method = self.callee(node)
+        if method is None or not method.returns_tuple:
+            self.fail(node, "a subscript of a call that does not return a tuple")
+        self.tmp += 1
+        name = f"t{self.tmp}"
+        self.pending.append(f"double {name}[{method.returns_tuple}];")
+        args = "".join(", " + self.expr(a) for a in node.args)
+        self.pending.append(f"{method.cls.name}_{method.c_name}({target}{args}, {name});")
+        return name
+
+    def callee(self, node: ast.Call):
+        """(C pointer to the struct, _Function) of a call of a translated method, else (None, None)."""
+        f = node.func
+        if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "self":
+            if f.attr in self.cls.methods:
+                return "s", self.cls.methods[f.attr]
+            sub = self.cls.field(f.attr)
+            if isinstance(sub, tuple) and sub[0] == "struct":
+                return f"&s->{f.attr}", sub[1].methods["__call__"]
+        if (isinstance(f, ast.Attribute) and isinstance(f.value, ast.Attribute)
+                and isinstance(f.value.value, ast.Name) and f.value.value.id == "self"):
+            sub = self.cls.field(f.value.attr)
+            if isinstance(sub, tuple) and sub[0] == "struct" and f.attr in sub[1].methods:
+                return f"&s->{f.value.attr}", sub[1].methods[f.attr]
+        return None, None
+
+    def _expr(self, node) -> str:
         if isinstance(node, ast.Constant):
             v = node.value
             if isinstance(v, bool):
@@ -141,13 +202,29 @@ class _Function:
             self.fail(node, "unknown name")
         if isinstance(node, ast.Attribute):
             if isinstance(node.value, ast.Name) and node.value.id == "self":
-                if node.attr not in self.cls.fields:
+                m = self.cls.methods.get(node.attr)
+                if m is not None and m.is_property:
+                    return f"{self.cls.name}_{m.c_name}(s)"
+                f = self.cls.field(node.attr)
+                if f is None:
                     self.fail(node, "attribute not set in __init__")
+                if not isinstance(f, str):
+                    self.fail(node, "an array or object attribute used as a number")
                 return f"s->{node.attr}"
             if isinstance(node.value, ast.Name) and node.value.id == "math" and node.attr in MATH_CONSTANTS:
                 return c_float(MATH_CONSTANTS[node.attr])
             self.fail(node, "attribute")
         if isinstance(node, ast.Subscript):
+            base = node.value
+            if isinstance(base, ast.Attribute) and isinstance(base.value, ast.Name) and base.value.id == "self":
+                f = self.cls.field(base.attr)
+                if isinstance(f, tuple) and f[0] == "array":
+                    return f"s->{base.attr}[{self.expr(node.slice)}]"
+            if isinstance(base, ast.Name) and base.id in self.arrays:
+                return f"a_{base.id}[{self.expr(node.slice)}]"
+            if isinstance(base, ast.Call):
+                tmp = self.hoist_tuple_call(base)
+                return f"{tmp}[{self.expr(node.slice)}]"
             if (isinstance(node.value, ast.Name) and node.value.id == self.cls.params_arg
                     and isinstance(node.slice, ast.Constant) and isinstance(node.slice.value, str)):
                 self.cls.params_used.add(node.slice.value)
@@ -170,11 +247,11 @@ class _Function:
             if isinstance(node.op, ast.UAdd):
                 return self.expr(node.operand)
             if isinstance(node.op, ast.Not):
-                return f"(!{self.expr(node.operand)})"
+                return f"(!{self.cond(node.operand)})"
             self.fail(node, "unary operator")
         if isinstance(node, ast.BoolOp):
             for v in node.values:
-                if self.type_of(v) != "bool":
+                if self.type_of(v) != "bool" and not (condition and self.type_of(v) == "int"):
                     self.fail(node, "and/or on a non-condition (Python returns the operand)")
             op = " && " if isinstance(node.op, ast.And) else " || "
             return "(" + op.join(self.expr(v) for v in node.values) + ")"
@@ -188,7 +265,7 @@ class _Function:
                 left = right
             return "(" + " && ".join(parts) + ")"
         if isinstance(node, ast.IfExp):
-            return f"({self.expr(node.test)} ? {self.expr(node.body)} : {self.expr(node.orelse)})"
+            return f"({self.cond(node.test)} ? {self.expr(node.body)} : {self.expr(node.orelse)})"
         if isinstance(node, ast.Call):
             return self.call(node)
         self.fail(node, "expression")
@@ -208,6 +285,11 @@ class _Function:
             if f.id == "abs":
                 a = self.expr(args[0])
                 return f"fabs({a})" if self.type_of(args[0]) == "double" else f"abs({a})"
+            if f.id == "sum" and len(args) == 1:
+                n = self.length(args[0])
+                items = [self.expr(ast.Subscript(value=args[0], slice=ast.Constant(i))) for i in range(n)]
+                return "(" + " + ".join(["0"] + items) + ")" if self.type_of(node) != "double" else \
+                    "(" + " + ".join(["0.0"] + items) + ")"
             if f.id == "float":
                 return f"((double)({self.expr(args[0])}))"
             if f.id == "int":
@@ -220,12 +302,22 @@ class _Function:
                 if f.attr in MATH_PREDICATES:
                     return f"({MATH_PREDICATES[f.attr]}({self.expr(args[0])}) != 0)"
                 self.fail(node, "math function")
-            if f.value.id == "self" and f.attr in self.cls.methods:
-                m = self.cls.methods[f.attr]
-                if m.returns_tuple:
-                    self.fail(node, "a tuple-returning method inside an expression")
-                return f"{self.cls.name}_{f.attr}(s{''.join(', ' + self.expr(a) for a in args)})"
+        target, m = self.callee(node)
+        if m is not None:
+            if m.returns_tuple:
+                self.fail(node, "a tuple-returning method inside an expression")
+            return f"{m.cls.name}_{m.c_name}({target}{''.join(', ' + self.expr(a) for a in args)})"
         self.fail(node, "call")
+
+    def length(self, node) -> int:
+        """Length of an array attribute or argument."""
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "self":
+            f = self.cls.field(node.attr)
+            if isinstance(f, tuple) and f[0] == "array":
+                return f[2]
+        if isinstance(node, ast.Name) and node.id in self.arrays:
+            return self.arrays[node.id][1]
+        self.fail(node, "not an array of known length")
 
     # ------------------------------------------------------------------ statements
     def declare(self, name: str, value) -> None:
@@ -238,19 +330,26 @@ class _Function:
 
     def target(self, node) -> str:
         if isinstance(node, ast.Name):
-            return f"l_{node.id}"
+            return f"a_{node.id}" if node.id in self.args else f"l_{node.id}"
         if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "self":
             if self.node.name == "__init__":
                 return f"s->{node.attr}"
-            if node.attr not in self.cls.fields:
-                self.fail(node, "attribute not set in __init__")
+            if not isinstance(self.cls.field(node.attr), str):
+                self.fail(node, "attribute not set in __init__ (or not a number)")
             return f"s->{node.attr}"
+        if isinstance(node, ast.Subscript):
+            return self.expr(node)
         self.fail(node, "assignment target")
 
     def assign(self, targets, value, indent: str) -> None:
         if len(targets) != 1:
             self.fail(value, "chained assignment")
         tgt = targets[0]
+        if isinstance(tgt, ast.Tuple) and not isinstance(value, ast.Tuple):
+            n = self.length(value)
+            if n != len(tgt.elts):
+                self.fail(value, f"unpacking {n} values into {len(tgt.elts)}")
+            value = ast.Tuple(elts=[ast.Subscript(value=value, slice=ast.Constant(i)) for i in range(n)])
         if isinstance(tgt, ast.Tuple):
             if not isinstance(value, ast.Tuple) or len(value.elts) != len(tgt.elts):
                 self.fail(value, "tuple assignment needs a tuple of the same length")
@@ -266,7 +365,9 @@ class _Function:
         self._store(tgt, value, self.expr(value), indent)
 
     def _store(self, tgt, value, text: str, indent: str) -> None:
-        if isinstance(tgt, ast.Name):
+        if isinstance(tgt, ast.Name) and tgt.id in self.arrays:
+            self.fail(tgt, "assignment to an array argument")
+        if isinstance(tgt, ast.Name) and tgt.id not in self.args:
             self.declare(tgt.id, value)
         elif self.node.name == "__init__" and isinstance(tgt, ast.Attribute):
             t = self.type_of(value)
@@ -274,8 +375,18 @@ class _Function:
         self.lines.append(f"{indent}{self.target(tgt)} = {text};")
 
     def stmt(self, node, indent: str) -> None:
+        mark = len(self.lines)
+        self._stmt(node, indent)
+        if self.pending:
+            self.lines[mark:mark] = [indent + line for line in self.pending]
+            self.pending = []
+
+    def _stmt(self, node, indent: str) -> None:
         if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
             return                                          # docstring
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Call):
+            self.lines.append(f"{indent}{self.expr(node.value)};")
+            return
         if isinstance(node, ast.Assign):
             return self.assign(node.targets, node.value, indent)
         if isinstance(node, ast.AnnAssign) and node.value is not None:
@@ -288,7 +399,11 @@ class _Function:
             ast.copy_location(load, node)
             return self.assign([node.target], load, indent)
         if isinstance(node, ast.If):
-            self.lines.append(f"{indent}if ({self.expr(node.test)}) {{")
+            test = self.cond(node.test)
+            if self.pending:                         # a hoisted call belongs before the if
+                self.lines += [indent + line for line in self.pending]
+                self.pending = []
+            self.lines.append(f"{indent}if ({test}) {{")
             for s in node.body:
                 self.stmt(s, indent + "    ")
             if node.orelse:
@@ -345,6 +460,10 @@ class _Function:
         for x in a.args[1:]:
             if self.node.name == "__init__" and x.arg == self.cls.params_arg:
                 continue
+            given = self.cls.arg_types.get((self.node.name, x.arg))
+            if given is not None:
+                self.arrays[x.arg] = given
+                continue
             ann = x.annotation.id if isinstance(x.annotation, ast.Name) else "float"
             if ann not in C_TYPES:
                 self.fail(x, f"argument type {ann}")
@@ -360,9 +479,14 @@ class _Function:
             if cls.params_arg:
                 params.append("const Params *p")
         else:
-            name = f"{cls.name}_{'call' if self.node.name == '__call__' else self.node.name}"
-        for arg, t in self.args.items():
-            params.append(f"{'int' if t == 'bool' else t} a_{arg}")
+            name = f"{cls.name}_{self.c_name}"
+        a = self.node.args.args[1:]
+        for x in a:
+            if x.arg in self.args:
+                t = self.args[x.arg]
+                params.append(f"{'int' if t == 'bool' else t} a_{x.arg}")
+            elif x.arg in self.arrays:
+                params.append(f"const {self.arrays[x.arg][0]} *a_{x.arg}")
         if self.returns_tuple:
             params.append("double *out")
         ret = self.returns_value or "void"
@@ -379,9 +503,16 @@ def _load(target):
 
 
 class ClassTranslator:
-    """``ClassTranslator(cls).struct()`` / ``.functions()``: the C of a class in the subset."""
+    """``ClassTranslator(cls).struct()`` / ``.functions()``: the C of a class in the subset.
 
-    def __init__(self, cls: type, constants: dict | None = None):
+    With ``instance`` (an object of ``cls``), only the methods named in ``methods`` are
+    translated and the attributes they use are typed from the instance (float -> double,
+    int/bool -> int, a tuple/list of numbers -> an array, an object of a class in ``subs``
+    (translated already) -> that struct); ``arg_types[(method, arg)] = (C type, length)`` makes
+    an argument an array.  The struct then holds only the attributes the methods use."""
+
+    def __init__(self, cls: type, constants: dict | None = None, instance=None, methods=None,
+                 arg_types: dict | None = None, subs: dict | None = None):
         self.cls, self.name = cls, cls.__name__
         src = textwrap.dedent(inspect.getsource(cls))
         tree = ast.parse(src).body[0]
@@ -391,30 +522,98 @@ class ClassTranslator:
         self.constants = {k: v for k, v in vars(module).items()
                           if isinstance(v, (int, float)) and not isinstance(v, bool) and k.isupper()}
         self.constants.update(constants or {})
-        self.fields: dict[str, str] = {}
+        self.instance = instance
+        self.arg_types = dict(arg_types or {})
+        self.subs = dict(subs or {})
+        self.fields: dict = {}
         self.params_used: set[str] = set()
         self.methods: dict[str, _Function] = {}
         defs = [n for n in tree.body if isinstance(n, ast.FunctionDef)]
         init = next((d for d in defs if d.name == "__init__"), None)
         self.params_arg = None
-        if init is not None:
-            args = [x.arg for x in init.args.args]
-            self.params_arg = "p" if "p" in args else None
-        ordered = ([init] if init else []) + [d for d in defs if d.name != "__init__"]
+        if instance is None:
+            if init is not None:
+                args = [x.arg for x in init.args.args]
+                self.params_arg = "p" if "p" in args else None
+            ordered = ([init] if init else []) + [d for d in defs if d.name != "__init__"]
+        else:
+            by_name = {d.name: d for d in defs}
+            missing = [m for m in methods or () if m not in by_name]
+            if missing:
+                raise Unsupported(f"{self.name}: no methods {missing}")
+            ordered = [by_name[m] for m in methods or ()]
         for d in ordered:
-            if d.decorator_list:
+            prop = [ast.unparse(x) for x in d.decorator_list] == ["property"]
+            if d.decorator_list and not prop:
                 raise Unsupported(f"{self.name}.{d.name}: decorators")
             f = _Function(self, d)
+            f.is_property = prop
             self.methods[d.name] = f
             f.translate()
 
+    def field(self, name: str):
+        """Type of attribute ``name``: 'double' / 'int', ('array', type, n), ('struct', translator), None."""
+        if name in self.fields or self.instance is None:
+            return self.fields.get(name)
+        if name not in vars(self.instance):
+            return None
+        v = vars(self.instance)[name]
+        if isinstance(v, bool) or isinstance(v, int):
+            t = "int"
+        elif isinstance(v, float):
+            t = "double"
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) for x in v):
+            t = ("array", "double" if any(isinstance(x, float) for x in v) else "int", len(v))
+        elif type(v) in self.subs:
+            t = ("struct", self.subs[type(v)])
+        else:
+            raise Unsupported(f"{self.name}.{name}: attribute of type {type(v).__name__} is outside the subset")
+        self.fields[name] = t
+        return t
+
     def struct(self) -> str:
-        fields = [f"    {'double' if t == 'double' else 'int'} {n};" for n, t in self.fields.items()]
+        fields = []
+        for n, t in self.fields.items():
+            if isinstance(t, str):
+                fields.append(f"    {'double' if t == 'double' else 'int'} {n};")
+            elif t[0] == "array":
+                fields.append(f"    {t[1]} {n}[{t[2]}];")
+            else:
+                fields.append(f"    {t[1].name} {n};")
         return "\n".join([f"typedef struct {{  /* {self.cls.__module__}.{self.name} */"] + fields
                          + [f"}} {self.name};"])
 
     def functions(self) -> str:
         return "\n\n".join(f.c_text() for f in self.methods.values())
+
+    def flat_fields(self) -> list[tuple[str, tuple]]:
+        """Every number of the struct, nested ones too: (C member path, Python attribute path)."""
+        out = []
+        for n, t in self.fields.items():
+            if isinstance(t, str):
+                out.append((n, (n,)))
+            elif t[0] == "array":
+                out += [(f"{n}[{i}]", (n, i)) for i in range(t[2])]
+            else:
+                out += [(f"{n}.{c}", (n,) + py) for c, py in t[1].flat_fields()]
+        return out
+
+    def state_functions(self) -> str:
+        """``<Name>_load(s, v)`` / ``<Name>_store(s, v)``: the struct from / to ``v[]`` (doubles, in
+        :meth:`flat_fields` order), and ``<NAME>_N_STATE``."""
+        flat = self.flat_fields()
+        types = []
+        for c, py in flat:
+            t = self.field(py[0])
+            for part in py[1:]:
+                if isinstance(t, tuple) and t[0] == "struct":
+                    t = t[1].field(part)
+            types.append(t if isinstance(t, str) else t[1])
+        load = [f"    s->{c} = {'(int)' if t == 'int' else ''}v[{i}];" for i, ((c, _), t) in enumerate(zip(flat, types))]
+        store = [f"    v[{i}] = (double)s->{c};" for i, (c, _) in enumerate(flat)]
+        return "\n".join([f"#define {self.name.upper()}_N_STATE {len(flat)}",
+                          f"static void {self.name}_load({self.name} *s, const double *v)", "{", *load, "}", "",
+                          f"static void {self.name}_store(const {self.name} *s, double *v)", "{", *store, "}"])
 
 
 PRELUDE = """\

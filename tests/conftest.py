@@ -33,7 +33,8 @@ FMU_FIXTURES = {"fmu_dir", "plant_fmu", "supervisor_fmu", "real_supervisor_fmu",
 #: Modules whose every test runs a diagnosis, a campaign, another master or a compiler.
 SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_conventions", "test_campaign", "test_libcosim", "test_me_fmu",
                 "test_fmu_compliance", "test_fmu_isolation", "test_scenarios", "test_calibrate", "test_effects",
-                "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu"}
+                "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu",
+                "test_supervisor_c_core", "test_pyc"}
 
 
 #: Single tests that run a closed loop for seconds or start interpreters.

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from apvsea.scenarios import EXTERNAL_TORQUE
+from codegen.supervisor_c import supervisor_translator
 from fmus.build_me import CompilerNotFoundError, find_compiler
 from plant_model.plant import APVSEAPlant
 from rfdi_fmu.settings import PARAMETERS
@@ -20,6 +21,20 @@ SRC = Path(__file__).resolve().parent.parent / "fmus" / "sup_c"
 T = 1e-3
 PAPER_FAULTS = [("motor_encoder", 2.3, 1), ("link_encoder", 3.2, 1), ("potentiometer", 2.2, 1),
                 ("external_force", 4.1, EXTERNAL_TORQUE), ("cable", 3.2, 1), ("timing_belt", 3.0, 1)]
+
+
+STATE = [py for _, py in supervisor_translator().flat_fields()]
+"""Python attribute paths of the translated supervisor struct, in Supervisor_load order."""
+
+
+def _state(sup) -> list:
+    out = []
+    for path in STATE:
+        v = sup
+        for part in path:
+            v = v[part] if isinstance(part, int) else getattr(v, part)
+        out.append(v)
+    return out
 
 
 def _hex(values) -> str:
@@ -60,7 +75,23 @@ def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1,
     sup.pid.torque = lambda *a: log("T", a, (torque(*a),))[0]
     sup._x_ref.nominal = lambda *a: log("N", a, (nominal(*a),))[0]
     sup._x_ref.zgc = lambda *a: log("Z", a, (zgc(*a),))[0]
-    sup.reference = lambda t: log("E", (t,), reference(t))
+    class LoggedReference:                 # the reference's attributes stay readable (state records)
+        def __call__(self, t):
+            return log("E", (t,), reference(t))
+
+        def __getattr__(self, name):
+            return getattr(reference, name)
+
+    sup.reference = LoggedReference()
+    control = sup._control
+
+    def control_(th_m, th_o, xs, ref, rates):
+        before = _state(sup)
+        tau = control(th_m, th_o, xs, ref, rates)
+        lines.append("C " + _hex([*before, th_m, th_o, xs, ref, *rates, tau, *_state(sup)]))
+        return tau
+
+    sup._control = control_
     y = plant.readings
     for k in range(int(round(stop / T))):
         t = k * T

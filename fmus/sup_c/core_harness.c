@@ -13,6 +13,8 @@
  *   N <theta_o omega_o theta_ref omega_ref> <expected x_ref>          -> CompressionReference_nominal
  *   Z <theta_o omega_o> <expected x_ref>                              -> CompressionReference_zgc
  *   E <t> <expected theta_ref omega_ref>                              -> SineReference_call
+ *   C <state before> <th_m th_o xs ref rates 4> <expected tau> <expected state after>
+ *                                                   -> Supervisor__control (state: Supervisor_load)
  * Prints "records N mismatches M" and the first few mismatches; exit status 1 on any mismatch.
  */
 #include <stdio.h>
@@ -69,7 +71,7 @@ int main(int argc, char **argv)
         line++;
         char kind = buf[0];
         cursor = buf + 1;
-        double in[64], want[16], got[16];
+        double in[128], want[128], got[128];
         switch (kind) {
         case 'P':
             read_n((double *)&prm, (int)(sizeof prm / sizeof(double)));
@@ -144,6 +146,16 @@ int main(int argc, char **argv)
             SineReference_call(&ref, in[0], got);
             check("reference", line, got, want, 2);
             break;
+        case 'C': {
+            static Supervisor sup;
+            const int n = SUPERVISOR_N_STATE;
+            read_n(in, n + 8); read_n(want, n + 1);
+            Supervisor_load(&sup, in);
+            got[0] = Supervisor__control(&sup, in[n], in[n + 1], in[n + 2], in[n + 3], in + n + 4);
+            Supervisor_store(&sup, got + 1);
+            check("control", line, got, want, n + 1);
+            break;
+        }
         default:
             fprintf(stderr, "line %ld: unknown record %c\n", line, kind);
             return 2;

@@ -732,4 +732,192 @@ static void Rates_step(Rates *s, const double *u, double *out)
     }
 }
 
+typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
+    int k;
+    double period;
+    int mode;
+    int failed[3];
+    double _beta;
+    double _alpha;
+    int command;
+    double _omega_stop;
+    int _overspeed;
+    int _overspeed_samples;
+    double overspeed_time;
+    double switch_time;
+    int _ref_internal;
+    SineReference reference;
+    CompressionReference _x_ref;
+    CompressionPID pid;
+} Supervisor;
+
+/* Supervisor.time: Time of the last sample [s]. */
+static double Supervisor_time(Supervisor *s)
+{
+    return ((s->k - 1) * s->period);
+}
+
+/* Supervisor._check_sensors */
+static void Supervisor__check_sensors(Supervisor *s)
+{
+    if ((((s->mode == 1)) && (((0 + s->failed[0] + s->failed[1] + s->failed[2]) > 1)))) {
+        s->mode = 2;
+    }
+}
+
+/* Supervisor.brake: Holding brake command: 1 (engaged) in the emergency stop, else 0 (released). */
+static int Supervisor_brake(Supervisor *s)
+{
+    return (((s->mode == 2)) ? 1 : 0);
+}
+
+/* Supervisor._control */
+static double Supervisor__control(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_ref, const double *a_rates)
+{
+    double l_beta;
+    double l_alpha;
+    double l_w_m;
+    double l_w_o;
+    double l_x_dot;
+    double l_w_ref;
+    int l_motor;
+    int l_link;
+    int l_pot;
+    int l_command;
+    double l_x_rate;
+    double l_x_ref;
+    if (((s->mode == 2))) {
+        return 0.0;
+    }
+    const double t1 = s->_beta;
+    const double t2 = s->_alpha;
+    l_beta = t1;
+    l_alpha = t2;
+    const double t3 = a_rates[0];
+    const double t4 = a_rates[1];
+    const double t5 = a_rates[2];
+    const double t6 = a_rates[3];
+    l_w_m = t3;
+    l_w_o = t4;
+    l_x_dot = t5;
+    l_w_ref = t6;
+    const int t7 = s->failed[0];
+    const int t8 = s->failed[1];
+    const int t9 = s->failed[2];
+    l_motor = t7;
+    l_link = t8;
+    l_pot = t9;
+    if (l_link) {
+        a_th_o = (((l_beta * a_th_m) - a_xs) / l_alpha);
+        l_w_o = (((l_beta * l_w_m) - l_x_dot) / l_alpha);
+    }
+    l_command = s->command;
+    if (((((s->mode == 1)) || l_command) && ((fabs(l_w_o) > s->_omega_stop)))) {
+        s->_overspeed = (s->_overspeed + 1);
+        if (((s->_overspeed > s->_overspeed_samples))) {
+            s->mode = 2;
+            s->overspeed_time = Supervisor_time(s);
+            if ((isnan(s->switch_time) != 0)) {
+                s->switch_time = Supervisor_time(s);
+            }
+            return 0.0;
+        }
+    } else {
+        s->_overspeed = 0;
+    }
+    if ((((s->mode == 0)) && ((l_command == 1)))) {
+        return 0.0;
+    }
+    if (l_pot) {
+        a_xs = ((l_beta * a_th_m) - (l_alpha * a_th_o));
+    }
+    l_x_rate = ((l_motor || l_link) ? l_x_dot : ((l_beta * l_w_m) - (l_alpha * l_w_o)));
+    if ((((s->mode == 0)) && ((l_command != 2)))) {
+        if (s->_ref_internal) {
+            double t10[2];
+            SineReference_call(&s->reference, ((s->k - 1) * s->period), t10);
+            l_w_ref = t10[1];
+        }
+        l_x_ref = CompressionReference_nominal(&s->_x_ref, a_th_o, l_w_o, a_ref, l_w_ref);
+    } else {
+        l_x_ref = CompressionReference_zgc(&s->_x_ref, a_th_o, l_w_o);
+    }
+    return CompressionPID_torque(&s->pid, l_x_ref, a_xs, l_x_rate);
+}
+
+#define SUPERVISOR_N_STATE 33
+static void Supervisor_load(Supervisor *s, const double *v)
+{
+    s->k = (int)v[0];
+    s->period = v[1];
+    s->mode = (int)v[2];
+    s->failed[0] = (int)v[3];
+    s->failed[1] = (int)v[4];
+    s->failed[2] = (int)v[5];
+    s->_beta = v[6];
+    s->_alpha = v[7];
+    s->command = (int)v[8];
+    s->_omega_stop = v[9];
+    s->_overspeed = (int)v[10];
+    s->_overspeed_samples = (int)v[11];
+    s->overspeed_time = v[12];
+    s->switch_time = v[13];
+    s->_ref_internal = (int)v[14];
+    s->reference.a = v[15];
+    s->reference.w = v[16];
+    s->reference.ramp = v[17];
+    s->_x_ref.wl = v[18];
+    s->_x_ref.ak = v[19];
+    s->_x_ref.kp = v[20];
+    s->_x_ref.kd = v[21];
+    s->_x_ref.damping = v[22];
+    s->_x_ref.x_lim = v[23];
+    s->_x_ref.onset = v[24];
+    s->_x_ref.speed_gain = v[25];
+    s->pid.bk = v[26];
+    s->pid.kp = v[27];
+    s->pid.ki = v[28];
+    s->pid.kd = v[29];
+    s->pid.limit = v[30];
+    s->pid.period = v[31];
+    s->pid.integral = v[32];
+}
+
+static void Supervisor_store(const Supervisor *s, double *v)
+{
+    v[0] = (double)s->k;
+    v[1] = (double)s->period;
+    v[2] = (double)s->mode;
+    v[3] = (double)s->failed[0];
+    v[4] = (double)s->failed[1];
+    v[5] = (double)s->failed[2];
+    v[6] = (double)s->_beta;
+    v[7] = (double)s->_alpha;
+    v[8] = (double)s->command;
+    v[9] = (double)s->_omega_stop;
+    v[10] = (double)s->_overspeed;
+    v[11] = (double)s->_overspeed_samples;
+    v[12] = (double)s->overspeed_time;
+    v[13] = (double)s->switch_time;
+    v[14] = (double)s->_ref_internal;
+    v[15] = (double)s->reference.a;
+    v[16] = (double)s->reference.w;
+    v[17] = (double)s->reference.ramp;
+    v[18] = (double)s->_x_ref.wl;
+    v[19] = (double)s->_x_ref.ak;
+    v[20] = (double)s->_x_ref.kp;
+    v[21] = (double)s->_x_ref.kd;
+    v[22] = (double)s->_x_ref.damping;
+    v[23] = (double)s->_x_ref.x_lim;
+    v[24] = (double)s->_x_ref.onset;
+    v[25] = (double)s->_x_ref.speed_gain;
+    v[26] = (double)s->pid.bk;
+    v[27] = (double)s->pid.kp;
+    v[28] = (double)s->pid.ki;
+    v[29] = (double)s->pid.kd;
+    v[30] = (double)s->pid.limit;
+    v[31] = (double)s->pid.period;
+    v[32] = (double)s->pid.integral;
+}
+
 #endif
