@@ -13,9 +13,14 @@ The subset (anything else raises :class:`Unsupported`, naming the construct and 
   (annotations ``float``, ``int``, ``bool``; unannotated = float);
 * statements: assignment (also to ``self.attr`` and tuples: all right-hand sides first, as
   Python does), augmented assignment, ``if/elif/else``, ``for i in range(...)``, ``return`` of
-  a value or of a tuple (written to ``out[]``);
+  a value or of a tuple (written to ``out[]``), calls, and ``try: v = float(e) except ...: v =
+  math.nan`` (kept as the conversion: a C double is always a number);
+* with an ``instance`` (see :class:`ClassTranslator`): attributes typed from a live object
+  (arrays of numbers, nested objects of translated classes, properties), array arguments, and
+  subscripts of tuple-returning calls (evaluated before the statement);
 * expressions: float and int arithmetic (``/`` always in double, as Python's true division),
   comparisons (chained ones too), ``and``/``or``/``not`` on conditions, ``a if c else b``,
+  ``sum`` of an int/bool array (not of floats: Python 3.12+ sums floats with compensation),
   ``abs``, two-argument ``min``/``max`` (Python's: ``min(a, b) = b if b < a else a``, so NaN
   behaves as in Python, not as ``fmin``), ``float()``/``int()``, ``math.<f>(...)`` (the same
   libm function: ``sin``, ``cos``, ``copysign``, ``sqrt``, ``exp``, ``log``, ``fabs``...),
@@ -286,10 +291,11 @@ class _Function:
                 a = self.expr(args[0])
                 return f"fabs({a})" if self.type_of(args[0]) == "double" else f"abs({a})"
             if f.id == "sum" and len(args) == 1:
+                if self.type_of(node) == "double":
+                    self.fail(node, "sum of floats (Python 3.12+ sums floats with compensation; C would not)")
                 n = self.length(args[0])
                 items = [self.expr(ast.Subscript(value=args[0], slice=ast.Constant(i))) for i in range(n)]
-                return "(" + " + ".join(["0"] + items) + ")" if self.type_of(node) != "double" else \
-                    "(" + " + ".join(["0.0"] + items) + ")"
+                return "(" + " + ".join(["0"] + items) + ")"
             if f.id == "float":
                 return f"((double)({self.expr(args[0])}))"
             if f.id == "int":
@@ -448,7 +454,23 @@ class _Function:
             return
         if isinstance(node, ast.Pass):
             return
+        if isinstance(node, ast.Try):
+            return self._try_float(node, indent)
         self.fail(node, "statement")
+
+    def _try_float(self, node: ast.Try, indent: str) -> None:
+        """``try: v = float(e) except (TypeError, ValueError): v = math.nan``: a C number is a number,
+        so only the conversion is kept (the handler is for Python objects that are not numbers)."""
+        ok = (len(node.body) == 1 and isinstance(node.body[0], ast.Assign) and len(node.handlers) == 1
+              and not node.orelse and not node.finalbody and len(node.handlers[0].body) == 1)
+        if ok:
+            b, h = node.body[0], node.handlers[0].body[0]
+            ok = (isinstance(b.value, ast.Call) and isinstance(b.value.func, ast.Name) and b.value.func.id == "float"
+                  and isinstance(h, ast.Assign) and ast.unparse(h.targets[0]) == ast.unparse(b.targets[0])
+                  and ast.unparse(h.value) == "math.nan")
+        if not ok:
+            self.fail(node, "try (only `try: v = float(e) except ...: v = math.nan`)")
+        self.assign(node.body[0].targets, node.body[0].value, indent)
 
     def translate(self) -> None:
         a = self.node.args

@@ -166,7 +166,7 @@ def rates() -> list[str]:
     return out
 
 
-SUPERVISOR_METHODS = ("time", "_check_sensors", "brake", "_control")
+SUPERVISOR_METHODS = ("time", "_check_sensors", "brake", "_control", "_applied")
 """Methods of :class:`rfdi_fmu.supervisor.Supervisor` translated so far (the rest: README)."""
 
 

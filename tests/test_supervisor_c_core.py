@@ -41,9 +41,11 @@ def _hex(values) -> str:
     return " ".join(float(v).hex() for v in values)
 
 
-def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1, stop=6.0) -> Supervisor:
+def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1, stop=6.0,
+               host=None) -> Supervisor:
     """Closed loop of the Python plant and supervisor; every per-sample call of the supervisor's
-    core appended to ``lines`` as a harness record (fmus/sup_c/core_harness.c)."""
+    core appended to ``lines`` as a harness record (fmus/sup_c/core_harness.c).  ``host(t, tau)``:
+    the host's torque [N m] in monitor mode (applied to the plant and given as ``tau_applied``)."""
     plant = APVSEAPlant({}, theta_o0=0.0)
     sup = Supervisor(params, T)
     p = sup.params
@@ -92,10 +94,24 @@ def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1,
         return tau
 
     sup._control = control_
+    applied = sup._applied
+
+    def applied_(tau_applied):
+        before = _state(sup)
+        v = applied(tau_applied)
+        lines.append("A " + _hex([*before, tau_applied, v, *_state(sup)]))
+        return v
+
+    sup._applied = applied_
     y = plant.readings
     for k in range(int(round(stop / T))):
         t = k * T
-        tau = sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t))
+        if host is None:
+            tau = sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t))
+        else:
+            tau_host = host(t, sup.tau)
+            sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t), t, tau_host)
+            tau = tau_host if math.isfinite(tau_host) else 0.0
         tau_ext = 0.0
         if component is not None and t >= t_fault - 1e-9:
             if component == "external_force":
@@ -152,6 +168,16 @@ def test_c_core_matches_python_internal_reference(harness, tmp_path):
     lines = []
     logged_run(lines, {"ref_internal": 1}, stop=2.0)
     assert sum(line.startswith("E") for line in lines) >= 2000
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_c_core_matches_python_monitor_mode(harness, tmp_path):
+    """Monitor mode: the host's torque checked like a reading (a NaN at 1.5 s fails it)."""
+    lines = []
+    sup = logged_run(lines, {"monitor_only": 1}, stop=2.0,
+                     host=lambda t, tau: math.nan if abs(t - 1.5) < 1e-9 else tau)
+    assert sup.torque_failed and sum(line.startswith("A") for line in lines) == 2000
     r = _replay(harness, tmp_path, lines)
     assert r.returncode == 0, r.stdout + r.stderr
 

@@ -15,6 +15,7 @@
  *   E <t> <expected theta_ref omega_ref>                              -> SineReference_call
  *   C <state before> <th_m th_o xs ref rates 4> <expected tau> <expected state after>
  *                                                   -> Supervisor__control (state: Supervisor_load)
+ *   A <state before> <tau_applied> <expected result> <expected state after> -> Supervisor__applied
  * Prints "records N mismatches M" and the first few mismatches; exit status 1 on any mismatch.
  */
 #include <stdio.h>
@@ -154,6 +155,16 @@ int main(int argc, char **argv)
             got[0] = Supervisor__control(&sup, in[n], in[n + 1], in[n + 2], in[n + 3], in + n + 4);
             Supervisor_store(&sup, got + 1);
             check("control", line, got, want, n + 1);
+            break;
+        }
+        case 'A': {
+            static Supervisor sup;
+            const int n = SUPERVISOR_N_STATE;
+            read_n(in, n + 1); read_n(want, n + 1);
+            Supervisor_load(&sup, in);
+            got[0] = Supervisor__applied(&sup, in[n]);
+            Supervisor_store(&sup, got + 1);
+            check("applied", line, got, want, n + 1);
             break;
         }
         default:

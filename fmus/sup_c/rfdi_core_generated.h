@@ -749,6 +749,10 @@ typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     SineReference reference;
     CompressionReference _x_ref;
     CompressionPID pid;
+    int torque_failed;
+    double _tau_limit;
+    int isolated;
+    double tau_applied;
 } Supervisor;
 
 /* Supervisor.time: Time of the last sample [s]. */
@@ -845,7 +849,26 @@ static double Supervisor__control(Supervisor *s, double a_th_m, double a_th_o, d
     return CompressionPID_torque(&s->pid, l_x_ref, a_xs, l_x_rate);
 }
 
-#define SUPERVISOR_N_STATE 33
+/* Supervisor._applied: The host's torque (monitor mode), checked like a sensor reading: not finite or */
+static double Supervisor__applied(Supervisor *s, double a_tau_applied)
+{
+    double l_v;
+    l_v = ((double)(a_tau_applied));
+    if (((!s->torque_failed) && (!((fabs(l_v) <= (100.0 * s->_tau_limit)))))) {
+        s->torque_failed = 1;
+        if (((s->mode == 0))) {
+            s->isolated = -1;
+            s->switch_time = Supervisor_time(s);
+        }
+        s->mode = 2;
+    }
+    if ((!s->torque_failed)) {
+        s->tau_applied = l_v;
+    }
+    return s->tau_applied;
+}
+
+#define SUPERVISOR_N_STATE 37
 static void Supervisor_load(Supervisor *s, const double *v)
 {
     s->k = (int)v[0];
@@ -881,6 +904,10 @@ static void Supervisor_load(Supervisor *s, const double *v)
     s->pid.limit = v[30];
     s->pid.period = v[31];
     s->pid.integral = v[32];
+    s->torque_failed = (int)v[33];
+    s->_tau_limit = v[34];
+    s->isolated = (int)v[35];
+    s->tau_applied = v[36];
 }
 
 static void Supervisor_store(const Supervisor *s, double *v)
@@ -918,6 +945,10 @@ static void Supervisor_store(const Supervisor *s, double *v)
     v[30] = (double)s->pid.limit;
     v[31] = (double)s->pid.period;
     v[32] = (double)s->pid.integral;
+    v[33] = (double)s->torque_failed;
+    v[34] = (double)s->_tau_limit;
+    v[35] = (double)s->isolated;
+    v[36] = (double)s->tau_applied;
 }
 
 #endif
