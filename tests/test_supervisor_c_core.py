@@ -192,3 +192,27 @@ def test_harness_detects_a_flipped_bit(harness, tmp_path):
     lines[i] = " ".join(fields)
     r = _replay(harness, tmp_path, lines)
     assert r.returncode == 1 and "mismatches 1" in r.stdout
+
+
+def test_c_fmu_description_has_the_pythonfmu_supervisors_variables(tmp_path):
+    """The compiled supervisor's generated modelDescription (fmus/sup_c) declares the variables of
+    the built RFDI_Supervisor.fmu: name, value reference, type, causality, variability, initial,
+    start, in the same order; only the identifier and the tool differ; the C sources are listed."""
+    from fmpy import read_model_description
+
+    from fmus.build import build_supervisor
+    mine = read_model_description(str(SRC / "modelDescription.xml"))
+    theirs = read_model_description(str(build_supervisor(tmp_path)))
+
+    def table(md):
+        return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.start)
+                for v in md.modelVariables]
+
+    assert len(table(mine)) == 96 and table(mine) == table(theirs)
+    assert mine.coSimulation.modelIdentifier == "RFDI_Supervisor_C"
+    assert not mine.coSimulation.needsExecutionTool
+    (build,) = mine.buildConfigurations                   # what `fmpy compile` reads
+    assert build.modelIdentifier == "RFDI_Supervisor_C"
+    assert [f for s in build.sourceFileSets for f in s.sourceFiles] == ["rfdi_sup_fmi2.c"]
+    assert mine.defaultExperiment.stepSize == theirs.defaultExperiment.stepSize
+    assert [u.variable.name for u in mine.outputs] == [u.variable.name for u in theirs.outputs]

@@ -23,6 +23,7 @@
 #include <string.h>
 
 #include "rfdi_core_generated.h"
+#include "rfdi_vars_generated.h"      /* compiled here so a stale table fails the build */
 
 static int same(double a, double b) { return memcmp(&a, &b, sizeof a) == 0; }
 
