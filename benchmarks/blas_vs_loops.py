@@ -25,6 +25,7 @@ from apvsea.scenarios import EXTERNAL_TORQUE
 from plant_model.plant import APVSEAPlant
 from rfdi_fmu import differentiator as dm
 from rfdi_fmu import thresholds
+from rfdi_fmu.startup import Discretisation
 from rfdi_fmu.supervisor import Supervisor
 
 T = 1e-3
@@ -47,17 +48,14 @@ def matmul(a, b):
     return out[:, 0] if vec else out
 
 
-def expm(a):
-    norm = float(np.max(np.sum(np.abs(a), axis=1)))
-    s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
-    b = a / (2 ** s)
-    out, term = np.eye(a.shape[0]), np.eye(a.shape[0])
-    for i in range(1, 19):
-        term = matmul(term, b) / i
-        out = out + term
-    for _ in range(s):
-        out = matmul(out, out)
-    return out
+def discretise(order, wc, period, hold):
+    """:func:`rfdi_fmu.differentiator.discretise` by :class:`rfdi_fmu.startup.Discretisation`
+    (the compiled supervisor's start-up, sums left to right)."""
+    if hold not in ("foh", "zoh"):
+        raise ValueError(hold)
+    d = Discretisation(order, wc, period, hold == "foh")
+    return (np.array(d.phi[:order * order]).reshape(order, order), np.array(d.g_prev[:order]),
+            np.array(d.g_now[:order]))
 
 
 def sum_lr(v):
@@ -70,7 +68,7 @@ def sum_lr(v):
 def impulse_response(self, hold, samples=None):
     if samples is None:
         samples = int(40.0 * self.order / (self.wc * self.period)) + 10
-    phi, gp, gn = dm.discretise(self.order, self.wc, self.period, hold)
+    phi, gp, gn = discretise(self.order, self.wc, self.period, hold)
     out = np.zeros((samples, self.order))
     z = gn.copy()
     out[0] = z
@@ -148,7 +146,7 @@ def constants(sup):
 def init_patches():
     """Patches: the supervisor's start-up linear algebra in C's order."""
     l1 = _L1()
-    return [mock.patch.object(dm, "expm", expm),
+    return [mock.patch.object(dm, "discretise", discretise),
             mock.patch.object(dm.Differentiator, "impulse_response", impulse_response),
             mock.patch.object(thresholds.np, "sum", l1)]
 

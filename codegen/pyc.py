@@ -38,8 +38,10 @@ import math
 import textwrap
 
 C_TYPES = {"float": "double", "int": "int", "bool": "int"}
-MATH_FUNCTIONS = {"sin", "cos", "tan", "atan", "atan2", "asin", "acos", "exp", "log", "sqrt", "fabs",
-                  "copysign", "floor", "ceil", "tanh", "sinh", "cosh", "hypot", "fmod"}
+MATH_FUNCTIONS = {"sin", "cos", "tan", "atan", "atan2", "asin", "acos", "exp", "log", "log2", "sqrt", "fabs",
+                  "copysign", "tanh", "sinh", "cosh", "hypot", "fmod"}
+MATH_TO_INT = {"floor", "ceil"}
+"""Python's math.floor / math.ceil return an int."""
 MATH_PREDICATES = {"isnan": "isnan", "isfinite": "isfinite", "isinf": "isinf"}
 MATH_CONSTANTS = {"pi": math.pi, "e": math.e, "tau": math.tau, "inf": math.inf, "nan": math.nan}
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
@@ -97,14 +99,14 @@ class _Function:
             return "double"
         if isinstance(node, ast.Attribute):
             if isinstance(node.value, ast.Name) and node.value.id == "self":
-                m = self.cls.methods.get(node.attr)
+                m = self.cls.method(node.attr) if node.attr in self.cls._defs else None
                 if m is not None and m.is_property:
                     return m.returns_value or "double"
                 f = self.cls.field(node.attr)
                 return f if isinstance(f, str) else "double"
             return "double"
         if isinstance(node, ast.BinOp):
-            if isinstance(node.op, ast.Div):
+            if isinstance(node.op, (ast.Div, ast.Pow)):
                 return "double"
             a, b = self.type_of(node.left), self.type_of(node.right)
             return "double" if "double" in (a, b) else "int"
@@ -138,7 +140,7 @@ class _Function:
                     return self.type_of(node.args[0])
                 return "double"
             if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "math":
-                return "bool" if f.attr in MATH_PREDICATES else "double"
+                return "bool" if f.attr in MATH_PREDICATES else "int" if f.attr in MATH_TO_INT else "double"
             return "double"
         return "double"
 
@@ -174,7 +176,7 @@ class _Function:
         """(C pointer to the struct, _Function) of a call of a translated method, else (None, None)."""
         f = node.func
         if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "self":
-            if f.attr in self.cls.methods:
+            if self.cls.method(f.attr) is not None:
                 return "s", self.cls.methods[f.attr]
             sub = self.cls.field(f.attr)
             if isinstance(sub, tuple) and sub[0] == "struct":
@@ -207,7 +209,7 @@ class _Function:
             self.fail(node, "unknown name")
         if isinstance(node, ast.Attribute):
             if isinstance(node.value, ast.Name) and node.value.id == "self":
-                m = self.cls.methods.get(node.attr)
+                m = self.cls.method(node.attr) if node.attr in self.cls._defs else None
                 if m is not None and m.is_property:
                     return f"{self.cls.name}_{m.c_name}(s)"
                 f = self.cls.field(node.attr)
@@ -235,6 +237,14 @@ class _Function:
                 self.cls.params_used.add(node.slice.value)
                 return f"p->{node.slice.value}"
             self.fail(node, "subscript (only p[\"name\"] of the parameters)")
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow):
+            if self.type_of(node.left) != "double":
+                self.fail(node, "** of an int (Python's is exact, C's pow is not)")
+            return f"pow({self.expr(node.left)}, (double)({self.expr(node.right)}))"
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.FloorDiv):
+            if self.type_of(node.left) != "int" or self.type_of(node.right) != "int":
+                self.fail(node, "// of floats")
+            return f"py_floordiv_i({self.expr(node.left)}, {self.expr(node.right)})"
         if isinstance(node, ast.BinOp):
             op = _BINOPS.get(type(node.op))
             if op is None:
@@ -307,6 +317,8 @@ class _Function:
                     return f"{f.attr}({', '.join(self.expr(a) for a in args)})"
                 if f.attr in MATH_PREDICATES:
                     return f"({MATH_PREDICATES[f.attr]}({self.expr(args[0])}) != 0)"
+                if f.attr in MATH_TO_INT:
+                    return f"((int){f.attr}({self.expr(args[0])}))"
                 self.fail(node, "math function")
         target, m = self.callee(node)
         if m is not None:
@@ -368,7 +380,22 @@ class _Function:
             for t, v, name, _ in temps:
                 self._store(t, v, name, indent)
             return
+        if self._array_init(tgt, value, indent):
+            return
         self._store(tgt, value, self.expr(value), indent)
+
+    def _array_init(self, tgt, value, indent: str) -> bool:
+        """``self.x = [c] * n`` in __init__: an array field of n copies of c."""
+        if not (self.node.name == "__init__" and isinstance(tgt, ast.Attribute) and isinstance(value, ast.BinOp)
+                and isinstance(value.op, ast.Mult) and isinstance(value.left, ast.List) and len(value.left.elts) == 1
+                and isinstance(value.right, ast.Constant) and isinstance(value.right.value, int)):
+            return False
+        n, c = value.right.value, value.left.elts[0]
+        t = self.type_of(c)
+        self.cls.fields[tgt.attr] = ("array", "double" if t == "double" else "int", n)
+        self.locals.setdefault("_i", "int")
+        self.lines.append(f"{indent}for (l__i = 0; l__i < {n}; l__i++) s->{tgt.attr}[l__i] = {self.expr(c)};")
+        return True
 
     def _store(self, tgt, value, text: str, indent: str) -> None:
         if isinstance(tgt, ast.Name) and tgt.id in self.arrays:
@@ -426,7 +453,10 @@ class _Function:
             lo, hi = (ast.Constant(0), it.args[0]) if len(it.args) == 1 else it.args
             self.locals.setdefault(node.target.id, "int")
             v = f"l_{node.target.id}"
-            self.lines.append(f"{indent}for ({v} = {self.expr(lo)}; {v} < {self.expr(hi)}; {v}++) {{")
+            self.tmp += 1
+            end = f"t{self.tmp}"                        # the bound, evaluated once as Python's range
+            self.lines.append(f"{indent}const int {end} = {self.expr(hi)};")
+            self.lines.append(f"{indent}for ({v} = {self.expr(lo)}; {v} < {end}; {v}++) {{")
             for s in node.body:
                 self.stmt(s, indent + "    ")
             self.lines.append(f"{indent}}}")
@@ -564,14 +594,30 @@ class ClassTranslator:
             if missing:
                 raise Unsupported(f"{self.name}: no methods {missing}")
             ordered = [by_name[m] for m in methods or ()]
+        self._defs = {d.name: d for d in ordered}
+        self._busy: set[str] = set()
         for d in ordered:
-            prop = [ast.unparse(x) for x in d.decorator_list] == ["property"]
-            if d.decorator_list and not prop:
-                raise Unsupported(f"{self.name}.{d.name}: decorators")
-            f = _Function(self, d)
-            f.is_property = prop
-            self.methods[d.name] = f
-            f.translate()
+            self.method(d.name)
+
+    def method(self, name: str):
+        """The translated method ``name`` (translated now if it is called before its turn), or None."""
+        if name in self.methods:
+            return self.methods[name]
+        d = self._defs.get(name)
+        if d is None:
+            return None
+        if name in self._busy:
+            raise Unsupported(f"{self.name}.{name}: recursion")
+        self._busy.add(name)
+        prop = [ast.unparse(x) for x in d.decorator_list] == ["property"]
+        if d.decorator_list and not prop:
+            raise Unsupported(f"{self.name}.{d.name}: decorators")
+        f = _Function(self, d)
+        f.is_property = prop
+        f.translate()
+        self.methods[name] = f
+        self._busy.discard(name)
+        return f
 
     def field(self, name: str):
         """Type of attribute ``name``: 'double' / 'int', ('array', type, n), ('struct', translator), None."""
@@ -606,7 +652,11 @@ class ClassTranslator:
                          + [f"}} {self.name};"])
 
     def functions(self) -> str:
-        return "\n\n".join(f.c_text() for f in self.methods.values())
+        """Prototypes, then the functions, in the class's order."""
+        ordered = [self.methods[n] for n in self._defs]
+        texts = [f.c_text() for f in ordered]
+        protos = [t.split("\n")[1] + ";" for t in texts]
+        return "\n".join(protos) + "\n\n" + "\n\n".join(texts)
 
     def flat_fields(self) -> list[tuple[str, tuple]]:
         """Every number of the struct, nested ones too: (C member path, Python attribute path)."""
@@ -644,6 +694,8 @@ static inline double py_min_d(double a, double b) { return b < a ? b : a; }
 static inline double py_max_d(double a, double b) { return b > a ? b : a; }
 static inline int py_min_i(int a, int b) { return b < a ? b : a; }
 static inline int py_max_i(int a, int b) { return b > a ? b : a; }
+/* Python's // on ints: rounds toward minus infinity */
+static inline int py_floordiv_i(int a, int b) { int q = a / b; return (q * b != a && ((a < 0) != (b < 0))) ? q - 1 : q; }
 """
 
 

@@ -18,6 +18,10 @@ the same IEEE operations in the same order:
   :class:`rfdi_fmu.supervisor.Supervisor`'s source, with ``Supervisor_load`` / ``_store`` (the
   struct as an array of doubles, for tests and FMU state).
 
+* the filters' discretisation (``Discretisation``): translated from :mod:`rfdi_fmu.startup`
+  (the same arithmetic as ``differentiator.discretise`` in a fixed order; not yet used by the
+  Python supervisor).
+
 Not yet here (fmus/sup_c/README.md): the rest of the supervisor's step (readings check, FTC
 switching, first sample, non-finite handling), the multiple-model isolation, and the start-up constants (filter
 discretisation by ``expm``, impulse-response gains), which the Python supervisor computes with
@@ -25,12 +29,17 @@ numpy/BLAS (not reproducible in C bit for bit; measured in the README).
 """
 from __future__ import annotations
 
+import hashlib
+import uuid
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import sympy as sp
 
 from rfdi_fmu import controllers
+from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
+from rfdi_fmu.startup import Discretisation
 from rfdi_fmu.supervisor import Supervisor
 
 from . import arrs
@@ -190,6 +199,8 @@ def generate() -> str:
     for cls in CONTROLLER_CLASSES:
         subs[cls] = t = ClassTranslator(cls)
         parts += [t.struct(), "", t.functions(), ""]
+    disc = ClassTranslator(Discretisation)
+    parts += [disc.struct(), "", disc.functions(), ""]
     parts += fdi() + decision() + rates()
     sup = supervisor_translator(subs)
     parts += [sup.struct(), "", sup.functions(), "", sup.state_functions(), ""]
@@ -208,7 +219,6 @@ WRAPPER_SOURCE = "rfdi_sup_fmi2.c"
 
 
 def _slave_xml():
-    from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
     return RFDI_Supervisor(instance_name="codegen", resources="", visible=False).to_xml()
 
 
@@ -217,9 +227,6 @@ def model_description() -> str:
     variable with its name, value reference, causality, variability, initial and start, from
     the same declarations), with this FMU's identifier, no execution tool, the C sources, and a
     GUID that is a hash of the rest (same sources, same GUID)."""
-    import hashlib
-    import uuid
-    import xml.etree.ElementTree as ET
     root = _slave_xml()
     root.set("modelName", MODEL_IDENTIFIER)
     root.attrib.pop("generationDateAndTime", None)

@@ -182,6 +182,28 @@ def test_c_core_matches_python_monitor_mode(harness, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
 
 
+def test_c_discretisation_matches_python_startup(harness, tmp_path):
+    """rfdi_fmu.startup.Discretisation translated to C: the same bits, for the residual filter
+    (order 3, foh and zoh) and the rate filter (order 2) over a range of cut-offs and periods;
+    and within 1e-11 of the largest entry of numpy's discretise (which sums by BLAS; measured:
+    at most 5.7e-12 over this grid)."""
+    from rfdi_fmu.differentiator import discretise
+    from rfdi_fmu.startup import Discretisation
+    lines = []
+    for order in (2, 3):
+        for wc in (2 * math.pi * 10, 2 * math.pi * 80, 3.7, 2500.0):
+            for period in (1e-3, 5e-4, 2e-3):
+                for foh in (True, False):
+                    d = Discretisation(order, wc, period, foh)
+                    phi, gp, gn = discretise(order, wc, period, "foh" if foh else "zoh")
+                    mine = np.array([*d.phi[:order * order], *d.g_prev[:order], *d.g_now[:order]])
+                    ref = np.concatenate([phi.ravel(), gp, gn])
+                    assert np.max(np.abs(mine - ref)) <= 1e-11 * np.max(np.abs(ref)), (order, wc, period, foh)
+                    lines.append(f"X {order} {_hex([wc, period])} {int(foh)} {_hex(mine)}")
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0 and "records 48 mismatches 0" in r.stdout, r.stdout + r.stderr
+
+
 def test_harness_detects_a_flipped_bit(harness, tmp_path):
     """The comparison can fail: one expected residual off by one ulp is reported."""
     lines = []

@@ -15,6 +15,7 @@
  *   E <t> <expected theta_ref omega_ref>                              -> SineReference_call
  *   C <state before> <th_m th_o xs ref rates 4> <expected tau> <expected state after>
  *                                                   -> Supervisor__control (state: Supervisor_load)
+ *   X <order wc period foh> <expected phi (order^2), g_prev (order), g_now (order)> -> Discretisation
  *   A <state before> <tau_applied> <expected result> <expected state after> -> Supervisor__applied
  * Prints "records N mismatches M" and the first few mismatches; exit status 1 on any mismatch.
  */
@@ -156,6 +157,17 @@ int main(int argc, char **argv)
             got[0] = Supervisor__control(&sup, in[n], in[n + 1], in[n + 2], in[n + 3], in + n + 4);
             Supervisor_store(&sup, got + 1);
             check("control", line, got, want, n + 1);
+            break;
+        }
+        case 'X': {
+            static Discretisation d;
+            read_n(in, 4);
+            const int n = (int)in[0];
+            read_n(want, n * n + 2 * n);
+            Discretisation_init(&d, n, in[1], in[2], (int)in[3]);
+            for (int i = 0; i < n * n; i++) got[i] = d.phi[i];
+            for (int i = 0; i < n; i++) { got[n * n + i] = d.g_prev[i]; got[n * n + n + i] = d.g_now[i]; }
+            check("discretisation", line, got, want, n * n + 2 * n);
             break;
         }
         case 'A': {

@@ -10,6 +10,8 @@ static inline double py_min_d(double a, double b) { return b < a ? b : a; }
 static inline double py_max_d(double a, double b) { return b > a ? b : a; }
 static inline int py_min_i(int a, int b) { return b < a ? b : a; }
 static inline int py_max_i(int a, int b) { return b > a ? b : a; }
+/* Python's // on ints: rounds toward minus infinity */
+static inline int py_floordiv_i(int a, int b) { int q = a / b; return (q * b != a && ((a < 0) != (b < 0))) ? q - 1 : q; }
 
 typedef struct {  /* rfdi_fmu.settings.PARAMETERS, in order */
     double J_m;
@@ -84,6 +86,9 @@ typedef struct {  /* rfdi_fmu.controllers.SineReference */
     double ramp;
 } SineReference;
 
+static void SineReference_init(SineReference *s, double a_amplitude, double a_frequency, double a_ramp);
+static void SineReference_call(SineReference *s, double a_t, double *out);
+
 /* SineReference.__init__ */
 static void SineReference_init(SineReference *s, double a_amplitude, double a_frequency, double a_ramp)
 {
@@ -136,6 +141,9 @@ typedef struct {  /* rfdi_fmu.controllers.CompressionPID */
     double integral;
 } CompressionPID;
 
+static void CompressionPID_init(CompressionPID *s, const Params *p, double a_period);
+static double CompressionPID_torque(CompressionPID *s, double a_x_ref, double a_x, double a_x_rate);
+
 /* CompressionPID.__init__ */
 static void CompressionPID_init(CompressionPID *s, const Params *p, double a_period)
 {
@@ -177,6 +185,10 @@ typedef struct {  /* rfdi_fmu.controllers.CompressionReference */
     double speed_gain;
 } CompressionReference;
 
+static void CompressionReference_init(CompressionReference *s, const Params *p);
+static double CompressionReference_nominal(CompressionReference *s, double a_theta_o, double a_omega_o, double a_theta_ref, double a_omega_ref);
+static double CompressionReference_zgc(CompressionReference *s, double a_theta_o, double a_omega_o);
+
 /* CompressionReference.__init__ */
 static void CompressionReference_init(CompressionReference *s, const Params *p)
 {
@@ -214,6 +226,157 @@ static double CompressionReference_zgc(CompressionReference *s, double a_theta_o
         l_tau = (l_tau - copysign((s->speed_gain * l_excess), a_omega_o));
     }
     return (l_tau / s->ak);
+}
+
+typedef struct {  /* rfdi_fmu.startup.Discretisation */
+    double m[25];
+    double e[25];
+    double term[25];
+    double prod[25];
+    double phi[9];
+    double g_prev[3];
+    double g_now[3];
+    int size;
+} Discretisation;
+
+static void Discretisation_init(Discretisation *s, int a_order, double a_wc, double a_period, int a_foh);
+static void Discretisation_matmul(Discretisation *s, int a_which);
+static void Discretisation_expm(Discretisation *s);
+
+/* Discretisation.__init__ */
+static void Discretisation_init(Discretisation *s, int a_order, double a_wc, double a_period, int a_foh)
+{
+    int l__i;
+    int l_n;
+    int l_size;
+    int l_binom;
+    int l_j;
+    int l_i;
+    for (l__i = 0; l__i < 25; l__i++) s->m[l__i] = 0.0;
+    for (l__i = 0; l__i < 25; l__i++) s->e[l__i] = 0.0;
+    for (l__i = 0; l__i < 25; l__i++) s->term[l__i] = 0.0;
+    for (l__i = 0; l__i < 25; l__i++) s->prod[l__i] = 0.0;
+    for (l__i = 0; l__i < 9; l__i++) s->phi[l__i] = 0.0;
+    for (l__i = 0; l__i < 3; l__i++) s->g_prev[l__i] = 0.0;
+    for (l__i = 0; l__i < 3; l__i++) s->g_now[l__i] = 0.0;
+    l_n = a_order;
+    l_size = (l_n + 2);
+    s->size = l_size;
+    l_binom = 1;
+    const int t1 = l_n;
+    for (l_j = 0; l_j < t1; l_j++) {
+        if (((l_j > 0))) {
+            l_binom = py_floordiv_i((l_binom * ((l_n - l_j) + 1)), l_j);
+        }
+        s->m[(((l_n - 1) * l_size) + l_j)] = ((-(l_binom * pow(a_wc, (double)((l_n - l_j))))) * a_period);
+    }
+    const int t2 = (l_n - 1);
+    for (l_i = 0; l_i < t2; l_i++) {
+        s->m[(((l_i * l_size) + l_i) + 1)] = (1.0 * a_period);
+    }
+    s->m[(((l_n - 1) * l_size) + l_n)] = (pow(a_wc, (double)(l_n)) * a_period);
+    s->m[(((l_n * l_size) + l_n) + 1)] = ((1.0 / a_period) * a_period);
+    Discretisation_expm(s);
+    const int t3 = l_n;
+    for (l_i = 0; l_i < t3; l_i++) {
+        const int t4 = l_n;
+        for (l_j = 0; l_j < t4; l_j++) {
+            s->phi[((l_i * l_n) + l_j)] = s->e[((l_i * l_size) + l_j)];
+        }
+        if (a_foh) {
+            s->g_prev[l_i] = (s->e[((l_i * l_size) + l_n)] - s->e[(((l_i * l_size) + l_n) + 1)]);
+            s->g_now[l_i] = s->e[(((l_i * l_size) + l_n) + 1)];
+        } else {
+            s->g_prev[l_i] = 0.0;
+            s->g_now[l_i] = s->e[((l_i * l_size) + l_n)];
+        }
+    }
+}
+
+/* Discretisation.matmul: ``prod = term @ m`` (which 0) or ``prod = e @ e`` (which 1), sums left to right. */
+static void Discretisation_matmul(Discretisation *s, int a_which)
+{
+    int l_size;
+    int l_i;
+    int l_j;
+    double l_acc;
+    int l_k;
+    l_size = s->size;
+    const int t1 = l_size;
+    for (l_i = 0; l_i < t1; l_i++) {
+        const int t2 = l_size;
+        for (l_j = 0; l_j < t2; l_j++) {
+            l_acc = 0.0;
+            const int t3 = l_size;
+            for (l_k = 0; l_k < t3; l_k++) {
+                if (((a_which == 0))) {
+                    l_acc = (l_acc + (s->term[((l_i * l_size) + l_k)] * s->m[((l_k * l_size) + l_j)]));
+                } else {
+                    l_acc = (l_acc + (s->e[((l_i * l_size) + l_k)] * s->e[((l_k * l_size) + l_j)]));
+                }
+            }
+            s->prod[((l_i * l_size) + l_j)] = l_acc;
+        }
+    }
+}
+
+/* Discretisation.expm: ``e = exp(m)``: scaling and squaring of the 18-term Taylor series (differentiator.expm). */
+static void Discretisation_expm(Discretisation *s)
+{
+    int l_size;
+    double l_norm;
+    int l_i;
+    double l_row;
+    int l_j;
+    int l_s;
+    double l_scale;
+    int l__;
+    int l_t;
+    l_size = s->size;
+    l_norm = 0.0;
+    const int t1 = l_size;
+    for (l_i = 0; l_i < t1; l_i++) {
+        l_row = 0.0;
+        const int t2 = l_size;
+        for (l_j = 0; l_j < t2; l_j++) {
+            l_row = (l_row + fabs(s->m[((l_i * l_size) + l_j)]));
+        }
+        l_norm = py_max_d(l_norm, l_row);
+    }
+    l_s = (((l_norm > 0.5)) ? py_max_i(0, (((int)(((int)ceil(log2(l_norm))))) + 1)) : 0);
+    l_scale = 1.0;
+    const int t3 = l_s;
+    for (l__ = 0; l__ < t3; l__++) {
+        l_scale = (l_scale * 2.0);
+    }
+    const int t4 = (l_size * l_size);
+    for (l_i = 0; l_i < t4; l_i++) {
+        s->m[l_i] = (s->m[l_i] / l_scale);
+        s->e[l_i] = 0.0;
+        s->term[l_i] = 0.0;
+    }
+    const int t5 = l_size;
+    for (l_i = 0; l_i < t5; l_i++) {
+        s->e[((l_i * l_size) + l_i)] = 1.0;
+        s->term[((l_i * l_size) + l_i)] = 1.0;
+    }
+    const int t6 = 19;
+    for (l_t = 1; l_t < t6; l_t++) {
+        Discretisation_matmul(s, 0);
+        const int t7 = (l_size * l_size);
+        for (l_i = 0; l_i < t7; l_i++) {
+            s->term[l_i] = (s->prod[l_i] / (double)(l_t));
+            s->e[l_i] = (s->e[l_i] + s->term[l_i]);
+        }
+    }
+    const int t8 = l_s;
+    for (l__ = 0; l__ < t8; l__++) {
+        Discretisation_matmul(s, 1);
+        const int t9 = (l_size * l_size);
+        for (l_i = 0; l_i < t9; l_i++) {
+            s->e[l_i] = s->prod[l_i];
+        }
+    }
 }
 
 typedef struct {  /* rfdi_fmu._arrs.fused_fdi: constants, then the filter state */
@@ -754,6 +917,12 @@ typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     int isolated;
     double tau_applied;
 } Supervisor;
+
+static double Supervisor_time(Supervisor *s);
+static void Supervisor__check_sensors(Supervisor *s);
+static int Supervisor_brake(Supervisor *s);
+static double Supervisor__control(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_ref, const double *a_rates);
+static double Supervisor__applied(Supervisor *s, double a_tau_applied);
 
 /* Supervisor.time: Time of the last sample [s]. */
 static double Supervisor_time(Supervisor *s)
