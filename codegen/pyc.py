@@ -38,6 +38,8 @@ import math
 import textwrap
 
 C_TYPES = {"float": "double", "int": "int", "bool": "int"}
+LIST_CAPACITY = 16
+"""Most items a local list built by ``append`` may hold."""
 MATH_FUNCTIONS = {"sin", "cos", "tan", "atan", "atan2", "asin", "acos", "exp", "log", "log2", "sqrt", "fabs",
                   "copysign", "tanh", "sinh", "cosh", "hypot", "fmod"}
 MATH_TO_INT = {"floor", "ceil"}
@@ -75,6 +77,9 @@ class _Function:
         self.tmp = 0
         self.arrays: dict[str, tuple[str, int]] = {}
         self.is_property = False
+        self.lists: dict[str, str | None] = {}        # local lists built by append: element type
+        self.aliases: dict[str, str] = {}             # local names of array attributes
+        self.list_returns: list | None = None         # return of a tuple with lists: per element "s"/"l"
         self.pending: list[str] = []
         self.c_name = "init" if node.name == "__init__" else "call" if node.name == "__call__" else node.name
 
@@ -90,6 +95,8 @@ class _Function:
                 return "bool"
             return "int" if isinstance(node.value, int) else "double"
         if isinstance(node, ast.Name):
+            if node.id in self.lists:
+                return "bool"
             if node.id in self.locals:
                 return self.locals[node.id]
             if node.id in self.args:
@@ -118,19 +125,15 @@ class _Function:
             a, b = self.type_of(node.body), self.type_of(node.orelse)
             return "double" if "double" in (a, b) else a
         if isinstance(node, ast.Subscript):
-            base = node.value
-            if isinstance(base, ast.Attribute) and isinstance(base.value, ast.Name) and base.value.id == "self":
-                f = self.cls.field(base.attr)
-                if isinstance(f, tuple) and f[0] == "array":
-                    return f[1]
-            if isinstance(base, ast.Name) and base.id in self.arrays:
-                return self.arrays[base.id][0]
-            return "double"
+            ref, t = self.array_ref(node.value)
+            return t if ref is not None else "double"
         if isinstance(node, ast.Call):
             f = node.func
             if isinstance(f, ast.Name):
                 if f.id == "sum":
                     return self.type_of(ast.Subscript(value=node.args[0], slice=ast.Constant(0)))
+                if f.id == "len":
+                    return "int"
                 if f.id in ("int", "round", "bool"):
                     return "int" if f.id != "bool" else "bool"
                 if f.id in ("min", "max"):
@@ -151,6 +154,12 @@ class _Function:
     def expr(self, node, condition: bool = False) -> str:
         if isinstance(node, ast.BoolOp):
             return self._boolop(node, condition)
+        if isinstance(node, ast.Name) and node.id in self.lists:
+            if not condition:
+                self.fail(node, "a list used as a value")
+            return f"(l_{node.id}_n > 0)"
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.Not):
+            return f"(!{self.expr(node.operand, True)})"
         return self._expr(node)
 
     def _boolop(self, node, condition):
@@ -223,12 +232,9 @@ class _Function:
             self.fail(node, "attribute")
         if isinstance(node, ast.Subscript):
             base = node.value
-            if isinstance(base, ast.Attribute) and isinstance(base.value, ast.Name) and base.value.id == "self":
-                f = self.cls.field(base.attr)
-                if isinstance(f, tuple) and f[0] == "array":
-                    return f"s->{base.attr}[{self.expr(node.slice)}]"
-            if isinstance(base, ast.Name) and base.id in self.arrays:
-                return f"a_{base.id}[{self.expr(node.slice)}]"
+            ref, _ = self.array_ref(base)
+            if ref is not None:
+                return f"{ref}[{self.expr(node.slice)}]"
             if isinstance(base, ast.Call):
                 tmp = self.hoist_tuple_call(base)
                 return f"{tmp}[{self.expr(node.slice)}]"
@@ -306,6 +312,8 @@ class _Function:
                 n = self.length(args[0])
                 items = [self.expr(ast.Subscript(value=args[0], slice=ast.Constant(i))) for i in range(n)]
                 return "(" + " + ".join(["0"] + items) + ")"
+            if f.id == "len" and len(args) == 1 and isinstance(args[0], ast.Name) and args[0].id in self.lists:
+                return f"l_{args[0].id}_n"
             if f.id == "float":
                 return f"((double)({self.expr(args[0])}))"
             if f.id == "int":
@@ -327,8 +335,26 @@ class _Function:
             return f"{m.cls.name}_{m.c_name}({target}{''.join(', ' + self.expr(a) for a in args)})"
         self.fail(node, "call")
 
+    def array_ref(self, node):
+        """(C text of the array, element type) of an array attribute, alias, argument or local list."""
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "self":
+            f = self.cls.field(node.attr)
+            if isinstance(f, tuple) and f[0] == "array":
+                return f"s->{node.attr}", f[1]
+        if isinstance(node, ast.Name):
+            if node.id in self.aliases:
+                f = self.cls.field(self.aliases[node.id])
+                return f"s->{self.aliases[node.id]}", f[1]
+            if node.id in self.arrays:
+                return f"a_{node.id}", self.arrays[node.id][0]
+            if node.id in self.lists:
+                return f"l_{node.id}", self.lists[node.id] or "double"
+        return None, None
+
     def length(self, node) -> int:
         """Length of an array attribute or argument."""
+        if isinstance(node, ast.Name) and node.id in self.aliases:
+            return self.cls.field(self.aliases[node.id])[2]
         if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "self":
             f = self.cls.field(node.attr)
             if isinstance(f, tuple) and f[0] == "array":
@@ -359,10 +385,33 @@ class _Function:
             return self.expr(node)
         self.fail(node, "assignment target")
 
+    def _local_kind(self, tgt, value, indent: str) -> bool:
+        """``x = []`` (a local list) or ``x = self.array`` (an alias): no value to store."""
+        if not isinstance(tgt, ast.Name):
+            return False
+        if isinstance(value, ast.List) and not value.elts:
+            self.lists[tgt.id] = self.lists.get(tgt.id)
+            self.lines.append(f"{indent}l_{tgt.id}_n = 0;")
+            return True
+        if isinstance(value, ast.Attribute) and isinstance(value.value, ast.Name) and value.value.id == "self":
+            f = self.cls.field(value.attr)
+            if isinstance(f, tuple) and f[0] == "array":
+                self.aliases[tgt.id] = value.attr
+                return True
+        return False
+
     def assign(self, targets, value, indent: str) -> None:
         if len(targets) != 1:
             self.fail(value, "chained assignment")
         tgt = targets[0]
+        if self._local_kind(tgt, value, indent):
+            return
+        if isinstance(tgt, ast.Tuple) and isinstance(value, ast.Tuple) and len(tgt.elts) == len(value.elts):
+            rest = [(t, v) for t, v in zip(tgt.elts, value.elts) if not self._local_kind(t, v, indent)]
+            if not rest:
+                return
+            tgt = ast.Tuple(elts=[t for t, _ in rest])
+            value = ast.Tuple(elts=[v for _, v in rest])
         if isinstance(tgt, ast.Tuple) and not isinstance(value, ast.Tuple):
             n = self.length(value)
             if n != len(tgt.elts):
@@ -418,6 +467,17 @@ class _Function:
         if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
             return                                          # docstring
         if isinstance(node, ast.Expr) and isinstance(node.value, ast.Call):
+            f = node.value.func
+            if (isinstance(f, ast.Attribute) and f.attr == "append" and isinstance(f.value, ast.Name)
+                    and f.value.id in self.lists and len(node.value.args) == 1):
+                name, item = f.value.id, node.value.args[0]
+                t = self.type_of(item)
+                t = "double" if t == "double" else "int"
+                if self.lists[name] not in (None, t):
+                    self.fail(node, "a list of mixed types")
+                self.lists[name] = t
+                self.lines.append(f"{indent}if (l_{name}_n < {LIST_CAPACITY}) l_{name}[l_{name}_n++] = {self.expr(item)};")
+                return
             self.lines.append(f"{indent}{self.expr(node.value)};")
             return
         if isinstance(node, ast.Assign):
@@ -445,6 +505,22 @@ class _Function:
                     self.stmt(s, indent + "    ")
             self.lines.append(f"{indent}}}")
             return
+        if (isinstance(node, ast.For) and isinstance(node.target, ast.Tuple) and len(node.target.elts) == 2
+                and isinstance(node.iter, ast.Call) and isinstance(node.iter.func, ast.Name)
+                and node.iter.func.id == "enumerate" and len(node.iter.args) == 1 and not node.orelse):
+            i, v = node.target.elts
+            ref, t = self.array_ref(node.iter.args[0])
+            if ref is None or not isinstance(i, ast.Name) or not isinstance(v, ast.Name):
+                self.fail(node, "enumerate over an array of known length")
+            n = self.length(node.iter.args[0])
+            self.locals.setdefault(i.id, "int")
+            self.locals[v.id] = "double" if t == "double" else self.locals.get(v.id, "int")
+            self.lines.append(f"{indent}for (l_{i.id} = 0; l_{i.id} < {n}; l_{i.id}++) {{")
+            self.lines.append(f"{indent}    l_{v.id} = {ref}[l_{i.id}];")
+            for st in node.body:
+                self.stmt(st, indent + "    ")
+            self.lines.append(f"{indent}}}")
+            return
         if isinstance(node, ast.For):
             it = node.iter
             if not (isinstance(node.target, ast.Name) and isinstance(it, ast.Call) and isinstance(it.func, ast.Name)
@@ -463,6 +539,23 @@ class _Function:
             return
         if isinstance(node, ast.Return):
             if node.value is None:
+                self.lines.append(f"{indent}return;")
+            elif isinstance(node.value, ast.Tuple) and any(isinstance(e, ast.Name) and e.id in self.lists
+                                                            for e in node.value.elts):
+                kinds = ["l" if isinstance(e, ast.Name) and e.id in self.lists else "s" for e in node.value.elts]
+                if self.list_returns not in (None, kinds):
+                    self.fail(node, "returns of different shapes")
+                self.list_returns = kinds
+                self._return_types = [(self.lists[e.id] or "double") if kind == "l"
+                                      else ("double" if self.type_of(e) == "double" else "int")
+                                      for e, kind in zip(node.value.elts, kinds)]
+                for k, (e, kind) in enumerate(zip(node.value.elts, kinds)):
+                    if kind == "l":
+                        self.lines.append(f"{indent}for (l__i = 0; l__i < l_{e.id}_n; l__i++) ret{k}[l__i] = l_{e.id}[l__i];")
+                        self.lines.append(f"{indent}*ret{k}_n = l_{e.id}_n;")
+                    else:
+                        self.lines.append(f"{indent}*ret{k} = {self.expr(e)};")
+                self.locals.setdefault("_i", "int")
                 self.lines.append(f"{indent}return;")
             elif isinstance(node.value, ast.Tuple):
                 n = len(node.value.elts)
@@ -541,8 +634,12 @@ class _Function:
                 params.append(f"const {self.arrays[x.arg][0]} *a_{x.arg}")
         if self.returns_tuple:
             params.append("double *out")
+        for k, kind in enumerate(self.list_returns or ()):
+            e = self._return_types[k]
+            params.append(f"{e} *ret{k}" + (f", int *ret{k}_n" if kind == "l" else ""))
         ret = self.returns_value or "void"
         decl = [f"    {'double' if t == 'double' else 'int'} l_{n};" for n, t in self.locals.items()]
+        decl += [f"    {t or 'double'} l_{n}[{LIST_CAPACITY}];\n    int l_{n}_n;" for n, t in self.lists.items()]
         doc = ast.get_docstring(self.node)
         head = [f"/* {cls.name}.{self.node.name}" + (f": {doc.splitlines()[0]}" if doc else "") + " */"]
         return "\n".join(head + [f"static {ret} {name}({', '.join(params)})", "{"] + decl + self.lines + ["}"])

@@ -14,7 +14,8 @@ the same IEEE operations in the same order:
 * the controllers (``SineReference``, ``CompressionPID``, ``CompressionReference``): translated
   from the source of :mod:`rfdi_fmu.controllers` by :mod:`codegen.pyc`;
 * the supervisor's FTC control step and its helpers (:data:`SUPERVISOR_METHODS`: sensor
-  substitution eqs. 20-21, speed supervision, nominal / ZGC / stop), translated from
+  substitution eqs. 20-21, speed supervision, nominal / ZGC / stop, the readings' check and
+  hold, the monitor-mode torque check), translated from
   :class:`rfdi_fmu.supervisor.Supervisor`'s source, with ``Supervisor_load`` / ``_store`` (the
   struct as an array of doubles, for tests and FMU state).
 
@@ -177,7 +178,7 @@ def rates() -> list[str]:
     return out
 
 
-SUPERVISOR_METHODS = ("time", "_check_sensors", "brake", "_control", "_applied")
+SUPERVISOR_METHODS = ("time", "_check_sensors", "brake", "_control", "_applied", "_readings")
 """Methods of :class:`rfdi_fmu.supervisor.Supervisor` translated so far (the rest: README)."""
 
 
@@ -187,7 +188,8 @@ def supervisor_translator(subs=None) -> ClassTranslator:
     if subs is None:
         subs = {cls: ClassTranslator(cls) for cls in CONTROLLER_CLASSES}
     return ClassTranslator(Supervisor, instance=Supervisor(), methods=SUPERVISOR_METHODS,
-                           arg_types={("_control", "rates"): ("double", 4)}, subs=subs)
+                           arg_types={("_control", "rates"): ("double", 4), ("_readings", "values"): ("double", 3)},
+                           subs=subs)
 
 
 def generate() -> str:

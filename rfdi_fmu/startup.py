@@ -29,7 +29,10 @@ class Discretisation:
         self.phi = [0.0] * 9
         self.g_prev = [0.0] * 3
         self.g_now = [0.0] * 3
+        self.z = [0.0] * 3
+        self.zn = [0.0] * 3
         n = order
+        self.order = order
         size = n + 2
         self.size = size
         # companion form of wc^n / (s + wc)^n (differentiator.companion), times the period
@@ -95,3 +98,29 @@ class Discretisation:
             self.matmul(1)
             for i in range(size * size):
                 self.e[i] = self.prod[i]
+
+    def l1_gain(self, c0: float, c1: float, c2: float, samples: int) -> float:
+        """``sum_k |c0 h[k, 0] + c1 h[k, 1] + c2 h[k, 2]|`` over the first ``samples`` samples of the
+        impulse response ``h[k, j]`` of output ``s^j H`` to a unit sample of this hold at k = 0
+        (:meth:`rfdi_fmu.differentiator.Differentiator.impulse_response`; the coefficients beyond
+        the order are ignored): the bound of ``|sum_j c_j s^j H e|`` per unit bound on ``|e|``, as
+        the thresholds' noise part uses it, summed left to right."""
+        n = self.order
+        for i in range(n):
+            self.z[i] = self.g_now[i]
+        total = 0.0
+        for k in range(samples):
+            y = c0 * self.z[0]
+            if n > 1:
+                y = y + c1 * self.z[1]
+            if n > 2:
+                y = y + c2 * self.z[2]
+            total = total + abs(y)
+            for i in range(n):
+                acc = 0.0
+                for j in range(n):
+                    acc = acc + self.phi[i * n + j] * self.z[j]
+                self.zn[i] = acc + self.g_prev[i] if k == 0 else acc
+            for i in range(n):
+                self.z[i] = self.zn[i]
+        return total

@@ -42,10 +42,11 @@ def _hex(values) -> str:
 
 
 def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1, stop=6.0,
-               host=None) -> Supervisor:
+               host=None, corrupt=None) -> Supervisor:
     """Closed loop of the Python plant and supervisor; every per-sample call of the supervisor's
     core appended to ``lines`` as a harness record (fmus/sup_c/core_harness.c).  ``host(t, tau)``:
-    the host's torque [N m] in monitor mode (applied to the plant and given as ``tau_applied``)."""
+    the host's torque [N m] in monitor mode (applied to the plant and given as ``tau_applied``);
+    ``corrupt[k] = (sensor, value)``: that reading replaced from sample k on."""
     plant = APVSEAPlant({}, theta_o0=0.0)
     sup = Supervisor(params, T)
     p = sup.params
@@ -103,9 +104,23 @@ def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1,
         return v
 
     sup._applied = applied_
+    readings = sup._readings
+
+    def readings_(values):
+        before = _state(sup)
+        out, newly = readings(values)
+        pad = [*newly, -1, -1, -1][:3]
+        lines.append("Q " + _hex([*before, *values, *out, len(newly), *pad, *_state(sup)]))
+        return out, newly
+
+    sup._readings = readings_
     y = plant.readings
+    bad = {}
     for k in range(int(round(stop / T))):
         t = k * T
+        if corrupt and k in corrupt:
+            bad[corrupt[k][0]] = corrupt[k][1]
+        y = tuple(bad.get(i, v) for i, v in enumerate(y))
         if host is None:
             tau = sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t))
         else:
@@ -172,6 +187,18 @@ def test_c_core_matches_python_internal_reference(harness, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
 
 
+def test_c_core_matches_python_bad_readings(harness, tmp_path):
+    """Bad input: a NaN link encoder at 1.0 s, a potentiometer beyond its range at 1.5 s (the
+    readings' check, hold, switch to ZGC, then the stop with two failed sensors)."""
+    lines = []
+    plant_readings = {1000: (1, math.nan), 1500: (2, 1.0)}
+    sup = logged_run(lines, {}, stop=2.0, corrupt=plant_readings)
+    assert sup.failed[1] and sup.failed[2] and sup.mode == 2
+    assert sum(line.startswith("Q") for line in lines) == 2000
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
 def test_c_core_matches_python_monitor_mode(harness, tmp_path):
     """Monitor mode: the host's torque checked like a reading (a NaN at 1.5 s fails it)."""
     lines = []
@@ -202,6 +229,36 @@ def test_c_discretisation_matches_python_startup(harness, tmp_path):
                     lines.append(f"X {order} {_hex([wc, period])} {int(foh)} {_hex(mine)}")
     r = _replay(harness, tmp_path, lines)
     assert r.returncode == 0 and "records 48 mismatches 0" in r.stdout, r.stdout + r.stderr
+
+
+def test_c_l1_gain_matches_python_startup(harness, tmp_path):
+    """Discretisation.l1_gain (the thresholds' noise gains) in C = in Python bit for bit, for the
+    residual filter's holds and the supervisor's own ARR coefficients; within 1e-11 of numpy's
+    ``sum |impulse_response @ c|`` (pairwise sum; measured <= 9.5e-13)."""
+    from rfdi_fmu import _arrs
+    from rfdi_fmu.differentiator import Differentiator
+    from rfdi_fmu.settings import resolve
+    from rfdi_fmu.startup import Discretisation
+    p = resolve()
+    lines = []
+    for hold in ("foh", "zoh"):
+        imp = Differentiator(3, p["fdi_cutoff"], T, (hold,)).impulse_response(hold)
+        for terms in _arrs.residual_terms(p):
+            for channel in range(len(_arrs.CHANNELS)):
+                cs = [0.0, 0.0, 0.0]
+                for ch, order, coef in terms:
+                    if ch == channel:
+                        cs[order] += coef
+                if not any(cs):
+                    continue
+                gain = Discretisation(3, p["fdi_cutoff"], T, hold == "foh").l1_gain(*cs, len(imp))
+                ref = float(np.sum(np.abs(imp @ np.array(cs))))
+                assert abs(gain - ref) <= 1e-11 * ref, (hold, channel, cs)
+                lines.append(f"G 3 {_hex([p['fdi_cutoff'], T])} {int(hold == 'foh')} {_hex(cs)} {len(imp)} "
+                             f"{float(gain).hex()}")
+    assert len(lines) >= 16
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0 and "mismatches 0" in r.stdout, r.stdout + r.stderr
 
 
 def test_harness_detects_a_flipped_bit(harness, tmp_path):

@@ -16,6 +16,9 @@
  *   C <state before> <th_m th_o xs ref rates 4> <expected tau> <expected state after>
  *                                                   -> Supervisor__control (state: Supervisor_load)
  *   X <order wc period foh> <expected phi (order^2), g_prev (order), g_now (order)> -> Discretisation
+ *   G <order wc period foh c0 c1 c2 samples> <expected gain>          -> Discretisation_l1_gain
+ *   Q <state before> <theta_m theta_o x> <expected readings 3> <n newly> <newly 3, padded> <state after>
+ *                                                                     -> Supervisor__readings
  *   A <state before> <tau_applied> <expected result> <expected state after> -> Supervisor__applied
  * Prints "records N mismatches M" and the first few mismatches; exit status 1 on any mismatch.
  */
@@ -168,6 +171,29 @@ int main(int argc, char **argv)
             for (int i = 0; i < n * n; i++) got[i] = d.phi[i];
             for (int i = 0; i < n; i++) { got[n * n + i] = d.g_prev[i]; got[n * n + n + i] = d.g_now[i]; }
             check("discretisation", line, got, want, n * n + 2 * n);
+            break;
+        }
+        case 'G': {
+            static Discretisation d;
+            read_n(in, 8); read_n(want, 1);
+            Discretisation_init(&d, (int)in[0], in[1], in[2], (int)in[3]);
+            got[0] = Discretisation_l1_gain(&d, in[4], in[5], in[6], (int)in[7]);
+            check("l1 gain", line, got, want, 1);
+            break;
+        }
+        case 'Q': {
+            static Supervisor sup;
+            const int n = SUPERVISOR_N_STATE;
+            double out[16];
+            int newly[16], n_out = 0, n_new = 0;
+            read_n(in, n + 3); read_n(want, 7 + n);
+            Supervisor_load(&sup, in);
+            Supervisor__readings(&sup, in + n, out, &n_out, newly, &n_new);
+            for (int i = 0; i < 3; i++) got[i] = i < n_out ? out[i] : NAN;
+            got[3] = n_new;
+            for (int i = 0; i < 3; i++) got[4 + i] = i < n_new ? newly[i] : -1.0;
+            Supervisor_store(&sup, got + 7);
+            check("readings", line, got, want, 7 + n);
             break;
         }
         case 'A': {

@@ -236,12 +236,16 @@ typedef struct {  /* rfdi_fmu.startup.Discretisation */
     double phi[9];
     double g_prev[3];
     double g_now[3];
+    double z[3];
+    double zn[3];
+    int order;
     int size;
 } Discretisation;
 
 static void Discretisation_init(Discretisation *s, int a_order, double a_wc, double a_period, int a_foh);
 static void Discretisation_matmul(Discretisation *s, int a_which);
 static void Discretisation_expm(Discretisation *s);
+static double Discretisation_l1_gain(Discretisation *s, double a_c0, double a_c1, double a_c2, int a_samples);
 
 /* Discretisation.__init__ */
 static void Discretisation_init(Discretisation *s, int a_order, double a_wc, double a_period, int a_foh)
@@ -259,7 +263,10 @@ static void Discretisation_init(Discretisation *s, int a_order, double a_wc, dou
     for (l__i = 0; l__i < 9; l__i++) s->phi[l__i] = 0.0;
     for (l__i = 0; l__i < 3; l__i++) s->g_prev[l__i] = 0.0;
     for (l__i = 0; l__i < 3; l__i++) s->g_now[l__i] = 0.0;
+    for (l__i = 0; l__i < 3; l__i++) s->z[l__i] = 0.0;
+    for (l__i = 0; l__i < 3; l__i++) s->zn[l__i] = 0.0;
     l_n = a_order;
+    s->order = a_order;
     l_size = (l_n + 2);
     s->size = l_size;
     l_binom = 1;
@@ -377,6 +384,49 @@ static void Discretisation_expm(Discretisation *s)
             s->e[l_i] = s->prod[l_i];
         }
     }
+}
+
+/* Discretisation.l1_gain: ``sum_k |c0 h[k, 0] + c1 h[k, 1] + c2 h[k, 2]|`` over the first ``samples`` samples of the */
+static double Discretisation_l1_gain(Discretisation *s, double a_c0, double a_c1, double a_c2, int a_samples)
+{
+    int l_n;
+    int l_i;
+    double l_total;
+    int l_k;
+    double l_y;
+    double l_acc;
+    int l_j;
+    l_n = s->order;
+    const int t1 = l_n;
+    for (l_i = 0; l_i < t1; l_i++) {
+        s->z[l_i] = s->g_now[l_i];
+    }
+    l_total = 0.0;
+    const int t2 = a_samples;
+    for (l_k = 0; l_k < t2; l_k++) {
+        l_y = (a_c0 * s->z[0]);
+        if (((l_n > 1))) {
+            l_y = (l_y + (a_c1 * s->z[1]));
+        }
+        if (((l_n > 2))) {
+            l_y = (l_y + (a_c2 * s->z[2]));
+        }
+        l_total = (l_total + fabs(l_y));
+        const int t3 = l_n;
+        for (l_i = 0; l_i < t3; l_i++) {
+            l_acc = 0.0;
+            const int t4 = l_n;
+            for (l_j = 0; l_j < t4; l_j++) {
+                l_acc = (l_acc + (s->phi[((l_i * l_n) + l_j)] * s->z[l_j]));
+            }
+            s->zn[l_i] = (((l_k == 0)) ? (l_acc + s->g_prev[l_i]) : l_acc);
+        }
+        const int t5 = l_n;
+        for (l_i = 0; l_i < t5; l_i++) {
+            s->z[l_i] = s->zn[l_i];
+        }
+    }
+    return l_total;
 }
 
 typedef struct {  /* rfdi_fmu._arrs.fused_fdi: constants, then the filter state */
@@ -916,6 +966,11 @@ typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     double _tau_limit;
     int isolated;
     double tau_applied;
+    double held[3];
+    int unchanged[3];
+    double last_raw[3];
+    double limits[3];
+    double half_count[3];
 } Supervisor;
 
 static double Supervisor_time(Supervisor *s);
@@ -923,6 +978,7 @@ static void Supervisor__check_sensors(Supervisor *s);
 static int Supervisor_brake(Supervisor *s);
 static double Supervisor__control(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_ref, const double *a_rates);
 static double Supervisor__applied(Supervisor *s, double a_tau_applied);
+static void Supervisor__readings(Supervisor *s, const double *a_values, double *ret0, int *ret0_n, int *ret1, int *ret1_n);
 
 /* Supervisor.time: Time of the last sample [s]. */
 static double Supervisor_time(Supervisor *s)
@@ -1037,7 +1093,42 @@ static double Supervisor__applied(Supervisor *s, double a_tau_applied)
     return s->tau_applied;
 }
 
-#define SUPERVISOR_N_STATE 37
+/* Supervisor._readings: Valid readings (held for failed sensors) and the sensors that failed just now. */
+static void Supervisor__readings(Supervisor *s, const double *a_values, double *ret0, int *ret0_n, int *ret1, int *ret1_n)
+{
+    int l_i;
+    double l_v;
+    double l_lim;
+    int l__i;
+    int l_newly[16];
+    int l_newly_n;
+    double l_out[16];
+    int l_out_n;
+    l_newly_n = 0;
+    l_out_n = 0;
+    for (l_i = 0; l_i < 3; l_i++) {
+        l_v = a_values[l_i];
+        l_v = ((double)(l_v));
+        l_lim = s->limits[l_i];
+        if (((!s->failed[l_i]) && (!(((-l_lim) <= l_v) && (l_v <= l_lim))))) {
+            s->failed[l_i] = 1;
+            if (l_newly_n < 16) l_newly[l_newly_n++] = l_i;
+        }
+        s->unchanged[l_i] = (((l_v == s->last_raw[l_i])) ? (s->unchanged[l_i] + 1) : 0);
+        s->last_raw[l_i] = l_v;
+        if ((!s->failed[l_i])) {
+            s->held[l_i] = (l_v + s->half_count[l_i]);
+        }
+        if (l_out_n < 16) l_out[l_out_n++] = s->held[l_i];
+    }
+    for (l__i = 0; l__i < l_out_n; l__i++) ret0[l__i] = l_out[l__i];
+    *ret0_n = l_out_n;
+    for (l__i = 0; l__i < l_newly_n; l__i++) ret1[l__i] = l_newly[l__i];
+    *ret1_n = l_newly_n;
+    return;
+}
+
+#define SUPERVISOR_N_STATE 52
 static void Supervisor_load(Supervisor *s, const double *v)
 {
     s->k = (int)v[0];
@@ -1077,6 +1168,21 @@ static void Supervisor_load(Supervisor *s, const double *v)
     s->_tau_limit = v[34];
     s->isolated = (int)v[35];
     s->tau_applied = v[36];
+    s->held[0] = v[37];
+    s->held[1] = v[38];
+    s->held[2] = v[39];
+    s->unchanged[0] = (int)v[40];
+    s->unchanged[1] = (int)v[41];
+    s->unchanged[2] = (int)v[42];
+    s->last_raw[0] = v[43];
+    s->last_raw[1] = v[44];
+    s->last_raw[2] = v[45];
+    s->limits[0] = v[46];
+    s->limits[1] = v[47];
+    s->limits[2] = v[48];
+    s->half_count[0] = v[49];
+    s->half_count[1] = v[50];
+    s->half_count[2] = v[51];
 }
 
 static void Supervisor_store(const Supervisor *s, double *v)
@@ -1118,6 +1224,21 @@ static void Supervisor_store(const Supervisor *s, double *v)
     v[34] = (double)s->_tau_limit;
     v[35] = (double)s->isolated;
     v[36] = (double)s->tau_applied;
+    v[37] = (double)s->held[0];
+    v[38] = (double)s->held[1];
+    v[39] = (double)s->held[2];
+    v[40] = (double)s->unchanged[0];
+    v[41] = (double)s->unchanged[1];
+    v[42] = (double)s->unchanged[2];
+    v[43] = (double)s->last_raw[0];
+    v[44] = (double)s->last_raw[1];
+    v[45] = (double)s->last_raw[2];
+    v[46] = (double)s->limits[0];
+    v[47] = (double)s->limits[1];
+    v[48] = (double)s->limits[2];
+    v[49] = (double)s->half_count[0];
+    v[50] = (double)s->half_count[1];
+    v[51] = (double)s->half_count[2];
 }
 
 #endif
