@@ -1,6 +1,6 @@
 """The supervisor as C: ``fmus/sup_c/rfdi_core_generated.h`` (its per-sample code, stage a of issue 13
-item 1), ``modelDescription.xml`` and ``rfdi_vars_generated.h`` (the compiled FMU's variables, the
-pythonfmu slave's own, stage b).
+item 1) and ``rfdi_vars_generated.h`` (the compiled FMU's variable table, the pythonfmu slave's
+own, stage b).
 
 Printed from the same sources as the Python supervisor, so that the compiled supervisor does
 the same IEEE operations in the same order:
@@ -30,9 +30,6 @@ numpy/BLAS (not reproducible in C bit for bit; measured in the README).
 """
 from __future__ import annotations
 
-import hashlib
-import uuid
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import sympy as sp
@@ -45,7 +42,7 @@ from rfdi_fmu.supervisor import Supervisor
 
 from . import arrs
 from .printer import Printer
-from .pyc import PRELUDE, ClassTranslator, params_struct
+from .pyc import PRELUDE, ClassTranslator, c_float, params_struct
 from .unrolled import DECISION_SIZES, STEPPERS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -212,44 +209,21 @@ def generate() -> str:
 
 
 
-# ---------------------------------------------------------------------- FMU description (stage b)
-MODEL_IDENTIFIER = "RFDI_Supervisor_C"
-MODEL_DESCRIPTION = ROOT / "fmus" / "sup_c" / "modelDescription.xml"
+# ---------------------------------------------------------------------- FMU variables (stage b)
 VARIABLES = ROOT / "fmus" / "sup_c" / "rfdi_vars_generated.h"
-WRAPPER_SOURCE = "rfdi_sup_fmi2.c"
-"""The FMI wrapper's C file (the one translation unit the FMU's sources compile from)."""
 
 
 def _slave_xml():
     return RFDI_Supervisor(instance_name="codegen", resources="", visible=False).to_xml()
 
 
-def model_description() -> str:
-    """modelDescription.xml of RFDI_Supervisor_C: the pythonfmu slave's own description (every
-    variable with its name, value reference, causality, variability, initial and start, from
-    the same declarations), with this FMU's identifier, no execution tool, the C sources, and a
-    GUID that is a hash of the rest (same sources, same GUID)."""
-    root = _slave_xml()
-    root.set("modelName", MODEL_IDENTIFIER)
-    root.attrib.pop("generationDateAndTime", None)
-    root.set("generationTool", "apvsea-rfdi codegen/supervisor_c.py")
-    root.set("description", root.get("description", "") + " Compiled C, no Python.")
-    cs = root.find("CoSimulation")
-    cs.set("modelIdentifier", MODEL_IDENTIFIER)
-    cs.set("needsExecutionTool", "false")
-    files = ET.SubElement(cs, "SourceFiles")
-    ET.SubElement(files, "File", name=WRAPPER_SOURCE)
-    root.set("guid", "")
-    ET.indent(root)
-    text = ET.tostring(root, encoding="unicode")
-    guid = "{" + str(uuid.UUID(hashlib.sha256(text.encode()).hexdigest()[:32])) + "}"
-    root.set("guid", guid)
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
-
-
 def variables_header() -> str:
-    """``rfdi_vars_generated.h``: per variable its value reference, type, causality and, for a
-    parameter, its offset in ``Params`` -- the wrapper's tables, from the same description."""
+    """``rfdi_vars_generated.h``: per variable of the pythonfmu slave (its own declarations, so the
+    same names and value references) the value reference, type, causality and, for a
+    parameter, its offset in ``Params``; and ``PARAMS_DEFAULT``, every parameter's default
+    (``rfdi_fmu.settings``, the slave's start values) -- the compiled FMU's tables.  Its
+    modelDescription is not generated here: it is the slave's ``to_xml()`` finished at build
+    time like every FMU's (``fmus/metadata.py`` on main), see fmus/sup_c/README.md."""
     root = _slave_xml()
     names = {p.name for p in PARAMETERS}
     rows, defines = [], []
@@ -266,9 +240,12 @@ def variables_header() -> str:
         "#ifndef RFDI_VARS_GENERATED_H", "#define RFDI_VARS_GENERATED_H", "#include <stddef.h>", "",
         "enum { CAUS_PARAMETER, CAUS_INPUT, CAUS_OUTPUT };", "",
         "typedef struct { unsigned vr; char type; int causality; long param_offset; const char *name; } VarInfo;", "",
-        *defines, "", f"#define N_VARS {len(rows)}", "static const VarInfo VARS[N_VARS] = {", *rows, "};", "#endif", ""])
+        *defines, "", f"#define N_VARS {len(rows)}", "static const VarInfo VARS[N_VARS] = {", *rows, "};", "",
+        "/* every parameter's default (rfdi_fmu.settings), in Params order */",
+        "static const Params PARAMS_DEFAULT = {",
+        *[f"    {c_float(float(p.default))},  /* {p.name} [{p.unit}] */" for p in PARAMETERS], "};", "#endif", ""])
 
 
 def files() -> dict[Path, str]:
     """Generated path -> text."""
-    return {TARGET: generate(), MODEL_DESCRIPTION: model_description(), VARIABLES: variables_header()}
+    return {TARGET: generate(), VARIABLES: variables_header()}

@@ -273,25 +273,20 @@ def test_harness_detects_a_flipped_bit(harness, tmp_path):
     assert r.returncode == 1 and "mismatches 1" in r.stdout
 
 
-def test_c_fmu_description_has_the_pythonfmu_supervisors_variables(tmp_path):
-    """The compiled supervisor's generated modelDescription (fmus/sup_c) declares the variables of
-    the built RFDI_Supervisor.fmu: name, value reference, type, causality, variability, initial,
-    start, in the same order; only the identifier and the tool differ; the C sources are listed."""
+def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
+    """The compiled supervisor's variable table (fmus/sup_c/rfdi_vars_generated.h) lists the built
+    RFDI_Supervisor.fmu's variables: name, value reference, type, causality, in order; its
+    PARAMS_DEFAULT are the parameters' start values, to the bit."""
+    import re
+
     from fmpy import read_model_description
 
     from fmus.build import build_supervisor
-    mine = read_model_description(str(SRC / "modelDescription.xml"))
-    theirs = read_model_description(str(build_supervisor(tmp_path)))
-
-    def table(md):
-        return [(v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.start)
-                for v in md.modelVariables]
-
-    assert len(table(mine)) == 96 and table(mine) == table(theirs)
-    assert mine.coSimulation.modelIdentifier == "RFDI_Supervisor_C"
-    assert not mine.coSimulation.needsExecutionTool
-    (build,) = mine.buildConfigurations                   # what `fmpy compile` reads
-    assert build.modelIdentifier == "RFDI_Supervisor_C"
-    assert [f for s in build.sourceFileSets for f in s.sourceFiles] == ["rfdi_sup_fmi2.c"]
-    assert mine.defaultExperiment.stepSize == theirs.defaultExperiment.stepSize
-    assert [u.variable.name for u in mine.outputs] == [u.variable.name for u in theirs.outputs]
+    text = (SRC / "rfdi_vars_generated.h").read_text()
+    rows = re.findall(r"\{(\d+), '(\w)', CAUS_(\w+), (?:offsetof\(Params, \w+\)|-1), \"(\w+)\"\}", text)
+    defaults = [float(v) for v in re.findall(r"^    (\S+),  /\* ", text.split("PARAMS_DEFAULT")[1], re.M)]
+    md = read_model_description(str(build_supervisor(tmp_path)))
+    theirs = [(str(v.valueReference), v.type[0], v.causality.upper(), v.name) for v in md.modelVariables]
+    assert len(rows) == 96 and rows == theirs
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    assert [starts[p.name] for p in PARAMETERS] == defaults

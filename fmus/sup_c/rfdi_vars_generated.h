@@ -203,4 +203,72 @@ static const VarInfo VARS[N_VARS] = {
     {94, 'R', CAUS_OUTPUT, -1, "doubt4"},
     {95, 'R', CAUS_OUTPUT, -1, "cusum4"},
 };
+
+/* every parameter's default (rfdi_fmu.settings), in Params order */
+static const Params PARAMS_DEFAULT = {
+    4e-05,  /* J_m [kg m^2] */
+    0.0001,  /* b_m [N m s/rad] */
+    0.0006366197723675814,  /* beta [m/rad] */
+    0.03,  /* alpha [m/rad] */
+    25000.0,  /* k [N/m] */
+    100.0,  /* b [N s/m] */
+    0.025,  /* I_o [kg m^2] */
+    0.02,  /* b_o [N m s/rad] */
+    14.7,  /* W [N] */
+    0.15,  /* l_c [m] */
+    8000.0,  /* enc_m_cpr [1/rev] */
+    16384.0,  /* enc_o_cpr [1/rev] */
+    0.01,  /* pot_range [m] */
+    12.0,  /* pot_bits [1] */
+    2e-06,  /* pot_noise [m] */
+    0.0,  /* pot_spike_rate [1/s] */
+    0.0,  /* pot_spike_amp [m] */
+    3.0,  /* policy [1] */
+    0.2,  /* delta_J_m [1] */
+    0.5,  /* delta_b_m [1] */
+    0.001,  /* delta_beta [1] */
+    0.002,  /* delta_alpha [1] */
+    0.05,  /* delta_k [1] */
+    0.3,  /* delta_b [1] */
+    0.1,  /* delta_I_o [1] */
+    0.5,  /* delta_b_o [1] */
+    0.02,  /* delta_W [1] */
+    0.02,  /* delta_l_c [1] */
+    0.05,  /* delta_g_tau [1] */
+    0.3,  /* tau_h_max [N m] */
+    0.0,  /* tau_f_max [N m] */
+    0.004,  /* x_max [m] */
+    5.0,  /* noise_sigmas [1] */
+    0.45,  /* thr_const1 [N m] */
+    1.7,  /* thr_const2 [N] */
+    6.4,  /* thr_const3 [rad] */
+    0.0075,  /* thr_const4 [N m] */
+    100.0,  /* doubt_limit [1] */
+    1.0,  /* cusum_drift [1] */
+    4.0,  /* cusum_h [1] */
+    3.0,  /* cusum_cap [1] */
+    0.01,  /* isolation_window [s] */
+    0.15,  /* isolation_wait [s] */
+    25.0,  /* frozen_samples [1] */
+    62.83185307179586,  /* fdi_cutoff [rad/s] */
+    502.6548245743669,  /* ctrl_cutoff [rad/s] */
+    0.001,  /* control_period [s] */
+    0.0,  /* monitor_only [1] */
+    0.0,  /* torque_delay [1] */
+    0.5,  /* tau_limit [N m] */
+    6.0,  /* kp_link [N m/rad] */
+    0.5,  /* kd_link [N m s/rad] */
+    400.0,  /* kp_x [N m/m] */
+    4000.0,  /* ki_x [N m/(m s)] */
+    6.0,  /* kd_x [N m s/m] */
+    0.1,  /* zgc_damping [N m s/rad] */
+    2.0,  /* omega_safe [rad/s] */
+    3.0,  /* omega_stop [rad/s] */
+    2.0,  /* zgc_speed_gain [N m s/rad] */
+    0.05,  /* overspeed_time [s] */
+    0.0,  /* ref_internal [1] */
+    0.5,  /* ref_amplitude [rad] */
+    0.5,  /* ref_frequency [Hz] */
+    0.5,  /* ref_ramp [s] */
+};
 #endif
