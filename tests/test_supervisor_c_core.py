@@ -284,7 +284,7 @@ def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
     from fmus.build import build_supervisor
     text = (SRC / "rfdi_vars_generated.h").read_text()
     rows = re.findall(r"\{(\d+), '(\w)', CAUS_(\w+), (?:offsetof\(Params, \w+\)|-1), \"(\w+)\"\}", text)
-    defaults = [float(v) for v in re.findall(r"^    (\S+),  /\* ", text.split("PARAMS_DEFAULT")[1], re.M)]
+    defaults = [float(v.strip("()")) for v in re.findall(r"^    (\S+),  /\* ", text.split("PARAMS_DEFAULT")[1], re.M)]
     md = read_model_description(str(build_supervisor(tmp_path)))
     theirs = [(str(v.valueReference), v.type[0], v.causality.upper(), v.name) for v in md.modelVariables]
     assert len(rows) == 96 and rows == theirs
