@@ -26,6 +26,13 @@ The subset (anything else raises :class:`Unsupported`, naming the construct and 
   libm function: ``sin``, ``cos``, ``copysign``, ``sqrt``, ``exp``, ``log``, ``fabs``...),
   ``math.pi`` / ``math.inf`` / ``math.nan``, calls of the class's own methods.
 
+Where C cannot follow Python, the translation assumes the Python never gets there: Python
+raises on ``x / 0.0`` (ZeroDivisionError), on ``math.sin(inf)`` and other domain errors
+(ValueError) and on ``math.exp`` / ``**`` overflow (OverflowError), where C returns inf or NaN;
+Python's ints are unbounded, C's ``int`` has 32 bits (a sample counter at 1 kHz overflows after
+24.8 days); a local list holds at most ``LIST_CAPACITY`` items; a ``for`` loop's variable ends
+one past the last value in C (Python: the last value), so it must not be read after the loop.
+
 Locals are prefixed ``l_`` (so a local ``sin`` does not hide libm's).  Floats are printed with
 ``repr`` (the shortest text that reads back as the same double).  Compile with
 ``-ffp-contract=off`` (no fused multiply-add: Python rounds every operation).  Build time only.
