@@ -59,7 +59,7 @@ def _coef_c(expr) -> str:
 
 def fdi() -> list[str]:
     """C of ``fused_fdi``: struct ``Fdi``, ``Fdi_init``, ``Fdi_load``, ``Fdi_step``."""
-    names, arr_names, filtered, terms, unc = arrs.fused_model()
+    names, arr_names, filtered, terms, unc, _ = arrs.fused_model()
     n, ch = arrs.FILTER_ORDER, arrs.CHANNELS
     consts = [f"f{j}_{i}" for j in range(n) for i in range(n)]
     consts += [f"gp{j}_{c}" for j in range(n) for c in ch] + [f"gn{j}_{c}" for j in range(n) for c in ch]
