@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from apvsea.scenarios import EXTERNAL_TORQUE
+from apvsea.scenarios import PAPER_SCENARIOS
 from codegen.supervisor_c import supervisor_translator
 from fmus.build_me import CompilerNotFoundError, find_compiler
 from plant_model.plant import APVSEAPlant
@@ -19,8 +19,8 @@ from rfdi_fmu.supervisor import Supervisor
 
 SRC = Path(__file__).resolve().parent.parent / "fmus" / "sup_c"
 T = 1e-3
-PAPER_FAULTS = [("motor_encoder", 2.3, 1), ("link_encoder", 3.2, 1), ("potentiometer", 2.2, 1),
-                ("external_force", 4.1, EXTERNAL_TORQUE), ("cable", 3.2, 1), ("timing_belt", 3.0, 1)]
+PAPER_FAULTS = [(s.input, s.fault_time, s.value) for s in PAPER_SCENARIOS if s.fault_time is not None]
+"""The paper's fault scenarios (apvsea.scenarios): plant input, time [s], value."""
 
 
 STATE = [py for _, py in supervisor_translator().flat_fields()]
@@ -41,7 +41,7 @@ def _hex(values) -> str:
     return " ".join(float(v).hex() for v in values)
 
 
-def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1, stop=6.0,
+def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=1, stop=6.0,
                host=None, corrupt=None) -> Supervisor:
     """Closed loop of the Python plant and supervisor; every per-sample call of the supervisor's
     core appended to ``lines`` as a harness record (fmus/sup_c/core_harness.c).  ``host(t, tau)``:
@@ -128,11 +128,11 @@ def logged_run(lines: list, params: dict, component=None, t_fault=None, value=1,
             sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t), t, tau_host)
             tau = tau_host if math.isfinite(tau_host) else 0.0
         tau_ext = 0.0
-        if component is not None and t >= t_fault - 1e-9:
-            if component == "external_force":
+        if fault_input is not None and t >= t_fault - 1e-9:
+            if fault_input == "tau_ext":
                 tau_ext = value
             else:
-                setattr(plant, f"fault_{component}", value)
+                setattr(plant, fault_input, value)
         plant.brake = sup.brake
         y = plant.step(T, tau, 0.0, tau_ext)
     return sup
@@ -169,10 +169,10 @@ def test_c_core_matches_python_nominal(harness, tmp_path, policy):
     assert n >= 4 * 6000 - 10          # fdi, decision, rates, pid each about once per sample
 
 
-@pytest.mark.parametrize("component,t_fault,value", PAPER_FAULTS, ids=[f[0] for f in PAPER_FAULTS])
-def test_c_core_matches_python_paper_faults(harness, tmp_path, component, t_fault, value):
+@pytest.mark.parametrize("fault_input,t_fault,value", PAPER_FAULTS, ids=[f[0] for f in PAPER_FAULTS])
+def test_c_core_matches_python_paper_faults(harness, tmp_path, fault_input, t_fault, value):
     lines = []
-    sup = logged_run(lines, {}, component, t_fault, value, stop=t_fault + 0.5)
+    sup = logged_run(lines, {}, fault_input, t_fault, value, stop=t_fault + 0.5)
     assert sup.isolated != 0                             # the run reached isolation and the switch
     assert any(line.startswith("Z") for line in lines) or sup.mode == 2
     r = _replay(harness, tmp_path, lines)
