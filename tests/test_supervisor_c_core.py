@@ -1,0 +1,292 @@
+"""The generated C of the supervisor's per-sample code (fmus/sup_c/rfdi_core_generated.h) is bit
+for bit the Python supervisor's: the Python supervisor runs the paper's scenarios in process
+(plant + supervisor at 1 ms), every call of its residual filter / residuals / thresholds, decision,
+rate filter and controllers is logged with its result, and a C harness compiled with
+``-O2 -ffp-contract=off`` replays the log and compares every double by its bits."""
+import math
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from apvsea.scenarios import PAPER_SCENARIOS
+from codegen.supervisor_c import supervisor_translator
+from fmus.build_me import CompilerNotFoundError, find_compiler
+from plant_model.plant import APVSEAPlant
+from rfdi_fmu.settings import PARAMETERS
+from rfdi_fmu.supervisor import Supervisor
+
+SRC = Path(__file__).resolve().parent.parent / "fmus" / "sup_c"
+T = 1e-3
+PAPER_FAULTS = [(s.input, s.fault_time, s.value) for s in PAPER_SCENARIOS if s.fault_time is not None]
+"""The paper's fault scenarios (apvsea.scenarios): plant input, time [s], value."""
+
+
+STATE = [py for _, py in supervisor_translator().flat_fields()]
+"""Python attribute paths of the translated supervisor struct, in Supervisor_load order."""
+
+
+def _state(sup) -> list:
+    out = []
+    for path in STATE:
+        v = sup
+        for part in path:
+            v = v[part] if isinstance(part, int) else getattr(v, part)
+        out.append(v)
+    return out
+
+
+def _hex(values) -> str:
+    return " ".join(float(v).hex() for v in values)
+
+
+def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=1, stop=6.0,
+               host=None, corrupt=None) -> Supervisor:
+    """Closed loop of the Python plant and supervisor; every per-sample call of the supervisor's
+    core appended to ``lines`` as a harness record (fmus/sup_c/core_harness.c).  ``host(t, tau)``:
+    the host's torque [N m] in monitor mode (applied to the plant and given as ``tau_applied``);
+    ``corrupt[k] = (sensor, value)``: that reading replaced from sample k on."""
+    plant = APVSEAPlant({}, theta_o0=0.0)
+    sup = Supervisor(params, T)
+    p = sup.params
+    lines.append("P " + _hex(p[prm.name] for prm in PARAMETERS))
+    flt = sup.residuals.filter
+    lines.append("F " + _hex([*flt.phi.ravel(), *flt.g_prev.ravel(), *flt.g_now.ravel(), *sup.thresholds_model.floor]))
+    lines.append("R " + _hex([*sup.rates.phi.ravel(), *sup.rates.g_prev.ravel(), *sup.rates.g_now.ravel()]))
+    load, step, decide, rates = sup._fdi_load, sup._fdi_step, sup._decide, sup._rates
+    torque, nominal, zgc, reference = sup.pid.torque, sup._x_ref.nominal, sup._x_ref.zgc, sup.reference
+
+    def log(kind, args, result):
+        lines.append(f"{kind} " + _hex([*args, *result]))
+        return result
+
+    def load_(z, u_prev):
+        lines.append("L " + _hex([*np.asarray(z).ravel(), *u_prev]))
+        return load(z, u_prev)
+
+    def decide_(r, thr, const):
+        alarms = decide(r, thr, const)
+        d = sup.decision
+        lines.append(f"D {d.policy} " + _hex([*r, *thr, *const, *d.doubt_state, *d.cusum_state, *alarms]))
+        return alarms
+
+    sup._fdi_load = load_
+    sup._fdi_step = lambda *a: log("S", a, step(*a))
+    sup._decide = decide_
+    sup._rates = lambda *a: log("r", a, rates(*a))
+    sup.pid.torque = lambda *a: log("T", a, (torque(*a),))[0]
+    sup._x_ref.nominal = lambda *a: log("N", a, (nominal(*a),))[0]
+    sup._x_ref.zgc = lambda *a: log("Z", a, (zgc(*a),))[0]
+    class LoggedReference:                 # the reference's attributes stay readable (state records)
+        def __call__(self, t):
+            return log("E", (t,), reference(t))
+
+        def __getattr__(self, name):
+            return getattr(reference, name)
+
+    sup.reference = LoggedReference()
+    control = sup._control
+
+    def control_(th_m, th_o, xs, ref, rates):
+        before = _state(sup)
+        tau = control(th_m, th_o, xs, ref, rates)
+        lines.append("C " + _hex([*before, th_m, th_o, xs, ref, *rates, tau, *_state(sup)]))
+        return tau
+
+    sup._control = control_
+    applied = sup._applied
+
+    def applied_(tau_applied):
+        before = _state(sup)
+        v = applied(tau_applied)
+        lines.append("A " + _hex([*before, tau_applied, v, *_state(sup)]))
+        return v
+
+    sup._applied = applied_
+    readings = sup._readings
+
+    def readings_(values):
+        before = _state(sup)
+        out, newly = readings(values)
+        pad = [*newly, -1, -1, -1][:3]
+        lines.append("Q " + _hex([*before, *values, *out, len(newly), *pad, *_state(sup)]))
+        return out, newly
+
+    sup._readings = readings_
+    y = plant.readings
+    bad = {}
+    for k in range(int(round(stop / T))):
+        t = k * T
+        if corrupt and k in corrupt:
+            bad[corrupt[k][0]] = corrupt[k][1]
+        y = tuple(bad.get(i, v) for i, v in enumerate(y))
+        if host is None:
+            tau = sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t))
+        else:
+            tau_host = host(t, sup.tau)
+            sup.step(*y, 0.5 * math.sin(2 * math.pi * 0.5 * t), t, tau_host)
+            tau = tau_host if math.isfinite(tau_host) else 0.0
+        tau_ext = 0.0
+        if fault_input is not None and t >= t_fault - 1e-9:
+            if fault_input == "tau_ext":
+                tau_ext = value
+            else:
+                setattr(plant, fault_input, value)
+        plant.brake = sup.brake
+        y = plant.step(T, tau, 0.0, tau_ext)
+    return sup
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory):
+    try:
+        cc = find_compiler()
+    except CompilerNotFoundError as e:
+        pytest.skip(str(e))
+    exe = tmp_path_factory.mktemp("sup_c") / "core_harness"
+    cmd = [cc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Werror", "-Wno-unused-function", "-I", str(SRC),
+           "-o", str(exe), str(SRC / "core_harness.c"), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+def _replay(harness, tmp_path, lines):
+    log = tmp_path / "calls.log"
+    log.write_text("\n".join(lines) + "\n")
+    r = subprocess.run([str(harness), str(log)], capture_output=True, text=True)
+    return r
+
+
+@pytest.mark.parametrize("policy", [0, 1, 2, 3], ids=["constant", "adaptive", "doubt", "cusum"])
+def test_c_core_matches_python_nominal(harness, tmp_path, policy):
+    lines = []
+    logged_run(lines, {"policy": policy})
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+    n = int(r.stdout.split()[1])
+    assert n >= 4 * 6000 - 10          # fdi, decision, rates, pid each about once per sample
+
+
+@pytest.mark.parametrize("fault_input,t_fault,value", PAPER_FAULTS, ids=[f[0] for f in PAPER_FAULTS])
+def test_c_core_matches_python_paper_faults(harness, tmp_path, fault_input, t_fault, value):
+    lines = []
+    sup = logged_run(lines, {}, fault_input, t_fault, value, stop=t_fault + 0.5)
+    assert sup.isolated != 0                             # the run reached isolation and the switch
+    assert any(line.startswith("Z") for line in lines) or sup.mode == 2
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_c_core_matches_python_internal_reference(harness, tmp_path):
+    lines = []
+    logged_run(lines, {"ref_internal": 1}, stop=2.0)
+    assert sum(line.startswith("E") for line in lines) >= 2000
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_c_core_matches_python_bad_readings(harness, tmp_path):
+    """Bad input: a NaN link encoder at 1.0 s, a potentiometer beyond its range at 1.5 s (the
+    readings' check, hold, switch to ZGC, then the stop with two failed sensors)."""
+    lines = []
+    plant_readings = {1000: (1, math.nan), 1500: (2, 1.0)}
+    sup = logged_run(lines, {}, stop=2.0, corrupt=plant_readings)
+    assert sup.failed[1] and sup.failed[2] and sup.mode == 2
+    assert sum(line.startswith("Q") for line in lines) == 2000
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_c_core_matches_python_monitor_mode(harness, tmp_path):
+    """Monitor mode: the host's torque checked like a reading (a NaN at 1.5 s fails it)."""
+    lines = []
+    sup = logged_run(lines, {"monitor_only": 1}, stop=2.0,
+                     host=lambda t, tau: math.nan if abs(t - 1.5) < 1e-9 else tau)
+    assert sup.torque_failed and sum(line.startswith("A") for line in lines) == 2000
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_c_discretisation_matches_python_startup(harness, tmp_path):
+    """rfdi_fmu.startup.Discretisation translated to C: the same bits, for the residual filter
+    (order 3, foh and zoh) and the rate filter (order 2) over a range of cut-offs and periods;
+    and within 1e-11 of the largest entry of numpy's discretise (which sums by BLAS; measured:
+    at most 5.7e-12 over this grid)."""
+    from rfdi_fmu.differentiator import discretise
+    from rfdi_fmu.startup import Discretisation
+    lines = []
+    for order in (2, 3):
+        for wc in (2 * math.pi * 10, 2 * math.pi * 80, 3.7, 2500.0):
+            for period in (1e-3, 5e-4, 2e-3):
+                for foh in (True, False):
+                    d = Discretisation(order, wc, period, foh)
+                    phi, gp, gn = discretise(order, wc, period, "foh" if foh else "zoh")
+                    mine = np.array([*d.phi[:order * order], *d.g_prev[:order], *d.g_now[:order]])
+                    ref = np.concatenate([phi.ravel(), gp, gn])
+                    assert np.max(np.abs(mine - ref)) <= 1e-11 * np.max(np.abs(ref)), (order, wc, period, foh)
+                    lines.append(f"X {order} {_hex([wc, period])} {int(foh)} {_hex(mine)}")
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0 and "records 48 mismatches 0" in r.stdout, r.stdout + r.stderr
+
+
+def test_c_l1_gain_matches_python_startup(harness, tmp_path):
+    """Discretisation.l1_gain (the thresholds' noise gains) in C = in Python bit for bit, for the
+    residual filter's holds and the supervisor's own ARR coefficients; within 1e-11 of numpy's
+    ``sum |impulse_response @ c|`` (pairwise sum; measured <= 9.5e-13)."""
+    from rfdi_fmu import _arrs
+    from rfdi_fmu.differentiator import Differentiator
+    from rfdi_fmu.settings import resolve
+    from rfdi_fmu.startup import Discretisation
+    p = resolve()
+    lines = []
+    for hold in ("foh", "zoh"):
+        imp = Differentiator(3, p["fdi_cutoff"], T, (hold,)).impulse_response(hold)
+        for terms in _arrs.residual_terms(p):
+            for channel in range(len(_arrs.CHANNELS)):
+                cs = [0.0, 0.0, 0.0]
+                for ch, order, coef in terms:
+                    if ch == channel:
+                        cs[order] += coef
+                if not any(cs):
+                    continue
+                gain = Discretisation(3, p["fdi_cutoff"], T, hold == "foh").l1_gain(*cs, len(imp))
+                ref = float(np.sum(np.abs(imp @ np.array(cs))))
+                assert abs(gain - ref) <= 1e-11 * ref, (hold, channel, cs)
+                lines.append(f"G 3 {_hex([p['fdi_cutoff'], T])} {int(hold == 'foh')} {_hex(cs)} {len(imp)} "
+                             f"{float(gain).hex()}")
+    assert len(lines) >= 16
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0 and "mismatches 0" in r.stdout, r.stdout + r.stderr
+
+
+def test_harness_detects_a_flipped_bit(harness, tmp_path):
+    """The comparison can fail: one expected residual off by one ulp is reported."""
+    lines = []
+    logged_run(lines, {}, stop=0.1)
+    i = next(k for k, line in enumerate(lines) if line.startswith("S") and k > 20)
+    fields = lines[i].split()
+    fields[5] = float.hex(math.nextafter(float.fromhex(fields[5]), math.inf))
+    lines[i] = " ".join(fields)
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 1 and "mismatches 1" in r.stdout
+
+
+def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
+    """The compiled supervisor's variable table (fmus/sup_c/rfdi_vars_generated.h) lists the built
+    RFDI_Supervisor.fmu's variables: name, value reference, type, causality, in order; its
+    PARAMS_DEFAULT are the parameters' start values, to the bit."""
+    import re
+
+    from fmpy import read_model_description
+
+    from fmus.build import build_supervisor
+    text = (SRC / "rfdi_vars_generated.h").read_text()
+    rows = re.findall(r"\{(\d+), '(\w)', CAUS_(\w+), (?:offsetof\(Params, \w+\)|-1), \"(\w+)\"\}", text)
+    defaults = [float(v.strip("()")) for v in re.findall(r"^    (\S+),  /\* ", text.split("PARAMS_DEFAULT")[1], re.M)]
+    md = read_model_description(str(build_supervisor(tmp_path)))
+    theirs = [(str(v.valueReference), v.type[0], v.causality.upper(), v.name) for v in md.modelVariables]
+    assert len(rows) == 96 and rows == theirs
+    starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    assert [starts[p.name] for p in PARAMETERS] == defaults
