@@ -98,18 +98,22 @@ class RunSpec:
     condition: str = "sine_internal"
     master: str = "gauss-seidel"
     reference: tuple = ()
+    duration: float | None = None
+    """Length [s] of a fault-free run (default :data:`FAULT_FREE_STOP`; soaks run longer)."""
 
     def scenario(self) -> FaultScenario:
         common = dict(human=self.human, reference=self.reference, algorithm=self.master)
         if self.component == NONE:
-            return FaultScenario(f"run{self.index}", "fault-free", stop_time=FAULT_FREE_STOP, **common)
+            return FaultScenario(f"run{self.index}", "fault-free", stop_time=self.duration or FAULT_FREE_STOP,
+                                 **common)
         inp = "tau_ext" if self.component == "external_force" else f"fault_{self.component}"
         return FaultScenario(f"run{self.index}", f"{self.component} at {self.fault_time:.3f} s", self.component,
                              self.fault_time, inp, self.value, stop_time=self.fault_time + POST_FAULT, **common)
 
 
-def condition(name: str, g: np.random.Generator) -> tuple[tuple, tuple, dict]:
-    """``(reference, human, supervisor)`` of operating condition ``name`` drawn with ``g``:
+def condition(name: str, g: np.random.Generator, horizon: float = STOP_TIME) -> tuple[tuple, tuple, dict]:
+    """``(reference, human, supervisor)`` of operating condition ``name`` drawn with ``g`` for
+    a run of ``horizon`` [s] (the steps and the chirp span it):
     the ``theta_ref`` profile (:func:`apvsea.run.profile`; empty for the internal sine), the
     ``tau_h`` profile (empty: none) and supervisor settings.  Angles [rad], frequencies [Hz],
     torques [N m]:
@@ -121,7 +125,7 @@ def condition(name: str, g: np.random.Generator) -> tuple[tuple, tuple, dict]:
       ``PEAK_INERTIAL / (I_o (2 pi f)^2)``;
     * ``steps``: level U(-1, 1), then a step every U(0.3, 1) s from U(0.5, 1) s on, by
       +-U(0.1, 0.5) (kept within +-1.2): true discontinuities of the reference;
-    * ``chirp``: offset U(-0.5, 0.5), f from 0.1 to U(1.5, 2.5) over 6 s, amplitude U(0.1, 0.3)
+    * ``chirp``: offset U(-0.5, 0.5), f from 0.1 to U(1.5, 2.5) over the horizon, amplitude U(0.1, 0.3)
       capped as for the fast sine at the end frequency;
     * ``human``: the supervisor holds U(-1.2, 1.2) while a hand pushes the link: ``tau_h`` a sum
       of 3 sines (f U(0.2, 2), random phases, soft start 0.5 s) whose amplitudes sum to
@@ -148,7 +152,7 @@ def condition(name: str, g: np.random.Generator) -> tuple[tuple, tuple, dict]:
     if name == "steps":
         level = float(g.uniform(-1.0, 1.0))
         steps, t = [], float(g.uniform(0.5, 1.0))
-        while t < STOP_TIME:
+        while t < horizon:
             d = float(g.uniform(0.1, 0.5) * g.choice([-1.0, 1.0]))
             prev = steps[-1][1] if steps else level
             nxt = prev + d if abs(prev + d) <= 1.2 else prev - d
@@ -158,7 +162,7 @@ def condition(name: str, g: np.random.Generator) -> tuple[tuple, tuple, dict]:
     if name == "chirp":
         off, f1 = float(g.uniform(-0.5, 0.5)), float(g.uniform(1.5, 2.5))
         a = min(float(g.uniform(0.1, 0.3)), PEAK_INERTIAL / (i_o * (2 * math.pi * f1) ** 2))
-        return ("chirp", off, a, 0.1, f1, STOP_TIME, ramp), (), {}
+        return ("chirp", off, a, 0.1, f1, horizon, ramp), (), {}
     if name == "human":
         held = float(g.uniform(-1.2, 1.2))
         w = g.uniform(0.2, 1.0, 3)
@@ -174,10 +178,14 @@ def condition(name: str, g: np.random.Generator) -> tuple[tuple, tuple, dict]:
 
 
 def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = None,
-                conditions: tuple[str, ...] = CONDITIONS, masters: tuple[str, ...] = MASTERS) -> list[RunSpec]:
+                conditions: tuple[str, ...] = CONDITIONS, masters: tuple[str, ...] = MASTERS,
+                components: tuple[str, ...] = CHOICES, duration: float | None = None) -> list[RunSpec]:
     """``n`` run specifications; run ``i`` depends only on (seed, i) (and the lists of
-    conditions and masters it draws from).  ``plant``: plant parameters set in every run as
-    they are (e.g. ``pot_spike_rate`` / ``pot_spike_amp``), checked by name and range."""
+    conditions, masters and components it draws from).  ``plant``: plant parameters set in
+    every run as they are (e.g. ``pot_spike_rate`` / ``pot_spike_amp``), checked by name and
+    range.  ``duration`` [s]: the length of the fault-free runs and the horizon of their
+    operating condition (default :data:`FAULT_FREE_STOP`; faulty runs end ``POST_FAULT``
+    after the fault)."""
     fixed = dict(plant or {})
     resolve(fixed)
     for c in conditions:
@@ -186,14 +194,19 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
     for a in masters:
         if a not in MASTERS:
             raise ValueError(f"unknown master {a!r}; known: {', '.join(MASTERS)}")
-    if not conditions or not masters:
-        raise ValueError("at least one operating condition and one master are needed")
+    for c in components:
+        if c not in CHOICES:
+            raise ValueError(f"unknown component {c!r}; known: {', '.join(CHOICES)}")
+    if not conditions or not masters or not components:
+        raise ValueError("at least one operating condition, one master and one component are needed")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"run duration {duration!r} s: expected a finite positive length")
     nominal = defaults()
     tau_h_max = SUP["tau_h_max"].default
     specs = []
     for i, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
         g = np.random.default_rng(child)
-        comp = CHOICES[int(g.integers(len(CHOICES)))]
+        comp = components[int(g.integers(len(components)))]
         t_f = float(np.round(g.uniform(1.5, 4.5), 3)) if comp != NONE else None
         if comp == "external_force":
             value = float(g.uniform(2.0, 5.0) * tau_h_max * g.choice([-1.0, 1.0]))
@@ -206,7 +219,7 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
         plant["seed"] = int(g.integers(2**31 - 1))
         cond = conditions[int(g.integers(len(conditions)))]
         master = masters[int(g.integers(len(masters)))]
-        reference, human, sup = condition(cond, g)
+        reference, human, sup = condition(cond, g, duration or STOP_TIME)
         if reference:
             sup["ref_internal"] = 0
             plant["theta_o_start"] = float(profile(reference)(0.0))
@@ -214,7 +227,8 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
             sup["torque_delay"] = 1
         plant.update(fixed)
         sup.update({f"delta_{p}": max(SUP[f"delta_{p}"].default, mismatch) for p in MISMATCHED})
-        specs.append(RunSpec(i, comp, t_f, value, plant, sup, human, cond, master, reference))
+        specs.append(RunSpec(i, comp, t_f, value, plant, sup, human, cond, master, reference,
+                             duration if comp == NONE else None))
     return specs
 
 

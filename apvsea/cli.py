@@ -7,6 +7,8 @@
                                              co-simulate plant + supervisor with our master
     apvsea campaign --runs N [--workers K] [--seed S] [--dask ADDRESS] [--conditions A,B] --out DIR
                                              Monte Carlo fault campaign, metrics per policy and condition
+    apvsea soak --hours H [--run-length L] [--workers K] [--seed S] --out DIR
+                                             fault-free runs: false alarms per hour and their 95 % bound
     apvsea diagnose DATA.csv ... --out DIR   measured data: what the simulation gets wrong
 
 Every failure the user can cause (bad option, bad parameter, bad file, FMU error: the
@@ -15,13 +17,14 @@ exit status 2; anything else is a bug and shows its traceback.  Numeric options 
 (finite, in range) when parsed.  A run that would record more than the observer's memory
 bound is refused before it starts, with the memory it would need (results are kept in
 memory, not streamed).  SIGINT stops any command within a second and keeps what was
-computed: ``simulate`` writes the rows until then, ``campaign`` keeps its completed runs for
-``--resume``; exit status 130.  Subcommands import what they need when they run (lazy
+computed: ``simulate`` writes the rows until then, ``campaign`` and ``soak`` keep their completed runs
+for ``--resume``; exit status 130.  Subcommands import what they need when they run (lazy
 dispatch).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import signal
 import sys
@@ -49,6 +52,7 @@ USER_ERRORS = (UserError, ParameterError, InputError, DataError, SimulationError
 
 MAX_RUNS = 10**7
 MAX_WORKERS = 1024
+MAX_SOAK_HOURS = 1e5
 INTERRUPTED = 130
 """Exit status after SIGINT (128 + 2, as shells report it)."""
 
@@ -242,6 +246,50 @@ def _cmd_campaign(args) -> int:
     return 0
 
 
+def _cmd_soak(args) -> int:
+    import time
+    from apvsea import campaign, soak
+    from rfdi_fmu.settings import POLICIES
+    policy = POLICIES[3]
+    fmu_dir = _fmu_dir(args.fmus).resolve()
+    try:
+        specs = soak.soak_runs(args.hours, args.seed, args.run_length)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    request = {"soak": True, "hours": args.hours, "seed": args.seed, "run_length": args.run_length,
+               "policy": policy, "fmus": str(fmu_dir)}
+    try:
+        checkpoint = campaign.Checkpoint(Path(args.out), request, resume=args.resume)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if checkpoint.done:
+        print(f"resuming: {len(checkpoint.done)} of {len(specs)} runs done", file=sys.stderr)
+    t0 = time.monotonic()
+
+    def progress(done, total):
+        if sys.stderr.isatty() or done == total or done % max(1, total // 10) == 0:
+            print(f"\r{done}/{total} runs ({done * args.run_length / 3600:.2f} h)",
+                  end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
+    try:
+        results = campaign.run_campaign(specs, fmu_dir, (policy,), args.workers, None, progress, checkpoint)
+    except Interrupted:
+        checkpoint.close()
+        print(f"\napvsea: interrupted; {len(checkpoint.done)} of {len(specs)} runs completed and kept in "
+              f"{args.out}/checkpoint.jsonl: the same command with --resume continues", file=sys.stderr)
+        return INTERRUPTED
+    meta = dict(request, runs=len(specs), workers=args.workers, wall_s=time.monotonic() - t0,
+                command=soak.command_line([a for a in args.argv if a != "--resume"]))
+    paths = soak.write(results, policy, Path(args.out), meta)
+    checkpoint.finish()
+    s = json.loads(paths[0].read_text())["summary"]
+    lo, hi = s["false_alarms_per_hour_ci95"]
+    print(f"false alarms: {s['false_alarms']} in {s['hours']:.3g} h ({s['false_alarms_per_hour']:.3g} per hour, "
+          f"95 % interval [{lo:.3g}, {hi:.3g}]); fault-free runs stopped: {s['unsafe']}")
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
 def _read_params(path: str | None) -> dict:
     if not path:
         return {}
@@ -295,6 +343,17 @@ def _parser() -> argparse.ArgumentParser:
     ca.add_argument("--resume", action="store_true",
                     help="continue the interrupted campaign in --out (same options): only the missing runs")
     ca.set_defaults(func=_cmd_campaign)
+    so = sub.add_parser("soak", help="fault-free runs for hours: false alarms per hour and their 95 % bound")
+    so.add_argument("--hours", type=_number(0.0, MAX_SOAK_HOURS, low_open=True, unit="h"), required=True,
+                    help="hours of simulated operation")
+    so.add_argument("--run-length", type=_number(1.0, 3600.0, unit="s"), default=60.0,
+                    help="[s] length of each run (default 60)")
+    so.add_argument("--workers", type=_number(1, MAX_WORKERS, integer=True), default=1, help="local worker processes")
+    so.add_argument("--seed", type=_number(0, 2**63 - 1, integer=True), default=0)
+    so.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
+    so.add_argument("--out", required=True)
+    so.add_argument("--resume", action="store_true", help="continue the interrupted soak in --out (same options)")
+    so.set_defaults(func=_cmd_soak)
     from discrepancy import cli as dcli
     d = sub.add_parser("diagnose", help="measured data: what the simulation gets wrong, why, and the gain")
     dcli.add_arguments(d)
@@ -307,6 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGINT, _on_sigint) if threading.current_thread() is threading.main_thread() else None
     try:
         args = _parser().parse_args(argv)
+        args.argv = list(argv)
         return args.func(args)
     except KeyboardInterrupt:
         print("apvsea: interrupted", file=sys.stderr)
