@@ -6,9 +6,14 @@ How pythonfmu 0.7's C wrapper (``pythonfmu-export``, ``fmi2.cpp`` / ``PySlaveIns
 passes a slave's answers on: a method that returns gives fmi2OK (``do_step`` returning False
 gives fmi2Discard); a method that raises gives fmi2Fatal, with the exception's repr and the
 slave's queued log messages sent to the host's logger.  No Python answer becomes fmi2Error.
-So an illegal call is refused by raising :class:`FmiCallError` (the host sees fmi2Fatal and
-the reason in one log line) and, from then on, every call but fmi2Reset / fmi2FreeInstance
-is refused the same way.
+So the FMUs we build have a C shim in front of the wrapper (:mod:`fmus.shim`) that keeps the
+FMI state machine itself and answers illegal calls fmi2Error without calling Python.  This
+guard is the second line, for what only Python can check (a value out of range, a step the
+model refuses) and for an FMU built without the shim: an illegal call raises
+:class:`FmiCallError`; every exception of an FMI method is logged with status fmi2Error
+(naming the call and why) and, from then on, every call but fmi2Reset, fmi2SetFMUstate and
+fmi2FreeInstance is refused the same way.  The shim answers fmi2Error for a Fatal that comes
+with that log line (the instance is intact, see below); without the shim the host sees fmi2Fatal.
 
 The wrapper also releases its references to the slave, its class and its log queue on every
 exception (``cleanPyObject``) but keeps using them: a second call after a fatal one then runs
@@ -159,9 +164,9 @@ def _guarded(name, check, method):
             return method(self, *args)
         self._fmi_depth = 1
         try:
-            if self._fmi_phase == FAILED:
-                raise FmiCallError(f"{name} after an earlier error: only fmi2Reset and fmi2FreeInstance "
-                                   "are allowed now")
+            if self._fmi_phase == FAILED and name != "fmi2SetFMUstate":
+                raise FmiCallError(f"{name} after an earlier error: only fmi2Reset, fmi2SetFMUstate and "
+                                   "fmi2FreeInstance are allowed now")
             check(self, *args)
             out = method(self, *args)
             if after is not None:
@@ -171,8 +176,8 @@ def _guarded(name, check, method):
             return out
         except BaseException as e:
             self._fmi_phase = FAILED
-            if isinstance(e, FmiCallError):
-                self.log(f"{self.instance_name}: {e}", Fmi2Status.error)
+            why = str(e) if isinstance(e, FmiCallError) else f"{name} failed: {type(e).__name__}: {e}"
+            self.log(f"{self.instance_name}: {why}", Fmi2Status.error)   # the shim's sign (module doc)
             _compensate(self)
             raise
         finally:
@@ -197,7 +202,8 @@ class FmiGuard:
     * setupExperiment and enterInitializationMode once, before initialization; exit once;
     * doStep only in step mode, with a finite positive step from the current time;
     * fmi2Terminate once; after it only gets (and fmi2Reset / fmi2FreeInstance);
-    * after any failed call nothing but fmi2Reset / fmi2FreeInstance.
+    * after any failed call nothing but fmi2Reset / fmi2SetFMUstate (FMI 2.0 section 2.1.3:
+      back to a state saved before) / fmi2FreeInstance.
     """
 
     can_save_state = True

@@ -12,6 +12,7 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
+from . import shim
 from .isolate import STATE_OPTIONS, build_fmu, build_lock, source_tag
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -46,15 +47,17 @@ def build_supervisor(dest: Path = FMU_DIR) -> Path:
 
 
 def is_fresh(fmu: Path) -> bool:
-    """Whether ``fmu`` (one of :data:`SOURCES`) exists and was built from today's sources."""
+    """Whether ``fmu`` (one of :data:`SOURCES`) exists and was built from today's sources,
+    the FMI shim's included, with the shim wherever it can be compiled (:func:`fmus.shim.is_current`)."""
     fmu = Path(fmu)
     script, packages = SOURCES[fmu.name]
     expected = f"resources/{script.stem}_{source_tag(script, packages)}.py"
     try:
         with zipfile.ZipFile(fmu) as z:
-            return expected in z.namelist()
+            names = z.namelist()
     except (OSError, zipfile.BadZipFile):
         return False
+    return expected in names and shim.is_current(names)
 
 
 def stale(dest: Path = FMU_DIR, names=("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")) -> list[str]:

@@ -16,53 +16,21 @@ Without a compiler :class:`CompilerNotFoundError` is raised (the pythonfmu plant
 """
 from __future__ import annotations
 
-import os
 import platform
 import re
-import shutil
 import subprocess
 import tempfile
 import zipfile
 from pathlib import Path
 
+from .compiler import HEADERS, BuildError, CompilerNotFoundError, find_compiler, fmi2_headers  # noqa: F401 (public here too)
 from .isolate import atomic_output, build_lock, publish
 
 SRC = Path(__file__).resolve().parent / "me_c"
 MODEL_IDENTIFIER = "APVSEA_Plant_ME"
 FMU_NAME = f"{MODEL_IDENTIFIER}.fmu"
 SOURCES = ("apvsea_fmi2.c", "apvsea_generated.h")
-HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-D_DEFAULT_SOURCE", "-fvisibility=default")
-
-
-class BuildError(RuntimeError):
-    """The compiled plant FMU could not be built (compiler failure, missing sources)."""
-
-
-class CompilerNotFoundError(BuildError):
-    """No C compiler on this machine: the compiled (ME) plant cannot be built."""
-
-
-def find_compiler() -> str:
-    """Path of the C compiler: ``$CC``, else the first of cc, gcc, clang on PATH."""
-    names = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc", "clang"]
-    for name in names:
-        path = shutil.which(name)
-        if path:
-            return path
-    raise CompilerNotFoundError(
-        f"no C compiler found (tried {', '.join(names)}; set CC): the compiled plant {FMU_NAME} "
-        "cannot be built; the pythonfmu plant APVSEA_Plant.fmu needs no compiler")
-
-
-def fmi2_headers() -> Path:
-    """Folder of the FMI 2.0 headers shipped with fmpy (``fmpy/c-code``)."""
-    import fmpy
-    folder = Path(fmpy.__file__).parent / "c-code"
-    missing = [h for h in HEADERS if not (folder / h).exists()]
-    if missing:
-        raise BuildError(f"fmpy at {folder.parent} lacks the FMI 2.0 headers {missing}")
-    return folder
 
 
 def _platform() -> tuple[str, str]:

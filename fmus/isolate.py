@@ -37,6 +37,8 @@ from typing import Sequence
 
 from pythonfmu.builder import FmuBuilder
 
+from . import shim
+
 TAG_LENGTH = 10
 STATE_OPTIONS = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
 """Builder options of a slave whose whole state :class:`common.slave_table.FmiGuard` saves."""
@@ -113,8 +115,9 @@ def _sources(package: Path):
 
 
 def source_tag(script: Path, packages: Sequence[Path]) -> str:
-    """Hex digest (:data:`TAG_LENGTH` characters) of the script and every file of the packages."""
-    h = hashlib.sha256()
+    """Hex digest (:data:`TAG_LENGTH` characters) of the script, every file of the packages
+    and the FMI shim's sources (:func:`fmus.shim.digest`)."""
+    h = hashlib.sha256(shim.digest())
     for root, files in [(script.parent, [script])] + [(p.parent, _sources(p)) for p in packages]:
         for f in files:
             h.update(str(f.relative_to(root)).encode())
@@ -160,7 +163,7 @@ def build_fmu(script: Path, packages: Sequence[Path], dest: Path, extra_files: S
     """``FmuBuilder.build_FMU`` of ``script`` with ``packages`` staged under tagged names
     (module doc) and ``extra_files`` (copied into the resources as they are); ``options``
     go to the builder (e.g. ``canHandleVariableCommunicationStepSize``).  pythonfmu's log
-    output is swallowed.  Written atomically under the build lock (module doc); returns the
+    output is swallowed.  The FMI shim is put in front of pythonfmu's library (:mod:`fmus.shim`).  Written atomically under the build lock (module doc); returns the
     FMU's path."""
     dest = Path(dest)
     with build_lock(dest), atomic_output(dest) as out_dir, \
@@ -173,4 +176,5 @@ def build_fmu(script: Path, packages: Sequence[Path], dest: Path, extra_files: S
         finally:   # the builder leaves the staging folder on sys.path
             while tmp in sys.path:
                 sys.path.remove(tmp)
+        shim.install(Path(out))
         return publish(Path(out), dest)

@@ -37,7 +37,8 @@ SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_con
 
 
 #: Single tests that run a closed loop for seconds or start interpreters.
-SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_held_link_no_alarm_without_fault"}
+SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_held_link_no_alarm_without_fault",
+              "test_three_concurrent_simulates_after_a_source_change_build_once"}
 
 
 def pytest_collection_modifyitems(config, items):

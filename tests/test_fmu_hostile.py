@@ -1,9 +1,10 @@
-"""The FMUs under hostile use (issues 13 item 5 and 14): an illegal FMI call is never answered
-OK and never crashes the host; FMU state restores exactly (or is refused).
+"""The FMUs under hostile use (issues 13 item 5 and 14): an illegal FMI call is answered
+fmi2Error (never OK, never Fatal) and never crashes the host; FMU state restores exactly (or
+is refused).
 
-pythonfmu's wrapper turns every exception of a slave into fmi2Fatal (it has no path from
-Python to fmi2Error: common/slave_table.py), so the pythonfmu FMUs refuse with Fatal; the
-compiled ME FMU with fmi2Error.  Every FMU runs in a subprocess: a segfault shows as a signal.
+The pythonfmu FMUs answer through their FMI shim (fmus/shim.py: pythonfmu's own wrapper
+knows only fmi2Fatal), the compiled ME FMU by itself.  Every FMU runs in a subprocess: a
+segfault shows as a signal.
 """
 from __future__ import annotations
 
@@ -61,10 +62,96 @@ def test_illegal_calls_are_refused_and_never_crash(fmus, name):
                     "communication point not the current time": 4, "doStep after terminate": 5,
                     "doStep before initialization": 1, "retried doStep and terminate after a fatal status": 3}[what]
         assert first_bad == expected, f"{name}, {what}: {statuses}"
-        after = [(s, c) for (s, _), (c, _) in zip(statuses[first_bad:], seq[first_bad:])
-                 if not (c == "get" and statuses[first_bad][0] == 3)]   # gets are allowed after fmi2Error
-        assert all(s != 0 for s, _ in after), f"{name}, {what}: OK after a refusal {statuses}"
-        assert statuses[first_bad][0] in (3, 4), f"{name}, {what}: {statuses}"    # Error or Fatal
+        assert statuses[first_bad][0] == 3, f"{name}, {what}: not fmi2Error {statuses}"
+        after = [s for (s, _), (c, _) in zip(statuses[first_bad:], seq[first_bad:])
+                 if c != "get"]                                    # gets are allowed after fmi2Error
+        assert all(s == 3 for s in after), f"{name}, {what}: not fmi2Error after a refusal {statuses}"
+
+
+RECOVER = START + [STEP, ["step", {"offset": 0.0, "h": -H}], STEP, ["reset", None]] + START + [STEP, STEP, ["get", None],
+                                                                                             ["terminate", None]]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_after_an_error_reset_gives_a_working_instance(fmus, name):
+    (statuses,) = _run(fmus / name, [RECOVER])
+    assert [s for s, _ in statuses] == [0, 0, 0, 0, 3, 3] + [0] * 8, f"{name}: {statuses}"
+    assert all(math.isfinite(v) for v in statuses[-2][1])
+
+
+def test_a_refusal_by_the_python_slave_is_fmi2error_and_reset_recovers(fmus):
+    """The supervisor itself refuses a step other than its control period (a Python exception
+    behind the shim): fmi2Error, the log names the step, and the instance works after reset."""
+    seq = START + [["step", {"offset": 0.0, "h": 10 * H}], STEP, ["reset", None]] + START + [STEP, ["get", None]]
+    r = subprocess.run([sys.executable, str(RUNNER)], capture_output=True, text=True, timeout=300,
+                       input=json.dumps({"fmu": str(fmus / "RFDI_Supervisor.fmu"), "sequences": [seq]}))
+    assert r.returncode == 0, r.stderr[-2000:]
+    (statuses,) = json.loads(r.stdout.rsplit("REPORT ", 1)[1])
+    assert [s for s, _ in statuses] == [0, 0, 0, 3, 3, 0, 0, 0, 0, 0, 0], statuses
+    log = r.stdout.rsplit("REPORT ", 1)[0]
+    assert "fmi2DoStep failed: ValueError" in log and "communication step 0.01 s refused" in log, log
+    assert "answered fmi2Error by the FMU's FMI shim" in log, log
+
+
+def test_the_pythonfmu_fmus_carry_the_shim(fmus):
+    import zipfile
+    for name in NAMES[:-1] + ["APVSEA_System.fmu"]:
+        ident = name[:-len(".fmu")]
+        names = zipfile.ZipFile(fmus / name).namelist()
+        assert {f"binaries/linux64/{ident}.so", f"binaries/linux64/{ident}.pythonfmu.so"} <= set(names), name
+
+
+RESTORE_SCRIPT = r"""
+import json, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+fixed = [v.valueReference for v in md.modelVariables if v.variability == "fixed" and v.type == "Real"][0]
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="restore")
+fmu.instantiate(); fmu.setupExperiment(startTime=0.0); fmu.enterInitializationMode(); fmu.exitInitializationMode()
+for k in range(300):
+    fmu.doStep(k * 1e-3, 1e-3)
+s = fmu.getFMUstate()
+b = fmu.serializeFMUstate(s)
+statuses = []
+for bad in (lambda: fmu.setReal([fixed], [1.0]), lambda: fmu.doStep(0.0, 1e-3)):
+    try:
+        bad(); statuses.append(0)
+    except Exception as e:
+        statuses.append(getattr(e, "status", 99))
+runs = []
+for state in (s, fmu.deSerializeFMUstate(b)):
+    fmu.setFMUstate(state)
+    row = []
+    for k in range(300, 400):
+        fmu.doStep(k * 1e-3, 1e-3)
+        row.append(fmu.getReal(outs))
+    runs.append(row)
+fmu.freeFMUstate(s)
+fmu.terminate(); fmu.freeInstance()
+ref = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="reference")
+ref.instantiate(); ref.setupExperiment(startTime=0.0); ref.enterInitializationMode(); ref.exitInitializationMode()
+row = []
+for k in range(400):
+    ref.doStep(k * 1e-3, 1e-3)
+    if k >= 300:
+        row.append(ref.getReal(outs))
+print(json.dumps({"statuses": statuses, "same": runs[0] == row, "same_serialized": runs[1] == row}))
+"""
+
+
+@pytest.mark.parametrize("name", ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"])
+def test_set_fmu_state_after_an_error_continues_as_without_the_error(fmus, name):
+    """FMI 2.0 section 2.1.3: after fmi2Error a state saved before may be set again."""
+    r = subprocess.run([sys.executable, "-c", RESTORE_SCRIPT, str(fmus / name)], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    got = json.loads(r.stdout.strip().splitlines()[-1])
+    assert got == {"statuses": [3, 3], "same": True, "same_serialized": True}, got
 
 
 STATE_SCRIPT = r"""
@@ -113,7 +200,7 @@ def test_fmu_state_restores_exactly_or_is_refused(fmus, name):
     assert r.returncode == 0, r.stderr[-2000:]
     got = json.loads(r.stdout.strip().splitlines()[-1])
     if "refused" in got:
-        assert got["refused"] in (3, 4) and not got["declared"], got
+        assert got["refused"] == 3 and not got["declared"], got
     else:
         assert got["declared"] and got["same"], got
         assert got["moved"] or name in ("APVSEA_FaultSource.fmu", "APVSEA_Axis.fmu"), got   # inputs drive these
@@ -177,7 +264,8 @@ def _expected(seq):
 def test_random_call_sequences_no_crash_no_ok_for_illegal_outputs_finite(fmus, name, batch):
     for seq, statuses in zip(batch, _run(fmus / name, [START[:0] + s for s in batch])):
         for (call, arg), ok, (status, values) in zip(seq, _expected(seq), statuses):
+            assert status in (0, 3), f"{name}: status {status} for {call} {arg} in {seq}"   # never Fatal
             if not ok and not (call == "get" and name.endswith("_ME.fmu")):
-                assert status != 0, f"{name}: OK for the illegal {call} {arg} in {seq}"
+                assert status == 3, f"{name}: OK for the illegal {call} {arg} in {seq}"
             if status == 0 and values is not None:
                 assert all(math.isfinite(v) for v in values), f"{name}: non-finite output after {seq}"
