@@ -42,6 +42,7 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-fvisibility=hidden", "-Wl,-Bs
           "-Wall", "-Werror")
 _TYPES = {"Real": 1, "Integer": 2, "Boolean": 3, "String": 4}
 SET_BEFORE_START, SET_IN_STEP = 1, 2
+_NEEDS = "the FMI shim of the pythonfmu FMUs cannot be compiled"
 MAX_VALUE_REFERENCE = 100_000
 """The table is indexed by value reference (pythonfmu numbers them from 0)."""
 
@@ -126,7 +127,7 @@ def is_current(names) -> bool:
     if not _supported():
         return True
     try:
-        find_compiler()
+        find_compiler(_NEEDS)
     except CompilerNotFoundError:
         return True
     return False
@@ -134,7 +135,7 @@ def is_current(names) -> bool:
 
 def compile_shim(model_description: bytes, out: Path) -> Path:
     """Compile the shim for ``model_description`` into the shared library ``out``."""
-    cc = find_compiler("the FMI shim of the pythonfmu FMUs cannot be compiled")
+    cc = find_compiler(_NEEDS)
     with tempfile.TemporaryDirectory(prefix="apvsea_shim_") as tmp:
         (Path(tmp) / "shim_table.h").write_text(table_header(model_description), encoding="ascii")
         cmd = [cc, *CFLAGS, "-I", tmp, "-I", str(fmi2_headers()), "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lm"]
@@ -154,7 +155,7 @@ def install(fmu: Path) -> bool:
         why = f"the FMI shim is built for Linux x86_64 only (this is {platform.system()} {platform.machine()})"
     else:
         try:
-            find_compiler()
+            find_compiler(_NEEDS)
         except CompilerNotFoundError as e:
             why = str(e)
     if why:

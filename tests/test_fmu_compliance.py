@@ -1,4 +1,6 @@
 """Every FMU that `apvsea build` writes passes `fmpy validate` with no problems."""
+import re
+
 import pytest
 
 from tests.conftest import fmpy_cli
@@ -28,6 +30,9 @@ def test_fmpy_validate_is_clean(built, name):
 def test_without_a_compiler_everything_but_the_compiled_plant_builds(tmp_path, monkeypatch):
     from apvsea.build import build_all
     monkeypatch.setenv("CC", "no-such-compiler")
-    with pytest.warns(RuntimeWarning, match="APVSEA_Plant_ME.fmu not built: .*compiler"):
+    with pytest.warns(RuntimeWarning) as warned:
         built = build_all(tmp_path)
     assert {p.name for p in built} == EXPECTED - {"APVSEA_Plant_ME.fmu"}
+    messages = [str(w.message) for w in warned]
+    assert any(re.match("APVSEA_Plant_ME.fmu not built: .*compiler", m) for m in messages), messages
+    assert any(m.startswith("APVSEA_Plant.fmu built without its FMI shim (no C compiler") for m in messages), messages

@@ -224,7 +224,7 @@ def _expected(seq):
     """Per call, whether it is legal (the FMI 2.0 co-simulation state machine)."""
     phase, t, legal = "instantiated", 0.0, []
     for call, arg in seq:
-        if call == "reset":
+        if call in ("reset", "get"):     # FMI 2.0: gets in every state, after an error "for debugging"
             ok = True
         elif phase == "failed":
             ok = False
@@ -240,8 +240,6 @@ def _expected(seq):
             ok = phase in ("instantiated", "init")
         elif call == "set_input":
             ok = phase in ("instantiated", "init", "step")
-        elif call == "get":
-            ok = True
         else:               # terminate
             ok = phase in ("init", "step")
         legal.append(ok)
@@ -265,7 +263,7 @@ def test_random_call_sequences_no_crash_no_ok_for_illegal_outputs_finite(fmus, n
     for seq, statuses in zip(batch, _run(fmus / name, [START[:0] + s for s in batch])):
         for (call, arg), ok, (status, values) in zip(seq, _expected(seq), statuses):
             assert status in (0, 3), f"{name}: status {status} for {call} {arg} in {seq}"   # never Fatal
-            if not ok and not (call == "get" and name.endswith("_ME.fmu")):
+            if not ok:
                 assert status == 3, f"{name}: OK for the illegal {call} {arg} in {seq}"
             if status == 0 and values is not None:
                 assert all(math.isfinite(v) for v in values), f"{name}: non-finite output after {seq}"
