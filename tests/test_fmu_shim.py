@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from fmus import isolate, shim
 
 MD = b"""<?xml version="1.0"?>
@@ -45,3 +47,29 @@ def test_the_shim_sources_are_part_of_the_source_tag(monkeypatch):
     before = isolate.source_tag(script, [])
     monkeypatch.setattr(shim, "digest", lambda: b"another shim")
     assert isolate.source_tag(script, []) != before
+
+
+@pytest.mark.slow
+def test_outputs_through_the_shim_are_bit_identical_to_pythonfmu_alone(tmp_path, monkeypatch):
+    """The same sources built with the shim and without it (no compiler) give the same run,
+    bit for bit: the shim only forwards legal calls."""
+    import warnings
+    import zipfile
+    import numpy as np
+    from apvsea import run as run_scenario
+    from apvsea.scenarios import all_scenarios
+    from fmus.build import build_plant, build_supervisor
+    with_shim, without = tmp_path / "shim", tmp_path / "plain"
+    for d in (with_shim, without):
+        if d is without:
+            monkeypatch.setenv("CC", "no-such-compiler")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            build_plant(d), build_supervisor(d)
+    assert "binaries/linux64/APVSEA_Plant.pythonfmu.so" in zipfile.ZipFile(with_shim / "APVSEA_Plant.fmu").namelist()
+    assert "binaries/linux64/APVSEA_Plant.pythonfmu.so" not in zipfile.ZipFile(without / "APVSEA_Plant.fmu").namelist()
+    scenario = {s.name: s for s in all_scenarios()}["potentiometer"]
+    a, b = (run_scenario.run(scenario, d, stop_time=2.0) for d in (with_shim, without))
+    assert a.dtype == b.dtype and len(a) > 1000
+    assert all(np.array_equal(a[f], b[f]) for f in a.dtype.names)
+    assert np.ptp(a["plant.theta_m"]) > 0
