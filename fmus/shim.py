@@ -9,7 +9,8 @@ So every pythonfmu FMU we build gets a small C library of our own in front of py
     binaries/linux64/<modelIdentifier>.so            the shim (compiled here, at build time)
     binaries/linux64/<modelIdentifier>.pythonfmu.so  pythonfmu's library, renamed
 
-The shim loads pythonfmu's library from its own folder, forwards every fmi2 function and
+(pythonfmu's Windows binary, ``binaries/win64``, stays as pythonfmu builds it: the shim is
+compiled for Linux x86_64 only.)  The shim loads pythonfmu's library from its own folder, forwards every fmi2 function and
 keeps the FMI 2.0 state machine itself, with the variables' kinds generated from the FMU's
 modelDescription.xml into ``shim_table.h`` (:func:`table_header`).  Outputs are those of
 pythonfmu's library (the shim only forwards legal calls).
