@@ -39,7 +39,7 @@ from .compiler import BuildError, CompilerNotFoundError, find_compiler, fmi2_hea
 SHIM_SOURCE = Path(__file__).resolve().parent / "shim_c" / "fmi2_shim.c"
 PLATFORM = "linux64"
 ORIGINAL_SUFFIX = ".pythonfmu.so"
-CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-fvisibility=hidden", "-Wl,-Bsymbolic",
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-fvisibility=hidden", "-Wl,-Bsymbolic", "-Wl,-z,nodelete",
           "-Wall", "-Werror")
 _TYPES = {"Real": 1, "Integer": 2, "Boolean": 3, "String": 4}
 SET_BEFORE_START, SET_IN_STEP = 1, 2

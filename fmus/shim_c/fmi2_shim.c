@@ -107,6 +107,20 @@ static struct {
 static void *library;
 static char load_error[1200];
 
+/* pythonfmu's library stays loaded until the process exits (the shim is linked -z nodelete,
+   as pythonfmu's library, which starts a thread, effectively is).  At exit its destructor
+   finalizePythonInterpreter runs after the static shared_ptr it resets has been destroyed: a
+   use after free (seen with valgrind) that corrupted the heap at exit in about half the runs
+   of tests/test_fmu_hostile.py's state script.  So the shim calls it first, from an atexit
+   handler registered after pythonfmu's statics (exit runs handlers in reverse order); the
+   later calls then find nothing to release. */
+static void (*finalize_python)(void);
+
+static void finalize_first(void)
+{
+    if (finalize_python) finalize_python();
+}
+
 __attribute__((constructor)) static void load_original(void)
 {
     Dl_info info;
@@ -146,11 +160,8 @@ __attribute__((constructor)) static void load_original(void)
     LOAD(getIntegerStatus, fmi2GetIntegerStatus) LOAD(getBooleanStatus, fmi2GetBooleanStatus)
     LOAD(getStringStatus, fmi2GetStringStatus)
 #undef LOAD
-}
-
-__attribute__((destructor)) static void unload_original(void)
-{
-    if (library) dlclose(library);     /* as a host's unloading of pythonfmu's library did */
+    *(void **)&finalize_python = dlsym(library, "finalizePythonInterpreter");
+    atexit(finalize_first);
 }
 
 /* ------------------------------------------------------------------ logging */
