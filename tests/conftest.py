@@ -46,7 +46,8 @@ SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_con
 
 #: Single tests that run a closed loop for seconds, start interpreters, compile or run the generators.
 SLOW_TESTS = {"test_run_time_imports_neither_codegen_nor_sympy", "test_generated_files_are_up_to_date",
-              "test_held_link_no_alarm_without_fault", "test_compiled_plant_guid_is_stable_follows_its_sources_and_is_checked"}
+              "test_held_link_no_alarm_without_fault", "test_compiled_plant_guid_is_stable_follows_its_sources_and_is_checked",
+              "test_three_concurrent_simulates_after_a_source_change_build_once"}
 
 
 def pytest_collection_modifyitems(config, items):
