@@ -44,6 +44,7 @@ from plant_model import effects as plant_effects
 from plant_model.parameters import BY_NAME, PARAMETERS, PLANT_NAMES, ParameterError, read_parameter_file, resolve
 from plant_model.plant import contact_mode, contact_substeps
 from plant_model.plant import substeps as plant_substeps
+from discrepancy import kernel
 from discrepancy.replay import Replay
 from discrepancy.analysis import noise_floor
 
@@ -133,9 +134,11 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
     ``X0`` ``(6, B)`` initial states; ``tau`` ``(B, L)`` torque commands [N m], row ``n`` held
     over ``[t_n, t_n + dt)``; ``substeps`` sub-steps per sample.  With backlash, the columns
     whose belt enters or leaves the play during a sample's sub-steps retake that sample with
-    the plant's contact sub-steps (:func:`plant_model.plant.contact_substeps`, the largest
-    over ``models``), as :class:`~plant_model.plant.APVSEAPlant` does.  The potentiometer
-    delay is applied to ``x`` (see module doc).
+    the plant's contact sub-steps (:func:`plant_model.plant.contact_substeps` of the column's
+    model), as :class:`~plant_model.plant.APVSEAPlant` does.  The potentiometer delay is
+    applied to ``x`` (see module doc).  Every column is integrated on its own: its result does
+    not depend on the rest of the batch.  The loop runs in C (:mod:`discrepancy.kernel`) where
+    a compiler is at hand, else in numpy.
     """
     variants = {m.variant for m in models}
     if len(variants) != 1:
@@ -150,28 +153,15 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
     if np.any(tmax_arr > 0.0):
         lim = np.where(tmax_arr > 0.0, tmax_arr, np.inf)[:, None]
         tau = np.clip(tau, -lim, lim)
-    h = dt / substeps
-    fine = max([substeps] + [contact_substeps(m.params, dt) for m in models]) if variant == "backlash" else substeps
-    half = 0.5 * np.asarray(p[INDEX["alpha"]]) * np.asarray(p[INDEX["backlash"]])
-    X = [np.array(X0[i], dtype=float) for i in range(6)]
-    out = np.empty((3, B, L))
-    out[0, :, 0], out[1, :, 0], out[2, :, 0] = X[0], X[2], X[4]
-    th = np.broadcast_to(np.asarray(tau_h, float), (B, L)) if np.ndim(tau_h) else None
-    for n in range(L - 1):
-        u = (tau[:, n], th[:, n] if th is not None else float(tau_h), 0.0, 0.0, 0.0)
-        Xn = X
-        if fine > substeps:
-            mode = contact_mode(X[5], half)
-            switched = np.zeros(B, dtype=bool)
-            for _ in range(substeps):
-                X = f(X, u, p, h)
-                switched |= contact_mode(X[5], half) != mode
-            if switched.any():
-                X = _retake(f, Xn, X, u, p, dt / fine, fine, np.flatnonzero(switched))
-        else:
-            for _ in range(substeps):
-                X = f(X, u, p, h)
-        out[0, :, n + 1], out[1, :, n + 1], out[2, :, n + 1] = X[0], X[2], X[4]
+    fine = np.array([max(substeps, contact_substeps(m.params, dt)) if variant == "backlash" else substeps
+                     for m in models], dtype=np.int64)
+    fn = kernel.load()
+    if fn is not None:
+        P = np.array([[m.params[q.name] for q in PARAMETERS] for m in models], dtype=float)
+        out = kernel.simulate(fn, variant, P, np.repeat(np.arange(len(models)), rep), X0, tau, tau_h, dt,
+                              substeps, fine)
+    else:
+        out = _simulate_numpy(f, p, B, L, X0, tau, tau_h, dt, substeps, np.repeat(fine, rep))
     delay = np.broadcast_to(np.asarray(p[INDEX["pot_delay"]], float), (B,))
     if np.any(delay > 0.0):
         beta = np.broadcast_to(np.asarray(p[INDEX["beta"]], float), (B,))
@@ -180,6 +170,35 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
         for d in np.unique(delay[delay > 0.0]):
             cols = np.flatnonzero(delay == d)
             out[2, cols] = _delayed(out[2, cols], rate0[cols], d / dt, dt)
+    return out
+
+
+def _simulate_numpy(f, p: tuple, B: int, L: int, X0: np.ndarray, tau: np.ndarray, tau_h, dt: float,
+                    substeps: int, fine: np.ndarray) -> np.ndarray:
+    """:func:`simulate`'s loop in numpy (without the compiled :mod:`discrepancy.kernel`):
+    undelayed true outputs ``(3, B, L)``; ``fine`` the contact sub-steps of each column."""
+    h = dt / substeps
+    half = 0.5 * np.asarray(p[INDEX["alpha"]]) * np.asarray(p[INDEX["backlash"]])
+    X = [np.array(X0[i], dtype=float) for i in range(6)]
+    out = np.empty((3, B, L))
+    out[0, :, 0], out[1, :, 0], out[2, :, 0] = X[0], X[2], X[4]
+    th = np.broadcast_to(np.asarray(tau_h, float), (B, L)) if np.ndim(tau_h) else None
+    for n in range(L - 1):
+        u = (tau[:, n], th[:, n] if th is not None else float(tau_h), 0.0, 0.0, 0.0)
+        Xn = X
+        if fine.max() > substeps:
+            mode = contact_mode(X[5], half)
+            switched = np.zeros(B, dtype=bool)
+            for _ in range(substeps):
+                X = f(X, u, p, h)
+                switched |= contact_mode(X[5], half) != mode
+            switched &= fine > substeps
+            for n_fine in np.unique(fine[switched]):
+                X = _retake(f, Xn, X, u, p, dt / n_fine, int(n_fine), np.flatnonzero(switched & (fine == n_fine)))
+        else:
+            for _ in range(substeps):
+                X = f(X, u, p, h)
+        out[0, :, n + 1], out[1, :, n + 1], out[2, :, n + 1] = X[0], X[2], X[4]
     return out
 
 
@@ -283,19 +302,47 @@ def replay_apvsea(models: Sequence[Model], rec: ApvseaRecord, length: int, itera
     """Windowed replay of ``rec`` through each of ``models`` (one batch); see the module doc.
     ``iterations`` Gauss-Newton updates of the windows' initial states (default 2, 3 with
     backlash: the play makes the start non-smooth)."""
-    W = len(rec) // length
-    if W < 1:
-        raise ValueError(f"record {rec.label!r} has {len(rec)} samples, fewer than one window ({length})")
+    W = _windows(rec, length)
     groups: dict[str, list[int]] = {}
     for i, m in enumerate(models):
         groups.setdefault(m.variant, []).append(i)
     out: list = [None] * len(models)
     for variant, idx in groups.items():
         ms = [models[i] for i in idx]
-        its = iterations if iterations is not None else (3 if variant == "backlash" else 2)
-        for i, r in zip(idx, _replay_group(ms, rec, length, W, its, substeps_of(ms[0], rec.dt))):
+        its = iterations if iterations is not None else _iterations(variant)
+        for i, r in zip(idx, _replay_group(ms, rec, length, W, its, substeps_of(ms[0], rec.dt))[0]):
             out[i] = r
     return out
+
+
+def replay_tangents(model: Model, perturbed: Sequence[Model], rec: ApvseaRecord, length: int):
+    """The replay of ``model`` and, for each of the ``perturbed`` models (parameters moved by a
+    small step), the change of the noise-weighted residual it brings to first order, at the
+    windows' fitted initial states: ``(replay, [(3 W, L) changes])``.
+
+    Variable projection (Kaufman's form): the residual is what the windows' initial states
+    cannot explain, ``(I - P_S) e`` with ``S`` the sensitivities to those states, so its change
+    with a parameter is ``-(I - P_S)`` times the change of the simulated readings from the same
+    start.  One extra simulated window per parameter, where re-replaying each perturbed model
+    costs ``iterations x (states + 1)``.  ``None`` if a perturbed model has another belt variant
+    (the play switched on or off: the unknowns per window differ)."""
+    if any(m.variant != model.variant for m in perturbed):
+        return None
+    W = _windows(rec, length)
+    reps, tangents = _replay_group([model], rec, length, W, _iterations(model.variant),
+                                   substeps_of(model, rec.dt), list(perturbed))
+    return reps[0], [np.concatenate(list(t)) for t in tangents]
+
+
+def _windows(rec: ApvseaRecord, length: int) -> int:
+    W = len(rec) // length
+    if W < 1:
+        raise ValueError(f"record {rec.label!r} has {len(rec)} samples, fewer than one window ({length})")
+    return W
+
+
+def _iterations(variant: str) -> int:
+    return 3 if variant == "backlash" else 2
 
 
 #: Largest batch of one replay [floats per array, ``3 models runs windows samples``]: the
@@ -303,7 +350,9 @@ def replay_apvsea(models: Sequence[Model], rec: ApvseaRecord, length: int, itera
 BATCH_FLOATS = 4_000_000
 
 
-def _replay_group(models, rec: ApvseaRecord, L: int, W: int, iterations: int, substeps: int):
+def _replay_group(models, rec: ApvseaRecord, L: int, W: int, iterations: int, substeps: int, perturbed=()):
+    """Replays of ``models`` and the residual tangents of ``perturbed`` (those of
+    :func:`replay_tangents`, with ``models`` one model; ``(3, W, L)`` each)."""
     n = W * L
     M = len(models)
     backlash = models[0].variant == "backlash"
@@ -314,19 +363,26 @@ def _replay_group(models, rec: ApvseaRecord, L: int, W: int, iterations: int, su
              1e-4 * max(float(np.std(rec.w_o)), 1e-9)]
     if backlash:
         steps.append(1e-3 * max(rec.noise["x"], 1e-12))
-    chunk = max(1, BATCH_FLOATS // (3 * M * (len(steps) + 1) * L))
-    pred = np.concatenate([_replay_chunk(models, rec, L, w, min(w + chunk, W), iterations, substeps,
-                                         np.array(steps)) for w in range(0, W, chunk)], axis=2)
+    chunk = max(1, BATCH_FLOATS // (3 * (M * (len(steps) + 1) + len(perturbed)) * L))
+    parts = [_replay_chunk(models, rec, L, w, min(w + chunk, W), iterations, substeps, np.array(steps), perturbed)
+             for w in range(0, W, chunk)]
+    pred = np.concatenate([a for a, _ in parts], axis=2)
+    tangents = np.concatenate([t for _, t in parts], axis=2) if perturbed else np.empty((3, 0, W, L))
     index = np.arange(n).reshape(W, L)
-    return [MultiReplay({ch: Replay(Y[j], pred[j, i], index) for j, ch in enumerate(CHANNELS)},
+    reps = [MultiReplay({ch: Replay(Y[j], pred[j, i], index) for j, ch in enumerate(CHANNELS)},
                         dict(rec.noise)) for i in range(M)]
+    return reps, [tangents[:, k] for k in range(tangents.shape[1])]
 
 
 def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iterations: int, substeps: int,
-                  steps: np.ndarray) -> np.ndarray:
-    """Replayed readings of windows ``w0:w1``, shape ``(3, M, w1 - w0, L)`` (module doc)."""
+                  steps: np.ndarray, perturbed=()) -> tuple[np.ndarray, np.ndarray | None]:
+    """Replayed readings of windows ``w0:w1``, shape ``(3, M, w1 - w0, L)`` (module doc), and
+    the residual tangents of ``perturbed`` ``(3, E, w1 - w0, L)`` (:func:`replay_tangents`):
+    simulated in every iteration from the iteration's start, those of the iteration whose
+    start fitted best kept, as for the replay."""
     W = w1 - w0
     M = len(models)
+    E = len(perturbed)
     a, b_ = w0 * L, w1 * L
     backlash = models[0].variant == "backlash"
     Y = np.stack([rec.y[c][a:b_].reshape(W, L) for c in CHANNELS])           # (3, W, L)
@@ -341,8 +397,9 @@ def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iteration
     beta = np.array([m.params["beta"] for m in models])[:, None]
     alpha = np.array([m.params["alpha"] for m in models])[:, None]
     runs = nz + 1
-    U = np.tile(tau, (M * runs, 1))
-    best = None
+    U = np.tile(tau, (M * runs + E, 1))
+    batch = [m for m in models for _ in range(runs)] + list(perturbed)        # W columns each
+    best = tang = None
     for _ in range(iterations):
         Z = np.repeat(z[:, None], runs, axis=1)                               # (M, runs, W, nz)
         for k in range(nz):
@@ -351,9 +408,12 @@ def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iteration
         kin = beta[:, :, None] * th_m - alpha[:, :, None] * th_o
         xs = Z[..., 4] if backlash else kin
         X0 = np.stack([th_m, w_m, th_o, w_o, xs, kin - xs]).reshape(6, -1)
-        sims = simulate(models, X0, U, rec.dt, substeps).reshape(3, M, runs, W, L)
-        base = sims[:, :, 0]                                                  # (3, M, W, L)
-        S = (sims[:, :, 1:] - base[:, :, None]) / steps[None, None, :, None, None]   # (3, M, nz, W, L)
+        if E:       # the perturbed models from the model's own start (those states hold no parameter)
+            X0 = np.concatenate([X0, np.tile(X0[:, :W], (1, E))], axis=1)
+        sims = simulate(batch, X0, U, rec.dt, substeps)
+        base = sims[:, :M * runs * W].reshape(3, M, runs, W, L)
+        S = (base[:, :, 1:] - base[:, :, :1]) / steps[None, None, :, None, None]   # (3, M, nz, W, L)
+        base = base[:, :, 0]                                                  # (3, M, W, L)
         e = (Y[:, None] - base) * wts[:, None, None, None]                    # weighted (3, M, W, L)
         Sw = S * wts[:, None, None, None, None]
         A = np.einsum("cmiwl,cmjwl->mwij", Sw, Sw)
@@ -363,10 +423,17 @@ def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iteration
         z = z + c
         pred = base + np.einsum("cmiwl,mwi->cmwl", S, c)
         cost = np.einsum("cmwl,cmwl->mw", e, e)
+        if E:
+            v = (sims[:, M * runs * W:].reshape(3, E, W, L) - base) * wts[:, None, None, None]
+            cv = np.linalg.solve((A + ridge)[0][None], np.einsum("ciwl,cewl->ewi", Sw[:, 0], v)[..., None])[..., 0]
+            t = -(v - np.einsum("ciwl,ewi->cewl", Sw[:, 0], cv))             # (3, E, W, L)
         if best is None:
             best, best_cost = pred, cost
+            tang = t if E else None
         else:   # Gauss-Newton without a line search may overshoot where the play is crossed
             better = cost < best_cost
             best = np.where(better[None, :, :, None], pred, best)
+            if E:
+                tang = np.where(better[0][None, None, :, None], t, tang)
             best_cost = np.where(better, cost, best_cost)
-    return best
+    return best, tang

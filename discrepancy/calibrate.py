@@ -6,7 +6,9 @@ that all unknowns are of order one; the bounds come from the declared physical r
 model's :class:`Problem` knows them) unless narrowed.  The model itself enters only through
 a :class:`Problem`: how to set parameters, the declared ranges and the replay residuals of a
 batch of parameter sets (a batched problem gets its Jacobian from one batch of forward
-differences; otherwise scipy's own finite differences are used).  The covariance is
+differences, or from the residual's tangents where the problem offers them: the APVSEA's
+variable-projection tangents, :func:`discrepancy.apvsea.replay_tangents`; otherwise scipy's
+own finite differences are used).  The covariance is
 ``s^2 (J^T J)^-1`` from the final Jacobian (white-residual form); callers inflate it by
 ``N / N_eff`` (:func:`effective_samples`) because the windowed residual is correlated in
 time, so that the reported uncertainties are not the optimistic white-noise ones.
@@ -54,6 +56,9 @@ class Problem(Protocol):
 
     def residuals(self, models: Sequence[Any], rec: Any, length: int) -> list[np.ndarray]:
         """Flat replay residual of ``rec`` for each of ``models`` (one batch)."""
+
+    # optional: tangents(model, perturbed, rec, length) -> list of flat residual changes from
+    # ``model`` to each of ``perturbed`` to first order, or None (then forward differences)
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,7 @@ def fit(problem: Problem, model: Any, free: list[Free], x0: list[float], rec: An
     hi = np.array([problem.bounds(f)[1] for f in free]) / scale
     z0 = np.clip(np.asarray(x0, dtype=float) / scale, lo, hi)
     last: dict = {}
+    tangents = getattr(problem, "tangents", None)
 
     def fun(z):
         r = problem.residuals([problem.with_values(model, free, z * scale)], rec, length)[0]
@@ -115,6 +121,11 @@ def fit(problem: Problem, model: Any, free: list[Free], x0: list[float], rec: An
         h = 1e-4 * np.maximum(1.0, np.abs(z))
         h = np.where(z + h > hi, -h, h)
         zs = [z + h[i] * np.eye(len(z))[i] for i in range(len(z))]
+        if tangents is not None:
+            got = tangents(problem.with_values(model, free, z * scale),
+                           [problem.with_values(model, free, zi * scale) for zi in zs], rec, length)
+            if got is not None:
+                return np.stack([t / hi_ for t, hi_ in zip(got, h)], axis=1)
         fresh = "z" not in last or not np.array_equal(last["z"], z)
         rs = problem.residuals(([problem.with_values(model, free, z * scale)] if fresh else [])
                                + [problem.with_values(model, free, zi * scale) for zi in zs], rec, length)

@@ -119,6 +119,12 @@ class ApvseaProblem:
     def residuals(self, models, rec: apvsea.ApvseaRecord, length: int) -> list[np.ndarray]:
         return [r.residual.ravel() for r in apvsea.replay_apvsea(list(models), rec, length)]
 
+    def tangents(self, model: apvsea.Model, perturbed, rec: apvsea.ApvseaRecord, length: int):
+        """Flat first-order residual change from ``model`` to each of ``perturbed``
+        (:func:`discrepancy.apvsea.replay_tangents`), or ``None``."""
+        got = apvsea.replay_tangents(model, perturbed, rec, length)
+        return None if got is None else [t.ravel() for t in got[1]]
+
     def candidates(self, rec: apvsea.ApvseaRecord, model: apvsea.Model) -> list[Candidate]:
         """One candidate per effect and location of :data:`plant_model.effects.EFFECTS`, scaled to
         the record: motor torque scale ``std(tau_m)`` [N m] (at the nut ``/ beta`` [N]), link

@@ -1,0 +1,112 @@
+"""The batched APVSEA simulation compiled: a C loop around the plant's generated sub-step.
+
+:func:`discrepancy.apvsea.simulate` integrates a batch of columns (windows or parameter sets)
+sample by sample.  In numpy every sample costs some 200 array operations, whatever the batch:
+the interpreter's overhead, not the arithmetic, set the diagnosis's cost.  ``_batch.c`` runs
+the same loop in C on the plant's generated sub-step (``fmus/me_c/apvsea_generated.h``, the
+C twin of :mod:`plant_model._equations_np`: one bond graph, one set of operations), about
+2-20 times faster per column-sample and without the per-sample overhead.
+
+The library is compiled on first use with the compiler the compiled plant FMU uses
+(:func:`fmus.build_me.find_compiler`, its flags) into :func:`cache_dir`, named by a hash of
+the sources and the command, so a changed source is never run stale; the file is written
+under a temporary name and renamed (processes may build it at once).  Without a compiler,
+or with ``APVSEA_REPLAY=numpy`` in the environment, :func:`load` returns ``None`` and the
+numpy loop runs (same physics; results agree to rounding, ``tests/test_diagnose_cost.py``).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fmus.build_me import CFLAGS, SRC, BuildError, find_compiler
+
+SOURCE = Path(__file__).resolve().parent / "_batch.c"
+HEADER = SRC / "apvsea_generated.h"
+#: ``V_rigid``, ``V_backlash`` of the generated header.
+VARIANT = {"rigid": 0, "backlash": 2}
+_LIB: dict[str, object] = {}
+_D = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+_I = np.ctypeslib.ndpointer(dtype=np.int64, flags="C_CONTIGUOUS")
+
+
+def cache_dir() -> Path:
+    """Folder of the compiled library: ``$APVSEA_CACHE``, else ``$XDG_CACHE_HOME/apvsea-rfdi``
+    (default ``~/.cache/apvsea-rfdi``), else the temporary folder's ``apvsea-rfdi-<uid>``."""
+    if os.environ.get("APVSEA_CACHE"):
+        return Path(os.environ["APVSEA_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or (Path.home() / ".cache" if Path.home().is_dir() else None)
+    if base is not None:
+        return Path(base) / "apvsea-rfdi"
+    return Path(tempfile.gettempdir()) / f"apvsea-rfdi-{os.getuid()}"
+
+
+def build() -> Path:
+    """The compiled library (built if missing); raises :class:`fmus.build_me.BuildError`."""
+    cc = find_compiler()
+    cmd = [cc, *CFLAGS, "-I", str(SRC)]
+    key = hashlib.sha256("\0".join(cmd).encode() + SOURCE.read_bytes() + HEADER.read_bytes()).hexdigest()[:16]
+    folder = cache_dir()
+    lib = folder / f"apvsea_batch_{key}.so"
+    if lib.exists():
+        return lib
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".apvsea_batch_", suffix=".so", dir=folder)
+    os.close(fd)
+    try:
+        r = subprocess.run([*cmd, "-o", tmp, str(SOURCE), "-lm"], capture_output=True, text=True)
+        if r.returncode != 0:
+            raise BuildError(f"compiling {SOURCE.name} failed:\n{r.stderr}")
+        os.replace(tmp, lib)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return lib
+
+
+def load():
+    """The library's ``apvsea_batch`` function, or ``None`` (numpy loop: no compiler, a failed
+    build, or ``APVSEA_REPLAY=numpy``)."""
+    if os.environ.get("APVSEA_REPLAY", "").lower() == "numpy":
+        return None
+    if "fn" not in _LIB:
+        try:
+            fn = ctypes.CDLL(str(build())).apvsea_batch
+        except (BuildError, OSError):
+            fn = None
+        else:
+            fn.restype = None
+            fn.argtypes = [ctypes.c_int, ctypes.c_long, ctypes.c_long, ctypes.c_int, _I, _D, _I, _D, _D,
+                           ctypes.c_void_p, ctypes.c_double, ctypes.c_double, _D]
+        _LIB["fn"] = fn
+    return _LIB["fn"]
+
+
+def engine() -> str:
+    """``"c"`` or ``"numpy"``: what :func:`discrepancy.apvsea.simulate` runs on."""
+    return "c" if load() is not None else "numpy"
+
+
+def simulate(fn, variant: str, P: np.ndarray, col_model: np.ndarray, X0: np.ndarray, tau: np.ndarray,
+             tau_h, dt: float, substeps: int, fine: np.ndarray) -> np.ndarray:
+    """True ``(theta_m, theta_o, x)``, shape ``(3, B, L)``, of the batch (see ``_batch.c``);
+    ``fine`` the contact sub-steps of each row of ``P``."""
+    B, L = tau.shape
+    out = np.empty((3, B, L))
+    tau = np.ascontiguousarray(tau, dtype=np.float64)
+    X0 = np.ascontiguousarray(X0, dtype=np.float64)
+    if np.ndim(tau_h):
+        th = np.ascontiguousarray(np.broadcast_to(np.asarray(tau_h, float), (B, L)))
+        ptr, th0 = th.ctypes.data, 0.0
+    else:
+        ptr, th0 = None, float(tau_h)
+    fn(VARIANT[variant], B, L, int(substeps), np.ascontiguousarray(fine, dtype=np.int64),
+       np.ascontiguousarray(P, dtype=np.float64),
+       np.ascontiguousarray(col_model, dtype=np.int64), X0, tau, ptr, th0, float(dt), out)
+    return out
