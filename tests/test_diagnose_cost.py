@@ -1,0 +1,91 @@
+"""The measured-data replay's fast paths give the physics and the fits of the plain ones.
+
+* the compiled batch loop (:mod:`discrepancy.kernel`, ``_batch.c``) against the numpy loop of
+  :func:`discrepancy.apvsea.simulate` (``APVSEA_REPLAY=numpy``), rigid belt with every smooth
+  effect on and belt 02 with its play;
+* a column's simulation does not depend on the rest of its batch (contact sub-steps per column);
+* the variable-projection tangents of the replay (:func:`discrepancy.apvsea.replay_tangents`,
+  the fit's Jacobian) give the gradient of the replay's squared residual that finite
+  differences of whole replays give.
+
+The cost itself is measured by ``benchmarks/bench_diagnose.py``, never by a timed test.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from discrepancy import kernel
+from discrepancy.apvsea import ApvseaRecord, Model, replay_apvsea, replay_tangents, simulate, substeps_of
+from discrepancy.synthetic import apvsea_closed_loop_log
+
+DT = 1e-3
+MODELS = {"rigid": {"F_c_screw": 15.0, "tau_c_link": 0.1, "k3": 1e8, "tau_max": 0.06, "pot_delay": 0.003},
+          "backlash": {"backlash": 0.006, "tau_c_link": 0.1}}
+
+
+def _batch(extra: dict, n: int = 3, windows: int = 40, length: int = 200, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    models = [Model.from_dict({**extra, "J_m": 4e-5 * (1 + 0.1 * i), "b": 80.0 + 20 * i}) for i in range(n)]
+    B = n * windows
+    X0 = np.zeros((6, B))
+    X0[0] = rng.normal(0.0, 20.0, B)
+    X0[1] = rng.normal(0.0, 5.0, B)
+    X0[2] = X0[0] * models[0].params["beta"] / models[0].params["alpha"] + rng.normal(0.0, 1e-3, B)
+    X0[4] = models[0].params["beta"] * X0[0] - models[0].params["alpha"] * X0[2]
+    tau = rng.normal(0.0, 0.08, (B, length))
+    return models, X0, tau, rng.normal(0.0, 0.1, (B, length))
+
+
+@pytest.mark.parametrize("variant", MODELS)
+def test_compiled_batch_agrees_with_the_numpy_loop(monkeypatch, variant):
+    if kernel.load() is None:
+        pytest.skip("no C compiler: the numpy loop is the only one")
+    models, X0, tau, tau_h = _batch(MODELS[variant], windows=40 if variant == "rigid" else 8, length=150)
+    assert models[0].variant == variant
+    ss = substeps_of(models[0], DT)
+    compiled = simulate(models, X0, tau, DT, ss, tau_h=tau_h)
+    monkeypatch.setenv("APVSEA_REPLAY", "numpy")
+    assert kernel.engine() == "numpy"
+    plain = simulate(models, X0, tau, DT, ss, tau_h=tau_h)
+    for i in range(3):
+        scale = np.max(np.abs(plain[i]))
+        assert scale > 0.0
+        assert np.max(np.abs(compiled[i] - plain[i])) <= 1e-12 * scale, i
+
+
+@pytest.mark.parametrize("engine", ("c", "numpy"))
+def test_a_column_does_not_depend_on_its_batch(monkeypatch, engine):
+    if engine == "numpy":
+        monkeypatch.setenv("APVSEA_REPLAY", "numpy")
+    elif kernel.load() is None:
+        pytest.skip("no C compiler")
+    models, X0, tau, _ = _batch(MODELS["backlash"], windows=4, length=150)   # b differs: so do contact sub-steps
+    together = simulate(models, X0, tau, DT, substeps_of(models[0], DT))
+    alone = simulate(models[:1], X0[:, :4], tau[:4], DT, substeps_of(models[0], DT))
+    assert np.array_equal(together[:, :4], alone)
+
+
+@pytest.fixture(scope="module")
+def record():
+    d = {"J_m": 4.4e-5, "k": 2.6e4, "I_o": 0.027}
+    log = apvsea_closed_loop_log({**d, "F_c_screw": 12.0}, d, 2.0, DT, seed=5, ref_amplitude=0.5,
+                                 ref_frequency=0.6)
+    rig = Model.from_dict(d)
+    return rig, ApvseaRecord.from_columns("log", log, DT, rig.params)
+
+
+@pytest.mark.parametrize("name", ("J_m", "k", "b", "I_o", "W", "F_c_screw"))
+def test_tangents_give_the_gradient_of_the_replay(record, name):
+    rig, rec = record
+    L = 250
+    value = rig.params[name]
+    moved = rig.with_values({name: value * (1 + 1e-4) if value else 0.05})
+    r0 = replay_apvsea([rig], rec, L)[0].residual
+    diff = replay_apvsea([moved], rec, L)[0].residual - r0
+    tangent = replay_tangents(rig, [moved], rec, L)[1][0]
+    assert tangent.shape == r0.shape
+    g_fd, g_t = float(np.sum(r0 * diff)), float(np.sum(r0 * tangent))
+    assert abs(g_fd) > 10.0 * float(np.sum(diff * diff))           # first order dominates the step
+    assert g_t == pytest.approx(g_fd, rel=2e-3)
+    assert replay_tangents(rig, [rig.with_values({"backlash": 0.004})], rec, L) is None   # another variant
