@@ -18,12 +18,22 @@ nominal parameters +-10 % around the defaults (0: the defaults).
 Writes the log and rig file, runs ``diagnose`` through the CLI, and prints the wall time of
 the diagnosis (CSV reading to written report), the process's peak resident memory and the
 verdict.
+
+``python benchmarks/bench_diagnose.py --matrix [--rigs 1,2,3] [--effects a,b] [--durations 20,200]
+[--spread 0.3] [OUT_DIR]``: every rig (true nominal parameters drawn +-``spread`` around the
+defaults from the rig seed, the rig file 2-5 % off them) with every effect (and ``none``) at
+every duration; each diagnosis runs in a fresh process (``--one``), the log written beforehand,
+and reports its wall time, CPU time (user + system, all threads) and peak resident memory.
+Prints a markdown table and checks the targets: 20 s in <= 60 s, 200 s in <= 12 x the 20 s
+time of the same rig and effect, peak memory <= 1 GB (exit status 1 if one is missed).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -51,13 +61,16 @@ def write_axis_case(out: Path, duration: float = DURATION_S) -> None:
     save_axis(Axis.from_dict({"m": 5.2, "c": 19.2}), out / "rig.json")
 
 
-def write_apvsea_case(out: Path, duration: float = DURATION_S, effect: str = "F_c_screw", rig_seed: int = 0) -> None:
+def write_apvsea_case(out: Path, duration: float = DURATION_S, effect: str = "F_c_screw", rig_seed: int = 0,
+                      spread: float = 0.1) -> None:
+    """The log (``effect`` hidden, ``none``: nothing) and rig file of ``rig_seed`` in ``out``."""
     rng = np.random.default_rng(rig_seed or 1)
     d = defaults()
-    truth = {k: d[k] * (1.0 + (rng.uniform(-0.1, 0.1) if rig_seed else 0.0)) for k in ("J_m", "b_m", "k", "b", "I_o", "b_o", "W")}
+    truth = {k: d[k] * (1.0 + (rng.uniform(-spread, spread) if rig_seed else 0.0))
+             for k in ("J_m", "b_m", "k", "b", "I_o", "b_o", "W")}
     rig = {k: v * (1.0 + rng.choice([-1, 1]) * rng.uniform(0.02, 0.05)) for k, v in truth.items()}
     ref = {"ref_amplitude": 0.6, "ref_frequency": 0.4}
-    hidden = {effect: EFFECTS[effect]}
+    hidden = {effect: EFFECTS[effect]} if effect != "none" else {}
     if effect in ("k3", "tau_max"):
         pilot = apvsea_closed_loop_log(truth, rig, min(duration, 6.0), 1e-3, seed=1, **ref)
         if effect == "k3":
@@ -86,7 +99,73 @@ def bench(out: Path, model: str = "axis", duration: float = DURATION_S, effect: 
     return wall
 
 
+def one(out: Path, model: str = "apvsea") -> dict:
+    """Diagnose the log already in ``out`` in this process; wall, CPU [s], peak RSS [MB], verdict."""
+    t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
+    rc = main(["diagnose", str(out / "log.csv"), "--model", model, "--params", str(out / "rig.json"),
+               "--out", str(out / "report")])
+    wall = time.perf_counter() - t0
+    c1 = resource.getrusage(resource.RUSAGE_SELF)
+    if rc != 0:
+        raise SystemExit(f"diagnose failed with status {rc}")
+    report = json.loads((out / "report" / "report.json").read_text())
+    return {"wall_s": wall, "cpu_s": (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime),
+            "peak_mb": c1.ru_maxrss / 1024, "verdict": report["verdict"],
+            "causes": [c["effect"] + " (" + c["location"] + ")" for c in report["causes"]],
+            "gain_pct": report["gain"]["rmse_reduction_pct"],
+            "fmu": report.get("fmu", {}).get("confirmed")}
+
+
+def matrix(root: Path, rigs: list[int], effects: list[str], durations: list[float], spread: float) -> int:
+    """Run every case of the matrix (module doc), each diagnosis in a fresh process; print the
+    table; 0 if every target is met."""
+    rows, ok = [], True
+    for rig in rigs:
+        for effect in effects:
+            times = {}
+            for duration in durations:
+                out = root / f"rig{rig}_{effect}_{duration:g}s"
+                if not (out / "log.csv").exists():
+                    out.mkdir(parents=True, exist_ok=True)
+                    write_apvsea_case(out, duration, effect, rig, spread)
+                r = subprocess.run([sys.executable, __file__, "--one", str(out)], capture_output=True, text=True,
+                                   env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+                if r.returncode != 0:
+                    print(f"rig {rig} {effect} {duration:g} s: failed\n{r.stderr[-2000:]}", file=sys.stderr)
+                    ok = False
+                    continue
+                res = json.loads(r.stdout.strip().splitlines()[-1])
+                times[duration] = res["wall_s"]
+                # 20 s (or shorter) in 60 s; longer logs in 12 x the 20 s time of the same case
+                limit = TARGET_S if duration <= DURATION_S else 12.0 * times.get(DURATION_S, float("inf"))
+                met = res["wall_s"] <= limit and res["peak_mb"] <= 1024
+                ok &= met
+                rows.append(f"| {rig} | {effect} | {duration:g} | {res['wall_s']:.1f} | {res['cpu_s']:.1f} | "
+                            f"{res['peak_mb']:.0f} | {res['verdict']} | {', '.join(res['causes']) or '-'} | "
+                            f"{res['gain_pct']:.1f} | {'yes' if met else 'NO'} |")
+                print(rows[-1], flush=True)
+    print("\n| rig seed | hidden effect | log [s] | wall [s] | CPU [s] | peak RSS [MB] | verdict | causes | "
+          "gain [%] | target met |\n|---|---|---|---|---|---|---|---|---|---|")
+    print("\n".join(rows))
+    return 0 if ok else 1
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--one"]:
+        print(json.dumps(one(Path(sys.argv[2]))))
+        sys.exit(0)
+    if "--matrix" in sys.argv:
+        ap = argparse.ArgumentParser(description="diagnosis cost over rigs, effects and durations")
+        ap.add_argument("--matrix", action="store_true")
+        ap.add_argument("--rigs", default="1,2,3", help="rig seeds (comma-separated)")
+        ap.add_argument("--effects", default=",".join(["none", *EFFECTS]), help="hidden effects (comma-separated)")
+        ap.add_argument("--durations", default="20,200", help="log durations [s] (comma-separated)")
+        ap.add_argument("--spread", type=float, default=0.3, help="true nominal parameters +- this fraction")
+        ap.add_argument("out", nargs="?")
+        a = ap.parse_args()
+        root = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="bench_diagnose_matrix_"))
+        sys.exit(matrix(root, [int(v) for v in a.rigs.split(",")], a.effects.split(","),
+                        [float(v) for v in a.durations.split(",")], a.spread))
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--model", choices=("axis", "apvsea"), default="axis")
     ap.add_argument("--duration", type=float, default=DURATION_S, help="log duration [s] (default 20)")

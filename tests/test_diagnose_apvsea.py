@@ -6,7 +6,9 @@ its internal sine (amplitude and frequency drawn from the seed), with nominal pa
 +-10 % around the defaults and a rig file whose nominal parameters are off by 2-5 %.  The
 diagnosis runs through the CLI without the FMU confirmation (``--no-fmu``) except for the
 screw-friction case, whose report the FMU test reads.  The diagnoses run once per module, two
-at a time in worker processes (:func:`runs`), and the tests check their reports.
+at a time in worker processes (:func:`runs`), and the tests check their reports.  One case
+adds a broadband torque (a random-phase multisine up to 0.3 fs) to the supervisor's command
+and is judged on a validation log of another seed and amplitude.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ import pytest
 from plant_model.parameters import defaults, resolve
 from discrepancy.cli import main
 from discrepancy.data import write_log
-from discrepancy.synthetic import apvsea_closed_loop_log
+from discrepancy.synthetic import apvsea_closed_loop_log, multisine
 from tests.test_diagnose_axis import _rows, _write
 
 DT = 1e-3
@@ -78,6 +80,29 @@ def _diagnose(tmp_path: Path, seed: int, effect: str | tuple | None = None, huma
     return json.loads((tmp_path / "out" / "report.json").read_text()), hidden
 
 
+#: Broadband case: seed, multisine torque rms [N m] of the training and validation logs.
+BROADBAND = (30, 0.05, 0.03)
+
+
+def _diagnose_broadband(tmp_path: Path):
+    """Training and validation logs of the supervisor's loop with a multisine torque dither up
+    to 0.3 fs (seeds ``s`` and ``s + 100``, two amplitudes) and a hidden link friction; the CLI
+    blind with ``--validation``.  Returns (report, hidden params)."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    seed, rms_train, rms_val = BROADBAND
+    rng, truth, rig, ref = _setup(seed)
+    hidden = _hidden("tau_c_link", rng, {})
+    for name, s, rms in (("train", seed, rms_train), ("val", seed + 100, rms_val)):
+        log = apvsea_closed_loop_log({**truth, **hidden}, rig, DURATION, DT, s,
+                                     dither=multisine(DURATION, DT, s, rms), **ref)
+        write_log(tmp_path / f"{name}.csv", {k: log[k] for k in COLUMNS})
+    (tmp_path / "rig.json").write_text(json.dumps(rig))
+    rc = main(["diagnose", str(tmp_path / "train.csv"), "--validation", str(tmp_path / "val.csv"), "--model", "apvsea",
+               "--params", str(tmp_path / "rig.json"), "--out", str(tmp_path / "out"), "--no-fmu"])
+    assert rc == 0
+    return json.loads((tmp_path / "out" / "report.json").read_text()), hidden
+
+
 CASES = {  # hidden parameter -> (effect, location)
     "tau_c_link": ("coulomb_friction", "output-link joint"),
     "F_c_screw": ("coulomb_friction", "ball-screw nut"),
@@ -108,6 +133,7 @@ def runs(tmp_path_factory):
     jobs.update({n: (SEEDS[n], n) for n in CASES if n not in jobs})
     with ProcessPoolExecutor(max_workers=2, mp_context=get_context("fork")) as pool:
         futures = {k: pool.submit(_diagnose, base / k, *args) for k, args in jobs.items()}
+        futures["broadband"] = pool.submit(_diagnose_broadband, base / "broadband")
         out = {k: (*f.result(), base / k) for k, f in futures.items()}
     return out
 
@@ -175,6 +201,30 @@ def test_no_effect_gives_none_and_is_deterministic(runs):
         assert abs(report["baseline"]["params"][name] / truth[name] - 1.0) < abs(rig[name] / truth[name] - 1.0)
     again, _, path_b = runs["none_b"]                # the same log, diagnosed in another process
     assert json.dumps(again).replace(str(path_b), "DIR") == json.dumps(report).replace(str(path_a), "DIR")
+
+
+def test_broadband_torque_hidden_link_friction_is_named_and_the_floor_is_not_fooled(runs):
+    """A multisine torque up to 0.3 fs on the closed loop: a local fit of the motor encoder
+    takes the motion for noise (many times the encoder's quantisation); the floors reported
+    stay at the sensors' own (quantisation, potentiometer noise), no candidate is refused for
+    an overestimated floor, and the link friction is named with a gain on the validation log
+    of another seed and amplitude."""
+    report, hidden, _ = runs["broadband"]
+    assert report["verdict"] == "explained", report["candidates"]
+    cause = report["causes"][0]
+    assert (cause["effect"], cause["location"]) == CASES["tau_c_link"]
+    assert cause["params"]["tau_c_link"] == pytest.approx(hidden["tau_c_link"], rel=0.1)
+    assert report["gain"]["on"].startswith("validation log")
+    assert report["gain"]["rmse_reduction_pct"] >= 70.0
+    d = defaults()
+    quantum = {"theta_m": 2 * math.pi / d["enc_m_cpr"], "theta_o": 2 * math.pi / d["enc_o_cpr"],
+               "x": 2 * d["pot_range"] / 2 ** d["pot_bits"]}
+    for ch, q in quantum.items():     # the sensors' own floor: quantisation and (x) the white noise
+        own = math.sqrt(q * q / 12.0 + (d["pot_noise"] ** 2 if ch == "x" else 0.0))
+        assert report["noise_floor"][ch]["value"] <= 1.5 * own, (ch, report["noise_floor"][ch])
+    assert report["noise_floor"]["theta_m"]["savitzky_golay"] > 5.0 * report["noise_floor"]["theta_m"]["value"]
+    for cand in report["candidates"]:
+        assert not any("no residual above the noise" in r for r in cand["evidence"]["reasons"]), cand
 
 
 def test_effect_outside_the_library_names_no_confident_cause(runs):
