@@ -51,6 +51,7 @@ from discrepancy.analysis import noise_floor
 CHANNELS = SENSORS
 UNITS = SENSOR_UNITS
 INDEX = {q.name: i for i, q in enumerate(PARAMETERS)}
+NAMES = tuple(q.name for q in PARAMETERS)
 #: Savitzky-Golay window for the measured angular velocities [samples] (quadratic fit); wider
 #: than the axis's: the encoders are floor-quantised.
 SG_SAMPLES = 21
@@ -144,28 +145,25 @@ def simulate(models: Sequence[Model], X0: np.ndarray, tau: np.ndarray, dt: float
     if len(variants) != 1:
         raise ValueError("a batch mixes belt variants")
     variant = variants.pop()
-    f = SUBSTEP[variant]
     B, L = tau.shape
     rep = B // len(models)
-    p = parameter_tuple(models, rep)
-    tmax = p[INDEX["tau_max"]]
-    tmax_arr = np.broadcast_to(np.asarray(tmax, float), (B,))
-    if np.any(tmax_arr > 0.0):
-        lim = np.where(tmax_arr > 0.0, tmax_arr, np.inf)[:, None]
+    P = np.array([[m.params[name] for name in NAMES] for m in models], dtype=float)   # (M, parameters)
+    col = np.repeat(np.arange(len(models)), rep)
+    tmax = P[col, INDEX["tau_max"]]
+    if np.any(tmax > 0.0):
+        lim = np.where(tmax > 0.0, tmax, np.inf)[:, None]
         tau = np.clip(tau, -lim, lim)
     fine = np.array([max(substeps, contact_substeps(m.params, dt)) if variant == "backlash" else substeps
                      for m in models], dtype=np.int64)
     fn = kernel.load()
     if fn is not None:
-        P = np.array([[m.params[q.name] for q in PARAMETERS] for m in models], dtype=float)
-        out = kernel.simulate(fn, variant, P, np.repeat(np.arange(len(models)), rep), X0, tau, tau_h, dt,
-                              substeps, fine)
+        out = kernel.simulate(fn, variant, P, col, X0, tau, tau_h, dt, substeps, fine)
     else:
-        out = _simulate_numpy(f, p, B, L, X0, tau, tau_h, dt, substeps, np.repeat(fine, rep))
-    delay = np.broadcast_to(np.asarray(p[INDEX["pot_delay"]], float), (B,))
+        out = _simulate_numpy(SUBSTEP[variant], parameter_tuple(models, rep), B, L, X0, tau, tau_h, dt, substeps,
+                              fine[col])
+    delay = P[col, INDEX["pot_delay"]]
     if np.any(delay > 0.0):
-        beta = np.broadcast_to(np.asarray(p[INDEX["beta"]], float), (B,))
-        alpha = np.broadcast_to(np.asarray(p[INDEX["alpha"]], float), (B,))
+        beta, alpha = P[col, INDEX["beta"]], P[col, INDEX["alpha"]]
         rate0 = beta * X0[1] - alpha * X0[3]
         for d in np.unique(delay[delay > 0.0]):
             cols = np.flatnonzero(delay == d)

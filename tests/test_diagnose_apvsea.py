@@ -42,6 +42,10 @@ def _setup(seed: int):
     return rng, truth, rig, ref
 
 
+#: Effects whose size :func:`_hidden` takes from a pilot run without them.
+PILOTED = {"k3", "tau_max"}
+
+
 def _hidden(effect: str, rng: np.random.Generator, pilot: dict) -> dict:
     """Random parameters of ``effect``, sized from a pilot run without it."""
     if effect == "tau_c_link":
@@ -68,8 +72,10 @@ def _diagnose(tmp_path: Path, seed: int, effect: str | tuple | None = None, huma
     rng, truth, rig, ref = _setup(seed)
     hidden = {}
     if effect:
-        pilot = apvsea_closed_loop_log(truth, rig, DURATION, DT, seed, **ref)
-        for e in (effect,) if isinstance(effect, str) else effect:
+        effects = (effect,) if isinstance(effect, str) else effect
+        # only the stiffening and the saturation are sized from a pilot run (the rest: no pilot)
+        pilot = apvsea_closed_loop_log(truth, rig, DURATION, DT, seed, **ref) if set(effects) & PILOTED else {}
+        for e in effects:
             hidden.update(_hidden(e, rng, pilot))
     log = apvsea_closed_loop_log({**truth, **hidden}, rig, DURATION, DT, seed, human=human, **ref)
     write_log(tmp_path / "log.csv", {k: log[k] for k in COLUMNS})
