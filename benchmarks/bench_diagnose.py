@@ -23,7 +23,8 @@ verdict.
 [--spread 0.3] [OUT_DIR]``: every rig (true nominal parameters drawn +-``spread`` around the
 defaults from the rig seed, the rig file 2-5 % off them) with every effect (and ``none``) at
 every duration; each diagnosis runs in a fresh process (``--one``), the log written beforehand,
-and reports its wall time, CPU time (user + system, all threads) and peak resident memory.
+and reports its wall time, CPU time (user + system, all threads and child processes) and peak
+resident memory.
 Prints a markdown table and checks the targets: 20 s in <= 60 s, 200 s in <= 12 x the 20 s
 time of the same rig and effect, peak memory <= 1 GB (exit status 1 if one is missed).
 """
@@ -101,16 +102,18 @@ def bench(out: Path, model: str = "axis", duration: float = DURATION_S, effect: 
 
 def one(out: Path, model: str = "apvsea") -> dict:
     """Diagnose the log already in ``out`` in this process; wall, CPU [s], peak RSS [MB], verdict."""
-    t0, c0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
+    def cpu():
+        return sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF,
+                                                                            resource.RUSAGE_CHILDREN)))
+    t0, c0 = time.perf_counter(), cpu()
     rc = main(["diagnose", str(out / "log.csv"), "--model", model, "--params", str(out / "rig.json"),
                "--out", str(out / "report")])
-    wall = time.perf_counter() - t0
-    c1 = resource.getrusage(resource.RUSAGE_SELF)
+    wall, c1 = time.perf_counter() - t0, cpu()
     if rc != 0:
         raise SystemExit(f"diagnose failed with status {rc}")
     report = json.loads((out / "report" / "report.json").read_text())
-    return {"wall_s": wall, "cpu_s": (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime),
-            "peak_mb": c1.ru_maxrss / 1024, "verdict": report["verdict"],
+    return {"wall_s": wall, "cpu_s": c1 - c0, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "verdict": report["verdict"],
             "causes": [c["effect"] + " (" + c["location"] + ")" for c in report["causes"]],
             "gain_pct": report["gain"]["rmse_reduction_pct"],
             "fmu": report.get("fmu", {}).get("confirmed")}

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullLocator
 
 from plant_model.axis import save_axis
 from discrepancy.analysis import spectrum
@@ -112,6 +113,7 @@ def _plot_spectrum(diag: Diagnosis, path: Path) -> None:
         for rep, colour, label in ((base[ch][0], "C0", "calibrated nominal"), (ext[ch][0], "C3", "extended")):
             f, p = spectrum(rep, diag.held.dt)
             ax[0, i].semilogy(f[1:], p[1:], color=colour, label=label)
+        ax[0, i].yaxis.set_minor_locator(NullLocator())    # decades labelled; minor ticks cost seconds to draw
         ax[0, i].set_xlabel("frequency [Hz]")
         ax[0, i].set_ylabel(f"{ch} residual PSD [{base[ch][1]}^2/Hz]")
     ax[0, 0].legend(fontsize=8)
