@@ -2,12 +2,16 @@
 
 Each log is an 8 s closed-loop run at 1 kHz of a free axis (``k = 0``, a pure integrator) with
 random mass, friction and effect parameters drawn from a seed, encoder noise and
-quantisation, and a rig file whose nominal parameters are off by 2-5 %.
+quantisation, and a rig file whose nominal parameters are off by 2-5 %.  The synthetic
+diagnoses run once per module, two at a time in worker processes (:func:`runs`), and the
+tests check their reports.
 """
 from __future__ import annotations
 
 import json
 import math
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -70,9 +74,44 @@ MAIN_PARAM = {"coulomb_friction": "Fc", "offset": "F0", "cubic_stiffness": "k3",
               "sensor_delay": "tau", "torque_saturation": "u_max"}
 
 
-@pytest.mark.parametrize("effect,seed", [(e, 10 + i) for i, e in enumerate(MAIN_PARAM)])
-def test_hidden_effect_is_named_with_a_gain(tmp_path, effect, seed):
-    report, hidden = _diagnose(tmp_path, seed, effect)
+def cogging(y: float, v: float) -> float:
+    """Position-periodic force ripple [N] of period 20 mm: no library effect has this shape."""
+    return 3.0 * math.sin(2.0 * math.pi * y / 0.02)
+
+
+def _friction_and_offset(tmp_path: Path) -> dict:
+    """The benchmark's 20 s case (see :func:`test_friction_and_offset_together_bring_no_third_cause`)."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    true = Axis.from_dict({"m": 5.0, "c": 20.0}, {"coulomb_friction": {"Fc": 1.5, "v_s": 2e-4},
+                                                  "offset": {"F0": -0.5}})
+    log = closed_loop_log(true, 20.0, DT, seed=1, amplitude=AMPLITUDE, noise_std=NOISE, quantum=QUANTUM)
+    write_log(tmp_path / "log.csv", {k: log[k] for k in ("time", "u", "y")})
+    save_axis(Axis.from_dict({"m": 5.2, "c": 19.2}), tmp_path / "rig.json")
+    assert main(["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--params", str(tmp_path / "rig.json"),
+                 "--out", str(tmp_path / "out"), "--no-fmu"]) == 0
+    return json.loads((tmp_path / "out" / "report.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Every synthetic diagnosis of this module, keyed by case, computed two at a time in
+    worker processes (longest first); each value is (report, hidden effect params, folder)."""
+    base = tmp_path_factory.mktemp("axis")
+    jobs = {"friction_and_offset": (_friction_and_offset,), "ripple": (_diagnose, 7, None, cogging),
+            "none_a": (_diagnose, 3), "none_b": (_diagnose, 3),
+            **{e: (_diagnose, 10 + i, e) for i, e in enumerate(MAIN_PARAM)}}
+    with ProcessPoolExecutor(max_workers=2, mp_context=get_context("fork")) as pool:
+        futures = {k: pool.submit(fn, base / k, *args) for k, (fn, *args) in jobs.items()}
+        out = {}
+        for k, f in futures.items():
+            r = f.result()
+            out[k] = (*(r if isinstance(r, tuple) else (r, {})), base / k)
+    return out
+
+
+@pytest.mark.parametrize("effect", MAIN_PARAM)
+def test_hidden_effect_is_named_with_a_gain(runs, effect):
+    report, hidden, tmp_path = runs[effect]
     assert report["verdict"] == "explained", report["candidates"]
     assert report["causes"][0]["effect"] == effect
     name = MAIN_PARAM[effect]
@@ -89,20 +128,19 @@ def test_hidden_effect_is_named_with_a_gain(tmp_path, effect, seed):
     assert "verdict **explained**" in (tmp_path / "out" / "report.md").read_text()
 
 
-def test_no_effect_gives_none_and_is_deterministic(tmp_path):
-    report, _ = _diagnose(tmp_path / "a", 3)
+def test_no_effect_gives_none_and_is_deterministic(runs):
+    report, _, path_a = runs["none_a"]
     assert report["verdict"] == "none"
     assert report["causes"] == []
     assert report["baseline"]["ratio_to_noise"] < 1.5
-    again, _ = _diagnose(tmp_path / "b", 3)
-    same = json.dumps(again).replace(str(tmp_path / "b"), "DIR")
-    assert same == json.dumps(report).replace(str(tmp_path / "a"), "DIR")
+    again, _, path_b = runs["none_b"]                # the same log, diagnosed in another process
+    same = json.dumps(again).replace(str(path_b), "DIR")
+    assert same == json.dumps(report).replace(str(path_a), "DIR")
 
 
-def test_effect_outside_the_library_names_no_confident_cause(tmp_path):
+def test_effect_outside_the_library_names_no_confident_cause(runs):
     # position-periodic force ripple (cogging) of period 20 mm: no library effect has this shape
-    ripple = lambda y, v: 3.0 * math.sin(2.0 * math.pi * y / 0.02)  # noqa: E731
-    report, _ = _diagnose(tmp_path, 7, disturbance=ripple)
+    report, _, _ = runs["ripple"]
     assert report["baseline"]["ratio_to_noise"] > 3.0        # the residual is clearly structured
     assert report["verdict"] == "unknown"
     assert report["causes"] == []
@@ -179,19 +217,12 @@ def test_emps_real_data_names_coulomb_friction_and_offset(tmp_path, capsys):
               f"{g['rmse_extended']:.4g} m, {g['rmse_reduction_pct']:.1f} % reduction")
 
 
-def test_friction_and_offset_together_bring_no_third_cause(tmp_path):
+def test_friction_and_offset_together_bring_no_third_cause(runs):
     """The benchmark's case (benchmarks/bench_diagnose.py, its 20 s log): a sharp Coulomb friction
     (v_s = 0.2 mm/s) and an offset.  With v_s held at the candidate's own value the friction's
     shape mismatch was left at every reversal and a backlash was named as a third cause;
     v_s is fitted now, and the causes are the two hidden ones."""
-    true = Axis.from_dict({"m": 5.0, "c": 20.0}, {"coulomb_friction": {"Fc": 1.5, "v_s": 2e-4},
-                                                  "offset": {"F0": -0.5}})
-    log = closed_loop_log(true, 20.0, DT, seed=1, amplitude=AMPLITUDE, noise_std=NOISE, quantum=QUANTUM)
-    write_log(tmp_path / "log.csv", {k: log[k] for k in ("time", "u", "y")})
-    save_axis(Axis.from_dict({"m": 5.2, "c": 19.2}), tmp_path / "rig.json")
-    assert main(["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--params", str(tmp_path / "rig.json"),
-                 "--out", str(tmp_path / "out"), "--no-fmu"]) == 0
-    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    report, _, _ = runs["friction_and_offset"]
     assert report["verdict"] == "explained"
     assert sorted(c["effect"] for c in report["causes"]) == ["coulomb_friction", "offset"]
     params = {c["effect"]: c["params"] for c in report["causes"]}
