@@ -31,7 +31,7 @@ def fmpy_cli(*args: str) -> subprocess.CompletedProcess:
 FMU_FIXTURES = {"fmu_dir", "plant_fmu", "supervisor_fmu", "real_supervisor_fmu", "standin_fmu",
                 "fault_source_fmu", "system_fmu", "all_fmus", "me_fmu", "axis_fmu", "system_fmus", "runs"}
 #: Modules whose every test runs a diagnosis, a campaign, another master or a compiler.
-SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_axis", "test_diagnose_conventions", "test_campaign", "test_libcosim", "test_me_fmu",
+SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_cost", "test_diagnose_axis", "test_diagnose_conventions", "test_campaign", "test_libcosim", "test_me_fmu",
                 "test_fmu_compliance", "test_fmu_isolation", "test_scenarios", "test_calibrate", "test_effects",
                 "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu"}
 
