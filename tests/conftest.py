@@ -1,6 +1,12 @@
 """Shared fixtures: FMUs are built once per test session into a temporary folder."""
+import os
 import subprocess
 import sys
+
+# One BLAS thread per test process (set before numpy is first imported; worker processes
+# inherit it): the suite runs diagnoses two processes at a time on a 2-core machine, and
+# OpenBLAS's own threads on top made the fits' SVDs about 10x slower in wall time (measured).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from pathlib import Path
 
 import pytest
