@@ -19,8 +19,8 @@ not depend on how they are split over workers):
   moving the link by hand, or the supervisor's internal sine with a human sine torque (the
   campaign as it was before operating conditions);
 * the master, uniformly among :data:`MASTERS`: Gauss-Seidel in :data:`apvsea.system.ORDER`, or
-  Jacobi with the supervisor told of the one-step torque delay (``torque_delay = 1``,
-  docs/rfdi.md section 7);
+  Jacobi; the supervisor is told nothing of it (``torque_delay`` left at -1: it detects the
+  master's one-step torque delay itself, docs/rfdi.md section 7);
 * optionally, plant parameters fixed for every run (``apvsea campaign --pot-spikes RATE AMP``:
   potentiometer spikes, to compare the policies' robustness to outliers).
 
@@ -210,8 +210,6 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
         if reference:
             sup["ref_internal"] = 0
             plant["theta_o_start"] = float(profile(reference)(0.0))
-        if master == "jacobi":
-            sup["torque_delay"] = 1
         plant.update(fixed)
         sup.update({f"delta_{p}": max(SUP[f"delta_{p}"].default, mismatch) for p in MISMATCHED})
         specs.append(RunSpec(i, comp, t_f, value, plant, sup, human, cond, master, reference))

@@ -2,10 +2,11 @@
 (``ref_internal = 0``) held at an angle, every fault mode of every component at a few fault
 times, under a Jacobi or a Gauss-Seidel coupling; prints isolated against expected.
 
-Backends: ``inprocess`` (APVSEAPlant + Supervisor in one loop, the fast one to iterate on),
+Backends: ``inprocess`` (:func:`apvsea.held.held_run`: APVSEAPlant + Supervisor in one loop,
+the fast one to iterate on),
 ``master`` (our two FMUs in :func:`cosim.simulate_system`), ``libcosim`` (our two FMUs in
-libcosim, Jacobi).  The supervisor keeps its defaults (``torque_delay`` 0), as a user who
-drops it into a Jacobi master would, unless ``--torque-delay`` is given.
+libcosim, Jacobi).  The supervisor keeps its defaults (``torque_delay`` -1: the master's delay
+detected), as a user who drops it into a Jacobi master would, unless ``--torque-delay`` declares it.
 
     python -m benchmarks.held_sweep --backend inprocess --algorithm jacobi
     python -m benchmarks.held_sweep --backend libcosim --times 2.2 2.5 2.8
@@ -41,28 +42,8 @@ def fault_cases():
 
 
 def run_inprocess(angle, t_fault, fault_input, value, algorithm="jacobi", step=1e-3, sup_params=None):
-    from plant_model.plant import APVSEAPlant
-    from rfdi_fmu.supervisor import Supervisor
-
-    plant = APVSEAPlant({}, theta_o0=angle)
-    sup = Supervisor(dict(sup_params or {}), step)
-    y = plant.readings
-    tau_prev = 0.0
-    n = int(round((t_fault + STOP_AFTER) / step))
-    tau_ext = 0.0
-    for k in range(n):
-        t = k * step
-        if t >= t_fault - 1e-9:
-            if fault_input == "tau_ext":
-                tau_ext = value
-            else:
-                setattr(plant, fault_input, value)
-        tau = sup.step(*y, angle, t=t)
-        applied = tau_prev if algorithm == "jacobi" else tau
-        y = plant.step(step, applied, 0.0, tau_ext)
-        tau_prev = tau
-        if sup.mode != 0 and t > sup.switch_time + 0.05:
-            break
+    from apvsea.held import held_run
+    sup = held_run(angle, t_fault, fault_input, value, algorithm, step, sup_params, STOP_AFTER)
     return sup.isolated, sup.mode, sup.first_alarm_time, sup.switch_time
 
 

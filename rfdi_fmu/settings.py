@@ -87,8 +87,9 @@ TUNABLES: tuple[Parameter, ...] = (
     _P("monitor_only", "1", 0, 0, 1, "1: the host's own controller drives the plant; ARR4 uses the input "
        "tau_applied, outputs tau_m and mode are the supervisor's recommendation",
        "docs/rfdi.md, monitor mode", group=_R, integer=True),
-    _P("torque_delay", "1", 0, 0, 10, "samples between a torque command and its application "
-       "(0: Gauss-Seidel / in-process, 1: Jacobi master)", "the master's coupling", group=_R, integer=True),
+    _P("torque_delay", "1", -1, -1, 10, "samples between a torque command and its application: "
+       "-1 detected (0 or 1, from which explains ARR4 best before the first alarm), 0 Gauss-Seidel / "
+       "in-process, 1 Jacobi master (declared: an override)", "docs/rfdi.md, masters", group=_R, integer=True),
     # --- controllers ---
     _P("tau_limit", "N m", 0.5, 0.0, 100.0, "motor torque command limit |tau_m| <= tau_limit",
        "peak torque of a 100 W motor (Kt 0.1 N m/A, 5 A)", group=_R, low_open=True),

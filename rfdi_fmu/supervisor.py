@@ -58,6 +58,13 @@ TASK, MOTOR_OFF, HAND_GUIDING = 0, 1, 2
 with the brake released (the user moves the link), hand guiding under ZGC.  They choose the
 controller in normal mode; fault detection runs on, and a fault's reaction (table II) wins."""
 TAU = CHANNELS.index("tau_cmd")
+DELAY_LLR = 20.0
+"""Log-likelihood ratio that switches the detected torque delay (docs/rfdi.md, masters): far
+beyond a white residual's ln 100, since the filtered r4 is correlated over its filter's ~20
+samples; reached within 50 samples after the warm-up on a held link, 10 on a moving one."""
+DELAY_LOCK = 200.0
+"""Log-likelihood ratio at which the detected delay is final: within 0.2 s after the warm-up
+(held link, our rig and one 12 % off it; a moving link: within 30 ms)."""
 
 
 class Supervisor:
@@ -88,7 +95,20 @@ class Supervisor:
         self.unchanged = [0, 0, 0]
         self.last_raw = [math.nan] * 3
         self.theta_ref = 0.0
-        self.commands = [0.0] * (int(p["torque_delay"]) + 1)
+        delay = int(p["torque_delay"])
+        self.delay_auto = delay < 0
+        """``torque_delay`` = -1: the master's delay (0 or 1 sample) is detected (:meth:`_delay`)."""
+        self.commands = [0.0] * (2 if self.delay_auto else delay + 1)
+        self.torque_delay = 0 if self.delay_auto else delay
+        # delay detection: H[tau(k-2) - tau(k-1)] through the residual filter's zoh discretisation
+        # (ARR4's coefficient of tau is 1), and its correlation with r4 before the first alarm
+        d = Differentiator(3, p["fdi_cutoff"], self.period, ("zoh",))
+        self._dphi = tuple(float(v) for v in d.phi.ravel())
+        self._dgn = tuple(float(v) for v in d.g_now[:, 0])
+        self._dz = [0.0, 0.0, 0.0]
+        self.delay_rr = self.delay_rh = self.delay_hh = 0.0
+        self.delay_n = 0
+        self.delay_locked = False
         self.monitor_only = bool(p["monitor_only"])
         self.torque_failed = False
         self.tau_applied = 0.0
@@ -121,6 +141,7 @@ class Supervisor:
         self._tau_limit = p["tau_limit"]
         self._beta, self._alpha = p["beta"], p["alpha"]
         self._x_ref = ctl.CompressionReference(p)
+        self._dg_tau = float(p["delta_g_tau"])
 
     @property
     def r(self) -> np.ndarray:
@@ -210,8 +231,11 @@ class Supervisor:
                 self._switch(newly[0] + 1)
             self._check_sensors()
 
-        applied = self.commands[0]
-        self._residuals(th_m, th_o, xs, applied)
+        if self.delay_auto:
+            applied = self._delay_step(th_m, th_o, xs)
+        else:
+            applied = self.commands[0]
+            self._residuals(th_m, th_o, xs, applied)
         if self.mode == NORMAL and self.k > self.warmup:
             alarms = self._decide(self.r_values, self._thr, self._constant)
             self.alarm_values = tuple([int(a) for a in alarms])
@@ -239,6 +263,52 @@ class Supervisor:
         commands.append(self._applied(tau_applied) if self.monitor_only else tau)
         del commands[0]
         return tau
+
+    def _delay_step(self, th_m, th_o, xs) -> float:
+        """Residuals with the master's torque delay detected; returns the torque paired with
+        this sample.  Both hypotheses at once: the fused residuals take the previous command
+        (delay 0, Gauss-Seidel); with delay 1 (Jacobi) r4 differs by exactly ``H[e]``,
+        ``e = tau(k-2) - tau(k-1)`` (ARR4 is linear in the torque, coefficient 1), and its
+        threshold by at most ``delta_g_tau |H[e]|``.  In normal mode, after the warm-up and
+        before the first alarm, the sums of squared r4 under each hypothesis, ``S0`` and ``S1``,
+        over the ``n`` samples so far give the log-likelihood ratio ``n/2 ln(S0/S1)`` (Gaussian
+        residual of unknown variance); beyond ``+DELAY_LLR`` the delay is 1, below
+        ``-DELAY_LLR`` it is 0, in between it stays (0 at the start); once ``|llr|`` reaches
+        ``DELAY_LOCK`` the delay is final (a fault's residual, before it alarms, cannot move it)."""
+        older, newer = self.commands
+        self._residuals(th_m, th_o, xs, newer)
+        e = older - newer
+        z0, z1, z2 = self._dz
+        f = self._dphi
+        g0, g1, g2 = self._dgn
+        z0, z1, z2 = (f[0] * z0 + f[1] * z1 + f[2] * z2 + g0 * e,
+                      f[3] * z0 + f[4] * z1 + f[5] * z2 + g1 * e,
+                      f[6] * z0 + f[7] * z1 + f[8] * z2 + g2 * e)
+        self._dz = [z0, z1, z2]
+        r = self.r_values
+        if (not self.delay_locked and self.mode == NORMAL and self.k > self.warmup
+                and self.first_alarm_time != self.first_alarm_time):
+            r4 = r[3]
+            self.delay_rr += r4 * r4
+            self.delay_rh += r4 * z0
+            self.delay_hh += z0 * z0
+            self.delay_n += 1
+            s1 = self.delay_rr + 2.0 * self.delay_rh + self.delay_hh
+            if s1 > 0.0 and self.delay_rr > 0.0:
+                llr = 0.5 * self.delay_n * math.log(self.delay_rr / s1)
+                if llr > DELAY_LLR:
+                    self.torque_delay = 1
+                elif llr < -DELAY_LLR:
+                    self.torque_delay = 0
+                self.delay_locked = abs(llr) >= DELAY_LOCK
+        if not self.torque_delay:
+            return newer
+        self.r_values = r[:3] + (r[3] + z0,)
+        thr = self._thr
+        self._thr = thr[:3] + (thr[3] + self._dg_tau * abs(z0),)
+        if self.decision.policy != 0:
+            self.active_values = self._thr
+        return older
 
     def _applied(self, tau_applied) -> float:
         """The host's torque (monitor mode), checked like a sensor reading: not finite or

@@ -38,7 +38,7 @@ def test_every_condition_and_master_is_sampled_within_its_bounds():
     tau_h_max, i_o = BY_NAME["tau_h_max"].default, defaults()["I_o"]
     t = [0.001 * k for k in range(6000)]
     for s in specs:
-        assert (s.supervisor.get("torque_delay", 0) == 1) == (s.master == "jacobi")
+        assert "torque_delay" not in s.supervisor          # the supervisor detects the master's delay
         if s.condition == "sine_internal":
             assert s.supervisor["ref_internal"] == 1 and not s.reference
             continue

@@ -18,6 +18,7 @@ import math
 import numpy as np
 import pytest
 
+from apvsea.held import held_run
 from benchmarks import held_sweep
 from common.names import COMPONENTS
 from plant_model.plant import APVSEAPlant
@@ -53,30 +54,46 @@ def test_held_link_under_jacobi_isolates_each_fault_mode(case, angle):
         assert sup.mode == ESTOP or not sup.candidates & sum(1 << COMPONENTS.index(c) for c in STOP)
 
 
-def _held(angle, t_fault, name, value, algorithm="jacobi"):
-    """The sweep's in-process loop, returning the supervisor."""
-    plant = APVSEAPlant({}, theta_o0=angle)
-    sup = Supervisor({}, 1e-3)
-    y, tau_prev, tau_ext = plant.readings, 0.0, 0.0
-    for k in range(int(round((t_fault + 0.6) / 1e-3))):
-        t = k * 1e-3
-        if t >= t_fault - 1e-9:
-            if name == "tau_ext":
-                tau_ext = value
-            else:
-                setattr(plant, name, value)
-        tau = sup.step(*y, angle, t=t)
-        y = plant.step(1e-3, tau_prev if algorithm == "jacobi" else tau, 0.0, tau_ext)
-        tau_prev = tau
-        if sup.mode != NORMAL and t > sup.switch_time + 0.02:
-            break
-    return sup
+def _held(angle, t_fault, name, value, algorithm="jacobi", sup_params=None):
+    """The sweep's in-process loop (:func:`apvsea.held.held_run`), returning the supervisor."""
+    return held_run(angle, t_fault, name, value, algorithm, sup_params=sup_params, stop_after=0.6, settle=0.02)
 
 
 def test_held_link_no_alarm_without_fault():
     for angle in held_sweep.ANGLES:
         sup = _held(angle, 10.0, "fault_cable", 0)
         assert sup.mode == NORMAL and math.isnan(sup.first_alarm_time) and sup.candidates == 0
+
+
+@pytest.mark.parametrize("algorithm, delay", [("gauss-seidel", 0), ("jacobi", 1)])
+@pytest.mark.parametrize("sup_params", [{}, {"ref_internal": 1}], ids=["held", "sine"])
+def test_master_delay_detected(algorithm, delay, sup_params):
+    """``torque_delay`` not set (-1): the supervisor finds the master's delay from ARR4 before
+    the first alarm, on our rig and on one off the supervisor's defaults."""
+    for rig in ({}, RIG):
+        seen = set()
+        sup = held_run(0.5, 10.0, "fault_cable", 0, algorithm, sup_params=dict(sup_params, **rig), stop_after=-8.5,
+                       plant_params=rig, observe=lambda t, s: seen.add(s.torque_delay) if s.k > s.warmup + 50 else None)
+        assert seen == {delay}, (rig, seen)             # decided within 50 ms after the warm-up
+        assert sup.delay_locked and sup.delay_n <= 200   # final within 0.2 s
+        assert sup.mode == NORMAL and math.isnan(sup.first_alarm_time)
+
+
+def test_detected_delay_under_gauss_seidel_is_bit_identical_to_declared_0():
+    """Where the detection finds 0 the supervisor is the one with ``torque_delay = 0``, bit for bit."""
+    runs = []
+    for params in ({}, {"torque_delay": 0}):
+        log = []
+        sup = held_run(-0.8, 2.3, "fault_motor_encoder", 1, "gauss-seidel", sup_params=params,
+                       observe=lambda t, s: log.append((s.tau, s.r_values, s._thr, s.mode, s.isolated)))
+        runs.append(log)
+    assert sup.isolated == COMPONENTS.index("motor_encoder") + 1
+    assert runs[0] == runs[1]
+
+
+def test_declared_torque_delay_overrides_the_detection():
+    sup = held_run(0.5, 10.0, "fault_cable", 0, "jacobi", sup_params={"torque_delay": 0}, stop_after=-9.0)
+    assert sup.torque_delay == 0 and not sup.delay_auto
 
 
 @pytest.mark.parametrize("case", [("potentiometer:1", "fault_potentiometer", 1, 0.0, "potentiometer"),
