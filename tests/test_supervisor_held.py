@@ -1,12 +1,15 @@
 """Issue 12: the supervisor decides right wherever it is dropped.
 
 * the link held at 0, 0.5, -0.8 rad through ``theta_ref`` (``ref_internal = 0``) under a Jacobi
-  coupling (the plant applies each command one step late, the supervisor left at
-  ``torque_delay = 0`` as a user would), every fault mode of every component: the right
+  coupling (the plant applies each command one step late, the supervisor left at its default
+  ``torque_delay = -1``, as a user would: it detects the delay), every fault mode of every
+  component: the right
   component, or, where physics leaves the faults apart only by motion that is not there,
   the safe side (the stop) with the true component among ``candidates``, or no detection of
   a latent fault (a frozen link encoder while the held link stays still) -- never ZGC for a
   fault that needs the stop;
+* the master's torque delay detected (0 under Gauss-Seidel, 1 under Jacobi), bit-identical to
+  the declared 0 where it finds 0, and a declared ``torque_delay`` taking precedence;
 * a communication step other than ``control_period`` refused at the first doStep;
 * monitor mode: a closed-loop log of a small PD controller (not ours) on a rig off our
   defaults, replayed through the supervisor FMU with the rig's parameters as start values.
@@ -29,9 +32,10 @@ STOP = {"timing_belt", "cable"}
 LATENT = {("link_encoder:1", 0.5), ("link_encoder:1", -0.8)}
 """Link encoder frozen while the held link stays still: no physical trace (no detection)."""
 AMBIGUOUS = {("link_encoder:1", 0.0), ("link_encoder:2", 0.0)}
-"""At 0 rad gravity gives no torque: a link encoder that stops while the link drifts a little
-and a broken belt (link still, motor drifting) differ only within the human-torque band of
-ARR1, so the supervisor stops (safe side) with the link encoder still a candidate."""
+"""At 0 rad gravity gives no torque: a link encoder that stops while the link creeps 2 counts
+and a broken belt (link still, motor drifting) differ only by r1 ~1e-3 N m inside its
+human-torque band and a compression of ~1.2 um (a quarter of the potentiometer's LSB), so the
+supervisor stops (safe side) with the link encoder still a candidate (docs/rfdi.md, section 4)."""
 
 
 @pytest.mark.parametrize("angle", held_sweep.ANGLES)
