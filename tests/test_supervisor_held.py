@@ -76,7 +76,7 @@ def test_master_delay_detected(algorithm, delay, sup_params):
     the first alarm, on our rig and on one off the supervisor's defaults."""
     for rig in ({}, RIG):
         seen = set()
-        sup = held_run(0.5, 10.0, "fault_cable", 0, algorithm, sup_params=dict(sup_params, **rig), stop_after=-8.5,
+        sup = held_run(0.5, 10.0, "fault_cable", 0, algorithm, sup_params=dict(sup_params, **rig), stop_after=-9.4,
                        plant_params=rig, observe=lambda t, s: seen.add(s.torque_delay) if s.k > s.warmup + 50 else None)
         assert seen == {delay}, (rig, seen)             # decided within 50 ms after the warm-up
         assert sup.delay_locked and sup.delay_n <= 200   # final within 0.2 s
@@ -84,11 +84,13 @@ def test_master_delay_detected(algorithm, delay, sup_params):
 
 
 def test_detected_delay_under_gauss_seidel_is_bit_identical_to_declared_0():
-    """Where the detection finds 0 the supervisor is the one with ``torque_delay = 0``, bit for bit."""
+    """Where the detection finds 0 the supervisor is the one with ``torque_delay = 0``, bit for bit
+    (through a fault after the lock, whose residual before the alarm pulled an unlocked
+    detection to 1)."""
     runs = []
     for params in ({}, {"torque_delay": 0}):
         log = []
-        sup = held_run(-0.8, 2.3, "fault_motor_encoder", 1, "gauss-seidel", sup_params=params,
+        sup = held_run(-0.8, 0.8, "fault_motor_encoder", 1, "gauss-seidel", sup_params=params,
                        observe=lambda t, s: log.append((s.tau, s.r_values, s._thr, s.mode, s.isolated)))
         runs.append(log)
     assert sup.isolated == COMPONENTS.index("motor_encoder") + 1
