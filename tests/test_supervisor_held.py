@@ -1,12 +1,15 @@
 """Issue 12: the supervisor decides right wherever it is dropped.
 
 * the link held at 0, 0.5, -0.8 rad through ``theta_ref`` (``ref_internal = 0``) under a Jacobi
-  coupling (the plant applies each command one step late, the supervisor left at
-  ``torque_delay = 0`` as a user would), every fault mode of every component: the right
+  coupling (the plant applies each command one step late, the supervisor left at its default
+  ``torque_delay = -1``, as a user would: it detects the delay), every fault mode of every
+  component: the right
   component, or, where physics leaves the faults apart only by motion that is not there,
   the safe side (the stop) with the true component among ``candidates``, or no detection of
   a latent fault (a frozen link encoder while the held link stays still) -- never ZGC for a
   fault that needs the stop;
+* the master's torque delay detected (0 under Gauss-Seidel, 1 under Jacobi), bit-identical to
+  the declared 0 where it finds 0, and a declared ``torque_delay`` taking precedence;
 * a communication step other than ``control_period`` refused at the first doStep;
 * monitor mode: a closed-loop log of a small PD controller (not ours) on a rig off our
   defaults, replayed through the supervisor FMU with the rig's parameters as start values.
@@ -18,6 +21,7 @@ import math
 import numpy as np
 import pytest
 
+from apvsea.held import held_run
 from benchmarks import held_sweep
 from common.names import COMPONENTS
 from plant_model.plant import APVSEAPlant
@@ -28,9 +32,10 @@ STOP = {"timing_belt", "cable"}
 LATENT = {("link_encoder:1", 0.5), ("link_encoder:1", -0.8)}
 """Link encoder frozen while the held link stays still: no physical trace (no detection)."""
 AMBIGUOUS = {("link_encoder:1", 0.0), ("link_encoder:2", 0.0)}
-"""At 0 rad gravity gives no torque: a link encoder that stops while the link drifts a little
-and a broken belt (link still, motor drifting) differ only within the human-torque band of
-ARR1, so the supervisor stops (safe side) with the link encoder still a candidate."""
+"""At 0 rad gravity gives no torque: a link encoder that stops while the link creeps 2 counts
+and a broken belt (link still, motor drifting) differ only by r1 ~1e-3 N m inside its
+human-torque band and a compression of ~1.2 um (a quarter of the potentiometer's LSB), so the
+supervisor stops (safe side) with the link encoder still a candidate (docs/rfdi.md, section 4)."""
 
 
 @pytest.mark.parametrize("angle", held_sweep.ANGLES)
@@ -53,30 +58,48 @@ def test_held_link_under_jacobi_isolates_each_fault_mode(case, angle):
         assert sup.mode == ESTOP or not sup.candidates & sum(1 << COMPONENTS.index(c) for c in STOP)
 
 
-def _held(angle, t_fault, name, value, algorithm="jacobi"):
-    """The sweep's in-process loop, returning the supervisor."""
-    plant = APVSEAPlant({}, theta_o0=angle)
-    sup = Supervisor({}, 1e-3)
-    y, tau_prev, tau_ext = plant.readings, 0.0, 0.0
-    for k in range(int(round((t_fault + 0.6) / 1e-3))):
-        t = k * 1e-3
-        if t >= t_fault - 1e-9:
-            if name == "tau_ext":
-                tau_ext = value
-            else:
-                setattr(plant, name, value)
-        tau = sup.step(*y, angle, t=t)
-        y = plant.step(1e-3, tau_prev if algorithm == "jacobi" else tau, 0.0, tau_ext)
-        tau_prev = tau
-        if sup.mode != NORMAL and t > sup.switch_time + 0.02:
-            break
-    return sup
+def _held(angle, t_fault, name, value, algorithm="jacobi", sup_params=None):
+    """The sweep's in-process loop (:func:`apvsea.held.held_run`), returning the supervisor."""
+    return held_run(angle, t_fault, name, value, algorithm, sup_params=sup_params, stop_after=0.6, settle=0.02)
 
 
 def test_held_link_no_alarm_without_fault():
     for angle in held_sweep.ANGLES:
         sup = _held(angle, 10.0, "fault_cable", 0)
         assert sup.mode == NORMAL and math.isnan(sup.first_alarm_time) and sup.candidates == 0
+
+
+@pytest.mark.parametrize("algorithm, delay", [("gauss-seidel", 0), ("jacobi", 1)])
+@pytest.mark.parametrize("sup_params", [{}, {"ref_internal": 1}], ids=["held", "sine"])
+def test_master_delay_detected(algorithm, delay, sup_params):
+    """``torque_delay`` not set (-1): the supervisor finds the master's delay from ARR4 before
+    the first alarm, on our rig and on one off the supervisor's defaults."""
+    for rig in ({}, RIG):
+        seen = set()
+        sup = held_run(0.5, 10.0, "fault_cable", 0, algorithm, sup_params=dict(sup_params, **rig), stop_after=-9.4,
+                       plant_params=rig, observe=lambda t, s: seen.add(s.torque_delay) if s.k > s.warmup + 50 else None)
+        assert seen == {delay}, (rig, seen)             # decided within 50 ms after the warm-up
+        assert sup.delay_locked and sup.delay_n <= 200   # final within 0.2 s
+        assert sup.mode == NORMAL and math.isnan(sup.first_alarm_time)
+
+
+def test_detected_delay_under_gauss_seidel_is_bit_identical_to_declared_0():
+    """Where the detection finds 0 the supervisor is the one with ``torque_delay = 0``, bit for bit
+    (through a fault after the lock, whose residual before the alarm pulled an unlocked
+    detection to 1)."""
+    runs = []
+    for params in ({}, {"torque_delay": 0}):
+        log = []
+        sup = held_run(-0.8, 0.8, "fault_motor_encoder", 1, "gauss-seidel", sup_params=params,
+                       observe=lambda t, s: log.append((s.tau, s.r_values, s._thr, s.mode, s.isolated)))
+        runs.append(log)
+    assert sup.isolated == COMPONENTS.index("motor_encoder") + 1
+    assert runs[0] == runs[1]
+
+
+def test_declared_torque_delay_overrides_the_detection():
+    sup = held_run(0.5, 10.0, "fault_cable", 0, "jacobi", sup_params={"torque_delay": 0}, stop_after=-9.0)
+    assert sup.torque_delay == 0 and not sup.delay_auto
 
 
 @pytest.mark.parametrize("case", [("potentiometer:1", "fault_potentiometer", 1, 0.0, "potentiometer"),
