@@ -254,7 +254,7 @@ static const Params PARAMS_DEFAULT = {
     502.6548245743669,  /* ctrl_cutoff [rad/s] */
     0.001,  /* control_period [s] */
     0.0,  /* monitor_only [1] */
-    0.0,  /* torque_delay [1] */
+    (-1.0),  /* torque_delay [1] */
     0.5,  /* tau_limit [N m] */
     6.0,  /* kp_link [N m/rad] */
     0.5,  /* kd_link [N m s/rad] */
