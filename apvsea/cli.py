@@ -186,6 +186,35 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
+def _run_checkpointed(specs, request: dict, args, fmu_dir: Path, policies: tuple, dask: str | None):
+    """Run ``specs`` (campaign or soak) under the checkpoint of ``args.out`` (``--resume``
+    continues it), with a progress line on stderr; ``(checkpoint, results)``, results None
+    if interrupted (the completed runs stay in the checkpoint, a line says how to resume)."""
+    import time
+    from apvsea import campaign
+    try:
+        checkpoint = campaign.Checkpoint(Path(args.out), request, resume=args.resume)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    if checkpoint.done:
+        print(f"resuming: {len(checkpoint.done)} of {len(specs)} runs done", file=sys.stderr)
+    t0 = time.monotonic()
+
+    def progress(done, total):
+        # a live bar on a terminal; otherwise a line every 10 % (logs of long runs)
+        if sys.stderr.isatty() or done == total or done % max(1, total // 10) == 0:
+            rate = done / max(time.monotonic() - t0, 1e-9)
+            print(f"\r[{'#' * (30 * done // total):30s}] {done}/{total} runs, {rate:.2f} runs/s",
+                  end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
+    try:
+        return checkpoint, campaign.run_campaign(specs, fmu_dir, policies, args.workers, dask, progress, checkpoint)
+    except Interrupted:
+        checkpoint.close()
+        print(f"\napvsea: interrupted; {len(checkpoint.done)} of {len(specs)} runs completed and kept in "
+              f"{args.out}/checkpoint.jsonl: the same command with --resume continues", file=sys.stderr)
+        return checkpoint, None
+
+
 def _cmd_campaign(args) -> int:
     import time
     from apvsea import campaign
@@ -211,26 +240,9 @@ def _cmd_campaign(args) -> int:
     request = {"runs": args.runs, "seed": args.seed, "mismatch": args.mismatch, "plant": plant,
                "policies": list(policies), "conditions": list(conditions),
                "masters": list(masters), "fmus": str(fmu_dir)}
-    try:
-        checkpoint = campaign.Checkpoint(Path(args.out), request, resume=args.resume)
-    except ValueError as e:
-        raise UserError(str(e)) from None
-    if checkpoint.done:
-        print(f"resuming: {len(checkpoint.done)} of {args.runs} runs done", file=sys.stderr)
     t0 = time.monotonic()
-
-    def progress(done, total):
-        # a live bar on a terminal; otherwise a line every 10 % (logs of long campaigns)
-        if sys.stderr.isatty() or done == total or done % max(1, total // 10) == 0:
-            rate = done / max(time.monotonic() - t0, 1e-9)
-            print(f"\r[{'#' * (30 * done // total):30s}] {done}/{total} runs, {rate:.2f} runs/s",
-                  end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
-    try:
-        results = campaign.run_campaign(specs, fmu_dir, policies, args.workers, args.dask, progress, checkpoint)
-    except Interrupted:
-        checkpoint.close()
-        print(f"\napvsea: interrupted; {len(checkpoint.done)} of {args.runs} runs completed and kept in "
-              f"{args.out}/checkpoint.jsonl: the same command with --resume continues", file=sys.stderr)
+    checkpoint, results = _run_checkpointed(specs, request, args, fmu_dir, policies, args.dask)
+    if results is None:
         return INTERRUPTED
     m = campaign.metrics(results, policies)
     meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch, "plant": plant,
@@ -258,24 +270,9 @@ def _cmd_soak(args) -> int:
         raise UserError(str(e)) from None
     request = {"soak": True, "hours": args.hours, "seed": args.seed, "run_length": args.run_length,
                "policy": policy, "fmus": str(fmu_dir)}
-    try:
-        checkpoint = campaign.Checkpoint(Path(args.out), request, resume=args.resume)
-    except ValueError as e:
-        raise UserError(str(e)) from None
-    if checkpoint.done:
-        print(f"resuming: {len(checkpoint.done)} of {len(specs)} runs done", file=sys.stderr)
     t0 = time.monotonic()
-
-    def progress(done, total):
-        if sys.stderr.isatty() or done == total or done % max(1, total // 10) == 0:
-            print(f"\r{done}/{total} runs ({done * args.run_length / 3600:.2f} h)",
-                  end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
-    try:
-        results = campaign.run_campaign(specs, fmu_dir, (policy,), args.workers, None, progress, checkpoint)
-    except Interrupted:
-        checkpoint.close()
-        print(f"\napvsea: interrupted; {len(checkpoint.done)} of {len(specs)} runs completed and kept in "
-              f"{args.out}/checkpoint.jsonl: the same command with --resume continues", file=sys.stderr)
+    checkpoint, results = _run_checkpointed(specs, request, args, fmu_dir, (policy,), None)
+    if results is None:
         return INTERRUPTED
     meta = dict(request, runs=len(specs), workers=args.workers, wall_s=time.monotonic() - t0,
                 command=soak.command_line([a for a in args.argv if a != "--resume"]))
