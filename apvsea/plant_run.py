@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import simulate_fmu
-from fmpy.util import write_csv
+from cosim import write_csv
 
 from plant_model.faults import BY_COMPONENT
 from plant_model.parameters import resolve
@@ -56,7 +56,7 @@ def run_plant_fmu(fmu: Path, stop_time: float = 4.0, params: dict | None = None,
 
 
 def write_outputs(result: np.ndarray, out: Path) -> list[Path]:
-    """``out/result.csv`` (fmpy.util.write_csv) and ``out/plant.png``; return the paths."""
+    """``out/result.csv`` (fmpy.util.write_csv's format) and ``out/plant.png``; return the paths."""
     out.mkdir(parents=True, exist_ok=True)
     csv = out / "result.csv"
     write_csv(str(csv), result)

@@ -12,10 +12,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from fmpy.util import write_csv
 
 from common.names import SENSORS, isolated_label, mode_label
-from cosim import GaussSeidel, Jacobi, Scenario, simulate_system
+from cosim import GaussSeidel, Jacobi, Scenario, simulate_system, write_csv
 from rfdi_fmu.residuals import ARRS
 
 from .figures import plot

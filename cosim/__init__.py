@@ -5,7 +5,7 @@
                     parameters={"plant": {"k": 2.5e4}}, step=1e-3)
     result = simulate_system(system, 6.0, algorithm="gauss-seidel",
                              scenario=[(2.3, "plant.fault_motor_encoder", 1)])
-    fmpy.util.write_csv("result.csv", result)
+    write_csv("result.csv", result)            # = fmpy.util.write_csv, byte for byte, faster
 
 ``system.to_ssd(path)`` / ``System.from_ssd(path)`` / ``load_system("x.toml")`` convert the
 description; :class:`Execution` is the lower-level, libcosim-like interface.
@@ -13,7 +13,7 @@ description; :class:`Execution` is the lower-level, libcosim-like interface.
 from .algorithm import GaussSeidel, Jacobi, gauss_seidel_order
 from .execution import (Execution, Interrupted, SimulationError, clear_interrupt, interrupt_watched,
                         request_interrupt, watching_interrupt)
-from .observer import RecordLimitError, TimeSeriesObserver
+from .observer import RecordLimitError, TimeSeriesObserver, write_csv
 from .progress import ProgressBar
 from .manipulator import Event, Scenario
 from .simulation import simulate_system
@@ -21,4 +21,4 @@ from .system import System, load_system
 
 __all__ = ["Event", "Execution", "GaussSeidel", "Interrupted", "Jacobi", "ProgressBar", "RecordLimitError",
            "Scenario", "SimulationError", "clear_interrupt", "interrupt_watched", "request_interrupt", "watching_interrupt", "System", "TimeSeriesObserver", "gauss_seidel_order",
-           "load_system", "simulate_system"]
+           "load_system", "simulate_system", "write_csv"]

@@ -130,3 +130,35 @@ class TimeSeriesObserver:
             t, col = self._where[name]
             out[name] = self._data[t][:self._n, col]
         return out
+
+
+def write_csv(filename, result: np.ndarray, columns: Sequence[str] | None = None) -> None:
+    """Write a result as ``fmpy.util.write_csv`` does, byte for byte, in half its time.
+
+    fmpy's writer indexes the structured array element by element (``result[i][name]``):
+    about 5 us per value here, so a 10 s run's 0.6 million values took 3 s to write, also
+    after a Ctrl-C.  Here each column is converted once (``str`` of its Python values: the
+    same shortest round-trip text as numpy's scalars, ``nan``, ``inf``, ``True``) and the
+    rows are joined; what is left (about 2.5 us per value) is the shortest round-trip
+    formatting of a double itself.  A field with a shape (not produced by our observers)
+    falls back to fmpy.
+
+    Args:
+        filename: path of the CSV file.
+        result: structured array with a ``time`` field [s] first (:meth:`TimeSeriesObserver.result`).
+        columns: names to write after ``time`` (None: every field).
+    """
+    if columns is not None:
+        result = result[["time"] + list(columns)]
+    names = result.dtype.names
+    if any(result.dtype[n].shape for n in names):
+        from fmpy.util import write_csv as fmpy_write_csv
+        fmpy_write_csv(filename, result)
+        return
+    with open(filename, "w") as csv:
+        csv.write(",".join(f'"{n}"' for n in names) + "\n")
+        step = 65536                                   # bounded memory for the text of long runs
+        for start in range(0, len(result), step):
+            chunk = result[start:start + step]
+            cols = [map(str, chunk[n].tolist()) for n in names]
+            csv.writelines(",".join(row) + "\n" for row in zip(*cols))

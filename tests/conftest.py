@@ -38,6 +38,31 @@ def fmpy_cli(*args: str) -> subprocess.CompletedProcess:
                           timeout=300, cwd=ROOT)
 
 
+#: Bound [s] on the CPU time (user + system) a command spends after SIGINT.  The step loops
+#: check the flag every 64 steps (about 5 ms), then the rows are written (about 2.5 us per
+#: value: ~1.5 s for 10 s of a run's 60 columns) and the interpreter ends.  CPU time, not wall
+#: time: on a loaded 2-core machine the wall time is several times longer and says nothing of
+#: the command (a wall bound of 10 s flaked at 15 s under a load average of 10); an ignored
+#: SIGINT would run on for minutes.
+SIGINT_CPU_BOUND = 10.0
+
+
+def cpu_seconds_after_sigint(p: subprocess.Popen, timeout: float = 120.0) -> tuple[float, str, str]:
+    """Send SIGINT to ``p``, wait for it; return (CPU time [s] it spent after the signal, stdout,
+    stderr).  The CPU time so far is read from ``/proc/<pid>/stat`` at the signal, the total
+    from this process's children's resource usage once ``p`` is reaped (Linux)."""
+    import resource
+    import signal
+    fields = Path(f"/proc/{p.pid}/stat").read_text().rsplit(")", 1)[1].split()
+    before = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=timeout)
+    done = resource.getrusage(resource.RUSAGE_CHILDREN)
+    total = (done.ru_utime + done.ru_stime) - (children.ru_utime + children.ru_stime)
+    return total - before, out, err
+
+
 # ---------------------------------------------------------------------------- the slow marker
 #: Fixtures that build FMUs (several seconds each) or run co-simulations: a test using one
 #: is slow.

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -14,6 +13,7 @@ import pytest
 
 from apvsea.campaign import Checkpoint, write_atomic
 from apvsea.cli import main
+from tests.conftest import SIGINT_CPU_BOUND, cpu_seconds_after_sigint
 
 ROOT = Path(__file__).resolve().parent.parent
 ARGS = ["campaign", "--runs", "3", "--seed", "5", "--policies", "cusum"]
@@ -73,10 +73,8 @@ def test_sigint_keeps_completed_runs_and_resume_finishes(tmp_path, plant_fmu, fm
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not (journal.exists() and journal.read_text().count("\n") >= 1):
         time.sleep(0.2)
-    t0 = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=60)
-    assert time.monotonic() - t0 < 10.0 and p.returncode == 130, err   # see test_hostile_cli.SIGINT_BOUND
+    cpu, _, err = cpu_seconds_after_sigint(p)
+    assert cpu < SIGINT_CPU_BOUND and p.returncode == 130, err
     assert not (out / "metrics.json").exists()
     kept = journal.read_text().count("\n")
     assert 1 <= kept < 6

@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import io
 import math
-import signal
 import subprocess
 import sys
 import time
@@ -17,6 +16,7 @@ from hypothesis import given, settings, strategies as st
 
 from apvsea.cli import _parser, main
 from cosim import RecordLimitError, TimeSeriesObserver
+from tests.conftest import SIGINT_CPU_BOUND, cpu_seconds_after_sigint
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -79,38 +79,37 @@ def test_observer_refuses_a_run_it_cannot_hold_with_the_memory_needed():
         obs.reserve(10**9)
 
 
-@pytest.mark.slow
-def test_simulate_stop_time_1e9_refused_at_once_naming_the_memory(tmp_path):
-    t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "apvsea.cli", "simulate", "--scenario", "motor_encoder",
-                        "--stop-time", "1e9", "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
-    assert r.returncode == 2, r.stderr
-    assert "GiB" in r.stderr and len(r.stderr.strip().splitlines()) == 1
-    assert time.monotonic() - t0 < 60
-
-
-#: Wall-clock bound [s] on the reaction to SIGINT in the tests.  The step loop checks the flag
-#: every 64 steps (about 5 ms), so on a quiet machine it ends well within a second; the bound
-#: is wider so that a loaded 2-core machine cannot flake the test, and still far below what an
-#: ignored SIGINT would take (the runs last minutes).
-SIGINT_BOUND = 10.0
-
-
-@pytest.mark.slow
-def test_sigint_stops_simulate_within_a_second_and_writes_the_rows_so_far(tmp_path, plant_fmu, fmu_dir):
+def _fresh_pair(plant_fmu, fmu_dir) -> None:
+    """The session's plant and supervisor FMUs, fresh: the command under test builds nothing
+    (whatever ran before in this process or worker) and prints only its own lines."""
     from fmus.build import build_supervisor, is_fresh
     if not is_fresh(fmu_dir / "RFDI_Supervisor.fmu"):
-        build_supervisor(fmu_dir)                     # fresh FMUs: the command builds nothing
+        build_supervisor(fmu_dir)
+
+
+@pytest.mark.slow
+def test_simulate_stop_time_1e9_refused_at_once_naming_the_memory(tmp_path, plant_fmu, fmu_dir):
+    _fresh_pair(plant_fmu, fmu_dir)
+    r = subprocess.run([sys.executable, "-m", "apvsea.cli", "simulate", "--scenario", "motor_encoder",
+                        "--stop-time", "1e9", "--fmus", str(fmu_dir), "--out", str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 2, r.stderr
+    assert "GiB" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "result.csv").exists()          # refused before the first step
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the CPU time from /proc")
+def test_sigint_stops_simulate_within_a_second_and_writes_the_rows_so_far(tmp_path, plant_fmu, fmu_dir):
+    _fresh_pair(plant_fmu, fmu_dir)
     for wait in (8.0, 20.0, 45.0):         # imports, FMU loading, the first steps (longer if loaded)
         p = subprocess.Popen([sys.executable, "-m", "apvsea.cli", "simulate", "--scenario", "motor_encoder",
                               "--stop-time", "600", "--fmus", str(fmu_dir), "--out", str(tmp_path)], cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(wait)
         assert p.poll() is None, p.communicate()[1]
-        t0 = time.monotonic()
-        p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=60)
-        assert time.monotonic() - t0 < SIGINT_BOUND, err
+        cpu, out, err = cpu_seconds_after_sigint(p)
+        assert cpu < SIGINT_CPU_BOUND, err
         assert p.returncode == 130, err
         if "interrupted at t =" in err:
             break             # else it was still loading (a busy machine): the same, waiting longer

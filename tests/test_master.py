@@ -305,3 +305,24 @@ def test_ssd_runs_in_libcosim_like_our_jacobi(fmus, tmp_path):
     for name in ("a", "b", "g"):
         ref = next(v.reference for v in execution.slave_variables(index[name]) if v.name.decode() == "y")
         assert observer.last_real_values(index[name], [ref])[0] == pytest.approx(ours[f"{name}.y"][-1], abs=1e-12)
+
+
+def test_our_csv_writer_is_fmpys_byte_for_byte(tmp_path):
+    """cosim.write_csv (used by `apvsea simulate` / `apvsea plant`) writes what fmpy.util.write_csv
+    writes, for every dtype our observers record and the awkward doubles (NaN, inf, -0, subnormal,
+    1e16), whole and for a column selection, across the writer's chunk boundary."""
+    from cosim import write_csv as ours
+    rng = np.random.default_rng(7)
+    n = 70000
+    r = np.zeros(n, np.dtype([("time", np.float64), ("a.x", np.float64), ("a.i", np.int32),
+                              ("a.b", np.bool_), ("a.y", np.float64)]))
+    r["time"] = np.arange(n) * 1e-3
+    r["a.x"] = rng.standard_normal(n) * 10.0 ** rng.integers(-320, 308, n)
+    r["a.x"][:9] = [np.nan, np.inf, -np.inf, -0.0, 0.0, 5e-324, 1e16, 1e-5, 0.1]
+    r["a.i"] = rng.integers(-2**31, 2**31 - 1, n)
+    r["a.b"] = rng.integers(0, 2, n).astype(bool)
+    r["a.y"] = rng.standard_normal(n)
+    for cols in (None, ["a.b", "a.x"]):
+        write_csv(tmp_path / "fmpy.csv", r, columns=cols)
+        ours(tmp_path / "ours.csv", r, columns=cols)
+        assert (tmp_path / "ours.csv").read_bytes() == (tmp_path / "fmpy.csv").read_bytes()
