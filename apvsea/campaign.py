@@ -64,6 +64,7 @@ from rfdi_fmu.residuals import ARRS
 from rfdi_fmu.settings import BY_NAME as SUP
 from rfdi_fmu.settings import POLICIES
 
+from . import observability as obs
 from .confidence import clopper_pearson, poisson_rate
 from .run import profile, run, summarize
 from .scenarios import FaultScenario
@@ -247,7 +248,8 @@ def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...]) -> dict:
                 twin = run(replace(sc, component=NONE, fault_time=None), Path(fmu_dir), supervisor=sup,
                            truth=spec.plant, progress=False)
             rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
-            summary["trace"] = trace(result, twin, spec.component, spec.fault_time, resolve(rig))
+            summary["trace"] = trace(result, twin, spec.component, spec.fault_time, resolve(rig),
+                                     supervisor=sup, value=spec.value)
         out["policies"][name] = summary
     return out
 
@@ -262,7 +264,8 @@ def quanta(plant: dict) -> dict:
 SENSOR_OF = {"motor_encoder": "theta_m", "link_encoder": "theta_o", "potentiometer": "x"}
 
 
-def trace(faulty: np.ndarray, twin: np.ndarray | None, component: str, fault_time: float, plant: dict) -> dict:
+def trace(faulty: np.ndarray, twin: np.ndarray | None, component: str, fault_time: float, plant: dict,
+          supervisor: dict | None = None, value: float | None = None) -> dict:
     """The fault's physical trace from ``fault_time`` on, in sensor resolutions (:func:`quanta`).
 
     A failed sensor: the difference between its reading and the true quantity it measures
@@ -272,7 +275,10 @@ def trace(faulty: np.ndarray, twin: np.ndarray | None, component: str, fault_tim
     noise); at most one resolution: nothing the fault did reached a sensor.  ``counts`` per
     compared reading, ``first_s`` [s after the onset] when one first exceeded a resolution
     (None: never), ``latent``: it never did; ``band``: per residual its largest ``|r_i| / thr_i``
-    after the onset (below 1: a trace, but within what the declared uncertainty allows)."""
+    after the onset (below 1: a trace, but within what the declared uncertainty allows);
+    ``observability`` (:func:`observability`): whether any detector could see the fault, for a
+    frozen encoder and an external torque (``value`` [N m]), from ``supervisor``'s settings
+    (the defaults where not given)."""
     q = quanta(plant)
     t = faulty["time"]
     if component in SENSOR_OF:
@@ -296,7 +302,42 @@ def trace(faulty: np.ndarray, twin: np.ndarray | None, component: str, fault_tim
     post = faulty["time"] >= fault_time - 1e-9
     band = {f"r{i}": float(np.max(np.abs(faulty[f"supervisor.r{i}"][post]) / faulty[f"supervisor.thr{i}"][post]))
             for i in range(1, len(ARRS) + 1)}
-    return {"counts": counts, "first_s": None if latent else first, "latent": latent, "band": band}
+    out = {"counts": counts, "first_s": None if latent else first, "latent": latent, "band": band}
+    o = observability(faulty, component, fault_time, value, plant, supervisor)
+    if o is not None:
+        out["observability"] = o
+    return out
+
+
+def observability(rec: np.ndarray, component: str, fault_time: float, value: float | None, plant: dict,
+                  supervisor: dict | None = None) -> dict | None:
+    """Could any detector have seen the fault of run ``rec``?  The tests of
+    :mod:`apvsea.observability` (a frozen encoder: its likelihood ratio through the other
+    two sensors; an external torque ``value`` [N m]: the link torque the declared uncertainty
+    explains), with the supervisor's declared tolerances (``supervisor`` over the defaults);
+    None for a fault they do not model (potentiometer, belt, cable)."""
+    sup = {k: v.default for k, v in SUP.items()} | dict(supervisor or {})
+    if component in ENCODERS:
+        return obs.encoder_observability(rec, component, fault_time, plant, sup)
+    if component == "external_force" and value is not None:
+        return obs.force_observability(rec, value, plant, resolve({}), sup)
+    return None
+
+
+ENCODERS = tuple(obs.SENSOR_OF)
+
+
+def miss_class(trace_: dict) -> str:
+    """A missed fault's class: ``latent`` (no reading left one resolution of the truth / the
+    twin), ``unobservable`` (a trace, but one no detector meeting the false-alarm target can
+    tell from admissible fault-free behaviour: :func:`observability`) or ``missed`` (a
+    supervisor miss)."""
+    if trace_.get("latent"):
+        return "latent"
+    o = trace_.get("observability")
+    if o is not None and not o["observable"]:
+        return "unobservable"
+    return "missed"
 
 
 def _run_packed(args):
@@ -427,7 +468,7 @@ def _block(results: list[dict], pol: str) -> dict:
     """The rates of ``results`` under policy ``pol``, each proportion with its Clopper-Pearson
     ``_ci95`` and the false alarms per hour with its Poisson ``_ci95``."""
     fault_free_s = 0.0
-    false_alarms = faulty = detected = latent = missed = correct_iso = correct_ftc = unsafe = 0
+    false_alarms = faulty = detected = latent = unobservable = missed = correct_iso = correct_ftc = unsafe = 0
     delays = []
     for r in results:
         s = r["policies"][pol]
@@ -441,7 +482,9 @@ def _block(results: list[dict], pol: str) -> dict:
         faulty += 1
         if s["detected_at"] is None:
             missed += 1
-            latent += bool(s.get("trace", {}).get("latent"))
+            kind = miss_class(s.get("trace", {}))
+            latent += kind == "latent"
+            unobservable += kind == "unobservable"
             continue
         detected += 1
         delays.append(s["detected_at"] - t_f)
@@ -457,12 +500,15 @@ def _block(results: list[dict], pol: str) -> dict:
            "false_alarms_per_hour_ci95": poisson_rate(false_alarms, hours)}
     for key, k, n in (("missed_detection_rate", missed, faulty), ("latent_miss_rate", latent, faulty),
                       ("missed_with_trace_rate", missed - latent, faulty),
+                      ("unobservable_miss_rate", unobservable, faulty),
+                      ("missed_observable_rate", missed - latent - unobservable, faulty),
                       ("isolation_accuracy", correct_iso, faulty),
                       ("isolation_accuracy_detected", correct_iso, detected),
                       ("correct_ftc_rate", correct_ftc, len(results)), ("unsafe_rate", unsafe, len(results))):
         out[key] = rate(k, n)
         out[key + "_ci95"] = clopper_pearson(k, n)
-    out.update(missed=missed, latent_misses=latent, unsafe=unsafe, isolated_right=correct_iso,
+    out.update(missed=missed, latent_misses=latent, unobservable_misses=unobservable,
+               missed_observable=missed - latent - unobservable, unsafe=unsafe, isolated_right=correct_iso,
                delay_median_s=float(np.median(d)), delay_p95_s=float(np.percentile(d, 95)),
                delay_max_s=float(np.max(d)))
     return out
@@ -496,8 +542,29 @@ def _miss_reason(component: str, t: dict) -> str:
     peak = max(band, key=band.get) if band else None
     within = (f"; within the residual bands (largest |r|/thr: {peak} {band[peak]:.2f})" if peak and band[peak] < 1
               else f"; {peak} crossed its band ({band[peak]:.2f}) without an alarm" if peak else "")
-    return (f"trace from +{1e3 * t['first_s']:.0f} ms (largest difference from {against}: {counts} resolutions)"
-            f"{within}, not detected")
+    o = t.get("observability")
+    head = "unobservable: " if miss_class(t) == "unobservable" else ""
+    return (f"{head}trace from +{1e3 * t['first_s']:.0f} ms (largest difference from {against}: {counts} resolutions)"
+            f"{within}, not detected" + (f"; {observability_text(o)}" if o else ""))
+
+
+def observability_text(o: dict) -> str:
+    """One line on a miss's :func:`observability` figure."""
+    if "llr" in o:
+        through = (f"through the other two sensors the log-likelihood ratio of frozen against tracking "
+                   f"reaches {o['llr']:.3g} against the {o['threshold']:.1f} a test of "
+                   f"{obs.FALSE_ALARM_TARGET_PER_HOUR:g} false alarms/h needs")
+        if o["observable"]:
+            return (f"observable: {through} (at +{1e3 * o['crossed_s']:.0f} ms; the true compression up to "
+                    f"{o['excess_m'] / o['sigma_m']:.1f} potentiometer sigmas off every tracking explanation)")
+        return f"{through}: no detector can tell it from a healthy encoder in this run"
+    if o["observable"]:
+        return (f"observable: beyond the envelope the declared uncertainty explains ({o['envelope']:.3f} N m at "
+                f"this operating point: no admissible parameters explain the run with a disturbance within "
+                f"{o['bound']:.2f} N m, {o['needed']:.3f} N m needed)")
+    return (f"within the envelope the declared uncertainty explains ({o['envelope']:.3f} N m at this operating "
+            f"point: parameters within their tolerances and a disturbance of {o['needed']:.3f} N m <= "
+            f"{o['bound']:.2f} N m reproduce the run): no robust detector can tell it from a hand and the mismatch")
 
 
 def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
@@ -511,7 +578,7 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
     out = {}
     for pol in policies:
         confusion = {a: {b: 0 for b in labels} for a in CHOICES}
-        cases = {"unsafe": [], "latent": [], "missed": [], "wrong_isolation": []}
+        cases = {"unsafe": [], "latent": [], "unobservable": [], "missed": [], "wrong_isolation": []}
         for r in results:
             s = r["policies"][pol]
             confusion[r["component"]][s["isolated"]] += 1
@@ -522,7 +589,7 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
                 continue
             if s["detected_at"] is None:
                 t = s.get("trace", {})
-                cases["latent" if t.get("latent") else "missed"].append(_case(r, s, _miss_reason(r["component"], t)))
+                cases[miss_class(t)].append(_case(r, s, _miss_reason(r["component"], t)))
             elif s["isolated"] != r["component"]:
                 why = f"isolated {s['isolated']}, mode {s['mode']}"
                 if s["mode"] == MODES[NORMAL]:
@@ -539,6 +606,7 @@ def metrics(results: list[dict], policies: tuple[str, ...]) -> dict:
             b = _block([r for r in results if r["component"] == c], pol)
             per_component[c] = {"runs": b["runs"], "detected": b["detected"], "isolated": b["isolated_right"],
                                 "latent_misses": b["latent_misses"],
+                                "unobservable_misses": b["unobservable_misses"],
                                 "isolation_accuracy_detected": b["isolation_accuracy_detected"],
                                 "isolation_accuracy_detected_ci95": b["isolation_accuracy_detected_ci95"],
                                 "delay_median_s": b["delay_median_s"], "delay_p95_s": b["delay_p95_s"],
@@ -623,13 +691,13 @@ def _ms(v: float) -> str:
 
 def table(m: dict) -> str:
     """The comparison table (markdown) of the policies, each rate with its 95 % interval."""
-    rows = ["| policy | false alarms / h [95 % CI] | unsafe | missed (latent) | isolation accuracy, detected "
+    rows = ["| policy | false alarms / h [95 % CI] | unsafe | missed (latent, unobservable) | isolation accuracy, detected "
             "[95 % CI] | correct FTC | delay median [ms] | p95 [ms] | max [ms] |",
             "|---|---|---|---|---|---|---|---|---|"]
     for pol, v in m.items():
         fa = v["false_alarms_per_hour_ci95"]
         rows.append(f"| {pol} | {v['false_alarms_per_hour']:.1f} [{fa[0]:.1f}, {fa[1]:.1f}] | {v['unsafe']} | "
-                    f"{v['missed']} ({v['latent_misses']}) of {v['faulty']} | "
+                    f"{v['missed']} ({v['latent_misses']}, {v.get('unobservable_misses', 0)}) of {v['faulty']} | "
                     f"{_pct(v['isolation_accuracy_detected'], v['isolation_accuracy_detected_ci95'])} | "
                     f"{100 * v['correct_ftc_rate']:.1f} % | {_ms(v['delay_median_s'])} | {_ms(v['delay_p95_s'])} | "
                     f"{_ms(v['delay_max_s'])} |")
@@ -638,7 +706,7 @@ def table(m: dict) -> str:
 
 def condition_table(v: dict) -> str:
     """One policy's metrics per operating condition and per master (markdown)."""
-    rows = ["| condition | runs | faults | unsafe | false alarms (/h, 95 % CI) | missed (latent) | "
+    rows = ["| condition | runs | faults | unsafe | false alarms (/h, 95 % CI) | missed (latent, unobservable) | "
             "isolation accuracy, detected [95 % CI] | delay median [ms] | p95 [ms] |",
             "|---|---|---|---|---|---|---|---|---|"]
     groups = list(v["per_condition"].items()) + [(f"master: {k}", b) for k, b in v["per_master"].items()] \
@@ -647,7 +715,7 @@ def condition_table(v: dict) -> str:
         fa = b["false_alarms_per_hour_ci95"]
         rows.append(f"| {name} | {b['runs']} | {b['faulty']} | {b['unsafe']} | {b['false_alarms']} "
                     f"({b['false_alarms_per_hour']:.1f}, [{fa[0]:.1f}, {fa[1]:.1f}]) | "
-                    f"{b['missed']} ({b['latent_misses']}) | "
+                    f"{b['missed']} ({b['latent_misses']}, {b.get('unobservable_misses', 0)}) | "
                     f"{_pct(b['isolation_accuracy_detected'], b['isolation_accuracy_detected_ci95'])} | "
                     f"{_ms(b['delay_median_s'])} | {_ms(b['delay_p95_s'])} |")
     return "\n".join(rows)
@@ -657,9 +725,11 @@ def cases_text(v: dict) -> str:
     """Every unsafe, latent-missed, missed and wrongly isolated run of one policy (markdown)."""
     lines = []
     for key, title in (("unsafe", "Unsafe decisions"), ("wrong_isolation", "Wrong isolations"),
-                       ("missed", "Misses with a physical trace"), ("latent", "Latent misses (no physical trace)")):
-        lines += [f"### {title}: {len(v['cases'][key])}", ""]
-        for c in v["cases"][key]:
+                       ("missed", "Misses an ideal detector could see (a physical trace beyond the declared uncertainty)"),
+                       ("unobservable", "Unobservable misses (a physical trace no detector can tell from admissible behaviour)"),
+                       ("latent", "Latent misses (no physical trace)")):
+        lines += [f"### {title}: {len(v['cases'].get(key, []))}", ""]
+        for c in v["cases"].get(key, []):
             when = f"{c['fault_time']:.3f} s" if c["fault_time"] is not None else "-"
             lines.append(f"- run {c['index']} ({c['condition']}, {c['master']}): {c['component']} "
                          f"{c['value']} at {when}: {c['reason']}")
