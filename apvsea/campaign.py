@@ -328,16 +328,19 @@ ENCODERS = tuple(obs.SENSOR_OF)
 
 
 def miss_class(trace_: dict) -> str:
-    """A missed fault's class: ``latent`` (no reading left one resolution of the truth / the
-    twin), ``unobservable`` (a trace, but one no detector meeting the false-alarm target can
-    tell from admissible fault-free behaviour: :func:`observability`) or ``missed`` (a
-    supervisor miss)."""
+    """A missed fault's class: ``missed`` (a supervisor miss: where :func:`observability`
+    applies, a detector meeting the false-alarm target could have seen it; elsewhere, a
+    trace), ``latent`` (not observable, and no reading left one resolution of the truth / the
+    twin) or ``unobservable`` (a trace beyond one resolution, but one no detector can tell
+    from admissible fault-free behaviour).  The observability test decides over the
+    resolution rule where both apply: a frozen reading within one count of the true angle but
+    above it is one no healthy encoder (reading the bottom of its count) gives."""
+    o = trace_.get("observability")
+    if o is not None and o["observable"]:
+        return "missed"
     if trace_.get("latent"):
         return "latent"
-    o = trace_.get("observability")
-    if o is not None and not o["observable"]:
-        return "unobservable"
-    return "missed"
+    return "unobservable" if o is not None else "missed"
 
 
 def _run_packed(args):
@@ -536,14 +539,19 @@ def _miss_reason(component: str, t: dict) -> str:
         return "not traced"
     counts = ", ".join(f"{k} {v:.1f}" for k, v in t["counts"].items())
     against = "its true value" if component in SENSOR_OF else "the fault-free twin's"
+    o = t.get("observability")
+    kind = miss_class(t)
     if t["latent"]:
-        return f"latent: the readings stay within one resolution of {against} ({counts})"
+        if kind == "latent":
+            return (f"latent: the readings stay within one resolution of {against} ({counts})"
+                    + (f"; {observability_text(o)}" if o else ""))
+        return (f"the readings stay within one resolution of {against} ({counts}), not detected; "
+                f"{observability_text(o)}")
     band = t.get("band", {})
     peak = max(band, key=band.get) if band else None
     within = (f"; within the residual bands (largest |r|/thr: {peak} {band[peak]:.2f})" if peak and band[peak] < 1
               else f"; {peak} crossed its band ({band[peak]:.2f}) without an alarm" if peak else "")
-    o = t.get("observability")
-    head = "unobservable: " if miss_class(t) == "unobservable" else ""
+    head = "unobservable: " if kind == "unobservable" else ""
     return (f"{head}trace from +{1e3 * t['first_s']:.0f} ms (largest difference from {against}: {counts} resolutions)"
             f"{within}, not detected" + (f"; {observability_text(o)}" if o else ""))
 

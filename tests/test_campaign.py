@@ -176,13 +176,35 @@ def test_same_results_for_one_or_two_workers_and_dask(fmus, tmp_path):
 
 def test_a_latent_miss_is_traced_through_the_fmus(fmus):
     """A frozen link encoder on a link held still reads the truth: not detected, and counted
-    as latent (its reading never leaves one count of the true angle)."""
-    spec = campaign.sample_runs(1, seed=5)[0]
+    as latent (its reading never leaves one count of the true angle, and through the other
+    two sensors nothing tells it from a healthy encoder)."""
+    spec = campaign.sample_runs(346, seed=1)[345]
     assert (spec.component, spec.value, spec.condition) == ("link_encoder", 1, "held")
     s = campaign.run_one(spec, str(fmus), ("cusum",))["policies"]["cusum"]
     assert s["detected_at"] is None and s["mode"] == "normal"
     assert s["trace"]["latent"] and s["trace"]["counts"]["theta_o"] <= 1.0
     assert max(s["trace"]["band"].values()) < 1.0
+    o = s["trace"]["observability"]
+    assert not o["observable"] and o["llr"] < o["threshold"]
+    assert campaign.miss_class(s["trace"]) == "latent"
+
+
+def test_a_frozen_reading_within_a_count_but_off_its_count_is_a_miss(fmus):
+    """The resolution rule alone would call this one latent (the frozen reading stays within
+    0.9 count of the true angle), but the true angle falls below the count the reading
+    stands for, which no healthy encoder gives, and the potentiometer path sees it: a miss an
+    ideal detector could see (issue 12: physics over the resolution rule)."""
+    spec = campaign.sample_runs(1, seed=5)[0]
+    assert (spec.component, spec.value, spec.condition) == ("link_encoder", 1, "held")
+    r = campaign.run_one(spec, str(fmus), ("cusum",))
+    s = r["policies"]["cusum"]
+    assert s["detected_at"] is None
+    assert s["trace"]["latent"] and s["trace"]["counts"]["theta_o"] <= 1.0
+    o = s["trace"]["observability"]
+    assert o["observable"] and o["llr"] > 10 * o["threshold"] and o["crossed_s"] < 0.5
+    assert campaign.miss_class(s["trace"]) == "missed"
+    m = campaign.metrics([r], ("cusum",))["cusum"]
+    assert (m["missed"], m["latent_misses"], m["unobservable_misses"], m["missed_observable"]) == (1, 0, 0, 1)
 
 
 def test_fixed_plant_parameters_reach_every_run_and_are_checked():
