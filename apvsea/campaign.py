@@ -315,9 +315,13 @@ def observability(rec: np.ndarray, component: str, fault_time: float, value: flo
     :mod:`apvsea.observability` (a frozen encoder: its likelihood ratio through the other
     two sensors; an external torque ``value`` [N m]: the link torque the declared uncertainty
     explains), with the supervisor's declared tolerances (``supervisor`` over the defaults);
-    None for a fault they do not model (potentiometer, belt, cable)."""
+    None for a fault they do not model (potentiometer, belt, cable), and for an encoder when
+    the potentiometer's errors are not the white Gaussian noise the likelihood ratio assumes
+    (``pot_noise`` = 0, or spikes)."""
     sup = {k: v.default for k, v in SUP.items()} | dict(supervisor or {})
     if component in ENCODERS:
+        if plant["pot_noise"] <= 0 or (plant["pot_spike_rate"] > 0 and plant["pot_spike_amp"] > 0):
+            return None
         return obs.encoder_observability(rec, component, fault_time, plant, sup)
     if component == "external_force" and value is not None:
         return obs.force_observability(rec, value, plant, resolve({}), sup)

@@ -152,3 +152,17 @@ def test_the_campaign_counts_unobservable_misses_apart():
     assert "4 (1, 2)" in campaign.condition_table(m)
     text = campaign.cases_text(m)
     assert "### Unobservable misses (a physical trace no detector can tell from admissible behaviour): 2" in text
+
+
+def test_no_likelihood_without_the_noise_model_it_assumes():
+    rec = _encoder_run(lambda t: 0.5 + 0.02 * np.maximum(t - T_F, 0.0), lambda t: 1e-3 + 0 * t)
+    with pytest.raises(ValueError, match="pot_noise = 0"):
+        ob.encoder_observability(rec, "link_encoder", T_F, dict(P, pot_noise=0.0), SUP)
+    with pytest.raises(ValueError, match="not an encoder"):
+        ob.encoder_observability(rec, "potentiometer", T_F, P, SUP)
+    # the campaign then leaves the miss unclassified (a supervisor miss), it does not fail
+    assert campaign.observability(rec, "link_encoder", T_F, 1, dict(P, pot_noise=0.0)) is None
+    spikes = dict(P, pot_spike_rate=2.0, pot_spike_amp=1e-4)
+    assert campaign.observability(rec, "link_encoder", T_F, 1, spikes) is None
+    assert campaign.observability(rec, "cable", T_F, 1, P) is None
+    assert campaign.observability(rec, "link_encoder", T_F, 1, P)["observable"]
