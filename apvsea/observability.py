@@ -25,8 +25,9 @@ and torques), independently of the supervisor's residuals:
 
       L = min_{c0} sum_t dist(x_true(t), interval_t + c0)^2 / (2 var)
 
-  over the samples from ``PRE_ONSET`` before the onset to the end of the run (the pre-onset
-  samples pin ``c0``: the parameters do not change with the fault).  A sequential test with
+  over the whole run, from its start (any detector has those samples; the pre-onset ones pin
+  ``c0``: the parameters do not change with the fault, and a count change of a healthy
+  encoder before the onset fixes where the truth lies within its counts).  A sequential test with
   ``ARL0`` samples between false alarms needs a log-likelihood threshold of ``ln ARL0``
   (Lorden's bound for the CUSUM): :func:`llr_threshold`, from
   :data:`FALSE_ALARM_TARGET_PER_HOUR`.  ``L`` below it: unobservable with these sensors and
@@ -58,8 +59,11 @@ import numpy as np
 FALSE_ALARM_TARGET_PER_HOUR = 0.01
 """False alarms per hour a detector may raise (one per 100 h of operation: two orders below
 what the 2000-run campaign can show, whose 95 % bound is 1.9 /h)."""
-PRE_ONSET = 0.5
-"""[s] fault-free samples before the onset used by the encoder test (pins the offset)."""
+PRE_ONSET = math.inf
+"""[s] how long before the onset the encoder test looks (default: the whole run).  Less
+history pins the offset less: over the 2000-run campaign's misses 0.5 s gave the same
+classes with smaller ratios; 0 s (the post-onset samples alone) would call four of the
+observable frozen link encoders unobservable."""
 COEFFICIENTS = ("alpha k", "alpha b", "I_o", "b_o", "W l_c")
 BALANCE_TOL = 0.01
 """[N m] the force test drops the samples at which the true link balance, by finite
