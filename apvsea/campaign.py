@@ -30,7 +30,12 @@ differs from that fault-free twin's by more than one count (one LSB for the pote
 over the whole second after the onset, the fault has no physical trace yet — a *latent*
 miss, counted apart with that reason; otherwise a miss with a trace (a supervisor miss).
 For a failed sensor the test is sharper and needs no twin: its reading against the true
-quantity in the same run (a frozen encoder on a link at rest still reads the truth).
+quantity in the same run (a frozen encoder on a link at rest still reads the truth).  A
+trace is not yet evidence: a miss of a frozen encoder or an external torque is also tested
+for observability (:mod:`apvsea.observability`: could any detector with these sensors and
+the declared uncertainty have seen it?), and :func:`miss_class` counts it as ``latent``,
+``unobservable`` (a trace no detector can tell from admissible behaviour) or ``missed`` (a
+supervisor miss); the observability test decides over the resolution rule where both apply.
 
 Nothing is lost (:class:`Checkpoint`): every completed run is appended to
 ``OUT/checkpoint.jsonl`` beside ``OUT/campaign.json`` (what was asked for), so that
@@ -737,7 +742,7 @@ def cases_text(v: dict) -> str:
     """Every unsafe, latent-missed, missed and wrongly isolated run of one policy (markdown)."""
     lines = []
     for key, title in (("unsafe", "Unsafe decisions"), ("wrong_isolation", "Wrong isolations"),
-                       ("missed", "Misses an ideal detector could see (a physical trace beyond the declared uncertainty)"),
+                       ("missed", "Supervisor misses (a physical trace; where tested, one an ideal detector could see)"),
                        ("unobservable", "Unobservable misses (a physical trace no detector can tell from admissible behaviour)"),
                        ("latent", "Latent misses (no physical trace)")):
         lines += [f"### {title}: {len(v['cases'].get(key, []))}", ""]
