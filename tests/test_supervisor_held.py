@@ -6,8 +6,8 @@
   component: the right
   component, or, where physics leaves the faults apart only by motion that is not there,
   the safe side (the stop) with the true component among ``candidates``, or no detection of
-  a latent fault (a frozen link encoder while the held link stays still) -- never ZGC for a
-  fault that needs the stop;
+  a frozen link encoder on the held link at 0.5 / -0.8 rad (the supervisor's behaviour as it
+  is, not physics: see ``LATENT``) -- never ZGC for a fault that needs the stop;
 * the master's torque delay detected (0 under Gauss-Seidel, 1 under Jacobi), bit-identical to
   the declared 0 where it finds 0, and a declared ``torque_delay`` taking precedence;
 * a communication step other than ``control_period`` refused at the first doStep;
@@ -30,7 +30,11 @@ from tests.conftest_system import real_supervisor_fmu  # noqa: F401
 
 STOP = {"timing_belt", "cable"}
 LATENT = {("link_encoder:1", 0.5), ("link_encoder:1", -0.8)}
-"""Link encoder frozen while the held link stays still: no physical trace (no detection)."""
+"""Link encoder frozen on the held link: not detected.  Not latent by physics: the true link
+creeps about 3 counts from the frozen reading within 0.8 s, which the potentiometer path
+shows (likelihood ratio 1.7e3-3.6e4 nats against 19.7, apvsea.observability), but inside
+r2's absolute band (docs/campaign_conditions/README.md, section 5).  Recorded as what the
+supervisor does today, a miss, not as the right answer."""
 AMBIGUOUS = {("link_encoder:1", 0.0), ("link_encoder:2", 0.0)}
 """At 0 rad gravity gives no torque: a link encoder that stops while the link creeps 2 counts
 and a broken belt (link still, motor drifting) differ only by r1 ~1e-3 N m inside its
