@@ -173,9 +173,11 @@ def _fused_src(names, arr_names, filtered, terms, unc) -> list[str]:
         "    ``p``: the parameters (``p['delta_<name>']`` the uncertainty bounds); ``phi``, ``g_prev``,",
         "    ``g_now``: the filter's discretisation (:class:`rfdi_fmu.differentiator.Differentiator`,",
         "    channels in CHANNELS order); ``floor``: the thresholds' sensor and bound part per ARR.",
-        "    Returns ``(load, step, state)``: ``load(z, u_prev)`` sets the filter state (``z[j][c]``,",
+        "    Returns ``(load, step, state, evaluate)``: ``load(z, u_prev)`` sets the filter state (``z[j][c]``,",
         "    ``u_prev[c]``); ``step(theta_m, theta_o, x, tau_cmd)`` advances it by one sample and returns",
-        "    ``(r_1..r_n, a_1..a_n)``; ``state()`` returns ``(z, u_prev)`` as lists.",
+        "    ``(r_1..r_n, a_1..a_n)``; ``state()`` returns ``(z, u_prev)`` as lists; ``evaluate(theta_m,",
+        "    theta_o, x)`` returns ``(r_1..r_n, a_1..a_n)`` of the state as it is (the unfiltered ARRs on",
+        "    these readings).",
         '    """',
         f"    {', '.join(names)} = (p[n] for n in PARAMETERS)",
         f"    if len(phi) != {n}:",
@@ -223,15 +225,21 @@ def _fused_src(names, arr_names, filtered, terms, unc) -> list[str]:
         out += [f"            {r}," for r in rows]
         out.append("        )")
         out.append(f"        u_{c} = {c}")
-    for i, name in enumerate(arr_names):
-        out.append(f"        r{i} = {linear(i, terms[i], f'c{i}')}")
-        parts = [f"d{i}_{m} * abs({linear(i, zt, f'c{i}_{m}')})" for m, (_, zt) in enumerate(unc[i])]
-        out.append(f"        a{i} = {' + '.join(parts + [f'floor_{i}'])}")
     k = range(len(arr_names))
+    tail = []
+    for i, name in enumerate(arr_names):
+        tail.append(f"        r{i} = {linear(i, terms[i], f'c{i}')}")
+        parts = [f"d{i}_{m} * abs({linear(i, zt, f'c{i}_{m}')})" for m, (_, zt) in enumerate(unc[i])]
+        tail.append(f"        a{i} = {' + '.join(parts + [f'floor_{i}'])}")
+    tail.append(f"        return ({', '.join(f'r{i}' for i in k)}, {', '.join(f'a{i}' for i in k)})")
+    out += tail
     out += [
-        f"        return ({', '.join(f'r{i}' for i in k)}, {', '.join(f'a{i}' for i in k)})",
         "",
-        "    return load, step, state",
+        "    def evaluate(theta_m, theta_o, x):",
+        '        """Residuals and thresholds of the current state (no step): the first sample."""',
+        *tail,
+        "",
+        "    return load, step, state, evaluate",
         "",
     ]
     return out

@@ -19,14 +19,12 @@ the same IEEE operations in the same order:
   :class:`rfdi_fmu.supervisor.Supervisor`'s source, with ``Supervisor_load`` / ``_store`` (the
   struct as an array of doubles, for tests and FMU state).
 
-* the filters' discretisation (``Discretisation``): translated from :mod:`rfdi_fmu.startup`
-  (the same arithmetic as ``differentiator.discretise`` in a fixed order; not yet used by the
-  Python supervisor).
+* the filters' discretisation and noise gains (``Discretisation``): translated from
+  :mod:`rfdi_fmu.startup`, which ``differentiator.discretise`` and ``l1_gain`` use (no BLAS in
+  the supervisor: docs/rfdi.md).
 
-Not yet here (fmus/sup_c/README.md): the rest of the supervisor's step (readings check, FTC
-switching, first sample, non-finite handling), the multiple-model isolation, and the start-up constants (filter
-discretisation by ``expm``, impulse-response gains), which the Python supervisor computes with
-numpy/BLAS (not reproducible in C bit for bit; measured in the README).
+Not yet here (fmus/sup_c/README.md): the rest of the supervisor's step and the multiple-model
+isolation.
 """
 from __future__ import annotations
 

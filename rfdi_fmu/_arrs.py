@@ -38,9 +38,11 @@ def fused_fdi(p, phi, g_prev, g_now, floor):
     ``p``: the parameters (``p['delta_<name>']`` the uncertainty bounds); ``phi``, ``g_prev``,
     ``g_now``: the filter's discretisation (:class:`rfdi_fmu.differentiator.Differentiator`,
     channels in CHANNELS order); ``floor``: the thresholds' sensor and bound part per ARR.
-    Returns ``(load, step, state)``: ``load(z, u_prev)`` sets the filter state (``z[j][c]``,
+    Returns ``(load, step, state, evaluate)``: ``load(z, u_prev)`` sets the filter state (``z[j][c]``,
     ``u_prev[c]``); ``step(theta_m, theta_o, x, tau_cmd)`` advances it by one sample and returns
-    ``(r_1..r_n, a_1..a_n)``; ``state()`` returns ``(z, u_prev)`` as lists.
+    ``(r_1..r_n, a_1..a_n)``; ``state()`` returns ``(z, u_prev)`` as lists; ``evaluate(theta_m,
+    theta_o, x)`` returns ``(r_1..r_n, a_1..a_n)`` of the state as it is (the unfiltered ARRs on
+    these readings).
     """
     J_m, b_m, beta, alpha, k, b, I_o, b_o, W, l_c = (p[n] for n in PARAMETERS)
     if len(phi) != 3:
@@ -144,4 +146,16 @@ def fused_fdi(p, phi, g_prev, g_now, floor):
         a3 = d3_0 * abs(c3_0_0 * h2_theta_m) + d3_1 * abs(c3_1_0 * h1_x) + d3_2 * abs(c3_2_0 * h1_theta_m) + d3_3 * abs(c3_3_0 * h0_x + c3_3_1 * h1_x) + d3_4 * abs(c3_4_0 * h0_tau_cmd) + d3_5 * abs(c3_5_0 * h0_x) + floor_3
         return (r0, r1, r2, r3, a0, a1, a2, a3)
 
-    return load, step, state
+    def evaluate(theta_m, theta_o, x):
+        """Residuals and thresholds of the current state (no step): the first sample."""
+        r0 = c0_0 * h1_theta_o + c0_1 * h2_theta_o + c0_2 * h0_x + c0_3 * h1_x + c0_4 * h0_sin_theta_o
+        a0 = d0_0 * abs(c0_0_0 * h2_theta_o) + d0_1 * abs(c0_1_0 * h0_sin_theta_o) + d0_2 * abs(c0_2_0 * h0_x + c0_2_1 * h1_x) + d0_3 * abs(c0_3_0 * h1_x) + d0_4 * abs(c0_4_0 * h1_theta_o) + d0_5 * abs(c0_5_0 * h0_x) + d0_6 * abs(c0_6_0 * h0_sin_theta_o) + floor_0
+        r1 = c1_0 * theta_m + c1_1 * theta_o + c1_2 * x
+        a1 = d1_0 * abs(c1_0_0 * theta_o) + d1_1 * abs(c1_1_0 * theta_m) + floor_1
+        r2 = c2_0 * theta_m + c2_1 * theta_o
+        a2 = d2_0 * abs(c2_0_0 * theta_o) + d2_1 * abs(c2_1_0 * theta_m) + floor_2
+        r3 = c3_0 * h1_theta_m + c3_1 * h2_theta_m + c3_2 * h0_x + c3_3 * h1_x + c3_4 * h0_tau_cmd
+        a3 = d3_0 * abs(c3_0_0 * h2_theta_m) + d3_1 * abs(c3_1_0 * h1_x) + d3_2 * abs(c3_2_0 * h1_theta_m) + d3_3 * abs(c3_3_0 * h0_x + c3_3_1 * h1_x) + d3_4 * abs(c3_4_0 * h0_tau_cmd) + d3_5 * abs(c3_5_0 * h0_x) + floor_3
+        return (r0, r1, r2, r3, a0, a1, a2, a3)
+
+    return load, step, state, evaluate

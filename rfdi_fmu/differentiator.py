@@ -27,10 +27,12 @@ import math
 import numpy as np
 
 from ._differentiator import STEPPER
+from .startup import N_MAX, Discretisation
 
 
 def expm(a: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring of an 18-term Taylor series (small matrices)."""
+    """Matrix exponential by scaling and squaring of an 18-term Taylor series (small matrices),
+    by numpy products (:func:`discretise_blas` only; the supervisor uses :mod:`rfdi_fmu.startup`)."""
     norm = float(np.max(np.sum(np.abs(a), axis=1)))
     s = max(0, int(math.ceil(math.log2(norm))) + 1) if norm > 0.5 else 0
     b = a / (2 ** s)
@@ -56,7 +58,21 @@ def companion(order: int, wc: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def discretise(order: int, wc: float, period: float, hold: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Phi, G_prev, G_now): ``z[k] = Phi z[k-1] + G_prev u[k-1] + G_now u[k]``."""
+    """(Phi, G_prev, G_now): ``z[k] = Phi z[k-1] + G_prev u[k-1] + G_now u[k]``, computed by
+    :class:`rfdi_fmu.startup.Discretisation` (every sum left to right: the same bits on every
+    CPU and in the compiled supervisor; docs/rfdi.md, "No BLAS in the supervisor")."""
+    if hold not in ("foh", "zoh"):
+        raise ValueError(f"hold {hold!r}: expected 'foh' or 'zoh'")
+    if not 1 <= order <= N_MAX - 2:
+        raise ValueError(f"filter order {order}: 1..{N_MAX - 2}")
+    d = _discretisation(order, wc, period, hold == "foh")
+    n = order
+    return (np.array(d.phi[:n * n]).reshape(n, n), np.array(d.g_prev[:n]), np.array(d.g_now[:n]))
+
+
+def discretise_blas(order: int, wc: float, period: float, hold: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`discretise` by numpy's products (:func:`expm`; OpenBLAS, its bits depend on the CPU's
+    kernel): the independent reference the tests compare :func:`discretise` with (to ~1e-12)."""
     a, b = companion(order, wc)
     n = order
     m = np.zeros((n + 2, n + 2))
@@ -106,7 +122,17 @@ class Differentiator:
         if not self.started:
             self.reset(u)
             return self.z
-        self.z = self.phi @ self.z + self.g_prev * self.u_prev + self.g_now * u
+        # Phi z summed left to right (no BLAS: docs/rfdi.md), as the fused and the generated C code
+        phi, z, gp, gn, up = self.phi, self.z, self.g_prev, self.g_now, self.u_prev
+        n, m = z.shape
+        new = np.empty((n, m))
+        for i in range(n):
+            for c in range(m):
+                acc = phi[i, 0] * z[0, c]
+                for j in range(1, n):
+                    acc = acc + phi[i, j] * z[j, c]
+                new[i, c] = acc + gp[i, c] * up[c] + gn[i, c] * u[c]
+        self.z = new
         self.u_prev = u
         return self.z
 
@@ -137,21 +163,45 @@ class Differentiator:
         k = 0 (all other samples 0).  ``sum_k |sum_j c_j h[k, j]|`` bounds ``|sum_j c_j s^j H e|``
         per unit bound on the channel error ``|e[k]|``."""
         if samples is None:
-            samples = int(40.0 * self.order / (self.wc * self.period)) + 10
+            samples = impulse_samples(self.order, self.wc, self.period)
         return _impulse_response(self.order, self.wc, self.period, hold, samples)
+
+
+@functools.lru_cache(maxsize=64)
+def _discretisation(order: int, wc: float, period: float, foh: bool) -> Discretisation:
+    return Discretisation(order, wc, period, foh)
+
+
+@functools.lru_cache(maxsize=256)
+def l1_gain(order: int, wc: float, period: float, foh: bool, c0: float, c1: float, c2: float) -> float:
+    """``sum_k |sum_j c_j h[k, j]|`` over :func:`impulse_samples` samples of the impulse response of
+    a ``foh`` (else ``zoh``) channel: :meth:`rfdi_fmu.startup.Discretisation.l1_gain` (left to
+    right), computed once per filter and coefficients (pure Python: about 0.1 s each)."""
+    return _discretisation(order, wc, period, foh).l1_gain(c0, c1, c2, impulse_samples(order, wc, period))
+
+
+def impulse_samples(order: int, wc: float, period: float) -> int:
+    """Samples of an impulse response the noise gains sum over: 40 time constants per order."""
+    return int(40.0 * order / (wc * period)) + 10
 
 
 @functools.lru_cache(maxsize=32)
 def _impulse_response(order: int, wc: float, period: float, hold: str, samples: int) -> np.ndarray:
     """:meth:`Differentiator.impulse_response`, computed once per filter (a read-only array:
-    every supervisor instance of the same settings shares it)."""
-    phi, gp, gn = discretise(order, wc, period, hold)
+    every supervisor instance of the same settings shares it); ``Phi z`` summed left to right,
+    as :meth:`rfdi_fmu.startup.Discretisation.l1_gain` steps it."""
+    d = Discretisation(order, wc, period, hold == "foh")
+    n = order
     out = np.zeros((samples, order))
-    z = gn.copy()                      # u[0] = 1 enters as the newest sample
-    out[0] = z
-    z = phi @ z + gp                   # ... and then as the previous one (foh)
-    for k in range(1, samples):
+    z = list(d.g_now[:n])              # u[0] = 1 enters as the newest sample
+    for k in range(samples):
         out[k] = z
-        z = phi @ z
+        zn = []
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc = acc + d.phi[i * n + j] * z[j]
+            zn.append(acc + d.g_prev[i] if k == 0 else acc)   # ... and then as the previous one (foh)
+        z = zn
     out.setflags(write=False)
     return out

@@ -34,12 +34,11 @@ from __future__ import annotations
 import math
 from collections import deque
 
-import numpy as np
 
 from common.names import COMPONENTS, UNMATCHED
 
 from . import _arrs
-from .differentiator import Differentiator
+from .differentiator import Differentiator, l1_gain
 from .residuals import HOLDS
 
 ME, LE, POT, BELT, CABLE, EXT = range(6)
@@ -47,6 +46,14 @@ R1, R2, R4 = 0, 1, 3
 ONSET_GRID = tuple(range(-24, 7, 2))
 """Cable onset candidates [samples] around the CUSUM's change-time estimate."""
 SENSOR_OF = {ME: 0, LE: 1, POT: 2}
+
+
+def _dot(cs, z, col, n):
+    """``sum_j cs[j] z[j, col]`` left to right (no ``sum()``: Python 3.12+ compensates it)."""
+    acc = cs[0] * float(z[0, col])
+    for j in range(1, n):
+        acc = acc + cs[j] * float(z[j, col])
+    return acc
 
 
 def _coefs(row, channel, order):
@@ -87,9 +94,10 @@ class MultipleModel:
         self.pot_noisy = p["pot_noise"] >= lsb / 4
         """A healthy potentiometer changes its reading within ``frozen_samples`` samples."""
         self.frozen_samples = int(p["frozen_samples"])
-        flt = Differentiator(n, p["fdi_cutoff"], period, ("foh",))
-        imp = flt.impulse_response("foh")
-        l1 = lambda cs: float(np.sum(np.abs(imp @ np.array(cs))))  # noqa: E731
+        if n != 3:
+            raise ValueError(f"filter order {n}: the isolation's gains are written for 3")
+        wc = p["fdi_cutoff"]
+        l1 = lambda cs: l1_gain(n, wc, period, True, cs[0], cs[1], cs[2])  # noqa: E731
         e_m = (eps_x + self.alpha * eps_o) / self.beta
         e_o = (self.beta * eps_m + eps_x) / self.alpha
         e_x = self.beta * eps_m + self.alpha * eps_o
@@ -166,7 +174,7 @@ class MultipleModel:
         u = [d_m, d_o, d_s, d_x] + [tau if k >= t0 else 0.0 for t0 in self.grid]
         z = self.flt.step(u)
         c = self.c
-        f = lambda cs, col: sum(cs[j] * z[j, col] for j in range(self.order))  # noqa: E731
+        f = lambda cs, col: _dot(cs, z, col, self.order)  # noqa: E731
         since = k >= self.onset
         rep = {(ME, R4): r[R4] + f(c["m4"], 0),
                (LE, R1): r[R1] + f(c["o1"], 1) + f(c["s1"], 2),
@@ -195,7 +203,10 @@ class MultipleModel:
             self.samples += 1
             for cand in range(6):
                 if cand != CABLE and zs[cand]:
-                    self.score[cand] += sum(min(v, self.cap) ** 2 for v in zs[cand]) / len(zs[cand])
+                    total = 0.0
+                    for v in zs[cand]:
+                        total = total + min(v, self.cap) ** 2
+                    self.score[cand] += total / len(zs[cand])
             if self.score_cable:
                 self.score[CABLE] = min(self.score_cable)
         # rejections

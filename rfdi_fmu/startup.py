@@ -1,12 +1,13 @@
 """The filters' discretisation in a fixed operation order, so that C computes the same bits.
 
 :func:`rfdi_fmu.differentiator.discretise` gives ``(Phi, G_prev, G_now)`` of ``wc^n / (s + wc)^n``
-at period ``T`` [s] from the matrix exponential of the augmented system, with numpy products
-(OpenBLAS kernels chosen per CPU: the bits depend on the machine).  :class:`Discretisation` does
-the same arithmetic with every sum left to right and one rounding per operation, in the subset
-that :mod:`codegen.pyc` translates (the compiled supervisor's start-up,
-``fmus/sup_c/rfdi_core_generated.h``).  Its values agree with ``discretise`` to about 1e-12
-relative (``benchmarks/blas_vs_loops.py``); the supervisor does not use it yet (fmus/sup_c/README.md).
+at period ``T`` [s] from the matrix exponential of the augmented system.  :class:`Discretisation`
+is that arithmetic with every sum left to right and one rounding per operation (numpy products
+would use the CPU's OpenBLAS kernel, whose bits depend on the machine: docs/rfdi.md, "No BLAS in
+the supervisor"), in the subset that :mod:`codegen.pyc` translates (the compiled supervisor's
+start-up, ``fmus/sup_c/rfdi_core_generated.h``).  ``discretise`` and the noise gains
+(``differentiator.l1_gain``) are computed by it; the numpy version
+(``differentiator.discretise_blas``) agrees to about 1e-12 relative.
 """
 from __future__ import annotations
 

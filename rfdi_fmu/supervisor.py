@@ -26,12 +26,13 @@ encoders (``beta w_m - alpha w_o``) unless one of them failed, then from the pot
 Encoder readings (floor quantisation) are used at mid-count, ``theta + pi/cpr``.
 
 Speed: the per-sample arithmetic runs on plain floats.  ``residuals`` (filter, channel vector,
-term matrix), ``thresholds_model`` and ``rates`` define the filters and relations and take the
-first sample; from the second on, the generated straight-line code of
-:func:`rfdi_fmu._arrs.fused_fdi` (residual filter, residuals, adaptive thresholds) and
-:meth:`Differentiator.scalar_stepper` (rate filter) carry the state, so ``residuals.filter.z``
-is the start state, not the current one (``_fdi_state()`` gives that).  The same operations
-summed left to right instead of by BLAS: the values agree with the matrix form to rounding.
+term matrix), ``thresholds_model`` and ``rates`` define the filters and relations; the
+generated straight-line code of :func:`rfdi_fmu._arrs.fused_fdi` (residual filter, residuals,
+adaptive thresholds; its ``evaluate`` on the first sample) and
+:meth:`Differentiator.scalar_stepper` (rate filter) carry the state (``residuals.filter`` is
+never stepped; ``_fdi_state()`` gives the current state).  No numpy/BLAS product anywhere in
+the numbers: every sum left to right, so the results are the same bits on every CPU and in the
+compiled supervisor (docs/rfdi.md, "No BLAS in the supervisor").
 """
 from __future__ import annotations
 
@@ -133,8 +134,11 @@ class Supervisor:
         # the per-sample arithmetic, fused: residual filter + residuals + adaptive thresholds
         # (generated, rfdi_fmu._arrs.fused_fdi) and the controllers' rate filter
         flt = self.residuals.filter
-        self._fdi_load, self._fdi_step, self._fdi_state = _arrs.fused_fdi(
+        self._fdi_load, self._fdi_step, self._fdi_state, self._fdi_evaluate = _arrs.fused_fdi(
             p, flt.phi, flt.g_prev, flt.g_now, self.thresholds_model.floor)
+        self._fdi_started = False
+        self._tau_coef = float(self.residuals.R[len(ARRS) - 1][slot(TAU, 0, True)])
+        """ARR4's coefficient of the torque (1): the first sample's torque at rest."""
         self._rates = self.rates.scalar_stepper(1)
         self._decide = functools.partial(self.decision.update_fn, self.decision)   # Decision.update
         self._ref_internal = bool(p["ref_internal"])
@@ -334,26 +338,26 @@ class Supervisor:
         return self.isolator.candidates
 
     def _residuals(self, th_m, th_o, xs, applied) -> None:
-        res = self.residuals
-        if res.filter.started:
+        n = len(ARRS)
+        if self._fdi_started:
             out = self._fdi_step(th_m, th_o, xs, applied)
-            n = len(ARRS)
-            r, thr = out[:n], out[n:]
         else:
-            # the first sample through the matrix form, then its state goes into the fused code
-            res.update(th_m, th_o, xs, applied)
-            # start at rest: the held torque that balances ARR4 (the spring's static load)
-            row = res.R[len(ARRS) - 1]
-            s = slot(TAU, 0, True)
-            z0 = res.filter.z[0, TAU] - (row @ res.V) / row[s]
-            res.filter.z[0, TAU] = z0
-            res.filter.u_prev[TAU] = z0
-            res.V[s] = z0
-            res.r = res.R @ res.V
-            self._fdi_load(res.filter.z, res.filter.u_prev)
-            r = tuple(float(v) for v in res.r)
-            thr = tuple(float(v) for v in self.thresholds_model.adaptive(res.V))
-        total = sum(r) + sum(thr)
+            # the first sample: the filter starts in steady state at this sample (derivatives 0) ...
+            self._fdi_started = True
+            s_o = math.sin(th_o)
+            zero = [0.0] * len(CHANNELS)
+            u = [th_m, th_o, xs, s_o, applied]
+            self._fdi_load([u, zero, zero], u)
+            out = self._fdi_evaluate(th_m, th_o, xs)
+            # ... and at rest: the held torque that balances ARR4 (the spring's static load)
+            z0 = applied - out[n - 1] / self._tau_coef
+            u = [th_m, th_o, xs, s_o, z0]
+            self._fdi_load([u, zero, zero], u)
+            out = self._fdi_evaluate(th_m, th_o, xs)
+        r, thr = out[:n], out[n:]
+        total = 0.0                           # left to right (sum() of floats compensates, C would not)
+        for v in out:
+            total = total + v
         if total - total != 0.0:              # some value is not finite (a finite sum proves all are)
             floor = self._floor
             ok = [math.isfinite(a) and math.isfinite(b) for a, b in zip(r, thr)]

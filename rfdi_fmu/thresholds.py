@@ -11,7 +11,7 @@ an ARR, the residual splits into its nominal value and ``sum_p d_p z_p``, ``z_p 
   (``q = 2 pi / cpr``, readings taken at mid-count), potentiometer ``q/2 + noise_sigmas *
   pot_noise`` (``q = 2 pot_range / 2^pot_bits``), ``sin theta_o`` by its Lipschitz bound 1;
   each multiplied by the l1 norm of the impulse response of the ARR's combined filter on
-  that channel (:meth:`rfdi_fmu.differentiator.Differentiator.impulse_response`);
+  that channel (:meth:`rfdi_fmu.startup.Discretisation.l1_gain`, summed left to right);
 * ``b_i``: unknown but bounded quantities: the human torque ``tau_h_max`` and the link
   joint's unmodelled friction ``tau_f_max`` in ARR1 [N m], the spring compression ``x_max /
   beta`` in ARR3 [rad].
@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from . import _arrs
+from .differentiator import l1_gain
 from .residuals import CHANNELS, HOLDS, Residuals, term_matrix
 
 BOUND_PARAMETER = {"tau_h": "tau_h_max", "x_max": "x_max"}
@@ -73,7 +74,8 @@ class Thresholds:
     def _noise_bounds(params: dict, residuals: Residuals) -> np.ndarray:
         eps = sensor_bounds(params)
         flt = residuals.filter
-        responses = {h: flt.impulse_response(h) for h in set(HOLDS)}
+        if flt.order != 3:
+            raise ValueError(f"residual filter of order {flt.order}: the noise gains are written for 3")
         out = np.zeros(len(_arrs.ARRS))
         for i, terms in enumerate(_arrs.residual_terms(params)):
             for c, name in enumerate(CHANNELS):
@@ -84,7 +86,8 @@ class Thresholds:
                 if not coefs.any() or eps[name] == 0.0:
                     continue
                 if _arrs.FILTERED[i]:
-                    gain = float(np.sum(np.abs(responses[HOLDS[c]] @ coefs)))
+                    gain = l1_gain(flt.order, flt.wc, flt.period, HOLDS[c] == "foh",
+                                   float(coefs[0]), float(coefs[1]), float(coefs[2]))
                 else:
                     gain = abs(coefs[0])
                 out[i] += gain * eps[name]

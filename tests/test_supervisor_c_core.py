@@ -212,9 +212,9 @@ def test_c_core_matches_python_monitor_mode(harness, tmp_path):
 def test_c_discretisation_matches_python_startup(harness, tmp_path):
     """rfdi_fmu.startup.Discretisation translated to C: the same bits, for the residual filter
     (order 3, foh and zoh) and the rate filter (order 2) over a range of cut-offs and periods;
-    and within 1e-11 of the largest entry of numpy's discretise (which sums by BLAS; measured:
+    and within 1e-11 of the largest entry of numpy's discretise_blas (which sums by BLAS; measured:
     at most 5.7e-12 over this grid)."""
-    from rfdi_fmu.differentiator import discretise
+    from rfdi_fmu.differentiator import discretise, discretise_blas
     from rfdi_fmu.startup import Discretisation
     lines = []
     for order in (2, 3):
@@ -222,8 +222,10 @@ def test_c_discretisation_matches_python_startup(harness, tmp_path):
             for period in (1e-3, 5e-4, 2e-3):
                 for foh in (True, False):
                     d = Discretisation(order, wc, period, foh)
-                    phi, gp, gn = discretise(order, wc, period, "foh" if foh else "zoh")
+                    phi, gp, gn = discretise_blas(order, wc, period, "foh" if foh else "zoh")
                     mine = np.array([*d.phi[:order * order], *d.g_prev[:order], *d.g_now[:order]])
+                    ours = discretise(order, wc, period, "foh" if foh else "zoh")     # what the supervisor uses
+                    assert np.array_equal(np.concatenate([ours[0].ravel(), ours[1], ours[2]]), mine)
                     ref = np.concatenate([phi.ravel(), gp, gn])
                     assert np.max(np.abs(mine - ref)) <= 1e-11 * np.max(np.abs(ref)), (order, wc, period, foh)
                     lines.append(f"X {order} {_hex([wc, period])} {int(foh)} {_hex(mine)}")
