@@ -668,8 +668,8 @@ class ClassTranslator:
     an argument an array.  The struct then holds only the attributes the methods use."""
 
     def __init__(self, cls: type, constants: dict | None = None, instance=None, methods=None,
-                 arg_types: dict | None = None, subs: dict | None = None):
-        self.cls, self.name = cls, cls.__name__
+                 arg_types: dict | None = None, subs: dict | None = None, name: str | None = None):
+        self.cls, self.name = cls, name or cls.__name__
         src = textwrap.dedent(inspect.getsource(cls))
         tree = ast.parse(src).body[0]
         if not isinstance(tree, ast.ClassDef):

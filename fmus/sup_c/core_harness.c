@@ -14,12 +14,12 @@
  *   Z <theta_o omega_o> <expected x_ref>                              -> CompressionReference_zgc
  *   E <t> <expected theta_ref omega_ref>                              -> SineReference_call
  *   C <state before> <th_m th_o xs ref rates 4> <expected tau> <expected state after>
- *                                                   -> Supervisor__control (state: Supervisor_load)
+ *                                                   -> SupervisorCore__control (state: SupervisorCore_load)
  *   X <order wc period foh> <expected phi (order^2), g_prev (order), g_now (order)> -> Discretisation
  *   G <order wc period foh c0 c1 c2 samples> <expected gain>          -> Discretisation_l1_gain
  *   Q <state before> <theta_m theta_o x> <expected readings 3> <n newly> <newly 3, padded> <state after>
- *                                                                     -> Supervisor__readings
- *   A <state before> <tau_applied> <expected result> <expected state after> -> Supervisor__applied
+ *                                                                     -> SupervisorCore__readings
+ *   A <state before> <tau_applied> <expected result> <expected state after> -> SupervisorCore__applied
  * Prints "records N mismatches M" and the first few mismatches; exit status 1 on any mismatch.
  */
 #include <stdio.h>
@@ -153,12 +153,12 @@ int main(int argc, char **argv)
             check("reference", line, got, want, 2);
             break;
         case 'C': {
-            static Supervisor sup;
-            const int n = SUPERVISOR_N_STATE;
+            static SupervisorCore sup;
+            const int n = SUPERVISORCORE_N_STATE;
             read_n(in, n + 8); read_n(want, n + 1);
-            Supervisor_load(&sup, in);
-            got[0] = Supervisor__control(&sup, in[n], in[n + 1], in[n + 2], in[n + 3], in + n + 4);
-            Supervisor_store(&sup, got + 1);
+            SupervisorCore_load(&sup, in);
+            got[0] = SupervisorCore__control(&sup, in[n], in[n + 1], in[n + 2], in[n + 3], in + n + 4);
+            SupervisorCore_store(&sup, got + 1);
             check("control", line, got, want, n + 1);
             break;
         }
@@ -182,27 +182,27 @@ int main(int argc, char **argv)
             break;
         }
         case 'Q': {
-            static Supervisor sup;
-            const int n = SUPERVISOR_N_STATE;
+            static SupervisorCore sup;
+            const int n = SUPERVISORCORE_N_STATE;
             double out[16];
             int newly[16], n_out = 0, n_new = 0;
             read_n(in, n + 3); read_n(want, 7 + n);
-            Supervisor_load(&sup, in);
-            Supervisor__readings(&sup, in + n, out, &n_out, newly, &n_new);
+            SupervisorCore_load(&sup, in);
+            SupervisorCore__readings(&sup, in + n, out, &n_out, newly, &n_new);
             for (int i = 0; i < 3; i++) got[i] = i < n_out ? out[i] : NAN;
             got[3] = n_new;
             for (int i = 0; i < 3; i++) got[4 + i] = i < n_new ? newly[i] : -1.0;
-            Supervisor_store(&sup, got + 7);
+            SupervisorCore_store(&sup, got + 7);
             check("readings", line, got, want, 7 + n);
             break;
         }
         case 'A': {
-            static Supervisor sup;
-            const int n = SUPERVISOR_N_STATE;
+            static SupervisorCore sup;
+            const int n = SUPERVISORCORE_N_STATE;
             read_n(in, n + 1); read_n(want, n + 1);
-            Supervisor_load(&sup, in);
-            got[0] = Supervisor__applied(&sup, in[n]);
-            Supervisor_store(&sup, got + 1);
+            SupervisorCore_load(&sup, in);
+            got[0] = SupervisorCore__applied(&sup, in[n]);
+            SupervisorCore_store(&sup, got + 1);
             check("applied", line, got, want, n + 1);
             break;
         }
