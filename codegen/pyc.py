@@ -83,6 +83,7 @@ class _Function:
         self.returns_value: str | None = None
         self.tmp = 0
         self.arrays: dict[str, tuple[str, int]] = {}
+        self.local_arrays: dict[str, tuple[str, int]] = {}   # locals set from an extern's tuple
         self.is_property = False
         self.lists: dict[str, str | None] = {}        # local lists built by append: element type
         self.aliases: dict[str, str] = {}             # local names of array attributes
@@ -151,6 +152,12 @@ class _Function:
                 return "double"
             if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "math":
                 return "bool" if f.attr in MATH_PREDICATES else "int" if f.attr in MATH_TO_INT else "double"
+            ext = self.extern(node)
+            if ext is not None:
+                return ext.returns or "double"
+            m = self.callee(node)[1]
+            if m is not None and m.returns_value:
+                return m.returns_value
             return "double"
         return "double"
 
@@ -184,9 +191,29 @@ class _Function:
         self.tmp += 1
         name = f"t{self.tmp}"
         self.pending.append(f"double {name}[{method.returns_tuple}];")
-        args = "".join(", " + self.expr(a) for a in node.args)
+        args = "".join(", " + self.arg_text(a) for a in node.args)
         self.pending.append(f"{method.cls.name}_{method.c_name}({target}{args}, {name});")
         return name
+
+    def extern(self, node: ast.Call):
+        """The :class:`Extern` of a call ``self.<name>(...)`` of a non-translated callable, or None."""
+        f = node.func
+        if (isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "self"
+                and f.attr in self.cls.externs and f.attr not in self.cls._defs):
+            return self.cls.externs[f.attr]
+        return None
+
+    def arg_text(self, node) -> str:
+        """A call's argument: a number, or an array (passed as its pointer)."""
+        ref, _ = self.array_ref(node)
+        return ref if ref is not None else self.expr(node)
+
+    def extern_call(self, node: ast.Call, out: str | None) -> str:
+        ext = self.extern(node)
+        if node.keywords:
+            self.fail(node, "keyword arguments")
+        args = ", ".join(self.arg_text(a) for a in node.args)
+        return ext.c.format(args=args, out=out, sep=", " if node.args else "")
 
     def callee(self, node: ast.Call):
         """(C pointer to the struct, _Function) of a call of a translated method, else (None, None)."""
@@ -339,7 +366,12 @@ class _Function:
         if m is not None:
             if m.returns_tuple:
                 self.fail(node, "a tuple-returning method inside an expression")
-            return f"{m.cls.name}_{m.c_name}({target}{''.join(', ' + self.expr(a) for a in args)})"
+            return f"{m.cls.name}_{m.c_name}({target}{''.join(', ' + self.arg_text(a) for a in args)})"
+        ext = self.extern(node)
+        if ext is not None:
+            if ext.n_out:
+                self.fail(node, "an extern returning a tuple inside an expression (assign it to a name)")
+            return self.extern_call(node, None)
         self.fail(node, "call")
 
     def array_ref(self, node):
@@ -354,6 +386,8 @@ class _Function:
                 return f"s->{self.aliases[node.id]}", f[1]
             if node.id in self.arrays:
                 return f"a_{node.id}", self.arrays[node.id][0]
+            if node.id in self.local_arrays:
+                return f"l_{node.id}", self.local_arrays[node.id][0]
             if node.id in self.lists:
                 return f"l_{node.id}", self.lists[node.id] or "double"
         return None, None
@@ -368,6 +402,8 @@ class _Function:
                 return f[2]
         if isinstance(node, ast.Name) and node.id in self.arrays:
             return self.arrays[node.id][1]
+        if isinstance(node, ast.Name) and node.id in self.local_arrays:
+            return self.local_arrays[node.id][1]
         self.fail(node, "not an array of known length")
 
     # ------------------------------------------------------------------ statements
@@ -413,6 +449,38 @@ class _Function:
         tgt = targets[0]
         if self._local_kind(tgt, value, indent):
             return
+        if isinstance(value, ast.Call) and self.extern(value) is not None and self.extern(value).n_out:
+            ext = self.extern(value)
+            if not isinstance(tgt, ast.Name) or tgt.id in self.locals or tgt.id in self.args:
+                self.fail(value, "an extern's tuple goes into a local name of its own")
+            old = self.local_arrays.setdefault(tgt.id, (ext.out_type, ext.n_out))
+            if old != (ext.out_type, ext.n_out):
+                self.fail(value, "a local array of two shapes")
+            self.lines.append(f"{indent}{self.extern_call(value, 'l_' + tgt.id)};")
+            return
+        if isinstance(tgt, ast.Attribute) and self.node.name != "__init__":
+            ref, _ = self.array_ref(tgt)
+            if ref is not None:
+                n = self.length(tgt)
+                if isinstance(value, ast.Tuple):
+                    if len(value.elts) != n:
+                        self.fail(value, f"{len(value.elts)} values into an array of {n}")
+                    temps = []
+                    for v in value.elts:
+                        self.tmp += 1
+                        temps.append(f"t{self.tmp}")
+                        typ = "double" if self.type_of(v) == "double" else "int"
+                        self.lines.append(f"{indent}const {typ} t{self.tmp} = {self.expr(v)};")
+                    self.lines += [f"{indent}{ref}[{i}] = {t};" for i, t in enumerate(temps)]
+                    return
+                src, _ = self.array_ref(value)
+                if src is not None:
+                    if self.length(value) != n:
+                        self.fail(value, "arrays of different lengths")
+                    self.locals.setdefault("_i", "int")
+                    self.lines.append(f"{indent}for (l__i = 0; l__i < {n}; l__i++) {ref}[l__i] = {src}[l__i];")
+                    return
+                self.fail(value, "an array attribute set from something else than a tuple or an array")
         if isinstance(tgt, ast.Tuple) and isinstance(value, ast.Tuple) and len(tgt.elts) == len(value.elts):
             rest = [(t, v) for t, v in zip(tgt.elts, value.elts) if not self._local_kind(t, v, indent)]
             if not rest:
@@ -647,6 +715,7 @@ class _Function:
         ret = self.returns_value or "void"
         decl = [f"    {'double' if t == 'double' else 'int'} l_{n};" for n, t in self.locals.items()]
         decl += [f"    {t or 'double'} l_{n}[{LIST_CAPACITY}];\n    int l_{n}_n;" for n, t in self.lists.items()]
+        decl += [f"    {t} l_{n}[{k}];" for n, (t, k) in self.local_arrays.items()]
         doc = ast.get_docstring(self.node)
         head = [f"/* {cls.name}.{self.node.name}" + (f": {doc.splitlines()[0]}" if doc else "") + " */"]
         return "\n".join(head + [f"static {ret} {name}({', '.join(params)})", "{"] + decl + self.lines + ["}"])
@@ -656,6 +725,16 @@ def _load(target):
     if isinstance(target, ast.Name):
         return ast.Name(id=target.id, ctx=ast.Load())
     return ast.Attribute(value=target.value, attr=target.attr, ctx=ast.Load())
+
+
+class Extern:
+    """A callable attribute of the class the C gets from elsewhere (generated code): ``c`` its C
+    text with ``{args}`` (the arguments, arrays as pointers), ``{sep}`` (", " if there are
+    arguments) and ``{out}`` (the local array it fills, ``n_out`` items of ``out_type``);
+    ``returns``: the C type of its value when used in an expression (n_out 0)."""
+
+    def __init__(self, c: str, n_out: int = 0, out_type: str = "double", returns: str | None = None):
+        self.c, self.n_out, self.out_type, self.returns = c, n_out, out_type, returns
 
 
 class ClassTranslator:
@@ -668,8 +747,11 @@ class ClassTranslator:
     an argument an array.  The struct then holds only the attributes the methods use."""
 
     def __init__(self, cls: type, constants: dict | None = None, instance=None, methods=None,
-                 arg_types: dict | None = None, subs: dict | None = None, name: str | None = None):
+                 arg_types: dict | None = None, subs: dict | None = None, name: str | None = None,
+                 externs: dict | None = None, extra_fields: tuple = ()):
         self.cls, self.name = cls, name or cls.__name__
+        self.externs = dict(externs or {})
+        self.extra_fields = tuple(extra_fields)
         src = textwrap.dedent(inspect.getsource(cls))
         tree = ast.parse(src).body[0]
         if not isinstance(tree, ast.ClassDef):
@@ -752,8 +834,10 @@ class ClassTranslator:
                 fields.append(f"    {t[1]} {n}[{t[2]}];")
             else:
                 fields.append(f"    {t[1].name} {n};")
-        return "\n".join([f"typedef struct {{  /* {self.cls.__module__}.{self.name} */"] + fields
-                         + [f"}} {self.name};"])
+        extra = [f"    {line}" for line in self.extra_fields]
+        return "\n".join([f"typedef struct {{  /* {self.cls.__module__}.{self.cls.__name__} */"] + fields
+                         + (["    /* C-only members: the generated code the Python keeps in closures */"] + extra
+                            if extra else []) + [f"}} {self.name};"])
 
     def functions(self) -> str:
         """Prototypes, then the functions, in the class's order."""

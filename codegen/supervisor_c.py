@@ -41,7 +41,7 @@ from rfdi_fmu.supervisor import Supervisor
 
 from . import arrs
 from .printer import Printer
-from .pyc import PRELUDE, ClassTranslator, c_float, params_struct
+from .pyc import PRELUDE, ClassTranslator, Extern, c_float, params_struct
 from .unrolled import DECISION_SIZES, STEPPERS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -114,11 +114,24 @@ def fdi() -> list[str]:
     def linear(i, tt, prefix):
         return " + ".join(f"s->{prefix}_{k} * {value(i, c, o)}" for k, (c, o, _) in enumerate(tt)) or "0.0"
 
+    tail = []
     for i in range(len(arr_names)):
-        out.append(f"    out[{i}] = {linear(i, terms[i], f'c{i}')};")
+        tail.append(f"    out[{i}] = {linear(i, terms[i], f'c{i}')};")
         parts = [f"s->d{i}_{m} * fabs({linear(i, zt, f'c{i}_{m}')})" for m, (_, zt) in enumerate(unc[i])]
-        out.append(f"    out[{len(arr_names) + i}] = {' + '.join(parts + [f's->floor_{i}'])};")
-    out += ["}", ""]
+        tail.append(f"    out[{len(arr_names) + i}] = {' + '.join(parts + [f's->floor_{i}'])};")
+    out += tail + ["}", ""]
+    raw = {ch[c] for i in range(len(arr_names)) if not filtered[i] for c, _, _ in terms[i]}
+    if not raw <= {"theta_m", "theta_o", "x"}:
+        raise ValueError(f"an unfiltered ARR on {sorted(raw)}: Fdi_evaluate takes theta_m, theta_o, x")
+    out += ["/* the fused code's evaluate: residuals and thresholds of the state as it is (the first sample) */",
+            "static void Fdi_evaluate(Fdi *s, double theta_m, double theta_o, double x, double *out)", "{",
+            "    (void)theta_m; (void)theta_o; (void)x;", *tail, "}", "",
+            "/* Supervisor._fdi_start: the filter in steady state at u (derivatives 0) */",
+            "static void Fdi_start(Fdi *s, double theta_m, double theta_o, double x, double sin_theta_o, double tau_cmd)",
+            "{", f"    const double u[{len(ch)}] = {{{', '.join(ch)}}};",
+            f"    double z[{n}][{len(ch)}] = {{{{0.0}}}};", "    int c;",
+            f"    for (c = 0; c < {len(ch)}; c++) z[0][c] = u[c];",
+            f"    Fdi_load(s, (const double (*)[{len(ch)}])z, u);", "}", ""]
     return out
 
 
@@ -145,6 +158,12 @@ def decision() -> list[str]:
         out += [f"    s->cusum_state[{i}] = g{i};" for i in idx]
         out += [f"    s->alarm_state[{i}] = {alarm[policy].format(i=i)};" for i in idx]
         out += ["    (void)constant;", "}", ""]
+    out += ["/* Decision.update of the policy; out[i]: the alarms (0/1) */",
+            "static void Decision_update(Decision *s, int policy, const double *r, const double *adaptive,",
+            "                            const double *constant, double *out)", "{", "    int i;", "    switch (policy) {"]
+    out += [f"    case {k}: Decision_update_{k}(s, r, adaptive, constant); break;" for k in range(len(POLICIES) - 1)]
+    out += [f"    default: Decision_update_{len(POLICIES) - 1}(s, r, adaptive, constant); break;", "    }",
+            f"    for (i = 0; i < {n}; i++) out[i] = (double)s->alarm_state[i];", "}", ""]
     return out
 
 
@@ -171,11 +190,52 @@ def rates() -> list[str]:
         out.append(f"        const double n{j} = {rhs};")
     out += [f"        s->z[{j}][c] = n{j};" for j in range(n)]
     out += ["        s->p[c] = u[c];", f"        out[c] = s->z[{output}][c];", "    }", "}", ""]
+    if m == 4:
+        out += ["static void Rates_step4(Rates *s, double u0, double u1, double u2, double u3, double *out)",
+                "{", "    const double u[4] = {u0, u1, u2, u3};", "    Rates_step(s, u, out);", "}", ""]
     return out
 
 
-SUPERVISOR_METHODS = ("time", "_check_sensors", "brake", "_control", "_applied", "_readings")
-"""Methods of :class:`rfdi_fmu.supervisor.Supervisor` translated so far (the rest: README)."""
+ISO_STUB = """\
+/* PLACEHOLDER for rfdi_fmu.isolation.MultipleModel (not translated yet, fmus/sup_c/README.md):
+ * never active, so an alarm in normal mode is recorded nowhere and decides nothing; only the
+ * decision made by the supervisor itself (a failed reading, Supervisor._iso_decide) is kept. */
+typedef struct { int active, decided, candidates; } Iso;
+static int Iso_active(const Iso *s) { return s->active; }
+static int Iso_update(Iso *s, double th_m, double th_o, double x, double tau)
+{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; return 0; }
+static void Iso_record(Iso *s, double th_m, double th_o, double x, double tau)
+{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; }
+static void Iso_start(Iso *s) { (void)s; }
+static void Iso_decide(Iso *s, int component)
+{
+    if (s->decided == 0) {                 /* None: decided here (bad input) */
+        s->decided = component;
+        s->candidates = component >= 1 ? 1 << (component - 1) : 0;
+    }
+}
+"""
+
+
+SUPERVISOR_METHODS = ("time", "_check_sensors", "brake", "_control", "_applied", "_readings", "_switch",
+                      "_residuals", "_delay_step", "_step")
+"""Methods of :class:`rfdi_fmu.supervisor.Supervisor` translated (``_step`` is ``step`` on numbers)."""
+EXTERNS = {
+    "_fdi_step": Extern("Fdi_step(&s->fdi_{sep}{args}, {out})", 8),
+    "_fdi_evaluate": Extern("Fdi_evaluate(&s->fdi_{sep}{args}, {out})", 8),
+    "_fdi_start": Extern("Fdi_start(&s->fdi_{sep}{args})"),
+    "_rates": Extern("Rates_step4(&s->rates_{sep}{args}, {out})", 4),
+    "_decide": Extern("Decision_update(&s->decision_, s->_policy{sep}{args}, {out})", 4),
+    "_iso_active": Extern("Iso_active(&s->iso_)", returns="int"),
+    "_iso_update": Extern("Iso_update(&s->iso_{sep}{args})", returns="int"),
+    "_iso_record": Extern("Iso_record(&s->iso_{sep}{args})"),
+    "_iso_start": Extern("Iso_start(&s->iso_)"),
+    "_iso_decide": Extern("Iso_decide(&s->iso_{sep}{args})"),
+}
+"""The supervisor's callables that are generated code in Python too (closures of rfdi_fmu._arrs,
+_decision, _differentiator) -> their C; and the isolator (rfdi_fmu.isolation: not translated yet,
+a stub in C)."""
+EXTRA_FIELDS = ("Fdi fdi_;", "Decision decision_;", "Rates rates_;", "Iso iso_;")
 
 
 def supervisor_translator(subs=None) -> ClassTranslator:
@@ -185,7 +245,7 @@ def supervisor_translator(subs=None) -> ClassTranslator:
         subs = {cls: ClassTranslator(cls) for cls in CONTROLLER_CLASSES}
     return ClassTranslator(Supervisor, instance=Supervisor(), methods=SUPERVISOR_METHODS,
                            arg_types={("_control", "rates"): ("double", 4), ("_readings", "values"): ("double", 3)},
-                           subs=subs, name="SupervisorCore")
+                           subs=subs, externs=EXTERNS, extra_fields=EXTRA_FIELDS)
 
 
 def generate() -> str:
@@ -194,14 +254,16 @@ def generate() -> str:
              IFACE_DOC,
              "#ifndef RFDI_CORE_GENERATED_H", "#define RFDI_CORE_GENERATED_H", "#include <math.h>", "#include <stdlib.h>",
              "#include <string.h>", "", f"#define M_PI_ {c_float(math.pi)}  /* math.pi */", "",
-             PRELUDE, params_struct([p.name for p in PARAMETERS]), ""]
+             PRELUDE, "/* Python's round() of a float to an int: ties to even (rint, default rounding mode) */",
+             "static inline int py_round(double x) { return (int)rint(x); }", "",
+             params_struct([p.name for p in PARAMETERS]), ""]
     subs = {}
     for cls in CONTROLLER_CLASSES:
         subs[cls] = t = ClassTranslator(cls)
         parts += [t.struct(), "", t.functions(), ""]
     disc = ClassTranslator(Discretisation)
     parts += [disc.struct(), "", disc.functions(), ""]
-    parts += fdi() + decision() + rates()
+    parts += fdi() + decision() + rates() + [ISO_STUB]
     sup = supervisor_translator(subs)
     parts += [sup.struct(), "", sup.functions(), "", sup.state_functions(), ""]
     parts += startup() + interface(sup)
@@ -371,120 +433,125 @@ def startup() -> list[str]:
     return out
 
 
+def _field_init(core: ClassTranslator) -> list[str]:
+    """``Supervisor_init``'s statements per attribute of the translated struct: its value after
+    ``Supervisor.__init__`` (every attribute listed: a new one fails here until it is)."""
+    from rfdi_fmu.supervisor import ARRS as _A, TAU
+    _, _, _, terms, _, _ = arrs.fused_model()
+    tau_coef = next(k for c, o, k in terms[len(_A) - 1] if c == TAU and o == 0)
+    zero = "memset-0"
+    stop = [int(v) for v in Supervisor()._stop_code]
+    init = {
+        "k": zero, "mode": zero, "failed": zero, "command": zero, "_overspeed": zero, "torque_failed": zero,
+        "isolated": zero, "tau_applied": zero, "held": zero, "unchanged": zero, "_fdi_started": zero,
+        "r_values": zero, "commands": zero, "_dz": zero, "delay_locked": zero, "delay_rr": zero,
+        "delay_rh": zero, "delay_hh": zero, "delay_n": zero, "_raw": zero, "theta_ref": zero,
+        "alarm_values": zero, "tau": zero,
+        "period": ["s->period = period;"],
+        "_beta": ["s->_beta = p->beta;"], "_alpha": ["s->_alpha = p->alpha;"],
+        "_omega_stop": ["s->_omega_stop = p->omega_stop;"],
+        "_overspeed_samples": ["s->_overspeed_samples = py_round(p->overspeed_time / period);"],
+        "overspeed_time": ["s->overspeed_time = NAN;"], "switch_time": ["s->switch_time = NAN;"],
+        "first_alarm_time": ["s->first_alarm_time = NAN;"],
+        "_ref_internal": ["s->_ref_internal = p->ref_internal != 0.0;"],
+        "reference": ["SineReference_init(&s->reference, p->ref_amplitude, p->ref_frequency, p->ref_ramp);"],
+        "_x_ref": ["CompressionReference_init(&s->_x_ref, p);"],
+        "pid": ["CompressionPID_init(&s->pid, p, period);"],
+        "_tau_limit": ["s->_tau_limit = p->tau_limit;"],
+        "last_raw": ["for (i = 0; i < 3; i++) s->last_raw[i] = NAN;"],
+        "limits": ["s->limits[0] = 2147483648.0 * 2 * M_PI_ / p->enc_m_cpr;",
+                   "s->limits[1] = 2147483648.0 * 2 * M_PI_ / p->enc_o_cpr;",
+                   "s->limits[2] = p->pot_range * (1.0 + 2.0 / (double)(1 << (int)p->pot_bits));"],
+        "half_count": ["s->half_count[0] = M_PI_ / p->enc_m_cpr;", "s->half_count[1] = M_PI_ / p->enc_o_cpr;",
+                       "s->half_count[2] = 0.0;"],
+        "_stop_code": [f"s->_stop_code[{i}] = {v};" for i, v in enumerate(stop)],
+        "_tau_coef": [f"s->_tau_coef = {_pc(tau_coef)};"],
+        "_floor": ["for (i = 0; i < 4; i++) s->_floor[i] = floor_[i];"],
+        "_thr": ["for (i = 0; i < 4; i++) s->_thr[i] = floor_[i];"],
+        "_constant": [f"s->_constant[{i}] = p->thr_const{i + 1};" for i in range(4)],
+        "_policy": ["s->_policy = (int)p->policy;"],
+        "active_values": ["for (i = 0; i < 4; i++) s->active_values[i] = s->_policy == 0 ? s->_constant[i] : s->_thr[i];"],
+        "_dphi": ["for (i = 0; i < 9; i++) s->_dphi[i] = zoh.phi[i];"],
+        "_dgn": ["for (i = 0; i < 3; i++) s->_dgn[i] = zoh.g_now[i];"],
+        "warmup": ["s->warmup = py_round(10.0 / p->fdi_cutoff / period);"],
+        "delay_auto": ["s->delay_auto = (int)p->torque_delay < 0;"],
+        "torque_delay": ["s->torque_delay = s->delay_auto ? 0 : (int)p->torque_delay;"],
+        "n_commands": ["s->n_commands = s->delay_auto ? 2 : (int)p->torque_delay + 1;"],
+        "_dg_tau": ["s->_dg_tau = p->delta_g_tau;"],
+        "monitor_only": ["s->monitor_only = p->monitor_only != 0.0;"],
+    }
+    missing = [f for f in core.fields if f not in init]
+    if missing:
+        raise ValueError(f"Supervisor_init: no start value for the translated attributes {missing}")
+    order = ["_policy", "_floor", "_thr", "_constant", "delay_auto"]
+    fields = order + [f for f in core.fields if f not in order]
+    return [f"    {x}" for f in fields if init[f] != zero for x in init[f]]
+
+
 def interface(core: ClassTranslator) -> list[str]:
-    """``Supervisor``, ``Supervisor_init``, ``Supervisor_step``, ``Supervisor_outputs`` (IFACE_DOC)."""
+    """``Supervisor_init``, ``Supervisor_step``, ``Supervisor_outputs`` on the translated struct (IFACE_DOC)."""
     ins, outs = _io_tables()
-    n_cmd = int(next(p for p in PARAMETERS if p.name == "torque_delay").high) + 1
+    if int(next(p for p in PARAMETERS if p.name == "torque_delay").high) + 1 > core.fields["commands"][2]:
+        raise ValueError("the delay line is shorter than torque_delay's range")
     out = [f"#define SUP_N_INPUTS {len(ins)}"] + [f"#define SUP_IN_{n} {i}" for i, n in enumerate(ins)]
     out += [f"#define SUP_N_OUTPUTS {len(outs)}"] + [f"#define SUP_OUT_{n} {i}" for i, n in enumerate(outs)]
     out += ["enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2 };",
             "#define SUPERVISOR_STEP_COMPLETE 0",
-            "/* 0: Supervisor_step is NOT yet the Python supervisor's step (fmus/sup_c/README.md, what is left):",
-            " * a placeholder that only counts the samples (outputs stay at their start values).  Supervisor_init",
-            " * and Supervisor_outputs are complete.  Do not ship an FMU on it. */",
-            f"#define SUP_MAX_COMMANDS {n_cmd}", "",
-            "typedef struct {",
-            "    SupervisorCore core;     /* the translated methods' attributes (Supervisor_load/_store order) */",
-            "    Fdi fdi;                 /* residual filter, residuals, adaptive thresholds */",
-            "    Decision decision;",
-            "    Rates rates;             /* controllers' rate filter */",
-            "    int policy, fdi_started, warmup, monitor_only;",
-            "    double tau_coef, theta_ref, tau, first_alarm_time, dg_tau;",
-            "    double floor_[4], constant[4], r[4], thr[4], active[4];",
-            "    int alarm[4];",
-            "    int delay_auto, torque_delay, n_commands;",
-            f"    double commands[SUP_MAX_COMMANDS];",
-            "    double dphi[9], dgn[3], dz[3], delay_rr, delay_rh, delay_hh;",
-            "    int delay_n, delay_locked;",
-            "    /* isolation (rfdi_fmu.isolation.MultipleModel): constants so far; its state: not yet */",
-            "    double iso_extra[4];",
-            "    int iso_lookback, iso_min_wait, iso_max_wait, iso_relax, iso_active, iso_decided, candidates;",
-            "} Supervisor;", "",
-            "static int py_round(double x) { return (int)rint(x); }   /* Python's round(): ties to even */", "",
+            "/* 0: Supervisor_step is the Python supervisor's step translated (Supervisor._step) EXCEPT the",
+            " * multiple-model isolation, a placeholder here (Iso_*: never active, so an alarm in normal mode",
+            " * decides nothing).  Fault-free runs, bad readings and monitor mode are the Python's bit for bit",
+            " * (tests/test_supervisor_c_core.py); a fault that alarms is not.  Do not ship an FMU on it. */", "",
             "static int Supervisor_init(Supervisor *s, const Params *p, double period)",
             "{",
-            "    Discretisation d;",
-            "    int i, j, delay;",
-            "    double phi[3][3], gp[3][5], gn[3][5];",
-            "    SupervisorCore *c = &s->core;",
+            "    Discretisation d, zoh;",
+            "    int i, j;",
+            "    double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4];",
             "    if (!(period > 0.0)) return SUP_ERR_PERIOD;",
             "    if (!((int)p->policy >= 0 && (int)p->policy < 4)) return SUP_ERR_POLICY;",
             "    memset(s, 0, sizeof *s);",
-            "    s->policy = (int)p->policy;",
             "    /* residual filter: order 3 at fdi_cutoff, foh for the sensors, zoh for the torque */",
             "    Discretisation_init(&d, 3, p->fdi_cutoff, period, 1);",
+            "    Discretisation_init(&zoh, 3, p->fdi_cutoff, period, 0);",
             "    for (i = 0; i < 3; i++) {",
             "        for (j = 0; j < 3; j++) phi[i][j] = d.phi[i * 3 + j];",
             "        for (j = 0; j < 4; j++) { gp[i][j] = d.g_prev[i]; gn[i][j] = d.g_now[i]; }",
+            "        gp[i][4] = zoh.g_prev[i];",
+            "        gn[i][4] = zoh.g_now[i];",
             "    }",
-            "    Discretisation_init(&d, 3, p->fdi_cutoff, period, 0);",
-            "    for (i = 0; i < 3; i++) { gp[i][4] = d.g_prev[i]; gn[i][4] = d.g_now[i]; s->dgn[i] = d.g_now[i]; }",
-            "    for (i = 0; i < 9; i++) s->dphi[i] = d.phi[i];",
-            "    Supervisor_constants(p, period, s->floor_, s->iso_extra);",
-            "    Fdi_init(&s->fdi, p, (const double (*)[3])phi, (const double (*)[5])gp, (const double (*)[5])gn, s->floor_);",
+            "    Supervisor_constants(p, period, floor_, extra);",
+            "    (void)extra;   /* the isolation's, for when it is translated */",
+            "    Fdi_init(&s->fdi_, p, (const double (*)[3])phi, (const double (*)[5])gp, (const double (*)[5])gn, floor_);",
             "    /* controllers' rate filter: order 2 at ctrl_cutoff, foh, 4 channels, not started */",
             "    Discretisation_init(&d, 2, p->ctrl_cutoff, period, 1);",
             "    for (i = 0; i < 2; i++) {",
-            "        for (j = 0; j < 2; j++) s->rates.F[i][j] = d.phi[i * 2 + j];",
-            "        for (j = 0; j < 4; j++) { s->rates.GP[i][j] = d.g_prev[i]; s->rates.GN[i][j] = d.g_now[i]; }",
+            "        for (j = 0; j < 2; j++) s->rates_.F[i][j] = d.phi[i * 2 + j];",
+            "        for (j = 0; j < 4; j++) { s->rates_.GP[i][j] = d.g_prev[i]; s->rates_.GN[i][j] = d.g_now[i]; }",
             "    }",
-            "    s->decision.nu = p->cusum_drift;",
-            "    s->decision.doubt_limit = p->doubt_limit;",
-            "    s->decision.h = p->cusum_h;",
-            "    s->decision.cap = p->cusum_cap > 0.0 ? p->cusum_cap : INFINITY;",
-            "    s->tau_coef = 1.0;   /* ARR4's coefficient of the torque */",
-            *[f"    s->constant[{i}] = p->thr_const{i + 1};" for i in range(4)],
-            "    for (i = 0; i < 4; i++) {",
-            "        s->thr[i] = s->floor_[i];",
-            "        s->active[i] = s->policy == 0 ? s->constant[i] : s->thr[i];",
-            "    }",
-            "    s->warmup = py_round(10.0 / p->fdi_cutoff / period);",
-            "    s->iso_lookback = py_round(10.0 / p->fdi_cutoff / period) + 40;",
-            "    s->iso_min_wait = py_round(p->isolation_window / period);",
-            "    s->iso_max_wait = py_max_i(1, py_round(p->isolation_wait / period));",
-            "    s->iso_relax = p->k > 0 ? py_max_i(1, py_round(5.0 * p->b / p->k / period)) + 2 : 2;",
-            "    delay = (int)p->torque_delay;",
-            "    s->delay_auto = delay < 0;",
-            "    s->n_commands = s->delay_auto ? 2 : delay + 1;",
-            "    s->torque_delay = s->delay_auto ? 0 : delay;",
-            "    s->monitor_only = p->monitor_only != 0.0;",
-            "    s->dg_tau = p->delta_g_tau;",
-            "    s->first_alarm_time = NAN;",
-            "    /* the translated core: Supervisor.__init__'s values of its attributes */",
-            "    c->period = period;",
-            "    c->_beta = p->beta;",
-            "    c->_alpha = p->alpha;",
-            "    c->_omega_stop = p->omega_stop;",
-            "    c->_overspeed_samples = py_round(p->overspeed_time / period);",
-            "    c->overspeed_time = NAN;",
-            "    c->switch_time = NAN;",
-            "    c->_ref_internal = p->ref_internal != 0.0;",
-            "    SineReference_init(&c->reference, p->ref_amplitude, p->ref_frequency, p->ref_ramp);",
-            "    CompressionReference_init(&c->_x_ref, p);",
-            "    CompressionPID_init(&c->pid, p, period);",
-            "    c->_tau_limit = p->tau_limit;",
-            f"    c->half_count[0] = M_PI_ / p->enc_m_cpr;",
-            f"    c->half_count[1] = M_PI_ / p->enc_o_cpr;",
-            f"    c->half_count[2] = 0.0;",
-            f"    c->limits[0] = 2147483648.0 * 2 * M_PI_ / p->enc_m_cpr;",
-            f"    c->limits[1] = 2147483648.0 * 2 * M_PI_ / p->enc_o_cpr;",
-            f"    c->limits[2] = p->pot_range * (1.0 + 2.0 / (double)(1 << (int)p->pot_bits));",
-            "    for (i = 0; i < 3; i++) c->last_raw[i] = NAN;",
+            "    s->decision_.nu = p->cusum_drift;",
+            "    s->decision_.doubt_limit = p->doubt_limit;",
+            "    s->decision_.h = p->cusum_h;",
+            "    s->decision_.cap = p->cusum_cap > 0.0 ? p->cusum_cap : INFINITY;",
+            "    /* the translated attributes: their values after Supervisor.__init__ (the rest: 0) */",
+            *_field_init(core),
             "    return SUP_OK;",
-            "}", ""]
-    out += ["/* PLACEHOLDER (SUPERVISOR_STEP_COMPLETE 0): not the supervisor's step yet */",
+            "}", "",
             "static void Supervisor_step(Supervisor *s, double t_comm_start, const double *inputs)", "{",
-            "    (void)t_comm_start; (void)inputs;", "    s->core.k += 1;", "}", ""]
+            "    s->command = (int)inputs[SUP_IN_command];",
+            "    s->_raw[0] = inputs[SUP_IN_theta_m];",
+            "    s->_raw[1] = inputs[SUP_IN_theta_o];",
+            "    s->_raw[2] = inputs[SUP_IN_x];",
+            "    Supervisor__step(s, inputs[SUP_IN_theta_ref], t_comm_start, inputs[SUP_IN_tau_applied]);",
+            "}", ""]
     out += ["static void Supervisor_outputs(const Supervisor *s, double *o)", "{"]
-    get = {"tau_m": "s->tau", "theta_ref_used": "s->theta_ref", "mode": "(double)s->core.mode",
-           "isolated": "(double)s->core.isolated", "candidates": "(double)s->candidates",
-           "brake": "(double)(s->core.mode == 2)"}
+    get = {"tau_m": "s->tau", "theta_ref_used": "s->theta_ref", "mode": "(double)s->mode",
+           "isolated": "(double)s->isolated", "candidates": "(double)s->iso_.candidates",
+           "brake": "(double)Supervisor_brake((Supervisor *)s)"}
     for i in range(4):
-        get[f"r{i + 1}"] = f"s->r[{i}]"
-        get[f"thr{i + 1}"] = f"s->active[{i}]"
-        get[f"alarm{i + 1}"] = f"(double)s->alarm[{i}]"
-        get[f"doubt{i + 1}"] = f"s->decision.doubt_state[{i}]"
-        get[f"cusum{i + 1}"] = f"s->decision.cusum_state[{i}]"
+        get[f"r{i + 1}"] = f"s->r_values[{i}]"
+        get[f"thr{i + 1}"] = f"s->active_values[{i}]"
+        get[f"alarm{i + 1}"] = f"(double)s->alarm_values[{i}]"
+        get[f"doubt{i + 1}"] = f"s->decision_.doubt_state[{i}]"
+        get[f"cusum{i + 1}"] = f"s->decision_.cusum_state[{i}]"
     missing = [n for n in outs if n not in get]
     if missing:
         raise ValueError(f"outputs of the slave without a C value: {missing}")

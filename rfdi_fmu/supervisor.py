@@ -53,6 +53,11 @@ from .settings import resolve
 from .isolation import MultipleModel
 from .thresholds import Thresholds
 
+N_SENSORS = len(SENSORS)
+MAX_COMMANDS = 11
+"""Capacity of the delay line: ``torque_delay`` <= 10 (rfdi_fmu.settings)."""
+if len(ARRS) != 4:
+    raise ImportError("the supervisor's step is written for 4 ARRs")
 STOP_COMPONENTS = {c for c, mode in STRATEGY.items() if mode == MODES[ESTOP]}
 TASK, MOTOR_OFF, HAND_GUIDING = 0, 1, 2
 """Operator commands (input ``command``): run the task (follow the reference), motor off
@@ -99,7 +104,9 @@ class Supervisor:
         delay = int(p["torque_delay"])
         self.delay_auto = delay < 0
         """``torque_delay`` = -1: the master's delay (0 or 1 sample) is detected (:meth:`_delay`)."""
-        self.commands = [0.0] * (2 if self.delay_auto else delay + 1)
+        self.n_commands = 2 if self.delay_auto else delay + 1
+        self.commands = [0.0] * MAX_COMMANDS
+        """The delay line: ``commands[0]`` acted over the period that just ended (first ``n_commands``)."""
         self.torque_delay = 0 if self.delay_auto else delay
         # delay detection: H[tau(k-2) - tau(k-1)] through the residual filter's zoh discretisation
         # (ARR4's coefficient of tau is 1), and its correlation with r4 before the first alarm
@@ -146,6 +153,10 @@ class Supervisor:
         self._beta, self._alpha = p["beta"], p["alpha"]
         self._x_ref = ctl.CompressionReference(p)
         self._dg_tau = float(p["delta_g_tau"])
+        self._policy = self.decision.policy
+        self._stop_code = [int(c in STOP_COMPONENTS) for c in COMPONENTS]
+        """Per component (1..6 at index 0..5): 1 if its fault needs the emergency stop (table II)."""
+        self._raw = [0.0, 0.0, 0.0]
 
     @property
     def r(self) -> np.ndarray:
@@ -173,10 +184,10 @@ class Supervisor:
         """Time of the last sample [s]."""
         return (self.k - 1) * self.period
 
-    def _readings(self, values) -> tuple[list[float], list[int]]:
-        """Valid readings (held for failed sensors) and the sensors that failed just now."""
-        newly = []
-        out = []
+    def _readings(self, values) -> int:
+        """The valid readings into ``held`` (the last valid value for failed sensors); returns the
+        first sensor that failed just now (-1: none)."""
+        first = -1
         failed, held, unchanged, last_raw = self.failed, self.held, self.unchanged, self.last_raw
         for i, v in enumerate(values):
             try:
@@ -186,24 +197,21 @@ class Supervisor:
             lim = self.limits[i]
             if not failed[i] and not -lim <= v <= lim:      # not finite, or beyond the sensor
                 failed[i] = True
-                newly.append(i)
+                if first < 0:
+                    first = i
             unchanged[i] = unchanged[i] + 1 if v == last_raw[i] else 0
             last_raw[i] = v
             if not failed[i]:
                 held[i] = v + self.half_count[i]
-            out.append(held[i])
-        return out, newly
+        return first
 
     def _switch(self, component: int) -> None:
         """Leave normal mode for ``component`` (1..6 or UNMATCHED), table II."""
         self.isolated = component
-        iso = self.isolator
-        if iso.decided is None:            # decided here, not by the fault models (bad input)
-            iso.decided = component
-            iso.rejected = [i + 1 != component for i in range(len(COMPONENTS))]
-        if 1 <= component <= len(SENSORS):
+        self._iso_decide(component)
+        if 1 <= component <= N_SENSORS:
             self.failed[component - 1] = True
-        self.mode = ESTOP if (component == UNMATCHED or COMPONENTS[component - 1] in STOP_COMPONENTS) else ZGC
+        self.mode = ESTOP if (component == UNMATCHED or self._stop_code[component - 1]) else ZGC
         self.switch_time = self.time
         self._check_sensors()
 
@@ -216,23 +224,38 @@ class Supervisor:
              t: float | None = None, tau_applied: float = 0.0) -> float:
         """One control period; returns the motor torque command [N m] (see the module doc).
         ``tau_applied`` [N m]: the torque the host commands over the coming period, used by
-        ARR4 instead of the supervisor's own command when ``monitor_only``."""
+        ARR4 instead of the supervisor's own command when ``monitor_only``.  ``t`` [s]: the
+        sample's time (None: ``(k - 1) period``).  Values that are not numbers count as NaN."""
+        now = math.nan if t is None else float(t)
+        try:
+            ref = float(theta_ref)
+        except (TypeError, ValueError):
+            ref = math.nan
+        try:
+            applied = float(tau_applied)
+        except (TypeError, ValueError):
+            applied = math.nan
+        raw = self._raw
+        raw[0], raw[1], raw[2] = theta_m, theta_o, x          # converted (or NaN) by _readings
+        return self._step(ref, now, applied)
+
+    def _step(self, theta_ref: float, t: float, tau_applied: float) -> float:
+        """:meth:`step` on numbers (the readings in ``_raw``; ``t`` NaN: not given), in the subset
+        that codegen/pyc.py translates (the compiled supervisor's ``Supervisor_step``)."""
         self.k += 1
-        now = (self.k - 1) * self.period if t is None else float(t)
-        (th_m, th_o, xs), newly = self._readings((theta_m, theta_o, x))
+        now = (self.k - 1) * self.period if t != t else t
+        first = self._readings(self._raw)
+        held = self.held
+        th_m, th_o, xs = held[0], held[1], held[2]
         if self._ref_internal:
             ref = self.reference(now)[0]
         else:
-            try:
-                ref = float(theta_ref)
-            except (TypeError, ValueError):
-                ref = math.nan
             lim = self.limits[1]
-            ref = ref if -lim <= ref <= lim else self.theta_ref      # finite and in range
+            ref = theta_ref if -lim <= theta_ref <= lim else self.theta_ref      # finite and in range
         self.theta_ref = ref
-        if newly:
+        if first >= 0:
             if self.mode == NORMAL:
-                self._switch(newly[0] + 1)
+                self._switch(first + 1)
             self._check_sensors()
 
         if self.delay_auto:
@@ -242,31 +265,66 @@ class Supervisor:
             self._residuals(th_m, th_o, xs, applied)
         if self.mode == NORMAL and self.k > self.warmup:
             alarms = self._decide(self.r_values, self._thr, self._constant)
-            self.alarm_values = tuple([int(a) for a in alarms])
-            alarm = True in alarms
+            self.alarm_values = (int(alarms[0]), int(alarms[1]), int(alarms[2]), int(alarms[3]))
+            alarm = False
+            for i in range(4):
+                if alarms[i]:
+                    alarm = True
             if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now
-            iso = self.isolator
-            sample = (th_m, th_o, xs, applied, self.r_values, self._thr, self.decision.cusum_state, self.unchanged)
-            if iso.active:
-                result = iso.update(sample, alarms)
-                if result is not None:
+            if self._iso_active():
+                result = self._iso_update(th_m, th_o, xs, applied)
+                if result != 0:
                     self._switch(result)
             else:
-                iso.record(*sample)
+                self._iso_record(th_m, th_o, xs, applied)
                 if alarm:
-                    iso.start(alarms)
+                    self._iso_start()
 
         rates = self._rates(th_m, th_o, xs, ref)
         tau = self._control(th_m, th_o, xs, ref, rates)
         if not math.isfinite(tau):
-            self.mode, tau = ESTOP, 0.0
+            self.mode = ESTOP
+            tau = 0.0
         lim = self._tau_limit
-        self.tau = tau = min(max(tau, -lim), lim)
-        commands = self.commands
-        commands.append(self._applied(tau_applied) if self.monitor_only else tau)
-        del commands[0]
+        tau = min(max(tau, -lim), lim)
+        self.tau = tau
+        command = self._applied(tau_applied) if self.monitor_only else tau
+        n = self.n_commands
+        for i in range(n - 1):
+            self.commands[i] = self.commands[i + 1]
+        self.commands[n - 1] = command
         return tau
+
+    # ------------------------------------------------------------------ the isolator (Python only so far)
+    def _iso_active(self) -> bool:
+        return self.isolator.active
+
+    def _iso_sample(self, th_m, th_o, xs, applied):
+        return (th_m, th_o, xs, applied, self.r_values, self._thr, self.decision.cusum_state, self.unchanged)
+
+    def _iso_record(self, th_m, th_o, xs, applied) -> None:
+        self.isolator.record(*self._iso_sample(th_m, th_o, xs, applied))
+
+    def _iso_start(self) -> None:
+        self.isolator.start(self.alarm_values)
+
+    def _iso_update(self, th_m, th_o, xs, applied) -> int:
+        """The isolator's decision this sample: 0 undecided, else the component code."""
+        result = self.isolator.update(self._iso_sample(th_m, th_o, xs, applied), self.alarm_values)
+        return 0 if result is None else result
+
+    def _iso_decide(self, component) -> None:
+        iso = self.isolator
+        if iso.decided is None:            # decided here, not by the fault models (bad input)
+            iso.decided = component
+            iso.rejected = [i + 1 != component for i in range(len(COMPONENTS))]
+
+    def _fdi_start(self, th_m, th_o, xs, sin_th_o, tau) -> None:
+        """The residual filter in steady state at this sample (derivatives 0)."""
+        u = [th_m, th_o, xs, sin_th_o, tau]
+        zero = [0.0] * len(CHANNELS)
+        self._fdi_load([u, zero, zero], u)
 
     def _delay_step(self, th_m, th_o, xs) -> float:
         """Residuals with the master's torque delay detected; returns the torque paired with
@@ -279,7 +337,7 @@ class Supervisor:
         residual of unknown variance); beyond ``+DELAY_LLR`` the delay is 1, below
         ``-DELAY_LLR`` it is 0, in between it stays (0 at the start); once ``|llr|`` reaches
         ``DELAY_LOCK`` the delay is final (a fault's residual, before it alarms, cannot move it)."""
-        older, newer = self.commands
+        older, newer = self.commands[0], self.commands[1]
         self._residuals(th_m, th_o, xs, newer)
         e = older - newer
         z0, z1, z2 = self._dz
@@ -288,7 +346,7 @@ class Supervisor:
         z0, z1, z2 = (f[0] * z0 + f[1] * z1 + f[2] * z2 + g0 * e,
                       f[3] * z0 + f[4] * z1 + f[5] * z2 + g1 * e,
                       f[6] * z0 + f[7] * z1 + f[8] * z2 + g2 * e)
-        self._dz = [z0, z1, z2]
+        self._dz[0], self._dz[1], self._dz[2] = z0, z1, z2
         r = self.r_values
         if (not self.delay_locked and self.mode == NORMAL and self.k > self.warmup
                 and self.first_alarm_time != self.first_alarm_time):
@@ -307,10 +365,10 @@ class Supervisor:
                 self.delay_locked = abs(llr) >= DELAY_LOCK
         if not self.torque_delay:
             return newer
-        self.r_values = r[:3] + (r[3] + z0,)
+        self.r_values = (r[0], r[1], r[2], r[3] + z0)
         thr = self._thr
-        self._thr = thr[:3] + (thr[3] + self._dg_tau * abs(z0),)
-        if self.decision.policy != 0:
+        self._thr = (thr[0], thr[1], thr[2], thr[3] + self._dg_tau * abs(z0))
+        if self._policy != 0:
             self.active_values = self._thr
         return older
 
@@ -338,35 +396,36 @@ class Supervisor:
         return self.isolator.candidates
 
     def _residuals(self, th_m, th_o, xs, applied) -> None:
-        n = len(ARRS)
         if self._fdi_started:
             out = self._fdi_step(th_m, th_o, xs, applied)
         else:
             # the first sample: the filter starts in steady state at this sample (derivatives 0) ...
             self._fdi_started = True
             s_o = math.sin(th_o)
-            zero = [0.0] * len(CHANNELS)
-            u = [th_m, th_o, xs, s_o, applied]
-            self._fdi_load([u, zero, zero], u)
+            self._fdi_start(th_m, th_o, xs, s_o, applied)
             out = self._fdi_evaluate(th_m, th_o, xs)
             # ... and at rest: the held torque that balances ARR4 (the spring's static load)
-            z0 = applied - out[n - 1] / self._tau_coef
-            u = [th_m, th_o, xs, s_o, z0]
-            self._fdi_load([u, zero, zero], u)
+            z0 = applied - out[3] / self._tau_coef
+            self._fdi_start(th_m, th_o, xs, s_o, z0)
             out = self._fdi_evaluate(th_m, th_o, xs)
-        r, thr = out[:n], out[n:]
         total = 0.0                           # left to right (sum() of floats compensates, C would not)
-        for v in out:
-            total = total + v
+        for i in range(8):
+            total = total + out[i]
         if total - total != 0.0:              # some value is not finite (a finite sum proves all are)
             floor = self._floor
-            ok = [math.isfinite(a) and math.isfinite(b) for a, b in zip(r, thr)]
-            r = tuple(a if k else 0.0 for a, k in zip(r, ok))
-            thr = tuple(a if k else f for a, k, f in zip(thr, ok, floor))
-        self.r_values = r
-        self._thr = thr
-        if self.decision.policy != 0:
-            self.active_values = thr
+            ok0 = math.isfinite(out[0]) and math.isfinite(out[4])
+            ok1 = math.isfinite(out[1]) and math.isfinite(out[5])
+            ok2 = math.isfinite(out[2]) and math.isfinite(out[6])
+            ok3 = math.isfinite(out[3]) and math.isfinite(out[7])
+            self.r_values = (out[0] if ok0 else 0.0, out[1] if ok1 else 0.0, out[2] if ok2 else 0.0,
+                             out[3] if ok3 else 0.0)
+            self._thr = (out[4] if ok0 else floor[0], out[5] if ok1 else floor[1], out[6] if ok2 else floor[2],
+                         out[7] if ok3 else floor[3])
+        else:
+            self.r_values = (out[0], out[1], out[2], out[3])
+            self._thr = (out[4], out[5], out[6], out[7])
+        if self._policy != 0:
+            self.active_values = self._thr
 
     @property
     def brake(self) -> int:

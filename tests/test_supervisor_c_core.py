@@ -108,10 +108,9 @@ def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=
 
     def readings_(values):
         before = _state(sup)
-        out, newly = readings(values)
-        pad = [*newly, -1, -1, -1][:3]
-        lines.append("Q " + _hex([*before, *values, *out, len(newly), *pad, *_state(sup)]))
-        return out, newly
+        first = readings(values)
+        lines.append("Q " + _hex([*before, *values, first, *_state(sup)]))
+        return first
 
     sup._readings = readings_
     y = plant.readings
@@ -292,3 +291,117 @@ def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
     assert len(rows) == 96 and rows == theirs
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert [starts[p.name] for p in PARAMETERS] == defaults
+
+
+# ---------------------------------------------------------------------- the whole step (Supervisor_step)
+def _io_names():
+    from codegen.supervisor_c import _io_tables
+    return _io_tables()
+
+
+def _outputs(sup, names) -> list:
+    """The slave's outputs after a step (rfdi_supervisor_slave._fast_outputs), in ``names`` order."""
+    import types
+
+    from rfdi_fmu.rfdi_supervisor_slave import _fast_outputs
+    get = _fast_outputs(types.SimpleNamespace(_sup=sup))
+    return [float(get[n]()) for n in names]
+
+
+def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt=None, jacobi=False,
+             until_alarm=False) -> Supervisor:
+    """Closed loop of the Python plant and supervisor (unpatched) at 1 ms; per step an ``U`` record:
+    the slave's inputs, the outputs it reads after the step and the translated struct.  ``fault``:
+    (plant input, time [s], value); ``jacobi``: the plant gets the command one step late;
+    ``until_alarm``: records stop before the first alarm (the C isolation is a placeholder)."""
+    ins, outs = _io_names()
+    plant = APVSEAPlant({}, theta_o0=0.0)
+    sup = Supervisor(params, T)
+    lines.append("I " + _hex([*(sup.params[prm.name] for prm in PARAMETERS), T, *_state(sup)]))
+    y = plant.readings
+    bad, last_tau = {}, 0.0
+    for k in range(int(round(stop / T))):
+        t = k * T
+        if corrupt and k in corrupt:
+            bad[corrupt[k][0]] = corrupt[k][1]
+        y = tuple(bad.get(i, v) for i, v in enumerate(y))
+        ref = 0.5 * math.sin(2 * math.pi * 0.5 * t)
+        tau_host = host(t, sup.tau) if host is not None else 0.0
+        values = dict(zip(("theta_m", "theta_o", "x"), y), theta_ref=ref, tau_applied=tau_host, command=0.0)
+        tau = sup.step(*y, ref, t, tau_host)
+        if until_alarm and not math.isnan(sup.first_alarm_time):
+            break
+        lines.append("U " + _hex([t, *(values[n] for n in ins), *_outputs(sup, outs), *_state(sup)]))
+        if host is not None:
+            tau = tau_host if math.isfinite(tau_host) else 0.0
+        applied, last_tau = (last_tau, tau) if jacobi else (tau, tau)
+        tau_ext = 0.0
+        if fault is not None and t >= fault[1] - 1e-9:
+            if fault[0] == "tau_ext":
+                tau_ext = fault[2]
+            else:
+                setattr(plant, fault[0], fault[2])
+        plant.brake = sup.brake
+        y = plant.step(T, applied, 0.0, tau_ext)
+    return sup
+
+
+def _replay_ok(harness, tmp_path, lines, n_min):
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert int(r.stdout.split()[1]) >= n_min, r.stdout
+
+
+@pytest.mark.parametrize("policy", [0, 1, 2, 3], ids=["constant", "adaptive", "doubt", "cusum"])
+def test_c_step_matches_python_nominal(harness, tmp_path, policy):
+    """Supervisor_init + Supervisor_step in C = the Python supervisor, every output and the whole
+    translated state bit for bit, each step of a fault-free run (torque delay detected: 0)."""
+    lines = []
+    sup = step_run(lines, {"policy": policy}, stop=3.0)
+    assert sup.delay_locked and sup.torque_delay == 0
+    _replay_ok(harness, tmp_path, lines, 3001)
+
+
+def test_c_step_matches_python_jacobi_detected_and_declared(harness, tmp_path):
+    """The master's one-sample delay: detected (torque_delay -1 finds 1) and declared (1)."""
+    for params in ({}, {"torque_delay": 1}):
+        lines = []
+        sup = step_run(lines, params, stop=2.0, jacobi=True)
+        assert sup.torque_delay == 1, params
+        _replay_ok(harness, tmp_path, lines, 2001)
+
+
+def test_c_step_matches_python_monitor_and_bad_input(harness, tmp_path):
+    """Monitor mode with a NaN host torque at 1.5 s; bad readings (NaN link encoder at 1.0 s, the
+    potentiometer beyond its range at 1.5 s: ZGC, then the stop); the internal reference."""
+    runs = [({"monitor_only": 1}, dict(host=lambda t, tau: math.nan if abs(t - 1.5) < 1e-9 else tau)),
+            ({}, dict(corrupt={1000: (1, math.nan), 1500: (2, 1.0)})),
+            ({"ref_internal": 1}, {})]
+    for params, kw in runs:
+        lines = []
+        sup = step_run(lines, params, stop=2.0, **kw)
+        assert sup.mode == (2 if params.get("ref_internal") is None else 0), params
+        _replay_ok(harness, tmp_path, lines, 2001)
+
+
+@pytest.mark.parametrize("fault_input,t_fault,value", PAPER_FAULTS, ids=[f[0] for f in PAPER_FAULTS])
+def test_c_step_matches_python_paper_faults_until_the_alarm(harness, tmp_path, fault_input, t_fault, value):
+    """The paper's faults, bit for bit up to the first alarm (after it the C isolation is still
+    a placeholder: SUPERVISOR_STEP_COMPLETE 0)."""
+    lines = []
+    sup = step_run(lines, {}, (fault_input, t_fault, value), stop=t_fault + 0.5, until_alarm=True)
+    assert not math.isnan(sup.first_alarm_time) and sup.first_alarm_time > t_fault
+    _replay_ok(harness, tmp_path, lines, int(t_fault / T))
+
+
+def test_harness_detects_a_flipped_bit_in_a_step(harness, tmp_path):
+    """The whole-step comparison can fail: one ulp off in one expected tau_m is reported."""
+    lines = []
+    step_run(lines, {}, stop=0.3)
+    i = next(k for k, line in enumerate(lines) if line.startswith("U") and k > 250)
+    fields = lines[i].split()
+    j = 1 + 1 + len(_io_names()[0])            # "U", t, the inputs: then tau_m
+    fields[j] = float.hex(math.nextafter(float.fromhex(fields[j]), math.inf))
+    lines[i] = " ".join(fields)
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 1 and "mismatches 1" in r.stdout, r.stdout + r.stderr

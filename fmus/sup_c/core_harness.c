@@ -14,12 +14,15 @@
  *   Z <theta_o omega_o> <expected x_ref>                              -> CompressionReference_zgc
  *   E <t> <expected theta_ref omega_ref>                              -> SineReference_call
  *   C <state before> <th_m th_o xs ref rates 4> <expected tau> <expected state after>
- *                                                   -> SupervisorCore__control (state: SupervisorCore_load)
+ *                                                   -> Supervisor__control (state: Supervisor_load)
  *   X <order wc period foh> <expected phi (order^2), g_prev (order), g_now (order)> -> Discretisation
  *   G <order wc period foh c0 c1 c2 samples> <expected gain>          -> Discretisation_l1_gain
- *   Q <state before> <theta_m theta_o x> <expected readings 3> <n newly> <newly 3, padded> <state after>
- *                                                                     -> SupervisorCore__readings
- *   A <state before> <tau_applied> <expected result> <expected state after> -> SupervisorCore__applied
+ *   Q <state before> <theta_m theta_o x> <expected first newly failed sensor or -1> <state after>
+ *                                                                     -> Supervisor__readings
+ *   I <every parameter> <period> <expected state>                     -> Supervisor_init (then U records)
+ *   U <t> <inputs SUP_N_INPUTS> <expected outputs SUP_N_OUTPUTS> <expected state after>
+ *                                                                     -> Supervisor_step, Supervisor_outputs
+ *   A <state before> <tau_applied> <expected result> <expected state after> -> Supervisor__applied
  * Prints "records N mismatches M" and the first few mismatches; exit status 1 on any mismatch.
  */
 #include <stdio.h>
@@ -72,12 +75,13 @@ int main(int argc, char **argv)
     static Fdi fdi;
     static Decision dec;
     static Rates rates;
+    static Supervisor full;             /* I / U records: the whole supervisor */
     long line = 0;
     while (fgets(buf, sizeof buf, f)) {
         line++;
         char kind = buf[0];
         cursor = buf + 1;
-        double in[128], want[128], got[128];
+        static double in[1024], want[1024], got[1024];
         switch (kind) {
         case 'P':
             read_n((double *)&prm, (int)(sizeof prm / sizeof(double)));
@@ -153,12 +157,12 @@ int main(int argc, char **argv)
             check("reference", line, got, want, 2);
             break;
         case 'C': {
-            static SupervisorCore sup;
-            const int n = SUPERVISORCORE_N_STATE;
+            static Supervisor sup;
+            const int n = SUPERVISOR_N_STATE;
             read_n(in, n + 8); read_n(want, n + 1);
-            SupervisorCore_load(&sup, in);
-            got[0] = SupervisorCore__control(&sup, in[n], in[n + 1], in[n + 2], in[n + 3], in + n + 4);
-            SupervisorCore_store(&sup, got + 1);
+            Supervisor_load(&sup, in);
+            got[0] = Supervisor__control(&sup, in[n], in[n + 1], in[n + 2], in[n + 3], in + n + 4);
+            Supervisor_store(&sup, got + 1);
             check("control", line, got, want, n + 1);
             break;
         }
@@ -182,27 +186,39 @@ int main(int argc, char **argv)
             break;
         }
         case 'Q': {
-            static SupervisorCore sup;
-            const int n = SUPERVISORCORE_N_STATE;
-            double out[16];
-            int newly[16], n_out = 0, n_new = 0;
-            read_n(in, n + 3); read_n(want, 7 + n);
-            SupervisorCore_load(&sup, in);
-            SupervisorCore__readings(&sup, in + n, out, &n_out, newly, &n_new);
-            for (int i = 0; i < 3; i++) got[i] = i < n_out ? out[i] : NAN;
-            got[3] = n_new;
-            for (int i = 0; i < 3; i++) got[4 + i] = i < n_new ? newly[i] : -1.0;
-            SupervisorCore_store(&sup, got + 7);
-            check("readings", line, got, want, 7 + n);
+            static Supervisor sup;
+            const int n = SUPERVISOR_N_STATE;
+            read_n(in, n + 3); read_n(want, 1 + n);
+            Supervisor_load(&sup, in);
+            got[0] = Supervisor__readings(&sup, in + n);
+            Supervisor_store(&sup, got + 1);
+            check("readings", line, got, want, 1 + n);
             break;
         }
+        case 'I': {
+            const int np = (int)(sizeof prm / sizeof(double));
+            Params q;
+            read_n((double *)&q, np); read_n(in, 1); read_n(want, SUPERVISOR_N_STATE);
+            got[0] = Supervisor_init(&full, &q, in[0]);
+            if (got[0] != 0.0) { fprintf(stderr, "line %ld: Supervisor_init returned %g\n", line, got[0]); mismatches++; break; }
+            Supervisor_store(&full, got);
+            check("init", line, got, want, SUPERVISOR_N_STATE);
+            break;
+        }
+        case 'U':
+            read_n(in, 1 + SUP_N_INPUTS); read_n(want, SUP_N_OUTPUTS + SUPERVISOR_N_STATE);
+            Supervisor_step(&full, in[0], in + 1);
+            Supervisor_outputs(&full, got);
+            Supervisor_store(&full, got + SUP_N_OUTPUTS);
+            check("step", line, got, want, SUP_N_OUTPUTS + SUPERVISOR_N_STATE);
+            break;
         case 'A': {
-            static SupervisorCore sup;
-            const int n = SUPERVISORCORE_N_STATE;
+            static Supervisor sup;
+            const int n = SUPERVISOR_N_STATE;
             read_n(in, n + 1); read_n(want, n + 1);
-            SupervisorCore_load(&sup, in);
-            got[0] = SupervisorCore__applied(&sup, in[n]);
-            SupervisorCore_store(&sup, got + 1);
+            Supervisor_load(&sup, in);
+            got[0] = Supervisor__applied(&sup, in[n]);
+            Supervisor_store(&sup, got + 1);
             check("applied", line, got, want, n + 1);
             break;
         }

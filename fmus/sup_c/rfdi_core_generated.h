@@ -44,6 +44,9 @@ static inline int py_max_i(int a, int b) { return b > a ? b : a; }
 /* Python's // on ints: rounds toward minus infinity */
 static inline int py_floordiv_i(int a, int b) { int q = a / b; return (q * b != a && ((a < 0) != (b < 0))) ? q - 1 : q; }
 
+/* Python's round() of a float to an int: ties to even (rint, default rounding mode) */
+static inline int py_round(double x) { return (int)rint(x); }
+
 typedef struct {  /* rfdi_fmu.settings.PARAMETERS, in order */
     double J_m;
     double b_m;
@@ -789,6 +792,30 @@ static void Fdi_step(Fdi *s, double theta_m, double theta_o, double x, double ta
     out[7] = s->d3_0 * fabs(s->c3_0_0 * s->h2_theta_m) + s->d3_1 * fabs(s->c3_1_0 * s->h1_x) + s->d3_2 * fabs(s->c3_2_0 * s->h1_theta_m) + s->d3_3 * fabs(s->c3_3_0 * s->h0_x + s->c3_3_1 * s->h1_x) + s->d3_4 * fabs(s->c3_4_0 * s->h0_tau_cmd) + s->d3_5 * fabs(s->c3_5_0 * s->h0_x) + s->floor_3;
 }
 
+/* the fused code's evaluate: residuals and thresholds of the state as it is (the first sample) */
+static void Fdi_evaluate(Fdi *s, double theta_m, double theta_o, double x, double *out)
+{
+    (void)theta_m; (void)theta_o; (void)x;
+    out[0] = s->c0_0 * s->h1_theta_o + s->c0_1 * s->h2_theta_o + s->c0_2 * s->h0_x + s->c0_3 * s->h1_x + s->c0_4 * s->h0_sin_theta_o;
+    out[4] = s->d0_0 * fabs(s->c0_0_0 * s->h2_theta_o) + s->d0_1 * fabs(s->c0_1_0 * s->h0_sin_theta_o) + s->d0_2 * fabs(s->c0_2_0 * s->h0_x + s->c0_2_1 * s->h1_x) + s->d0_3 * fabs(s->c0_3_0 * s->h1_x) + s->d0_4 * fabs(s->c0_4_0 * s->h1_theta_o) + s->d0_5 * fabs(s->c0_5_0 * s->h0_x) + s->d0_6 * fabs(s->c0_6_0 * s->h0_sin_theta_o) + s->floor_0;
+    out[1] = s->c1_0 * theta_m + s->c1_1 * theta_o + s->c1_2 * x;
+    out[5] = s->d1_0 * fabs(s->c1_0_0 * theta_o) + s->d1_1 * fabs(s->c1_1_0 * theta_m) + s->floor_1;
+    out[2] = s->c2_0 * theta_m + s->c2_1 * theta_o;
+    out[6] = s->d2_0 * fabs(s->c2_0_0 * theta_o) + s->d2_1 * fabs(s->c2_1_0 * theta_m) + s->floor_2;
+    out[3] = s->c3_0 * s->h1_theta_m + s->c3_1 * s->h2_theta_m + s->c3_2 * s->h0_x + s->c3_3 * s->h1_x + s->c3_4 * s->h0_tau_cmd;
+    out[7] = s->d3_0 * fabs(s->c3_0_0 * s->h2_theta_m) + s->d3_1 * fabs(s->c3_1_0 * s->h1_x) + s->d3_2 * fabs(s->c3_2_0 * s->h1_theta_m) + s->d3_3 * fabs(s->c3_3_0 * s->h0_x + s->c3_3_1 * s->h1_x) + s->d3_4 * fabs(s->c3_4_0 * s->h0_tau_cmd) + s->d3_5 * fabs(s->c3_5_0 * s->h0_x) + s->floor_3;
+}
+
+/* Supervisor._fdi_start: the filter in steady state at u (derivatives 0) */
+static void Fdi_start(Fdi *s, double theta_m, double theta_o, double x, double sin_theta_o, double tau_cmd)
+{
+    const double u[5] = {theta_m, theta_o, x, sin_theta_o, tau_cmd};
+    double z[3][5] = {{0.0}};
+    int c;
+    for (c = 0; c < 5; c++) z[0][c] = u[c];
+    Fdi_load(s, (const double (*)[5])z, u);
+}
+
 typedef struct {  /* rfdi_fmu.decision.Decision (plain-float state) */
     double nu, doubt_limit, h, cap;
     double doubt_state[4], cusum_state[4];
@@ -947,6 +974,20 @@ static void Decision_update_3(Decision *s, const double *r, const double *adapti
     (void)constant;
 }
 
+/* Decision.update of the policy; out[i]: the alarms (0/1) */
+static void Decision_update(Decision *s, int policy, const double *r, const double *adaptive,
+                            const double *constant, double *out)
+{
+    int i;
+    switch (policy) {
+    case 0: Decision_update_0(s, r, adaptive, constant); break;
+    case 1: Decision_update_1(s, r, adaptive, constant); break;
+    case 2: Decision_update_2(s, r, adaptive, constant); break;
+    default: Decision_update_3(s, r, adaptive, constant); break;
+    }
+    for (i = 0; i < 4; i++) out[i] = (double)s->alarm_state[i];
+}
+
 typedef struct {  /* Differentiator.scalar_stepper: constants, started, state */
     double F[2][2], GP[2][4], GN[2][4];
     int started;
@@ -976,7 +1017,31 @@ static void Rates_step(Rates *s, const double *u, double *out)
     }
 }
 
-typedef struct {  /* rfdi_fmu.supervisor.SupervisorCore */
+static void Rates_step4(Rates *s, double u0, double u1, double u2, double u3, double *out)
+{
+    const double u[4] = {u0, u1, u2, u3};
+    Rates_step(s, u, out);
+}
+
+/* PLACEHOLDER for rfdi_fmu.isolation.MultipleModel (not translated yet, fmus/sup_c/README.md):
+ * never active, so an alarm in normal mode is recorded nowhere and decides nothing; only the
+ * decision made by the supervisor itself (a failed reading, Supervisor._iso_decide) is kept. */
+typedef struct { int active, decided, candidates; } Iso;
+static int Iso_active(const Iso *s) { return s->active; }
+static int Iso_update(Iso *s, double th_m, double th_o, double x, double tau)
+{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; return 0; }
+static void Iso_record(Iso *s, double th_m, double th_o, double x, double tau)
+{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; }
+static void Iso_start(Iso *s) { (void)s; }
+static void Iso_decide(Iso *s, int component)
+{
+    if (s->decided == 0) {                 /* None: decided here (bad input) */
+        s->decided = component;
+        s->candidates = component >= 1 ? 1 << (component - 1) : 0;
+    }
+}
+
+typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     int k;
     double period;
     int mode;
@@ -1002,37 +1067,75 @@ typedef struct {  /* rfdi_fmu.supervisor.SupervisorCore */
     double last_raw[3];
     double limits[3];
     double half_count[3];
-} SupervisorCore;
+    int _stop_code[6];
+    int _fdi_started;
+    double _tau_coef;
+    double _floor[4];
+    double r_values[4];
+    double _thr[4];
+    int _policy;
+    double active_values[4];
+    double commands[11];
+    double _dz[3];
+    double _dphi[9];
+    double _dgn[3];
+    int delay_locked;
+    int warmup;
+    double first_alarm_time;
+    double delay_rr;
+    double delay_rh;
+    double delay_hh;
+    int delay_n;
+    int torque_delay;
+    double _dg_tau;
+    double _raw[3];
+    double theta_ref;
+    int delay_auto;
+    double _constant[4];
+    int alarm_values[4];
+    double tau;
+    int monitor_only;
+    int n_commands;
+    /* C-only members: the generated code the Python keeps in closures */
+    Fdi fdi_;
+    Decision decision_;
+    Rates rates_;
+    Iso iso_;
+} Supervisor;
 
-static double SupervisorCore_time(SupervisorCore *s);
-static void SupervisorCore__check_sensors(SupervisorCore *s);
-static int SupervisorCore_brake(SupervisorCore *s);
-static double SupervisorCore__control(SupervisorCore *s, double a_th_m, double a_th_o, double a_xs, double a_ref, const double *a_rates);
-static double SupervisorCore__applied(SupervisorCore *s, double a_tau_applied);
-static void SupervisorCore__readings(SupervisorCore *s, const double *a_values, double *ret0, int *ret0_n, int *ret1, int *ret1_n);
+static double Supervisor_time(Supervisor *s);
+static void Supervisor__check_sensors(Supervisor *s);
+static int Supervisor_brake(Supervisor *s);
+static double Supervisor__control(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_ref, const double *a_rates);
+static double Supervisor__applied(Supervisor *s, double a_tau_applied);
+static int Supervisor__readings(Supervisor *s, const double *a_values);
+static void Supervisor__switch(Supervisor *s, int a_component);
+static void Supervisor__residuals(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_applied);
+static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o, double a_xs);
+static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, double a_tau_applied);
 
-/* SupervisorCore.time: Time of the last sample [s]. */
-static double SupervisorCore_time(SupervisorCore *s)
+/* Supervisor.time: Time of the last sample [s]. */
+static double Supervisor_time(Supervisor *s)
 {
     return ((s->k - 1) * s->period);
 }
 
-/* SupervisorCore._check_sensors */
-static void SupervisorCore__check_sensors(SupervisorCore *s)
+/* Supervisor._check_sensors */
+static void Supervisor__check_sensors(Supervisor *s)
 {
     if ((((s->mode == 1)) && (((0 + s->failed[0] + s->failed[1] + s->failed[2]) > 1)))) {
         s->mode = 2;
     }
 }
 
-/* SupervisorCore.brake: Holding brake command: 1 (engaged) in the emergency stop, else 0 (released). */
-static int SupervisorCore_brake(SupervisorCore *s)
+/* Supervisor.brake: Holding brake command: 1 (engaged) in the emergency stop, else 0 (released). */
+static int Supervisor_brake(Supervisor *s)
 {
     return (((s->mode == 2)) ? 1 : 0);
 }
 
-/* SupervisorCore._control */
-static double SupervisorCore__control(SupervisorCore *s, double a_th_m, double a_th_o, double a_xs, double a_ref, const double *a_rates)
+/* Supervisor._control */
+static double Supervisor__control(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_ref, const double *a_rates)
 {
     double l_beta;
     double l_alpha;
@@ -1076,9 +1179,9 @@ static double SupervisorCore__control(SupervisorCore *s, double a_th_m, double a
         s->_overspeed = (s->_overspeed + 1);
         if (((s->_overspeed > s->_overspeed_samples))) {
             s->mode = 2;
-            s->overspeed_time = SupervisorCore_time(s);
+            s->overspeed_time = Supervisor_time(s);
             if ((isnan(s->switch_time) != 0)) {
-                s->switch_time = SupervisorCore_time(s);
+                s->switch_time = Supervisor_time(s);
             }
             return 0.0;
         }
@@ -1105,8 +1208,8 @@ static double SupervisorCore__control(SupervisorCore *s, double a_th_m, double a
     return CompressionPID_torque(&s->pid, l_x_ref, a_xs, l_x_rate);
 }
 
-/* SupervisorCore._applied: The host's torque (monitor mode), checked like a sensor reading: not finite or */
-static double SupervisorCore__applied(SupervisorCore *s, double a_tau_applied)
+/* Supervisor._applied: The host's torque (monitor mode), checked like a sensor reading: not finite or */
+static double Supervisor__applied(Supervisor *s, double a_tau_applied)
 {
     double l_v;
     l_v = ((double)(a_tau_applied));
@@ -1114,7 +1217,7 @@ static double SupervisorCore__applied(SupervisorCore *s, double a_tau_applied)
         s->torque_failed = 1;
         if (((s->mode == 0))) {
             s->isolated = -1;
-            s->switch_time = SupervisorCore_time(s);
+            s->switch_time = Supervisor_time(s);
         }
         s->mode = 2;
     }
@@ -1124,43 +1227,311 @@ static double SupervisorCore__applied(SupervisorCore *s, double a_tau_applied)
     return s->tau_applied;
 }
 
-/* SupervisorCore._readings: Valid readings (held for failed sensors) and the sensors that failed just now. */
-static void SupervisorCore__readings(SupervisorCore *s, const double *a_values, double *ret0, int *ret0_n, int *ret1, int *ret1_n)
+/* Supervisor._readings: The valid readings into ``held`` (the last valid value for failed sensors); returns the */
+static int Supervisor__readings(Supervisor *s, const double *a_values)
 {
+    int l_first;
     int l_i;
     double l_v;
     double l_lim;
-    int l__i;
-    int l_newly[16];
-    int l_newly_n;
-    double l_out[16];
-    int l_out_n;
-    l_newly_n = 0;
-    l_out_n = 0;
+    l_first = (-1);
     for (l_i = 0; l_i < 3; l_i++) {
         l_v = a_values[l_i];
         l_v = ((double)(l_v));
         l_lim = s->limits[l_i];
         if (((!s->failed[l_i]) && (!(((-l_lim) <= l_v) && (l_v <= l_lim))))) {
             s->failed[l_i] = 1;
-            if (l_newly_n < 16) l_newly[l_newly_n++] = l_i;
+            if (((l_first < 0))) {
+                l_first = l_i;
+            }
         }
         s->unchanged[l_i] = (((l_v == s->last_raw[l_i])) ? (s->unchanged[l_i] + 1) : 0);
         s->last_raw[l_i] = l_v;
         if ((!s->failed[l_i])) {
             s->held[l_i] = (l_v + s->half_count[l_i]);
         }
-        if (l_out_n < 16) l_out[l_out_n++] = s->held[l_i];
     }
-    for (l__i = 0; l__i < l_out_n; l__i++) ret0[l__i] = l_out[l__i];
-    *ret0_n = l_out_n;
-    for (l__i = 0; l__i < l_newly_n; l__i++) ret1[l__i] = l_newly[l__i];
-    *ret1_n = l_newly_n;
-    return;
+    return l_first;
 }
 
-#define SUPERVISORCORE_N_STATE 52
-static void SupervisorCore_load(SupervisorCore *s, const double *v)
+/* Supervisor._switch: Leave normal mode for ``component`` (1..6 or UNMATCHED), table II. */
+static void Supervisor__switch(Supervisor *s, int a_component)
+{
+    s->isolated = a_component;
+    Iso_decide(&s->iso_, a_component);
+    if (((1 <= a_component) && (a_component <= 3))) {
+        s->failed[(a_component - 1)] = 1;
+    }
+    s->mode = ((((a_component == -1)) || s->_stop_code[(a_component - 1)]) ? 2 : 1);
+    s->switch_time = Supervisor_time(s);
+    Supervisor__check_sensors(s);
+}
+
+/* Supervisor._residuals */
+static void Supervisor__residuals(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_applied)
+{
+    double l_s_o;
+    double l_z0;
+    double l_total;
+    int l_i;
+    int l_ok0;
+    int l_ok1;
+    int l_ok2;
+    int l_ok3;
+    int l__i;
+    double l_out[8];
+    if (s->_fdi_started) {
+        Fdi_step(&s->fdi_, a_th_m, a_th_o, a_xs, a_applied, l_out);
+    } else {
+        s->_fdi_started = 1;
+        l_s_o = sin(a_th_o);
+        Fdi_start(&s->fdi_, a_th_m, a_th_o, a_xs, l_s_o, a_applied);
+        Fdi_evaluate(&s->fdi_, a_th_m, a_th_o, a_xs, l_out);
+        l_z0 = (a_applied - (l_out[3] / s->_tau_coef));
+        Fdi_start(&s->fdi_, a_th_m, a_th_o, a_xs, l_s_o, l_z0);
+        Fdi_evaluate(&s->fdi_, a_th_m, a_th_o, a_xs, l_out);
+    }
+    l_total = 0.0;
+    const int t1 = 8;
+    for (l_i = 0; l_i < t1; l_i++) {
+        l_total = (l_total + l_out[l_i]);
+    }
+    if ((((l_total - l_total) != 0.0))) {
+        l_ok0 = ((isfinite(l_out[0]) != 0) && (isfinite(l_out[4]) != 0));
+        l_ok1 = ((isfinite(l_out[1]) != 0) && (isfinite(l_out[5]) != 0));
+        l_ok2 = ((isfinite(l_out[2]) != 0) && (isfinite(l_out[6]) != 0));
+        l_ok3 = ((isfinite(l_out[3]) != 0) && (isfinite(l_out[7]) != 0));
+        const double t2 = (l_ok0 ? l_out[0] : 0.0);
+        const double t3 = (l_ok1 ? l_out[1] : 0.0);
+        const double t4 = (l_ok2 ? l_out[2] : 0.0);
+        const double t5 = (l_ok3 ? l_out[3] : 0.0);
+        s->r_values[0] = t2;
+        s->r_values[1] = t3;
+        s->r_values[2] = t4;
+        s->r_values[3] = t5;
+        const double t6 = (l_ok0 ? l_out[4] : s->_floor[0]);
+        const double t7 = (l_ok1 ? l_out[5] : s->_floor[1]);
+        const double t8 = (l_ok2 ? l_out[6] : s->_floor[2]);
+        const double t9 = (l_ok3 ? l_out[7] : s->_floor[3]);
+        s->_thr[0] = t6;
+        s->_thr[1] = t7;
+        s->_thr[2] = t8;
+        s->_thr[3] = t9;
+    } else {
+        const double t10 = l_out[0];
+        const double t11 = l_out[1];
+        const double t12 = l_out[2];
+        const double t13 = l_out[3];
+        s->r_values[0] = t10;
+        s->r_values[1] = t11;
+        s->r_values[2] = t12;
+        s->r_values[3] = t13;
+        const double t14 = l_out[4];
+        const double t15 = l_out[5];
+        const double t16 = l_out[6];
+        const double t17 = l_out[7];
+        s->_thr[0] = t14;
+        s->_thr[1] = t15;
+        s->_thr[2] = t16;
+        s->_thr[3] = t17;
+    }
+    if (((s->_policy != 0))) {
+        for (l__i = 0; l__i < 4; l__i++) s->active_values[l__i] = s->_thr[l__i];
+    }
+}
+
+/* Supervisor._delay_step: Residuals with the master's torque delay detected; returns the torque paired with */
+static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o, double a_xs)
+{
+    double l_older;
+    double l_newer;
+    double l_e;
+    double l_z0;
+    double l_z1;
+    double l_z2;
+    double l_g0;
+    double l_g1;
+    double l_g2;
+    double l_r4;
+    double l_s1;
+    double l_llr;
+    int l__i;
+    const double t1 = s->commands[0];
+    const double t2 = s->commands[1];
+    l_older = t1;
+    l_newer = t2;
+    Supervisor__residuals(s, a_th_m, a_th_o, a_xs, l_newer);
+    l_e = (l_older - l_newer);
+    const double t3 = s->_dz[0];
+    const double t4 = s->_dz[1];
+    const double t5 = s->_dz[2];
+    l_z0 = t3;
+    l_z1 = t4;
+    l_z2 = t5;
+    const double t6 = s->_dgn[0];
+    const double t7 = s->_dgn[1];
+    const double t8 = s->_dgn[2];
+    l_g0 = t6;
+    l_g1 = t7;
+    l_g2 = t8;
+    const double t9 = ((((s->_dphi[0] * l_z0) + (s->_dphi[1] * l_z1)) + (s->_dphi[2] * l_z2)) + (l_g0 * l_e));
+    const double t10 = ((((s->_dphi[3] * l_z0) + (s->_dphi[4] * l_z1)) + (s->_dphi[5] * l_z2)) + (l_g1 * l_e));
+    const double t11 = ((((s->_dphi[6] * l_z0) + (s->_dphi[7] * l_z1)) + (s->_dphi[8] * l_z2)) + (l_g2 * l_e));
+    l_z0 = t9;
+    l_z1 = t10;
+    l_z2 = t11;
+    const double t12 = l_z0;
+    const double t13 = l_z1;
+    const double t14 = l_z2;
+    s->_dz[0] = t12;
+    s->_dz[1] = t13;
+    s->_dz[2] = t14;
+    if (((!s->delay_locked) && ((s->mode == 0)) && ((s->k > s->warmup)) && ((s->first_alarm_time != s->first_alarm_time)))) {
+        l_r4 = s->r_values[3];
+        s->delay_rr = (s->delay_rr + (l_r4 * l_r4));
+        s->delay_rh = (s->delay_rh + (l_r4 * l_z0));
+        s->delay_hh = (s->delay_hh + (l_z0 * l_z0));
+        s->delay_n = (s->delay_n + 1);
+        l_s1 = ((s->delay_rr + (2.0 * s->delay_rh)) + s->delay_hh);
+        if ((((l_s1 > 0.0)) && ((s->delay_rr > 0.0)))) {
+            l_llr = ((0.5 * s->delay_n) * log((s->delay_rr / l_s1)));
+            if (((l_llr > 20.0))) {
+                s->torque_delay = 1;
+            } else {
+                if (((l_llr < (-20.0)))) {
+                    s->torque_delay = 0;
+                }
+            }
+            s->delay_locked = ((fabs(l_llr) >= 200.0));
+        }
+    }
+    if ((!s->torque_delay)) {
+        return l_newer;
+    }
+    const double t15 = s->r_values[0];
+    const double t16 = s->r_values[1];
+    const double t17 = s->r_values[2];
+    const double t18 = (s->r_values[3] + l_z0);
+    s->r_values[0] = t15;
+    s->r_values[1] = t16;
+    s->r_values[2] = t17;
+    s->r_values[3] = t18;
+    const double t19 = s->_thr[0];
+    const double t20 = s->_thr[1];
+    const double t21 = s->_thr[2];
+    const double t22 = (s->_thr[3] + (s->_dg_tau * fabs(l_z0)));
+    s->_thr[0] = t19;
+    s->_thr[1] = t20;
+    s->_thr[2] = t21;
+    s->_thr[3] = t22;
+    if (((s->_policy != 0))) {
+        for (l__i = 0; l__i < 4; l__i++) s->active_values[l__i] = s->_thr[l__i];
+    }
+    return l_older;
+}
+
+/* Supervisor._step: :meth:`step` on numbers (the readings in ``_raw``; ``t`` NaN: not given), in the subset */
+static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, double a_tau_applied)
+{
+    double l_now;
+    int l_first;
+    double l_th_m;
+    double l_th_o;
+    double l_xs;
+    double l_ref;
+    double l_lim;
+    double l_applied;
+    int l_alarm;
+    int l_i;
+    int l_result;
+    double l_tau;
+    double l_command;
+    int l_n;
+    double l_alarms[4];
+    double l_rates[4];
+    s->k = (s->k + 1);
+    l_now = (((a_t != a_t)) ? ((s->k - 1) * s->period) : a_t);
+    l_first = Supervisor__readings(s, s->_raw);
+    const double t1 = s->held[0];
+    const double t2 = s->held[1];
+    const double t3 = s->held[2];
+    l_th_m = t1;
+    l_th_o = t2;
+    l_xs = t3;
+    if (s->_ref_internal) {
+        double t4[2];
+        SineReference_call(&s->reference, l_now, t4);
+        l_ref = t4[0];
+    } else {
+        l_lim = s->limits[1];
+        l_ref = ((((-l_lim) <= a_theta_ref) && (a_theta_ref <= l_lim)) ? a_theta_ref : s->theta_ref);
+    }
+    s->theta_ref = l_ref;
+    if (((l_first >= 0))) {
+        if (((s->mode == 0))) {
+            Supervisor__switch(s, (l_first + 1));
+        }
+        Supervisor__check_sensors(s);
+    }
+    if (s->delay_auto) {
+        l_applied = Supervisor__delay_step(s, l_th_m, l_th_o, l_xs);
+    } else {
+        l_applied = s->commands[0];
+        Supervisor__residuals(s, l_th_m, l_th_o, l_xs, l_applied);
+    }
+    if ((((s->mode == 0)) && ((s->k > s->warmup)))) {
+        Decision_update(&s->decision_, s->_policy, s->r_values, s->_thr, s->_constant, l_alarms);
+        const int t5 = ((int)(l_alarms[0]));
+        const int t6 = ((int)(l_alarms[1]));
+        const int t7 = ((int)(l_alarms[2]));
+        const int t8 = ((int)(l_alarms[3]));
+        s->alarm_values[0] = t5;
+        s->alarm_values[1] = t6;
+        s->alarm_values[2] = t7;
+        s->alarm_values[3] = t8;
+        l_alarm = 0;
+        const int t9 = 4;
+        for (l_i = 0; l_i < t9; l_i++) {
+            if (l_alarms[l_i]) {
+                l_alarm = 1;
+            }
+        }
+        if ((l_alarm && (isnan(s->first_alarm_time) != 0))) {
+            s->first_alarm_time = l_now;
+        }
+        if (Iso_active(&s->iso_)) {
+            l_result = Iso_update(&s->iso_, l_th_m, l_th_o, l_xs, l_applied);
+            if (((l_result != 0))) {
+                Supervisor__switch(s, l_result);
+            }
+        } else {
+            Iso_record(&s->iso_, l_th_m, l_th_o, l_xs, l_applied);
+            if (l_alarm) {
+                Iso_start(&s->iso_);
+            }
+        }
+    }
+    Rates_step4(&s->rates_, l_th_m, l_th_o, l_xs, l_ref, l_rates);
+    l_tau = Supervisor__control(s, l_th_m, l_th_o, l_xs, l_ref, l_rates);
+    if ((!(isfinite(l_tau) != 0))) {
+        s->mode = 2;
+        l_tau = 0.0;
+    }
+    l_lim = s->_tau_limit;
+    l_tau = py_min_d(py_max_d(l_tau, (-l_lim)), l_lim);
+    s->tau = l_tau;
+    l_command = (s->monitor_only ? Supervisor__applied(s, a_tau_applied) : l_tau);
+    l_n = s->n_commands;
+    const int t10 = (l_n - 1);
+    for (l_i = 0; l_i < t10; l_i++) {
+        s->commands[l_i] = s->commands[(l_i + 1)];
+    }
+    s->commands[(l_n - 1)] = l_command;
+    return l_tau;
+}
+
+#define SUPERVISOR_N_STATE 128
+static void Supervisor_load(Supervisor *s, const double *v)
 {
     s->k = (int)v[0];
     s->period = v[1];
@@ -1214,9 +1585,85 @@ static void SupervisorCore_load(SupervisorCore *s, const double *v)
     s->half_count[0] = v[49];
     s->half_count[1] = v[50];
     s->half_count[2] = v[51];
+    s->_stop_code[0] = (int)v[52];
+    s->_stop_code[1] = (int)v[53];
+    s->_stop_code[2] = (int)v[54];
+    s->_stop_code[3] = (int)v[55];
+    s->_stop_code[4] = (int)v[56];
+    s->_stop_code[5] = (int)v[57];
+    s->_fdi_started = (int)v[58];
+    s->_tau_coef = v[59];
+    s->_floor[0] = v[60];
+    s->_floor[1] = v[61];
+    s->_floor[2] = v[62];
+    s->_floor[3] = v[63];
+    s->r_values[0] = v[64];
+    s->r_values[1] = v[65];
+    s->r_values[2] = v[66];
+    s->r_values[3] = v[67];
+    s->_thr[0] = v[68];
+    s->_thr[1] = v[69];
+    s->_thr[2] = v[70];
+    s->_thr[3] = v[71];
+    s->_policy = (int)v[72];
+    s->active_values[0] = v[73];
+    s->active_values[1] = v[74];
+    s->active_values[2] = v[75];
+    s->active_values[3] = v[76];
+    s->commands[0] = v[77];
+    s->commands[1] = v[78];
+    s->commands[2] = v[79];
+    s->commands[3] = v[80];
+    s->commands[4] = v[81];
+    s->commands[5] = v[82];
+    s->commands[6] = v[83];
+    s->commands[7] = v[84];
+    s->commands[8] = v[85];
+    s->commands[9] = v[86];
+    s->commands[10] = v[87];
+    s->_dz[0] = v[88];
+    s->_dz[1] = v[89];
+    s->_dz[2] = v[90];
+    s->_dphi[0] = v[91];
+    s->_dphi[1] = v[92];
+    s->_dphi[2] = v[93];
+    s->_dphi[3] = v[94];
+    s->_dphi[4] = v[95];
+    s->_dphi[5] = v[96];
+    s->_dphi[6] = v[97];
+    s->_dphi[7] = v[98];
+    s->_dphi[8] = v[99];
+    s->_dgn[0] = v[100];
+    s->_dgn[1] = v[101];
+    s->_dgn[2] = v[102];
+    s->delay_locked = (int)v[103];
+    s->warmup = (int)v[104];
+    s->first_alarm_time = v[105];
+    s->delay_rr = v[106];
+    s->delay_rh = v[107];
+    s->delay_hh = v[108];
+    s->delay_n = (int)v[109];
+    s->torque_delay = (int)v[110];
+    s->_dg_tau = v[111];
+    s->_raw[0] = v[112];
+    s->_raw[1] = v[113];
+    s->_raw[2] = v[114];
+    s->theta_ref = v[115];
+    s->delay_auto = (int)v[116];
+    s->_constant[0] = v[117];
+    s->_constant[1] = v[118];
+    s->_constant[2] = v[119];
+    s->_constant[3] = v[120];
+    s->alarm_values[0] = (int)v[121];
+    s->alarm_values[1] = (int)v[122];
+    s->alarm_values[2] = (int)v[123];
+    s->alarm_values[3] = (int)v[124];
+    s->tau = v[125];
+    s->monitor_only = (int)v[126];
+    s->n_commands = (int)v[127];
 }
 
-static void SupervisorCore_store(const SupervisorCore *s, double *v)
+static void Supervisor_store(const Supervisor *s, double *v)
 {
     v[0] = (double)s->k;
     v[1] = (double)s->period;
@@ -1270,6 +1717,82 @@ static void SupervisorCore_store(const SupervisorCore *s, double *v)
     v[49] = (double)s->half_count[0];
     v[50] = (double)s->half_count[1];
     v[51] = (double)s->half_count[2];
+    v[52] = (double)s->_stop_code[0];
+    v[53] = (double)s->_stop_code[1];
+    v[54] = (double)s->_stop_code[2];
+    v[55] = (double)s->_stop_code[3];
+    v[56] = (double)s->_stop_code[4];
+    v[57] = (double)s->_stop_code[5];
+    v[58] = (double)s->_fdi_started;
+    v[59] = (double)s->_tau_coef;
+    v[60] = (double)s->_floor[0];
+    v[61] = (double)s->_floor[1];
+    v[62] = (double)s->_floor[2];
+    v[63] = (double)s->_floor[3];
+    v[64] = (double)s->r_values[0];
+    v[65] = (double)s->r_values[1];
+    v[66] = (double)s->r_values[2];
+    v[67] = (double)s->r_values[3];
+    v[68] = (double)s->_thr[0];
+    v[69] = (double)s->_thr[1];
+    v[70] = (double)s->_thr[2];
+    v[71] = (double)s->_thr[3];
+    v[72] = (double)s->_policy;
+    v[73] = (double)s->active_values[0];
+    v[74] = (double)s->active_values[1];
+    v[75] = (double)s->active_values[2];
+    v[76] = (double)s->active_values[3];
+    v[77] = (double)s->commands[0];
+    v[78] = (double)s->commands[1];
+    v[79] = (double)s->commands[2];
+    v[80] = (double)s->commands[3];
+    v[81] = (double)s->commands[4];
+    v[82] = (double)s->commands[5];
+    v[83] = (double)s->commands[6];
+    v[84] = (double)s->commands[7];
+    v[85] = (double)s->commands[8];
+    v[86] = (double)s->commands[9];
+    v[87] = (double)s->commands[10];
+    v[88] = (double)s->_dz[0];
+    v[89] = (double)s->_dz[1];
+    v[90] = (double)s->_dz[2];
+    v[91] = (double)s->_dphi[0];
+    v[92] = (double)s->_dphi[1];
+    v[93] = (double)s->_dphi[2];
+    v[94] = (double)s->_dphi[3];
+    v[95] = (double)s->_dphi[4];
+    v[96] = (double)s->_dphi[5];
+    v[97] = (double)s->_dphi[6];
+    v[98] = (double)s->_dphi[7];
+    v[99] = (double)s->_dphi[8];
+    v[100] = (double)s->_dgn[0];
+    v[101] = (double)s->_dgn[1];
+    v[102] = (double)s->_dgn[2];
+    v[103] = (double)s->delay_locked;
+    v[104] = (double)s->warmup;
+    v[105] = (double)s->first_alarm_time;
+    v[106] = (double)s->delay_rr;
+    v[107] = (double)s->delay_rh;
+    v[108] = (double)s->delay_hh;
+    v[109] = (double)s->delay_n;
+    v[110] = (double)s->torque_delay;
+    v[111] = (double)s->_dg_tau;
+    v[112] = (double)s->_raw[0];
+    v[113] = (double)s->_raw[1];
+    v[114] = (double)s->_raw[2];
+    v[115] = (double)s->theta_ref;
+    v[116] = (double)s->delay_auto;
+    v[117] = (double)s->_constant[0];
+    v[118] = (double)s->_constant[1];
+    v[119] = (double)s->_constant[2];
+    v[120] = (double)s->_constant[3];
+    v[121] = (double)s->alarm_values[0];
+    v[122] = (double)s->alarm_values[1];
+    v[123] = (double)s->alarm_values[2];
+    v[124] = (double)s->alarm_values[3];
+    v[125] = (double)s->tau;
+    v[126] = (double)s->monitor_only;
+    v[127] = (double)s->n_commands;
 }
 
 /* thresholds' floor (rfdi_fmu.thresholds: noise + bounds) and the isolation's extra bands
@@ -1469,141 +1992,125 @@ static void Supervisor_constants(const Params *p, double period, double floor_[4
 #define SUP_OUT_cusum4 25
 enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2 };
 #define SUPERVISOR_STEP_COMPLETE 0
-/* 0: Supervisor_step is NOT yet the Python supervisor's step (fmus/sup_c/README.md, what is left):
- * a placeholder that only counts the samples (outputs stay at their start values).  Supervisor_init
- * and Supervisor_outputs are complete.  Do not ship an FMU on it. */
-#define SUP_MAX_COMMANDS 11
-
-typedef struct {
-    SupervisorCore core;     /* the translated methods' attributes (Supervisor_load/_store order) */
-    Fdi fdi;                 /* residual filter, residuals, adaptive thresholds */
-    Decision decision;
-    Rates rates;             /* controllers' rate filter */
-    int policy, fdi_started, warmup, monitor_only;
-    double tau_coef, theta_ref, tau, first_alarm_time, dg_tau;
-    double floor_[4], constant[4], r[4], thr[4], active[4];
-    int alarm[4];
-    int delay_auto, torque_delay, n_commands;
-    double commands[SUP_MAX_COMMANDS];
-    double dphi[9], dgn[3], dz[3], delay_rr, delay_rh, delay_hh;
-    int delay_n, delay_locked;
-    /* isolation (rfdi_fmu.isolation.MultipleModel): constants so far; its state: not yet */
-    double iso_extra[4];
-    int iso_lookback, iso_min_wait, iso_max_wait, iso_relax, iso_active, iso_decided, candidates;
-} Supervisor;
-
-static int py_round(double x) { return (int)rint(x); }   /* Python's round(): ties to even */
+/* 0: Supervisor_step is the Python supervisor's step translated (Supervisor._step) EXCEPT the
+ * multiple-model isolation, a placeholder here (Iso_*: never active, so an alarm in normal mode
+ * decides nothing).  Fault-free runs, bad readings and monitor mode are the Python's bit for bit
+ * (tests/test_supervisor_c_core.py); a fault that alarms is not.  Do not ship an FMU on it. */
 
 static int Supervisor_init(Supervisor *s, const Params *p, double period)
 {
-    Discretisation d;
-    int i, j, delay;
-    double phi[3][3], gp[3][5], gn[3][5];
-    SupervisorCore *c = &s->core;
+    Discretisation d, zoh;
+    int i, j;
+    double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4];
     if (!(period > 0.0)) return SUP_ERR_PERIOD;
     if (!((int)p->policy >= 0 && (int)p->policy < 4)) return SUP_ERR_POLICY;
     memset(s, 0, sizeof *s);
-    s->policy = (int)p->policy;
     /* residual filter: order 3 at fdi_cutoff, foh for the sensors, zoh for the torque */
     Discretisation_init(&d, 3, p->fdi_cutoff, period, 1);
+    Discretisation_init(&zoh, 3, p->fdi_cutoff, period, 0);
     for (i = 0; i < 3; i++) {
         for (j = 0; j < 3; j++) phi[i][j] = d.phi[i * 3 + j];
         for (j = 0; j < 4; j++) { gp[i][j] = d.g_prev[i]; gn[i][j] = d.g_now[i]; }
+        gp[i][4] = zoh.g_prev[i];
+        gn[i][4] = zoh.g_now[i];
     }
-    Discretisation_init(&d, 3, p->fdi_cutoff, period, 0);
-    for (i = 0; i < 3; i++) { gp[i][4] = d.g_prev[i]; gn[i][4] = d.g_now[i]; s->dgn[i] = d.g_now[i]; }
-    for (i = 0; i < 9; i++) s->dphi[i] = d.phi[i];
-    Supervisor_constants(p, period, s->floor_, s->iso_extra);
-    Fdi_init(&s->fdi, p, (const double (*)[3])phi, (const double (*)[5])gp, (const double (*)[5])gn, s->floor_);
+    Supervisor_constants(p, period, floor_, extra);
+    (void)extra;   /* the isolation's, for when it is translated */
+    Fdi_init(&s->fdi_, p, (const double (*)[3])phi, (const double (*)[5])gp, (const double (*)[5])gn, floor_);
     /* controllers' rate filter: order 2 at ctrl_cutoff, foh, 4 channels, not started */
     Discretisation_init(&d, 2, p->ctrl_cutoff, period, 1);
     for (i = 0; i < 2; i++) {
-        for (j = 0; j < 2; j++) s->rates.F[i][j] = d.phi[i * 2 + j];
-        for (j = 0; j < 4; j++) { s->rates.GP[i][j] = d.g_prev[i]; s->rates.GN[i][j] = d.g_now[i]; }
+        for (j = 0; j < 2; j++) s->rates_.F[i][j] = d.phi[i * 2 + j];
+        for (j = 0; j < 4; j++) { s->rates_.GP[i][j] = d.g_prev[i]; s->rates_.GN[i][j] = d.g_now[i]; }
     }
-    s->decision.nu = p->cusum_drift;
-    s->decision.doubt_limit = p->doubt_limit;
-    s->decision.h = p->cusum_h;
-    s->decision.cap = p->cusum_cap > 0.0 ? p->cusum_cap : INFINITY;
-    s->tau_coef = 1.0;   /* ARR4's coefficient of the torque */
-    s->constant[0] = p->thr_const1;
-    s->constant[1] = p->thr_const2;
-    s->constant[2] = p->thr_const3;
-    s->constant[3] = p->thr_const4;
-    for (i = 0; i < 4; i++) {
-        s->thr[i] = s->floor_[i];
-        s->active[i] = s->policy == 0 ? s->constant[i] : s->thr[i];
-    }
+    s->decision_.nu = p->cusum_drift;
+    s->decision_.doubt_limit = p->doubt_limit;
+    s->decision_.h = p->cusum_h;
+    s->decision_.cap = p->cusum_cap > 0.0 ? p->cusum_cap : INFINITY;
+    /* the translated attributes: their values after Supervisor.__init__ (the rest: 0) */
+    s->_policy = (int)p->policy;
+    for (i = 0; i < 4; i++) s->_floor[i] = floor_[i];
+    for (i = 0; i < 4; i++) s->_thr[i] = floor_[i];
+    s->_constant[0] = p->thr_const1;
+    s->_constant[1] = p->thr_const2;
+    s->_constant[2] = p->thr_const3;
+    s->_constant[3] = p->thr_const4;
+    s->delay_auto = (int)p->torque_delay < 0;
+    s->period = period;
+    s->_beta = p->beta;
+    s->_alpha = p->alpha;
+    s->_omega_stop = p->omega_stop;
+    s->_overspeed_samples = py_round(p->overspeed_time / period);
+    s->overspeed_time = NAN;
+    s->switch_time = NAN;
+    s->_ref_internal = p->ref_internal != 0.0;
+    SineReference_init(&s->reference, p->ref_amplitude, p->ref_frequency, p->ref_ramp);
+    CompressionReference_init(&s->_x_ref, p);
+    CompressionPID_init(&s->pid, p, period);
+    s->_tau_limit = p->tau_limit;
+    for (i = 0; i < 3; i++) s->last_raw[i] = NAN;
+    s->limits[0] = 2147483648.0 * 2 * M_PI_ / p->enc_m_cpr;
+    s->limits[1] = 2147483648.0 * 2 * M_PI_ / p->enc_o_cpr;
+    s->limits[2] = p->pot_range * (1.0 + 2.0 / (double)(1 << (int)p->pot_bits));
+    s->half_count[0] = M_PI_ / p->enc_m_cpr;
+    s->half_count[1] = M_PI_ / p->enc_o_cpr;
+    s->half_count[2] = 0.0;
+    s->_stop_code[0] = 0;
+    s->_stop_code[1] = 0;
+    s->_stop_code[2] = 0;
+    s->_stop_code[3] = 1;
+    s->_stop_code[4] = 1;
+    s->_stop_code[5] = 0;
+    s->_tau_coef = (double)(1);
+    for (i = 0; i < 4; i++) s->active_values[i] = s->_policy == 0 ? s->_constant[i] : s->_thr[i];
+    for (i = 0; i < 9; i++) s->_dphi[i] = zoh.phi[i];
+    for (i = 0; i < 3; i++) s->_dgn[i] = zoh.g_now[i];
     s->warmup = py_round(10.0 / p->fdi_cutoff / period);
-    s->iso_lookback = py_round(10.0 / p->fdi_cutoff / period) + 40;
-    s->iso_min_wait = py_round(p->isolation_window / period);
-    s->iso_max_wait = py_max_i(1, py_round(p->isolation_wait / period));
-    s->iso_relax = p->k > 0 ? py_max_i(1, py_round(5.0 * p->b / p->k / period)) + 2 : 2;
-    delay = (int)p->torque_delay;
-    s->delay_auto = delay < 0;
-    s->n_commands = s->delay_auto ? 2 : delay + 1;
-    s->torque_delay = s->delay_auto ? 0 : delay;
-    s->monitor_only = p->monitor_only != 0.0;
-    s->dg_tau = p->delta_g_tau;
     s->first_alarm_time = NAN;
-    /* the translated core: Supervisor.__init__'s values of its attributes */
-    c->period = period;
-    c->_beta = p->beta;
-    c->_alpha = p->alpha;
-    c->_omega_stop = p->omega_stop;
-    c->_overspeed_samples = py_round(p->overspeed_time / period);
-    c->overspeed_time = NAN;
-    c->switch_time = NAN;
-    c->_ref_internal = p->ref_internal != 0.0;
-    SineReference_init(&c->reference, p->ref_amplitude, p->ref_frequency, p->ref_ramp);
-    CompressionReference_init(&c->_x_ref, p);
-    CompressionPID_init(&c->pid, p, period);
-    c->_tau_limit = p->tau_limit;
-    c->half_count[0] = M_PI_ / p->enc_m_cpr;
-    c->half_count[1] = M_PI_ / p->enc_o_cpr;
-    c->half_count[2] = 0.0;
-    c->limits[0] = 2147483648.0 * 2 * M_PI_ / p->enc_m_cpr;
-    c->limits[1] = 2147483648.0 * 2 * M_PI_ / p->enc_o_cpr;
-    c->limits[2] = p->pot_range * (1.0 + 2.0 / (double)(1 << (int)p->pot_bits));
-    for (i = 0; i < 3; i++) c->last_raw[i] = NAN;
+    s->torque_delay = s->delay_auto ? 0 : (int)p->torque_delay;
+    s->_dg_tau = p->delta_g_tau;
+    s->monitor_only = p->monitor_only != 0.0;
+    s->n_commands = s->delay_auto ? 2 : (int)p->torque_delay + 1;
     return SUP_OK;
 }
 
-/* PLACEHOLDER (SUPERVISOR_STEP_COMPLETE 0): not the supervisor's step yet */
 static void Supervisor_step(Supervisor *s, double t_comm_start, const double *inputs)
 {
-    (void)t_comm_start; (void)inputs;
-    s->core.k += 1;
+    s->command = (int)inputs[SUP_IN_command];
+    s->_raw[0] = inputs[SUP_IN_theta_m];
+    s->_raw[1] = inputs[SUP_IN_theta_o];
+    s->_raw[2] = inputs[SUP_IN_x];
+    Supervisor__step(s, inputs[SUP_IN_theta_ref], t_comm_start, inputs[SUP_IN_tau_applied]);
 }
 
 static void Supervisor_outputs(const Supervisor *s, double *o)
 {
     o[SUP_OUT_tau_m] = s->tau;
     o[SUP_OUT_theta_ref_used] = s->theta_ref;
-    o[SUP_OUT_mode] = (double)s->core.mode;
-    o[SUP_OUT_isolated] = (double)s->core.isolated;
-    o[SUP_OUT_candidates] = (double)s->candidates;
-    o[SUP_OUT_brake] = (double)(s->core.mode == 2);
-    o[SUP_OUT_r1] = s->r[0];
-    o[SUP_OUT_thr1] = s->active[0];
-    o[SUP_OUT_alarm1] = (double)s->alarm[0];
-    o[SUP_OUT_doubt1] = s->decision.doubt_state[0];
-    o[SUP_OUT_cusum1] = s->decision.cusum_state[0];
-    o[SUP_OUT_r2] = s->r[1];
-    o[SUP_OUT_thr2] = s->active[1];
-    o[SUP_OUT_alarm2] = (double)s->alarm[1];
-    o[SUP_OUT_doubt2] = s->decision.doubt_state[1];
-    o[SUP_OUT_cusum2] = s->decision.cusum_state[1];
-    o[SUP_OUT_r3] = s->r[2];
-    o[SUP_OUT_thr3] = s->active[2];
-    o[SUP_OUT_alarm3] = (double)s->alarm[2];
-    o[SUP_OUT_doubt3] = s->decision.doubt_state[2];
-    o[SUP_OUT_cusum3] = s->decision.cusum_state[2];
-    o[SUP_OUT_r4] = s->r[3];
-    o[SUP_OUT_thr4] = s->active[3];
-    o[SUP_OUT_alarm4] = (double)s->alarm[3];
-    o[SUP_OUT_doubt4] = s->decision.doubt_state[3];
-    o[SUP_OUT_cusum4] = s->decision.cusum_state[3];
+    o[SUP_OUT_mode] = (double)s->mode;
+    o[SUP_OUT_isolated] = (double)s->isolated;
+    o[SUP_OUT_candidates] = (double)s->iso_.candidates;
+    o[SUP_OUT_brake] = (double)Supervisor_brake((Supervisor *)s);
+    o[SUP_OUT_r1] = s->r_values[0];
+    o[SUP_OUT_thr1] = s->active_values[0];
+    o[SUP_OUT_alarm1] = (double)s->alarm_values[0];
+    o[SUP_OUT_doubt1] = s->decision_.doubt_state[0];
+    o[SUP_OUT_cusum1] = s->decision_.cusum_state[0];
+    o[SUP_OUT_r2] = s->r_values[1];
+    o[SUP_OUT_thr2] = s->active_values[1];
+    o[SUP_OUT_alarm2] = (double)s->alarm_values[1];
+    o[SUP_OUT_doubt2] = s->decision_.doubt_state[1];
+    o[SUP_OUT_cusum2] = s->decision_.cusum_state[1];
+    o[SUP_OUT_r3] = s->r_values[2];
+    o[SUP_OUT_thr3] = s->active_values[2];
+    o[SUP_OUT_alarm3] = (double)s->alarm_values[2];
+    o[SUP_OUT_doubt3] = s->decision_.doubt_state[2];
+    o[SUP_OUT_cusum3] = s->decision_.cusum_state[2];
+    o[SUP_OUT_r4] = s->r_values[3];
+    o[SUP_OUT_thr4] = s->active_values[3];
+    o[SUP_OUT_alarm4] = (double)s->alarm_values[3];
+    o[SUP_OUT_doubt4] = s->decision_.doubt_state[3];
+    o[SUP_OUT_cusum4] = s->decision_.cusum_state[3];
 }
 
 #endif
