@@ -281,6 +281,10 @@ class _Function:
             if self.type_of(node.left) != "double":
                 self.fail(node, "** of an int (Python's is exact, C's pow is not)")
             return f"pow({self.expr(node.left)}, (double)({self.expr(node.right)}))"
+        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.LShift):
+            if self.type_of(node.left) != "int" or self.type_of(node.right) != "int":
+                self.fail(node, "<< of floats")
+            return f"({self.expr(node.left)} << {self.expr(node.right)})"
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.FloorDiv):
             if self.type_of(node.left) != "int" or self.type_of(node.right) != "int":
                 self.fail(node, "// of floats")
@@ -612,6 +616,17 @@ class _Function:
                 self.stmt(s, indent + "    ")
             self.lines.append(f"{indent}}}")
             return
+        if isinstance(node, ast.While):
+            if node.orelse:
+                self.fail(node, "while ... else")
+            test = self.cond(node.test)
+            if self.pending:
+                self.fail(node, "a hoisted call in a while condition (evaluated once in C)")
+            self.lines.append(f"{indent}while ({test}) {{")
+            for st in node.body:
+                self.stmt(st, indent + "    ")
+            self.lines.append(f"{indent}}}")
+            return
         if isinstance(node, ast.Return):
             if node.value is None:
                 self.lines.append(f"{indent}return;")
@@ -724,6 +739,8 @@ class _Function:
 def _load(target):
     if isinstance(target, ast.Name):
         return ast.Name(id=target.id, ctx=ast.Load())
+    if isinstance(target, ast.Subscript):
+        return ast.Subscript(value=target.value, slice=target.slice, ctx=ast.Load())
     return ast.Attribute(value=target.value, attr=target.attr, ctx=ast.Load())
 
 

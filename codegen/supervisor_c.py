@@ -196,26 +196,6 @@ def rates() -> list[str]:
     return out
 
 
-ISO_STUB = """\
-/* PLACEHOLDER for rfdi_fmu.isolation.MultipleModel (not translated yet, fmus/sup_c/README.md):
- * never active, so an alarm in normal mode is recorded nowhere and decides nothing; only the
- * decision made by the supervisor itself (a failed reading, Supervisor._iso_decide) is kept. */
-typedef struct { int active, decided, candidates; } Iso;
-static int Iso_active(const Iso *s) { return s->active; }
-static int Iso_update(Iso *s, double th_m, double th_o, double x, double tau)
-{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; return 0; }
-static void Iso_record(Iso *s, double th_m, double th_o, double x, double tau)
-{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; }
-static void Iso_start(Iso *s) { (void)s; }
-static void Iso_decide(Iso *s, int component)
-{
-    if (s->decided == 0) {                 /* None: decided here (bad input) */
-        s->decided = component;
-        s->candidates = component >= 1 ? 1 << (component - 1) : 0;
-    }
-}
-"""
-
 
 SUPERVISOR_METHODS = ("time", "_check_sensors", "brake", "_control", "_applied", "_readings", "_switch",
                       "_residuals", "_delay_step", "_step")
@@ -226,16 +206,31 @@ EXTERNS = {
     "_fdi_start": Extern("Fdi_start(&s->fdi_{sep}{args})"),
     "_rates": Extern("Rates_step4(&s->rates_{sep}{args}, {out})", 4),
     "_decide": Extern("Decision_update(&s->decision_, s->_policy{sep}{args}, {out})", 4),
-    "_iso_active": Extern("Iso_active(&s->iso_)", returns="int"),
-    "_iso_update": Extern("Iso_update(&s->iso_{sep}{args})", returns="int"),
-    "_iso_record": Extern("Iso_record(&s->iso_{sep}{args})"),
-    "_iso_start": Extern("Iso_start(&s->iso_)"),
-    "_iso_decide": Extern("Iso_decide(&s->iso_{sep}{args})"),
+    # Supervisor._iso_*: the isolator's methods with the supervisor's per-sample arrays
+    "_iso_active": Extern("s->iso_.active", returns="int"),
+    "_iso_update": Extern("MultipleModel_update(&s->iso_{sep}{args}, s->r_values, s->_thr, s->decision_.cusum_state, "
+                          "s->unchanged, s->alarm_values)", returns="int"),
+    "_iso_record": Extern("MultipleModel_record(&s->iso_{sep}{args}, s->r_values, s->_thr, s->decision_.cusum_state, "
+                          "s->unchanged)"),
+    "_iso_start": Extern("MultipleModel_start(&s->iso_, s->alarm_values)"),
+    "_iso_decide": Extern("MultipleModel_decide_external(&s->iso_{sep}{args})"),
 }
 """The supervisor's callables that are generated code in Python too (closures of rfdi_fmu._arrs,
-_decision, _differentiator) -> their C; and the isolator (rfdi_fmu.isolation: not translated yet,
-a stub in C)."""
-EXTRA_FIELDS = ("Fdi fdi_;", "Decision decision_;", "Rates rates_;", "Iso iso_;")
+_decision, _differentiator) -> their C; the isolator's wrappers -> the translated MultipleModel."""
+EXTRA_FIELDS = ("Fdi fdi_;", "Decision decision_;", "Rates rates_;", "MultipleModel iso_;")
+ISOLATION_METHODS = ("candidates", "decide_external", "record", "_row", "start", "_cusum_z", "_cusum_g", "_filter",
+                     "_dot", "_advance", "update", "_decide")
+"""Methods of :class:`rfdi_fmu.isolation.MultipleModel` translated (all but ``__init__``, ``reset``, ``name``)."""
+
+
+def isolation_translator() -> ClassTranslator:
+    from rfdi_fmu.isolation import MultipleModel
+    arr = {("record", "r"): ("double", 4), ("record", "thr"): ("double", 4), ("record", "cusum"): ("double", 4),
+           ("record", "unchanged"): ("int", 3), ("start", "alarms"): ("int", 4),
+           ("_advance", "r"): ("double", 4), ("_advance", "thr"): ("double", 4), ("_advance", "unchanged"): ("int", 3),
+           ("update", "r"): ("double", 4), ("update", "thr"): ("double", 4), ("update", "cusum"): ("double", 4),
+           ("update", "unchanged"): ("int", 3), ("update", "alarms"): ("int", 4)}
+    return ClassTranslator(MultipleModel, instance=Supervisor().isolator, methods=ISOLATION_METHODS, arg_types=arr)
 
 
 def supervisor_translator(subs=None) -> ClassTranslator:
@@ -263,10 +258,12 @@ def generate() -> str:
         parts += [t.struct(), "", t.functions(), ""]
     disc = ClassTranslator(Discretisation)
     parts += [disc.struct(), "", disc.functions(), ""]
-    parts += fdi() + decision() + rates() + [ISO_STUB]
+    parts += fdi() + decision() + rates()
+    iso = isolation_translator()
+    parts += [iso.struct(), "", iso.functions(), ""]
     sup = supervisor_translator(subs)
     parts += [sup.struct(), "", sup.functions(), "", sup.state_functions(), ""]
-    parts += startup() + interface(sup)
+    parts += startup() + interface(sup, iso)
     parts.append("#endif")
     return "\n".join(parts) + "\n"
 
@@ -488,26 +485,75 @@ def _field_init(core: ClassTranslator) -> list[str]:
     return [f"    {x}" for f in fields if init[f] != zero for x in init[f]]
 
 
-def interface(core: ClassTranslator) -> list[str]:
+def _iso_init(iso: ClassTranslator) -> list[str]:
+    """``Supervisor_init``'s statements for the translated ``MultipleModel`` (``s->iso_``): its
+    values after ``MultipleModel.__init__`` (every attribute listed)."""
+    from rfdi_fmu.isolation import R1, R4
+    from rfdi_fmu.supervisor import Supervisor as _S
+    _, _, _, terms, _, _ = arrs.fused_model()
+    ch = {n: k for k, n in enumerate(arrs.CHANNELS)}
+    zero = "memset-0"
+    m = "s->iso_."
+
+    def coefs(name, arr, channel):
+        return ([f"for (i = 0; i < 3; i++) {m}{name}[i] = 0.0;"]
+                + [f"{m}{name}[{o}] = {m}{name}[{o}] + {_pc(k)};" for c, o, k in terms[arr] if c == ch[channel]])
+
+    stop = _S().isolator.stop
+    init = {
+        "buf": zero, "buf_head": zero, "buf_n": zero, "grid": zero, "n_grid": zero, "g_cable": zero,
+        "score_cable": zero, "g": zero, "z": zero, "u_prev": zero, "u": zero, "f_started": zero, "row_r": zero,
+        "row_thr": zero, "row_unchanged": zero, "alarmed": zero, "onset": zero, "k_alarm": zero, "rejected": zero,
+        "score": zero, "active": zero, "samples": zero, "decided": zero,
+        "k": [f"{m}k = -1;"], "elapsed": [f"{m}elapsed = -1;"],
+        "stop": [f"{m}stop[{i}] = {v};" for i, v in enumerate(stop)],
+        "min_wait": [f"{m}min_wait = py_round(p->isolation_window / period);"],
+        "max_wait": [f"{m}max_wait = py_max_i(1, py_round(p->isolation_wait / period));"],
+        "lookback": [f"{m}lookback = lookback;"],
+        "nu": [f"{m}nu = p->cusum_drift;"], "h": [f"{m}h = p->cusum_h;"],
+        "cap": [f"{m}cap = p->cusum_cap > 0.0 ? p->cusum_cap : INFINITY;"],
+        "beta": [f"{m}beta = p->beta;"], "alpha": [f"{m}alpha = p->alpha;"],
+        "c_m4": coefs("c_m4", R4, "theta_m"), "c_o1": coefs("c_o1", R1, "theta_o"),
+        "c_s1": coefs("c_s1", R1, "sin_theta_o"), "c_x1": coefs("c_x1", R1, "x"), "c_x4": coefs("c_x4", R4, "x"),
+        "c_t4": coefs("c_t4", R4, "tau_cmd"),
+        "eps_x": [f"{m}eps_x = 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 2 + p->noise_sigmas * p->pot_noise;"],
+        "pot_noisy": [f"{m}pot_noisy = p->pot_noise >= 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 4;"],
+        "frozen_samples": [f"{m}frozen_samples = (int)p->frozen_samples;"],
+        "extra": [f"for (i = 0; i < 4; i++) {m}extra[i] = extra[i];"],
+        "relax": [f"{m}relax = p->k > 0 ? py_max_i(1, py_round(5.0 * p->b / p->k / period)) + 2 : 2;"],
+        "phi": [f"for (i = 0; i < 9; i++) {m}phi[i] = d.phi[i];"],
+        "gp_foh": [f"for (i = 0; i < 3; i++) {m}gp_foh[i] = d.g_prev[i];"],
+        "gn_foh": [f"for (i = 0; i < 3; i++) {m}gn_foh[i] = d.g_now[i];"],
+        "gp_zoh": [f"for (i = 0; i < 3; i++) {m}gp_zoh[i] = zoh.g_prev[i];"],
+        "gn_zoh": [f"for (i = 0; i < 3; i++) {m}gn_zoh[i] = zoh.g_now[i];"],
+    }
+    missing = [f for f in iso.fields if f not in init]
+    if missing:
+        raise ValueError(f"Supervisor_init: no start value for the isolator's attributes {missing}")
+    return [f"    {x}" for f in iso.fields if init[f] != zero for x in init[f]]
+
+
+def interface(core: ClassTranslator, iso: ClassTranslator) -> list[str]:
     """``Supervisor_init``, ``Supervisor_step``, ``Supervisor_outputs`` on the translated struct (IFACE_DOC)."""
     ins, outs = _io_tables()
     if int(next(p for p in PARAMETERS if p.name == "torque_delay").high) + 1 > core.fields["commands"][2]:
         raise ValueError("the delay line is shorter than torque_delay's range")
     out = [f"#define SUP_N_INPUTS {len(ins)}"] + [f"#define SUP_IN_{n} {i}" for i, n in enumerate(ins)]
     out += [f"#define SUP_N_OUTPUTS {len(outs)}"] + [f"#define SUP_OUT_{n} {i}" for i, n in enumerate(outs)]
-    out += ["enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2 };",
-            "#define SUPERVISOR_STEP_COMPLETE 0",
-            "/* 0: Supervisor_step is the Python supervisor's step translated (Supervisor._step) EXCEPT the",
-            " * multiple-model isolation, a placeholder here (Iso_*: never active, so an alarm in normal mode",
-            " * decides nothing).  Fault-free runs, bad readings and monitor mode are the Python's bit for bit",
-            " * (tests/test_supervisor_c_core.py); a fault that alarms is not.  Do not ship an FMU on it. */", "",
+    from rfdi_fmu.isolation import LOOKBACK_MAX
+    out += ["enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2, SUP_ERR_LOOKBACK = 3 };",
+            "#define SUPERVISOR_STEP_COMPLETE 1",
+            "/* 1: Supervisor_step is the Python supervisor's step, isolation included, translated",
+            " * (Supervisor._step, MultipleModel); bit for bit: tests/test_supervisor_c_core.py. */", "",
             "static int Supervisor_init(Supervisor *s, const Params *p, double period)",
             "{",
             "    Discretisation d, zoh;",
-            "    int i, j;",
+            "    int i, j, lookback;",
             "    double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4];",
             "    if (!(period > 0.0)) return SUP_ERR_PERIOD;",
             "    if (!((int)p->policy >= 0 && (int)p->policy < 4)) return SUP_ERR_POLICY;",
+            "    lookback = py_round(10.0 / p->fdi_cutoff / period) + 40;",
+            f"    if (!(lookback >= 1 && lookback <= {LOOKBACK_MAX})) return SUP_ERR_LOOKBACK;",
             "    memset(s, 0, sizeof *s);",
             "    /* residual filter: order 3 at fdi_cutoff, foh for the sensors, zoh for the torque */",
             "    Discretisation_init(&d, 3, p->fdi_cutoff, period, 1);",
@@ -519,7 +565,12 @@ def interface(core: ClassTranslator) -> list[str]:
             "        gn[i][4] = zoh.g_now[i];",
             "    }",
             "    Supervisor_constants(p, period, floor_, extra);",
-            "    (void)extra;   /* the isolation's, for when it is translated */",
+            "    /* the isolator (MultipleModel.__init__; d: the foh discretisation, zoh: the zoh one) */",
+            "    {",
+            *[f"        const double {v} = p->{v};" for v in arrs.fused_model()[0]],
+            *[f"    {x}" for x in _iso_init(iso)],
+            *[f"        (void){v};" for v in arrs.fused_model()[0]],
+            "    }",
             "    Fdi_init(&s->fdi_, p, (const double (*)[3])phi, (const double (*)[5])gp, (const double (*)[5])gn, floor_);",
             "    /* controllers' rate filter: order 2 at ctrl_cutoff, foh, 4 channels, not started */",
             "    Discretisation_init(&d, 2, p->ctrl_cutoff, period, 1);",
@@ -544,7 +595,7 @@ def interface(core: ClassTranslator) -> list[str]:
             "}", ""]
     out += ["static void Supervisor_outputs(const Supervisor *s, double *o)", "{"]
     get = {"tau_m": "s->tau", "theta_ref_used": "s->theta_ref", "mode": "(double)s->mode",
-           "isolated": "(double)s->isolated", "candidates": "(double)s->iso_.candidates",
+           "isolated": "(double)s->isolated", "candidates": "(double)MultipleModel_candidates((MultipleModel *)&s->iso_)",
            "brake": "(double)Supervisor_brake((Supervisor *)s)"}
     for i in range(4):
         get[f"r{i + 1}"] = f"s->r_values[{i}]"

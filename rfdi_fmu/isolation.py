@@ -28,32 +28,35 @@ Decision (:meth:`MultipleModel.update`): the candidates not rejected are ``candi
 left after ``min_wait`` samples -> that component; none -> ``UNMATCHED``; several at
 ``max_wait`` -> the best by score (mean squared normalised repaired residual since the
 onset), but an emergency-stop candidate among them wins (the safe side).
+
+Written in the subset that :mod:`codegen.pyc` translates (the compiled supervisor's isolation):
+fixed-size arrays (a ring buffer of at most ``LOOKBACK_MAX`` samples, at most ``GRID_N`` cable
+onsets, the filter's state as flat lists), no dicts, deques or lambdas, every sum left to right.
 """
 from __future__ import annotations
 
 import math
-from collections import deque
-
 
 from common.names import COMPONENTS, UNMATCHED
 
 from . import _arrs
-from .differentiator import Differentiator, l1_gain
-from .residuals import HOLDS
+from .differentiator import l1_gain
+from .startup import Discretisation
 
 ME, LE, POT, BELT, CABLE, EXT = range(6)
+N_CANDIDATES = 6
 R1, R2, R4 = 0, 1, 3
-ONSET_GRID = tuple(range(-24, 7, 2))
+GRID_FIRST, GRID_STEP, GRID_N = -24, 2, 16
+ONSET_GRID = tuple(range(GRID_FIRST, GRID_FIRST + GRID_STEP * GRID_N, GRID_STEP))
 """Cable onset candidates [samples] around the CUSUM's change-time estimate."""
 SENSOR_OF = {ME: 0, LE: 1, POT: 2}
-
-
-def _dot(cs, z, col, n):
-    """``sum_j cs[j] z[j, col]`` left to right (no ``sum()``: Python 3.12+ compensates it)."""
-    acc = cs[0] * float(z[0, col])
-    for j in range(1, n):
-        acc = acc + cs[j] * float(z[j, col])
-    return acc
+LOOKBACK_MAX = 1024
+"""Most samples the replay buffer holds: ``lookback = round(10 / (fdi_cutoff period)) + 40`` must
+fit (fdi_cutoff >= 10.2 rad/s at 1 ms; the default 62.8 rad/s needs 199)."""
+ROW = 19
+"""A buffer row: th_m, th_o, x, tau, r[4], thr[4], cusum[4], unchanged[3]."""
+CHANNELS_MAX = 4 + GRID_N
+"""The replay filter's channels: 4 substitutions (foh) + one cable torque per onset (zoh)."""
 
 
 def _coefs(row, channel, order):
@@ -65,14 +68,18 @@ def _coefs(row, channel, order):
 
 
 class MultipleModel:
-    """``record(...)`` every sample; ``start(k, cusum_history)`` at the first alarm;
-    ``update(...)`` every sample after it -> None or the isolated component code."""
+    """``record(...)`` every sample; ``start(alarms)`` at the first alarm; ``update(...)`` every
+    sample after it -> 0 (undecided) or the isolated component code."""
 
     def __init__(self, p: dict, period: float, stop: set, lookback: int, min_wait: int, max_wait: int):
+        if not 1 <= lookback <= LOOKBACK_MAX:
+            raise ValueError(f"isolation lookback {lookback} samples (10 / (fdi_cutoff control_period) + 40): "
+                             f"at most {LOOKBACK_MAX}; raise fdi_cutoff or control_period")
         self.p = p
-        self.stop = stop                      # candidate indices that need the emergency stop
+        self.stop = [int(i in stop) for i in range(N_CANDIDATES)]
+        """1 for the candidate indices that need the emergency stop."""
         self.min_wait, self.max_wait = min_wait, max_wait
-        self.buffer = deque(maxlen=lookback)
+        self.lookback = lookback
         self.nu, self.h = float(p["cusum_drift"]), float(p["cusum_h"])
         cap = float(p["cusum_cap"])
         self.cap = cap if cap > 0.0 else math.inf
@@ -80,12 +87,15 @@ class MultipleModel:
         terms = _arrs.residual_terms(p)
         ch = {n: i for i, n in enumerate(_arrs.CHANNELS)}
         n = _arrs.FILTER_ORDER
-        self.order = n
+        if n != 3:
+            raise ValueError(f"filter order {n}: the isolation is written for 3")
         a1, a4 = terms[R1], terms[R4]
-        self.c = {"m4": _coefs(a4, ch["theta_m"], n), "o1": _coefs(a1, ch["theta_o"], n),
-                  "s1": _coefs(a1, ch["sin_theta_o"], n), "x1": _coefs(a1, ch["x"], n),
-                  "x4": _coefs(a4, ch["x"], n), "t4": _coefs(a4, ch["tau_cmd"], n)}
-        self.filter_args = (n, p["fdi_cutoff"], period)
+        self.c_m4 = _coefs(a4, ch["theta_m"], n)
+        self.c_o1 = _coefs(a1, ch["theta_o"], n)
+        self.c_s1 = _coefs(a1, ch["sin_theta_o"], n)
+        self.c_x1 = _coefs(a1, ch["x"], n)
+        self.c_x4 = _coefs(a4, ch["x"], n)
+        self.c_t4 = _coefs(a4, ch["tau_cmd"], n)
         # substitutes' error bounds -> extra band per repaired residual
         eps_m, eps_o = math.pi / p["enc_m_cpr"], math.pi / p["enc_o_cpr"]
         lsb = 2.0 * p["pot_range"] / (1 << int(p["pot_bits"]))
@@ -94,163 +104,326 @@ class MultipleModel:
         self.pot_noisy = p["pot_noise"] >= lsb / 4
         """A healthy potentiometer changes its reading within ``frozen_samples`` samples."""
         self.frozen_samples = int(p["frozen_samples"])
-        if n != 3:
-            raise ValueError(f"filter order {n}: the isolation's gains are written for 3")
         wc = p["fdi_cutoff"]
         l1 = lambda cs: l1_gain(n, wc, period, True, cs[0], cs[1], cs[2])  # noqa: E731
         e_m = (eps_x + self.alpha * eps_o) / self.beta
         e_o = (self.beta * eps_m + eps_x) / self.alpha
         e_x = self.beta * eps_m + self.alpha * eps_o
-        self.extra = {(ME, R4): l1(self.c["m4"]) * e_m,
-                      (LE, R1): l1(self.c["o1"]) * e_o + l1(self.c["s1"]) * e_o,
-                      (POT, R1): l1(self.c["x1"]) * e_x, (POT, R4): l1(self.c["x4"]) * e_x}
+        self.extra = [l1(self.c_m4) * e_m, l1(self.c_o1) * e_o + l1(self.c_s1) * e_o,
+                      l1(self.c_x1) * e_x, l1(self.c_x4) * e_x]
+        """Extra band of the repaired residuals: motor encoder r4, link encoder r1, potentiometer r1, r4."""
         self.relax = max(1, round(5.0 * p["b"] / p["k"] / period)) + 2 if p["k"] > 0 else 2
+        # the replay filter: the residuals' H (order 3) for the substitutions (foh) and the cable torques (zoh)
+        foh, zoh = Discretisation(n, wc, period, True), Discretisation(n, wc, period, False)
+        self.phi = [float(v) for v in foh.phi]
+        self.gp_foh, self.gn_foh = [float(v) for v in foh.g_prev], [float(v) for v in foh.g_now]
+        self.gp_zoh, self.gn_zoh = [float(v) for v in zoh.g_prev], [float(v) for v in zoh.g_now]
+        self.buf = [0.0] * (LOOKBACK_MAX * ROW)
+        self.buf_head = 0
+        self.buf_n = 0
+        self.grid = [0] * GRID_N
+        self.n_grid = 0
+        self.g_cable = [0.0] * GRID_N
+        self.score_cable = [0.0] * GRID_N
+        self.g = [0.0] * 5
+        """CUSUMs of the repaired residuals: motor encoder r4, link encoder r1, potentiometer r1, r4; belt x."""
+        self.z = [0.0] * (3 * CHANNELS_MAX)
+        """Replay filter state, ``z[j * CHANNELS_MAX + c] = s^j H u_c``."""
+        self.u_prev = [0.0] * CHANNELS_MAX
+        self.u = [0.0] * CHANNELS_MAX
+        self.f_started = False
+        self.row_r = [0.0] * 4
+        self.row_thr = [0.0] * 4
+        self.row_unchanged = [0, 0, 0]
+        self.alarmed = [False] * 4
+        self.onset = 0
+        self.k_alarm = 0
+        self.k = -1
+        self.rejected = [False] * N_CANDIDATES
+        self.score = [0.0] * N_CANDIDATES
         self.reset()
 
     def reset(self) -> None:
         self.active = False
         self.elapsed = -1
-        self.rejected = [False] * 6
-        self.score = [0.0] * 6
+        for i in range(N_CANDIDATES):
+            self.rejected[i] = False
+            self.score[i] = 0.0
         self.samples = 0
-        self.decided = None
+        self.decided = 0
+        """The decision: 0 none yet, else the component code (1..6 or UNMATCHED)."""
 
     @property
     def candidates(self) -> int:
         """Bitmask: bit i set = component i + 1 still consistent (0 before the first alarm)."""
-        if not self.active and self.decided is None:
+        if not self.active and self.decided == 0:
             return 0
-        return sum(1 << i for i in range(6) if not self.rejected[i])
+        out = 0
+        for i in range(N_CANDIDATES):
+            if not self.rejected[i]:
+                out = out + (1 << i)
+        return out
+
+    def decide_external(self, component: int) -> None:
+        """Decided by the supervisor itself (bad input), not by the fault models: only that
+        component stays a candidate (unless the models decided already)."""
+        if self.decided == 0:
+            self.decided = component
+            for i in range(N_CANDIDATES):
+                self.rejected[i] = i + 1 != component
 
     def record(self, th_m, th_o, x, tau, r, thr, cusum, unchanged) -> None:
-        self.buffer.append((th_m, th_o, x, tau, r, thr, cusum, tuple(unchanged)))
+        """One sample into the ring buffer (the oldest dropped beyond ``lookback``)."""
+        if self.buf_n < self.lookback:
+            pos = self.buf_head + self.buf_n
+            if pos >= self.lookback:
+                pos = pos - self.lookback
+            self.buf_n += 1
+        else:
+            pos = self.buf_head
+            self.buf_head += 1
+            if self.buf_head >= self.lookback:
+                self.buf_head = 0
+        b = self.buf
+        o = pos * ROW
+        b[o], b[o + 1], b[o + 2], b[o + 3] = th_m, th_o, x, tau
+        for i in range(4):
+            b[o + 4 + i] = r[i]
+            b[o + 8 + i] = thr[i]
+            b[o + 12 + i] = cusum[i]
+        for i in range(3):
+            b[o + 16 + i] = unchanged[i]
+
+    def _row(self, i: int) -> int:
+        """Offset in ``buf`` of the i-th oldest sample."""
+        pos = self.buf_head + i
+        if pos >= self.lookback:
+            pos = pos - self.lookback
+        return pos * ROW
 
     # ------------------------------------------------------------------ start
     def start(self, alarms) -> None:
         """At the first alarm: estimate the onset (the last sample with every alarmed ARR's
         CUSUM at 0), set the filters up from the start of the buffer, replay to now."""
-        buf = list(self.buffer)
-        now = len(buf) - 1
+        now = self.buf_n - 1
         onset = now
-        for i, a in enumerate(alarms):
-            if a:
+        for i in range(4):
+            if alarms[i]:
                 j = now
-                while j > 0 and buf[j - 1][6][i] > 0.0:
+                while j > 0 and self.buf[self._row(j - 1) + 12 + i] > 0.0:
                     j -= 1
                 onset = min(onset, j)
         self.onset = onset
         self.k_alarm = now
         self.active = True
         self.elapsed = 0
-        self.alarmed = [bool(a) for a in alarms]
-        self.grid = [onset + g for g in ONSET_GRID if 0 < onset + g <= now]
-        holds = ("foh",) * 4 + (HOLDS[_arrs.CHANNELS.index("tau_cmd")],) * len(self.grid)
-        self.flt = Differentiator(*self.filter_args, holds)
-        n_grid = len(self.grid)
-        self.g = {key: 0.0 for key in ((ME, R4), (LE, R1), (POT, R1), (POT, R4), (BELT, "x"))}
-        self.g_cable = [0.0] * n_grid
-        self.score_cable = [0.0] * n_grid
+        for i in range(4):
+            self.alarmed[i] = alarms[i] != 0
+        self.n_grid = 0
+        for m in range(GRID_N):
+            t0 = onset + GRID_FIRST + GRID_STEP * m
+            if 0 < t0 <= now:
+                self.grid[self.n_grid] = t0
+                self.n_grid += 1
+        self.f_started = False
+        for i in range(5):
+            self.g[i] = 0.0
+        for j in range(GRID_N):
+            self.g_cable[j] = 0.0
+            self.score_cable[j] = 0.0
         self.k = -1
-        self.x_const = 0
-        for sample in buf:
-            self._advance(sample)
+        b = self.buf
+        for m in range(self.buf_n):
+            o = self._row(m)
+            for i in range(4):
+                self.row_r[i] = b[o + 4 + i]
+                self.row_thr[i] = b[o + 8 + i]
+            for i in range(3):
+                self.row_unchanged[i] = int(b[o + 16 + i])
+            self._advance(b[o], b[o + 1], b[o + 2], b[o + 3], self.row_r, self.row_thr, self.row_unchanged)
 
     # ------------------------------------------------------------------ per sample
-    def _cusum(self, g, r, a):
-        z = abs(r) / (a if a > 1e-300 else 1e-300)
-        g = g + (self.cap if z > self.cap else z) - self.nu
-        return 0.0 if g <= 0.0 else g, z
+    def _cusum_z(self, r: float, a: float) -> float:
+        return abs(r) / (a if a > 1e-300 else 1e-300)
 
-    def _advance(self, sample) -> None:
+    def _cusum_g(self, g: float, z: float) -> float:
+        g = g + (self.cap if z > self.cap else z) - self.nu
+        return 0.0 if g <= 0.0 else g
+
+    def _filter(self, nch: int) -> None:
+        """One step of the replay filter on ``u`` (the first one starts it at rest), ``Phi z``
+        summed left to right (as :meth:`rfdi_fmu.differentiator.Differentiator.step`)."""
+        z, u, up, f = self.z, self.u, self.u_prev, self.phi
+        w = CHANNELS_MAX
+        if not self.f_started:
+            self.f_started = True
+            for c in range(nch):
+                z[c] = u[c]
+                z[w + c] = 0.0
+                z[2 * w + c] = 0.0
+                up[c] = u[c]
+            return
+        for c in range(nch):
+            if c < 4:
+                gp0, gp1, gp2 = self.gp_foh[0], self.gp_foh[1], self.gp_foh[2]
+                gn0, gn1, gn2 = self.gn_foh[0], self.gn_foh[1], self.gn_foh[2]
+            else:
+                gp0, gp1, gp2 = self.gp_zoh[0], self.gp_zoh[1], self.gp_zoh[2]
+                gn0, gn1, gn2 = self.gn_zoh[0], self.gn_zoh[1], self.gn_zoh[2]
+            z0, z1, z2 = z[c], z[w + c], z[2 * w + c]
+            z[c] = f[0] * z0 + f[1] * z1 + f[2] * z2 + gp0 * up[c] + gn0 * u[c]
+            z[w + c] = f[3] * z0 + f[4] * z1 + f[5] * z2 + gp1 * up[c] + gn1 * u[c]
+            z[2 * w + c] = f[6] * z0 + f[7] * z1 + f[8] * z2 + gp2 * up[c] + gn2 * u[c]
+            up[c] = u[c]
+
+    def _dot(self, which: int, c: int) -> float:
+        """``sum_j cs[j] (s^j H u_c)`` left to right, ``cs`` the coefficients of ``which``: 0 m4,
+        1 o1, 2 s1, 3 x1, 4 x4, 5 t4."""
+        if which == 0:
+            c0, c1, c2 = self.c_m4[0], self.c_m4[1], self.c_m4[2]
+        elif which == 1:
+            c0, c1, c2 = self.c_o1[0], self.c_o1[1], self.c_o1[2]
+        elif which == 2:
+            c0, c1, c2 = self.c_s1[0], self.c_s1[1], self.c_s1[2]
+        elif which == 3:
+            c0, c1, c2 = self.c_x1[0], self.c_x1[1], self.c_x1[2]
+        elif which == 4:
+            c0, c1, c2 = self.c_x4[0], self.c_x4[1], self.c_x4[2]
+        else:
+            c0, c1, c2 = self.c_t4[0], self.c_t4[1], self.c_t4[2]
+        w = CHANNELS_MAX
+        return c0 * self.z[c] + c1 * self.z[w + c] + c2 * self.z[2 * w + c]
+
+    def _advance(self, th_m, th_o, x, tau, r, thr, unchanged) -> None:
         self.k += 1
         k = self.k
-        th_m, th_o, x, tau, r, thr, _, unchanged = sample
         beta, alpha = self.beta, self.alpha
         d_m = (x + alpha * th_o) / beta - th_m
         th_o_hat = (beta * th_m - x) / alpha
         d_o = th_o_hat - th_o
         d_s = math.sin(th_o_hat) - math.sin(th_o)
         d_x = beta * th_m - alpha * th_o - x
-        u = [d_m, d_o, d_s, d_x] + [tau if k >= t0 else 0.0 for t0 in self.grid]
-        z = self.flt.step(u)
-        c = self.c
-        f = lambda cs, col: _dot(cs, z, col, self.order)  # noqa: E731
+        u = self.u
+        u[0], u[1], u[2], u[3] = d_m, d_o, d_s, d_x
+        for j in range(self.n_grid):
+            u[4 + j] = tau if k >= self.grid[j] else 0.0
+        self._filter(4 + self.n_grid)
         since = k >= self.onset
-        rep = {(ME, R4): r[R4] + f(c["m4"], 0),
-               (LE, R1): r[R1] + f(c["o1"], 1) + f(c["s1"], 2),
-               (POT, R1): r[R1] + f(c["x1"], 3), (POT, R4): r[R4] + f(c["x4"], 3)}
-        zs = {cand: [] for cand in range(6)}
-        for key, value in rep.items():
-            a = thr[key[1]] + self.extra[key]
-            self.g[key], zz = self._cusum(self.g[key], value, a)
-            zs[key[0]].append(zz)
+        cap = self.cap
+        g = self.g
+        # the repaired residuals against their bands (motor encoder r4, link encoder r1, pot r1, r4)
+        z_me4 = self._cusum_z(r[R4] + self._dot(0, 0), thr[R4] + self.extra[0])
+        g[0] = self._cusum_g(g[0], z_me4)
+        z_le1 = self._cusum_z(r[R1] + self._dot(1, 1) + self._dot(2, 2), thr[R1] + self.extra[1])
+        g[1] = self._cusum_g(g[1], z_le1)
+        z_pot1 = self._cusum_z(r[R1] + self._dot(3, 3), thr[R1] + self.extra[2])
+        g[2] = self._cusum_g(g[2], z_pot1)
+        z_pot4 = self._cusum_z(r[R4] + self._dot(4, 3), thr[R4] + self.extra[3])
+        g[3] = self._cusum_g(g[3], z_pot4)
         # unrepaired residuals the candidates keep
-        norm = [abs(r[i]) / max(thr[i], 1e-300) for i in range(len(r))]
-        zs[ME].append(norm[R1])
-        zs[LE].append(norm[R4])
-        zs[BELT] += [norm[R1], norm[R4]]
-        zs[EXT] += [norm[R2], norm[R4]]
+        n1 = abs(r[R1]) / max(thr[R1], 1e-300)
+        n2 = abs(r[R2]) / max(thr[R2], 1e-300)
+        n4 = abs(r[R4]) / max(thr[R4], 1e-300)
         if since:
             # timing belt: the spring relaxes, x -> 0 (after 5 b/k); a noisy pot shows noise
+            belt = min(n1, cap) ** 2 + min(n4, cap) ** 2
+            n_belt = 2
             if k >= self.onset + self.relax:
-                self.g[(BELT, "x")], zz = self._cusum(self.g[(BELT, "x")], x, 2.0 * self.eps_x)
-                zs[BELT].append(zz)
-            for j, t0 in enumerate(self.grid):
-                r4c = r[R4] - f(c["t4"], 4 + j)
-                self.g_cable[j], zz = self._cusum(self.g_cable[j], r4c, thr[R4])
-                if k >= t0:
-                    self.score_cable[j] += (min(zz, self.cap) ** 2 + norm[R1] ** 2 + norm[R2] ** 2) / 3
+                z_x = self._cusum_z(x, 2.0 * self.eps_x)
+                g[4] = self._cusum_g(g[4], z_x)
+                belt = belt + min(z_x, cap) ** 2
+                n_belt = 3
+            for j in range(self.n_grid):
+                z_c = self._cusum_z(r[R4] - self._dot(5, 4 + j), thr[R4])
+                self.g_cable[j] = self._cusum_g(self.g_cable[j], z_c)
+                if k >= self.grid[j]:
+                    self.score_cable[j] += (min(z_c, cap) ** 2 + n1 ** 2 + n2 ** 2) / 3
             self.samples += 1
-            for cand in range(6):
-                if cand != CABLE and zs[cand]:
-                    total = 0.0
-                    for v in zs[cand]:
-                        total = total + min(v, self.cap) ** 2
-                    self.score[cand] += total / len(zs[cand])
-            if self.score_cable:
-                self.score[CABLE] = min(self.score_cable)
+            sc = self.score
+            sc[ME] += (min(z_me4, cap) ** 2 + min(n1, cap) ** 2) / 2
+            sc[LE] += (min(z_le1, cap) ** 2 + min(n4, cap) ** 2) / 2
+            sc[POT] += (min(z_pot1, cap) ** 2 + min(z_pot4, cap) ** 2) / 2
+            sc[BELT] += belt / n_belt
+            sc[EXT] += (min(n2, cap) ** 2 + min(n4, cap) ** 2) / 2
+            if self.n_grid > 0:
+                best = self.score_cable[0]
+                for j in range(1, self.n_grid):
+                    if self.score_cable[j] < best:
+                        best = self.score_cable[j]
+                sc[CABLE] = best
         # rejections
         if k >= self.k_alarm:
             rej = self.rejected
-            for key, g in self.g.items():
-                if g >= self.h:
-                    rej[key[0]] = True
-            if not self.grid or all(g >= self.h for g in self.g_cable):
+            h = self.h
+            if g[0] >= h:
+                rej[ME] = True
+            if g[1] >= h:
+                rej[LE] = True
+            if g[2] >= h:
+                rej[POT] = True
+            if g[3] >= h:
+                rej[POT] = True
+            if g[4] >= h:
+                rej[BELT] = True
+            every = True
+            for j in range(self.n_grid):
+                if not self.g_cable[j] >= h:
+                    every = False
+            if self.n_grid == 0 or every:
                 rej[CABLE] = True
             n_since = k - max(self.onset, self.k_alarm - 3)
-            for cand, s in SENSOR_OF.items():
-                if unchanged[s] < n_since:          # its reading moved since the onset
-                    rej[cand] = True
+            if unchanged[0] < n_since:              # its reading moved since the onset
+                rej[ME] = True
+            if unchanged[1] < n_since:
+                rej[LE] = True
+            if unchanged[2] < n_since:
+                rej[POT] = True
             if self.pot_noisy and unchanged[2] >= self.frozen_samples and unchanged[2] >= n_since:
                 rej[BELT] = True                    # a healthy, noisy potentiometer never reads still
 
-    def update(self, sample, alarms) -> int | None:
-        """One sample after the first alarm: None while undecided, else the component code
+    def update(self, th_m, th_o, x, tau, r, thr, cusum, unchanged, alarms) -> int:
+        """One sample after the first alarm: 0 while undecided, else the component code
         (1..6) or ``UNMATCHED``."""
-        self._advance(sample)
+        self._advance(th_m, th_o, x, tau, r, thr, unchanged)
         self.elapsed += 1
         rej = self.rejected
-        for i, a in enumerate(alarms):
-            self.alarmed[i] = self.alarmed[i] or bool(a)
-        # an unrepaired residual a candidate keeps alarmed in the detection itself
         al = self.alarmed
+        for i in range(4):
+            if alarms[i]:
+                al[i] = True
+        # an unrepaired residual a candidate keeps alarmed in the detection itself
         if al[R1]:
-            rej[ME] = rej[BELT] = rej[CABLE] = True
+            rej[ME] = True
+            rej[BELT] = True
+            rej[CABLE] = True
         if al[R2]:
-            rej[CABLE] = rej[EXT] = True
+            rej[CABLE] = True
+            rej[EXT] = True
         if al[R4]:
-            rej[LE] = rej[BELT] = rej[EXT] = True
-        left = [i for i in range(6) if not rej[i]]
-        if not left:
+            rej[LE] = True
+            rej[BELT] = True
+            rej[EXT] = True
+        n_left = 0
+        last = -1
+        n_stops = 0
+        for i in range(N_CANDIDATES):
+            if not rej[i]:
+                n_left += 1
+                last = i
+                if self.stop[i]:
+                    n_stops += 1
+        if n_left == 0:
             return self._decide(UNMATCHED)
-        if len(left) == 1 and self.elapsed >= self.min_wait:
-            return self._decide(left[0] + 1)
+        if n_left == 1 and self.elapsed >= self.min_wait:
+            return self._decide(last + 1)
         if self.elapsed >= self.max_wait:
-            stops = [i for i in left if i in self.stop]
-            pool = stops or left
-            best = min(pool, key=lambda i: self.score[i])
+            best = -1                           # the lowest score, among the stop candidates if any
+            for i in range(N_CANDIDATES):
+                if not rej[i] and (n_stops == 0 or self.stop[i]):
+                    if best < 0 or self.score[i] < self.score[best]:
+                        best = i
             return self._decide(best + 1)
-        return None
+        return 0
 
     def _decide(self, code: int) -> int:
         self.decided = code

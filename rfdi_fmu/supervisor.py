@@ -296,29 +296,25 @@ class Supervisor:
         self.commands[n - 1] = command
         return tau
 
-    # ------------------------------------------------------------------ the isolator (Python only so far)
+    # ------------------------------------------------------------------ the isolator
+    # (the C calls the translated MultipleModel directly: codegen.supervisor_c.EXTERNS)
     def _iso_active(self) -> bool:
         return self.isolator.active
 
-    def _iso_sample(self, th_m, th_o, xs, applied):
-        return (th_m, th_o, xs, applied, self.r_values, self._thr, self.decision.cusum_state, self.unchanged)
-
     def _iso_record(self, th_m, th_o, xs, applied) -> None:
-        self.isolator.record(*self._iso_sample(th_m, th_o, xs, applied))
+        self.isolator.record(th_m, th_o, xs, applied, self.r_values, self._thr, self.decision.cusum_state,
+                             self.unchanged)
 
     def _iso_start(self) -> None:
         self.isolator.start(self.alarm_values)
 
     def _iso_update(self, th_m, th_o, xs, applied) -> int:
         """The isolator's decision this sample: 0 undecided, else the component code."""
-        result = self.isolator.update(self._iso_sample(th_m, th_o, xs, applied), self.alarm_values)
-        return 0 if result is None else result
+        return self.isolator.update(th_m, th_o, xs, applied, self.r_values, self._thr, self.decision.cusum_state,
+                                    self.unchanged, self.alarm_values)
 
     def _iso_decide(self, component) -> None:
-        iso = self.isolator
-        if iso.decided is None:            # decided here, not by the fault models (bad input)
-            iso.decided = component
-            iso.rejected = [i + 1 != component for i in range(len(COMPONENTS))]
+        self.isolator.decide_external(component)
 
     def _fdi_start(self, th_m, th_o, xs, sin_th_o, tau) -> None:
         """The residual filter in steady state at this sample (derivatives 0)."""

@@ -385,13 +385,16 @@ def test_c_step_matches_python_monitor_and_bad_input(harness, tmp_path):
 
 
 @pytest.mark.parametrize("fault_input,t_fault,value", PAPER_FAULTS, ids=[f[0] for f in PAPER_FAULTS])
-def test_c_step_matches_python_paper_faults_until_the_alarm(harness, tmp_path, fault_input, t_fault, value):
-    """The paper's faults, bit for bit up to the first alarm (after it the C isolation is still
-    a placeholder: SUPERVISOR_STEP_COMPLETE 0)."""
+def test_c_step_matches_python_paper_faults(harness, tmp_path, fault_input, t_fault, value):
+    """The paper's faults through detection, isolation (the translated MultipleModel: candidates
+    every step) and the switch, to +0.5 s: every output and the state bit for bit."""
+    from common.names import COMPONENTS
+    from apvsea.scenarios import PAPER_SCENARIOS as S
+    component = next(sc.name for sc in S if sc.input == fault_input)
     lines = []
-    sup = step_run(lines, {}, (fault_input, t_fault, value), stop=t_fault + 0.5, until_alarm=True)
-    assert not math.isnan(sup.first_alarm_time) and sup.first_alarm_time > t_fault
-    _replay_ok(harness, tmp_path, lines, int(t_fault / T))
+    sup = step_run(lines, {}, (fault_input, t_fault, value), stop=t_fault + 0.5)
+    assert sup.isolated == COMPONENTS.index(component) + 1 and sup.mode != 0
+    _replay_ok(harness, tmp_path, lines, int(t_fault / T) + 500)
 
 
 def test_harness_detects_a_flipped_bit_in_a_step(harness, tmp_path):

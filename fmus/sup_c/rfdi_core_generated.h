@@ -1023,22 +1023,576 @@ static void Rates_step4(Rates *s, double u0, double u1, double u2, double u3, do
     Rates_step(s, u, out);
 }
 
-/* PLACEHOLDER for rfdi_fmu.isolation.MultipleModel (not translated yet, fmus/sup_c/README.md):
- * never active, so an alarm in normal mode is recorded nowhere and decides nothing; only the
- * decision made by the supervisor itself (a failed reading, Supervisor._iso_decide) is kept. */
-typedef struct { int active, decided, candidates; } Iso;
-static int Iso_active(const Iso *s) { return s->active; }
-static int Iso_update(Iso *s, double th_m, double th_o, double x, double tau)
-{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; return 0; }
-static void Iso_record(Iso *s, double th_m, double th_o, double x, double tau)
-{ (void)s; (void)th_m; (void)th_o; (void)x; (void)tau; }
-static void Iso_start(Iso *s) { (void)s; }
-static void Iso_decide(Iso *s, int component)
+typedef struct {  /* rfdi_fmu.isolation.MultipleModel */
+    int active;
+    int decided;
+    int rejected[6];
+    int buf_n;
+    int lookback;
+    int buf_head;
+    double buf[19456];
+    int onset;
+    int k_alarm;
+    int elapsed;
+    int alarmed[4];
+    int n_grid;
+    int grid[16];
+    int f_started;
+    double g[5];
+    double g_cable[16];
+    double score_cable[16];
+    int k;
+    double row_r[4];
+    double row_thr[4];
+    int row_unchanged[3];
+    double beta;
+    double alpha;
+    double u[20];
+    double z[60];
+    double u_prev[20];
+    double phi[9];
+    double gp_foh[3];
+    double gn_foh[3];
+    double gp_zoh[3];
+    double gn_zoh[3];
+    double cap;
+    double c_m4[3];
+    double c_o1[3];
+    double c_s1[3];
+    double c_x1[3];
+    double c_x4[3];
+    double c_t4[3];
+    double extra[4];
+    double nu;
+    int relax;
+    double eps_x;
+    int samples;
+    double score[6];
+    double h;
+    int pot_noisy;
+    int frozen_samples;
+    int stop[6];
+    int min_wait;
+    int max_wait;
+} MultipleModel;
+
+static int MultipleModel_candidates(MultipleModel *s);
+static void MultipleModel_decide_external(MultipleModel *s, int a_component);
+static void MultipleModel_record(MultipleModel *s, double a_th_m, double a_th_o, double a_x, double a_tau, const double *a_r, const double *a_thr, const double *a_cusum, const int *a_unchanged);
+static int MultipleModel__row(MultipleModel *s, int a_i);
+static void MultipleModel_start(MultipleModel *s, const int *a_alarms);
+static double MultipleModel__cusum_z(MultipleModel *s, double a_r, double a_a);
+static double MultipleModel__cusum_g(MultipleModel *s, double a_g, double a_z);
+static void MultipleModel__filter(MultipleModel *s, int a_nch);
+static double MultipleModel__dot(MultipleModel *s, int a_which, int a_c);
+static void MultipleModel__advance(MultipleModel *s, double a_th_m, double a_th_o, double a_x, double a_tau, const double *a_r, const double *a_thr, const int *a_unchanged);
+static int MultipleModel_update(MultipleModel *s, double a_th_m, double a_th_o, double a_x, double a_tau, const double *a_r, const double *a_thr, const double *a_cusum, const int *a_unchanged, const int *a_alarms);
+static int MultipleModel__decide(MultipleModel *s, int a_code);
+
+/* MultipleModel.candidates: Bitmask: bit i set = component i + 1 still consistent (0 before the first alarm). */
+static int MultipleModel_candidates(MultipleModel *s)
 {
-    if (s->decided == 0) {                 /* None: decided here (bad input) */
-        s->decided = component;
-        s->candidates = component >= 1 ? 1 << (component - 1) : 0;
+    int l_out;
+    int l_i;
+    if (((!s->active) && ((s->decided == 0)))) {
+        return 0;
     }
+    l_out = 0;
+    const int t1 = 6;
+    for (l_i = 0; l_i < t1; l_i++) {
+        if ((!s->rejected[l_i])) {
+            l_out = (l_out + (1 << l_i));
+        }
+    }
+    return l_out;
+}
+
+/* MultipleModel.decide_external: Decided by the supervisor itself (bad input), not by the fault models: only that */
+static void MultipleModel_decide_external(MultipleModel *s, int a_component)
+{
+    int l_i;
+    if (((s->decided == 0))) {
+        s->decided = a_component;
+        const int t1 = 6;
+        for (l_i = 0; l_i < t1; l_i++) {
+            s->rejected[l_i] = (((l_i + 1) != a_component));
+        }
+    }
+}
+
+/* MultipleModel.record: One sample into the ring buffer (the oldest dropped beyond ``lookback``). */
+static void MultipleModel_record(MultipleModel *s, double a_th_m, double a_th_o, double a_x, double a_tau, const double *a_r, const double *a_thr, const double *a_cusum, const int *a_unchanged)
+{
+    int l_pos;
+    int l_o;
+    int l_i;
+    if (((s->buf_n < s->lookback))) {
+        l_pos = (s->buf_head + s->buf_n);
+        if (((l_pos >= s->lookback))) {
+            l_pos = (l_pos - s->lookback);
+        }
+        s->buf_n = (s->buf_n + 1);
+    } else {
+        l_pos = s->buf_head;
+        s->buf_head = (s->buf_head + 1);
+        if (((s->buf_head >= s->lookback))) {
+            s->buf_head = 0;
+        }
+    }
+    l_o = (l_pos * 19);
+    const double t1 = a_th_m;
+    const double t2 = a_th_o;
+    const double t3 = a_x;
+    const double t4 = a_tau;
+    s->buf[l_o] = t1;
+    s->buf[(l_o + 1)] = t2;
+    s->buf[(l_o + 2)] = t3;
+    s->buf[(l_o + 3)] = t4;
+    const int t5 = 4;
+    for (l_i = 0; l_i < t5; l_i++) {
+        s->buf[((l_o + 4) + l_i)] = a_r[l_i];
+        s->buf[((l_o + 8) + l_i)] = a_thr[l_i];
+        s->buf[((l_o + 12) + l_i)] = a_cusum[l_i];
+    }
+    const int t6 = 3;
+    for (l_i = 0; l_i < t6; l_i++) {
+        s->buf[((l_o + 16) + l_i)] = a_unchanged[l_i];
+    }
+}
+
+/* MultipleModel._row: Offset in ``buf`` of the i-th oldest sample. */
+static int MultipleModel__row(MultipleModel *s, int a_i)
+{
+    int l_pos;
+    l_pos = (s->buf_head + a_i);
+    if (((l_pos >= s->lookback))) {
+        l_pos = (l_pos - s->lookback);
+    }
+    return (l_pos * 19);
+}
+
+/* MultipleModel.start: At the first alarm: estimate the onset (the last sample with every alarmed ARR's */
+static void MultipleModel_start(MultipleModel *s, const int *a_alarms)
+{
+    int l_now;
+    int l_onset;
+    int l_i;
+    int l_j;
+    int l_m;
+    int l_t0;
+    int l_o;
+    l_now = (s->buf_n - 1);
+    l_onset = l_now;
+    const int t1 = 4;
+    for (l_i = 0; l_i < t1; l_i++) {
+        if (a_alarms[l_i]) {
+            l_j = l_now;
+            while ((((l_j > 0)) && ((s->buf[((MultipleModel__row(s, (l_j - 1)) + 12) + l_i)] > 0.0)))) {
+                l_j = (l_j - 1);
+            }
+            l_onset = py_min_i(l_onset, l_j);
+        }
+    }
+    s->onset = l_onset;
+    s->k_alarm = l_now;
+    s->active = 1;
+    s->elapsed = 0;
+    const int t2 = 4;
+    for (l_i = 0; l_i < t2; l_i++) {
+        s->alarmed[l_i] = ((a_alarms[l_i] != 0));
+    }
+    s->n_grid = 0;
+    const int t3 = 16;
+    for (l_m = 0; l_m < t3; l_m++) {
+        l_t0 = ((l_onset + -24) + (2 * l_m));
+        if (((0 < l_t0) && (l_t0 <= l_now))) {
+            s->grid[s->n_grid] = l_t0;
+            s->n_grid = (s->n_grid + 1);
+        }
+    }
+    s->f_started = 0;
+    const int t4 = 5;
+    for (l_i = 0; l_i < t4; l_i++) {
+        s->g[l_i] = 0.0;
+    }
+    const int t5 = 16;
+    for (l_j = 0; l_j < t5; l_j++) {
+        s->g_cable[l_j] = 0.0;
+        s->score_cable[l_j] = 0.0;
+    }
+    s->k = (-1);
+    const int t6 = s->buf_n;
+    for (l_m = 0; l_m < t6; l_m++) {
+        l_o = MultipleModel__row(s, l_m);
+        const int t7 = 4;
+        for (l_i = 0; l_i < t7; l_i++) {
+            s->row_r[l_i] = s->buf[((l_o + 4) + l_i)];
+            s->row_thr[l_i] = s->buf[((l_o + 8) + l_i)];
+        }
+        const int t8 = 3;
+        for (l_i = 0; l_i < t8; l_i++) {
+            s->row_unchanged[l_i] = ((int)(s->buf[((l_o + 16) + l_i)]));
+        }
+        MultipleModel__advance(s, s->buf[l_o], s->buf[(l_o + 1)], s->buf[(l_o + 2)], s->buf[(l_o + 3)], s->row_r, s->row_thr, s->row_unchanged);
+    }
+}
+
+/* MultipleModel._cusum_z */
+static double MultipleModel__cusum_z(MultipleModel *s, double a_r, double a_a)
+{
+    return (fabs(a_r) / (((a_a > 1e-300)) ? a_a : 1e-300));
+}
+
+/* MultipleModel._cusum_g */
+static double MultipleModel__cusum_g(MultipleModel *s, double a_g, double a_z)
+{
+    a_g = ((a_g + (((a_z > s->cap)) ? s->cap : a_z)) - s->nu);
+    return (((a_g <= 0.0)) ? 0.0 : a_g);
+}
+
+/* MultipleModel._filter: One step of the replay filter on ``u`` (the first one starts it at rest), ``Phi z`` */
+static void MultipleModel__filter(MultipleModel *s, int a_nch)
+{
+    int l_w;
+    int l_c;
+    double l_gp0;
+    double l_gp1;
+    double l_gp2;
+    double l_gn0;
+    double l_gn1;
+    double l_gn2;
+    double l_z0;
+    double l_z1;
+    double l_z2;
+    l_w = 20;
+    if ((!s->f_started)) {
+        s->f_started = 1;
+        const int t1 = a_nch;
+        for (l_c = 0; l_c < t1; l_c++) {
+            s->z[l_c] = s->u[l_c];
+            s->z[(l_w + l_c)] = 0.0;
+            s->z[((2 * l_w) + l_c)] = 0.0;
+            s->u_prev[l_c] = s->u[l_c];
+        }
+        return;
+    }
+    const int t2 = a_nch;
+    for (l_c = 0; l_c < t2; l_c++) {
+        if (((l_c < 4))) {
+            const double t3 = s->gp_foh[0];
+            const double t4 = s->gp_foh[1];
+            const double t5 = s->gp_foh[2];
+            l_gp0 = t3;
+            l_gp1 = t4;
+            l_gp2 = t5;
+            const double t6 = s->gn_foh[0];
+            const double t7 = s->gn_foh[1];
+            const double t8 = s->gn_foh[2];
+            l_gn0 = t6;
+            l_gn1 = t7;
+            l_gn2 = t8;
+        } else {
+            const double t9 = s->gp_zoh[0];
+            const double t10 = s->gp_zoh[1];
+            const double t11 = s->gp_zoh[2];
+            l_gp0 = t9;
+            l_gp1 = t10;
+            l_gp2 = t11;
+            const double t12 = s->gn_zoh[0];
+            const double t13 = s->gn_zoh[1];
+            const double t14 = s->gn_zoh[2];
+            l_gn0 = t12;
+            l_gn1 = t13;
+            l_gn2 = t14;
+        }
+        const double t15 = s->z[l_c];
+        const double t16 = s->z[(l_w + l_c)];
+        const double t17 = s->z[((2 * l_w) + l_c)];
+        l_z0 = t15;
+        l_z1 = t16;
+        l_z2 = t17;
+        s->z[l_c] = (((((s->phi[0] * l_z0) + (s->phi[1] * l_z1)) + (s->phi[2] * l_z2)) + (l_gp0 * s->u_prev[l_c])) + (l_gn0 * s->u[l_c]));
+        s->z[(l_w + l_c)] = (((((s->phi[3] * l_z0) + (s->phi[4] * l_z1)) + (s->phi[5] * l_z2)) + (l_gp1 * s->u_prev[l_c])) + (l_gn1 * s->u[l_c]));
+        s->z[((2 * l_w) + l_c)] = (((((s->phi[6] * l_z0) + (s->phi[7] * l_z1)) + (s->phi[8] * l_z2)) + (l_gp2 * s->u_prev[l_c])) + (l_gn2 * s->u[l_c]));
+        s->u_prev[l_c] = s->u[l_c];
+    }
+}
+
+/* MultipleModel._dot: ``sum_j cs[j] (s^j H u_c)`` left to right, ``cs`` the coefficients of ``which``: 0 m4, */
+static double MultipleModel__dot(MultipleModel *s, int a_which, int a_c)
+{
+    double l_c0;
+    double l_c1;
+    double l_c2;
+    int l_w;
+    if (((a_which == 0))) {
+        const double t1 = s->c_m4[0];
+        const double t2 = s->c_m4[1];
+        const double t3 = s->c_m4[2];
+        l_c0 = t1;
+        l_c1 = t2;
+        l_c2 = t3;
+    } else {
+        if (((a_which == 1))) {
+            const double t4 = s->c_o1[0];
+            const double t5 = s->c_o1[1];
+            const double t6 = s->c_o1[2];
+            l_c0 = t4;
+            l_c1 = t5;
+            l_c2 = t6;
+        } else {
+            if (((a_which == 2))) {
+                const double t7 = s->c_s1[0];
+                const double t8 = s->c_s1[1];
+                const double t9 = s->c_s1[2];
+                l_c0 = t7;
+                l_c1 = t8;
+                l_c2 = t9;
+            } else {
+                if (((a_which == 3))) {
+                    const double t10 = s->c_x1[0];
+                    const double t11 = s->c_x1[1];
+                    const double t12 = s->c_x1[2];
+                    l_c0 = t10;
+                    l_c1 = t11;
+                    l_c2 = t12;
+                } else {
+                    if (((a_which == 4))) {
+                        const double t13 = s->c_x4[0];
+                        const double t14 = s->c_x4[1];
+                        const double t15 = s->c_x4[2];
+                        l_c0 = t13;
+                        l_c1 = t14;
+                        l_c2 = t15;
+                    } else {
+                        const double t16 = s->c_t4[0];
+                        const double t17 = s->c_t4[1];
+                        const double t18 = s->c_t4[2];
+                        l_c0 = t16;
+                        l_c1 = t17;
+                        l_c2 = t18;
+                    }
+                }
+            }
+        }
+    }
+    l_w = 20;
+    return (((l_c0 * s->z[a_c]) + (l_c1 * s->z[(l_w + a_c)])) + (l_c2 * s->z[((2 * l_w) + a_c)]));
+}
+
+/* MultipleModel._advance */
+static void MultipleModel__advance(MultipleModel *s, double a_th_m, double a_th_o, double a_x, double a_tau, const double *a_r, const double *a_thr, const int *a_unchanged)
+{
+    int l_k;
+    double l_beta;
+    double l_alpha;
+    double l_d_m;
+    double l_th_o_hat;
+    double l_d_o;
+    double l_d_s;
+    double l_d_x;
+    int l_j;
+    int l_since;
+    double l_cap;
+    double l_z_me4;
+    double l_z_le1;
+    double l_z_pot1;
+    double l_z_pot4;
+    double l_n1;
+    double l_n2;
+    double l_n4;
+    double l_belt;
+    int l_n_belt;
+    double l_z_x;
+    double l_z_c;
+    double l_best;
+    double l_h;
+    int l_every;
+    int l_n_since;
+    s->k = (s->k + 1);
+    l_k = s->k;
+    const double t1 = s->beta;
+    const double t2 = s->alpha;
+    l_beta = t1;
+    l_alpha = t2;
+    l_d_m = (((a_x + (l_alpha * a_th_o)) / l_beta) - a_th_m);
+    l_th_o_hat = (((l_beta * a_th_m) - a_x) / l_alpha);
+    l_d_o = (l_th_o_hat - a_th_o);
+    l_d_s = (sin(l_th_o_hat) - sin(a_th_o));
+    l_d_x = (((l_beta * a_th_m) - (l_alpha * a_th_o)) - a_x);
+    const double t3 = l_d_m;
+    const double t4 = l_d_o;
+    const double t5 = l_d_s;
+    const double t6 = l_d_x;
+    s->u[0] = t3;
+    s->u[1] = t4;
+    s->u[2] = t5;
+    s->u[3] = t6;
+    const int t7 = s->n_grid;
+    for (l_j = 0; l_j < t7; l_j++) {
+        s->u[(4 + l_j)] = (((l_k >= s->grid[l_j])) ? a_tau : 0.0);
+    }
+    MultipleModel__filter(s, (4 + s->n_grid));
+    l_since = ((l_k >= s->onset));
+    l_cap = s->cap;
+    l_z_me4 = MultipleModel__cusum_z(s, (a_r[3] + MultipleModel__dot(s, 0, 0)), (a_thr[3] + s->extra[0]));
+    s->g[0] = MultipleModel__cusum_g(s, s->g[0], l_z_me4);
+    l_z_le1 = MultipleModel__cusum_z(s, ((a_r[0] + MultipleModel__dot(s, 1, 1)) + MultipleModel__dot(s, 2, 2)), (a_thr[0] + s->extra[1]));
+    s->g[1] = MultipleModel__cusum_g(s, s->g[1], l_z_le1);
+    l_z_pot1 = MultipleModel__cusum_z(s, (a_r[0] + MultipleModel__dot(s, 3, 3)), (a_thr[0] + s->extra[2]));
+    s->g[2] = MultipleModel__cusum_g(s, s->g[2], l_z_pot1);
+    l_z_pot4 = MultipleModel__cusum_z(s, (a_r[3] + MultipleModel__dot(s, 4, 3)), (a_thr[3] + s->extra[3]));
+    s->g[3] = MultipleModel__cusum_g(s, s->g[3], l_z_pot4);
+    l_n1 = (fabs(a_r[0]) / py_max_d(a_thr[0], 1e-300));
+    l_n2 = (fabs(a_r[1]) / py_max_d(a_thr[1], 1e-300));
+    l_n4 = (fabs(a_r[3]) / py_max_d(a_thr[3], 1e-300));
+    if (l_since) {
+        l_belt = (pow(py_min_d(l_n1, l_cap), (double)(2)) + pow(py_min_d(l_n4, l_cap), (double)(2)));
+        l_n_belt = 2;
+        if (((l_k >= (s->onset + s->relax)))) {
+            l_z_x = MultipleModel__cusum_z(s, a_x, (2.0 * s->eps_x));
+            s->g[4] = MultipleModel__cusum_g(s, s->g[4], l_z_x);
+            l_belt = (l_belt + pow(py_min_d(l_z_x, l_cap), (double)(2)));
+            l_n_belt = 3;
+        }
+        const int t8 = s->n_grid;
+        for (l_j = 0; l_j < t8; l_j++) {
+            l_z_c = MultipleModel__cusum_z(s, (a_r[3] - MultipleModel__dot(s, 5, (4 + l_j))), a_thr[3]);
+            s->g_cable[l_j] = MultipleModel__cusum_g(s, s->g_cable[l_j], l_z_c);
+            if (((l_k >= s->grid[l_j]))) {
+                s->score_cable[l_j] = (s->score_cable[l_j] + (((pow(py_min_d(l_z_c, l_cap), (double)(2)) + pow(l_n1, (double)(2))) + pow(l_n2, (double)(2))) / (double)(3)));
+            }
+        }
+        s->samples = (s->samples + 1);
+        s->score[0] = (s->score[0] + ((pow(py_min_d(l_z_me4, l_cap), (double)(2)) + pow(py_min_d(l_n1, l_cap), (double)(2))) / (double)(2)));
+        s->score[1] = (s->score[1] + ((pow(py_min_d(l_z_le1, l_cap), (double)(2)) + pow(py_min_d(l_n4, l_cap), (double)(2))) / (double)(2)));
+        s->score[2] = (s->score[2] + ((pow(py_min_d(l_z_pot1, l_cap), (double)(2)) + pow(py_min_d(l_z_pot4, l_cap), (double)(2))) / (double)(2)));
+        s->score[3] = (s->score[3] + (l_belt / (double)(l_n_belt)));
+        s->score[5] = (s->score[5] + ((pow(py_min_d(l_n2, l_cap), (double)(2)) + pow(py_min_d(l_n4, l_cap), (double)(2))) / (double)(2)));
+        if (((s->n_grid > 0))) {
+            l_best = s->score_cable[0];
+            const int t9 = s->n_grid;
+            for (l_j = 1; l_j < t9; l_j++) {
+                if (((s->score_cable[l_j] < l_best))) {
+                    l_best = s->score_cable[l_j];
+                }
+            }
+            s->score[4] = l_best;
+        }
+    }
+    if (((l_k >= s->k_alarm))) {
+        l_h = s->h;
+        if (((s->g[0] >= l_h))) {
+            s->rejected[0] = 1;
+        }
+        if (((s->g[1] >= l_h))) {
+            s->rejected[1] = 1;
+        }
+        if (((s->g[2] >= l_h))) {
+            s->rejected[2] = 1;
+        }
+        if (((s->g[3] >= l_h))) {
+            s->rejected[2] = 1;
+        }
+        if (((s->g[4] >= l_h))) {
+            s->rejected[3] = 1;
+        }
+        l_every = 1;
+        const int t10 = s->n_grid;
+        for (l_j = 0; l_j < t10; l_j++) {
+            if ((!((s->g_cable[l_j] >= l_h)))) {
+                l_every = 0;
+            }
+        }
+        if ((((s->n_grid == 0)) || l_every)) {
+            s->rejected[4] = 1;
+        }
+        l_n_since = (l_k - py_max_i(s->onset, (s->k_alarm - 3)));
+        if (((a_unchanged[0] < l_n_since))) {
+            s->rejected[0] = 1;
+        }
+        if (((a_unchanged[1] < l_n_since))) {
+            s->rejected[1] = 1;
+        }
+        if (((a_unchanged[2] < l_n_since))) {
+            s->rejected[2] = 1;
+        }
+        if ((s->pot_noisy && ((a_unchanged[2] >= s->frozen_samples)) && ((a_unchanged[2] >= l_n_since)))) {
+            s->rejected[3] = 1;
+        }
+    }
+}
+
+/* MultipleModel.update: One sample after the first alarm: 0 while undecided, else the component code */
+static int MultipleModel_update(MultipleModel *s, double a_th_m, double a_th_o, double a_x, double a_tau, const double *a_r, const double *a_thr, const double *a_cusum, const int *a_unchanged, const int *a_alarms)
+{
+    int l_i;
+    int l_n_left;
+    int l_last;
+    int l_n_stops;
+    int l_best;
+    MultipleModel__advance(s, a_th_m, a_th_o, a_x, a_tau, a_r, a_thr, a_unchanged);
+    s->elapsed = (s->elapsed + 1);
+    const int t1 = 4;
+    for (l_i = 0; l_i < t1; l_i++) {
+        if (a_alarms[l_i]) {
+            s->alarmed[l_i] = 1;
+        }
+    }
+    if (s->alarmed[0]) {
+        s->rejected[0] = 1;
+        s->rejected[3] = 1;
+        s->rejected[4] = 1;
+    }
+    if (s->alarmed[1]) {
+        s->rejected[4] = 1;
+        s->rejected[5] = 1;
+    }
+    if (s->alarmed[3]) {
+        s->rejected[1] = 1;
+        s->rejected[3] = 1;
+        s->rejected[5] = 1;
+    }
+    l_n_left = 0;
+    l_last = (-1);
+    l_n_stops = 0;
+    const int t2 = 6;
+    for (l_i = 0; l_i < t2; l_i++) {
+        if ((!s->rejected[l_i])) {
+            l_n_left = (l_n_left + 1);
+            l_last = l_i;
+            if (s->stop[l_i]) {
+                l_n_stops = (l_n_stops + 1);
+            }
+        }
+    }
+    if (((l_n_left == 0))) {
+        return MultipleModel__decide(s, -1);
+    }
+    if ((((l_n_left == 1)) && ((s->elapsed >= s->min_wait)))) {
+        return MultipleModel__decide(s, (l_last + 1));
+    }
+    if (((s->elapsed >= s->max_wait))) {
+        l_best = (-1);
+        const int t3 = 6;
+        for (l_i = 0; l_i < t3; l_i++) {
+            if (((!s->rejected[l_i]) && (((l_n_stops == 0)) || s->stop[l_i]))) {
+                if ((((l_best < 0)) || ((s->score[l_i] < s->score[l_best])))) {
+                    l_best = l_i;
+                }
+            }
+        }
+        return MultipleModel__decide(s, (l_best + 1));
+    }
+    return 0;
+}
+
+/* MultipleModel._decide */
+static int MultipleModel__decide(MultipleModel *s, int a_code)
+{
+    s->decided = a_code;
+    s->active = 0;
+    return a_code;
 }
 
 typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
@@ -1100,7 +1654,7 @@ typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     Fdi fdi_;
     Decision decision_;
     Rates rates_;
-    Iso iso_;
+    MultipleModel iso_;
 } Supervisor;
 
 static double Supervisor_time(Supervisor *s);
@@ -1258,7 +1812,7 @@ static int Supervisor__readings(Supervisor *s, const double *a_values)
 static void Supervisor__switch(Supervisor *s, int a_component)
 {
     s->isolated = a_component;
-    Iso_decide(&s->iso_, a_component);
+    MultipleModel_decide_external(&s->iso_, a_component);
     if (((1 <= a_component) && (a_component <= 3))) {
         s->failed[(a_component - 1)] = 1;
     }
@@ -1499,15 +2053,15 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
         if ((l_alarm && (isnan(s->first_alarm_time) != 0))) {
             s->first_alarm_time = l_now;
         }
-        if (Iso_active(&s->iso_)) {
-            l_result = Iso_update(&s->iso_, l_th_m, l_th_o, l_xs, l_applied);
+        if (s->iso_.active) {
+            l_result = MultipleModel_update(&s->iso_, l_th_m, l_th_o, l_xs, l_applied, s->r_values, s->_thr, s->decision_.cusum_state, s->unchanged, s->alarm_values);
             if (((l_result != 0))) {
                 Supervisor__switch(s, l_result);
             }
         } else {
-            Iso_record(&s->iso_, l_th_m, l_th_o, l_xs, l_applied);
+            MultipleModel_record(&s->iso_, l_th_m, l_th_o, l_xs, l_applied, s->r_values, s->_thr, s->decision_.cusum_state, s->unchanged);
             if (l_alarm) {
-                Iso_start(&s->iso_);
+                MultipleModel_start(&s->iso_, s->alarm_values);
             }
         }
     }
@@ -1990,20 +2544,20 @@ static void Supervisor_constants(const Params *p, double period, double floor_[4
 #define SUP_OUT_alarm4 23
 #define SUP_OUT_doubt4 24
 #define SUP_OUT_cusum4 25
-enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2 };
-#define SUPERVISOR_STEP_COMPLETE 0
-/* 0: Supervisor_step is the Python supervisor's step translated (Supervisor._step) EXCEPT the
- * multiple-model isolation, a placeholder here (Iso_*: never active, so an alarm in normal mode
- * decides nothing).  Fault-free runs, bad readings and monitor mode are the Python's bit for bit
- * (tests/test_supervisor_c_core.py); a fault that alarms is not.  Do not ship an FMU on it. */
+enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2, SUP_ERR_LOOKBACK = 3 };
+#define SUPERVISOR_STEP_COMPLETE 1
+/* 1: Supervisor_step is the Python supervisor's step, isolation included, translated
+ * (Supervisor._step, MultipleModel); bit for bit: tests/test_supervisor_c_core.py. */
 
 static int Supervisor_init(Supervisor *s, const Params *p, double period)
 {
     Discretisation d, zoh;
-    int i, j;
+    int i, j, lookback;
     double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4];
     if (!(period > 0.0)) return SUP_ERR_PERIOD;
     if (!((int)p->policy >= 0 && (int)p->policy < 4)) return SUP_ERR_POLICY;
+    lookback = py_round(10.0 / p->fdi_cutoff / period) + 40;
+    if (!(lookback >= 1 && lookback <= 1024)) return SUP_ERR_LOOKBACK;
     memset(s, 0, sizeof *s);
     /* residual filter: order 3 at fdi_cutoff, foh for the sensors, zoh for the torque */
     Discretisation_init(&d, 3, p->fdi_cutoff, period, 1);
@@ -2015,7 +2569,71 @@ static int Supervisor_init(Supervisor *s, const Params *p, double period)
         gn[i][4] = zoh.g_now[i];
     }
     Supervisor_constants(p, period, floor_, extra);
-    (void)extra;   /* the isolation's, for when it is translated */
+    /* the isolator (MultipleModel.__init__; d: the foh discretisation, zoh: the zoh one) */
+    {
+        const double J_m = p->J_m;
+        const double b_m = p->b_m;
+        const double beta = p->beta;
+        const double alpha = p->alpha;
+        const double k = p->k;
+        const double b = p->b;
+        const double I_o = p->I_o;
+        const double b_o = p->b_o;
+        const double W = p->W;
+        const double l_c = p->l_c;
+        s->iso_.lookback = lookback;
+        s->iso_.elapsed = -1;
+        s->iso_.k = -1;
+        s->iso_.beta = p->beta;
+        s->iso_.alpha = p->alpha;
+        for (i = 0; i < 9; i++) s->iso_.phi[i] = d.phi[i];
+        for (i = 0; i < 3; i++) s->iso_.gp_foh[i] = d.g_prev[i];
+        for (i = 0; i < 3; i++) s->iso_.gn_foh[i] = d.g_now[i];
+        for (i = 0; i < 3; i++) s->iso_.gp_zoh[i] = zoh.g_prev[i];
+        for (i = 0; i < 3; i++) s->iso_.gn_zoh[i] = zoh.g_now[i];
+        s->iso_.cap = p->cusum_cap > 0.0 ? p->cusum_cap : INFINITY;
+        for (i = 0; i < 3; i++) s->iso_.c_m4[i] = 0.0;
+        s->iso_.c_m4[1] = s->iso_.c_m4[1] + (double)(-b_m);
+        s->iso_.c_m4[2] = s->iso_.c_m4[2] + (double)(-J_m);
+        for (i = 0; i < 3; i++) s->iso_.c_o1[i] = 0.0;
+        s->iso_.c_o1[1] = s->iso_.c_o1[1] + (double)(-b_o);
+        s->iso_.c_o1[2] = s->iso_.c_o1[2] + (double)(-I_o);
+        for (i = 0; i < 3; i++) s->iso_.c_s1[i] = 0.0;
+        s->iso_.c_s1[0] = s->iso_.c_s1[0] + (double)(-W*l_c);
+        for (i = 0; i < 3; i++) s->iso_.c_x1[i] = 0.0;
+        s->iso_.c_x1[0] = s->iso_.c_x1[0] + (double)(alpha*k);
+        s->iso_.c_x1[1] = s->iso_.c_x1[1] + (double)(alpha*b);
+        for (i = 0; i < 3; i++) s->iso_.c_x4[i] = 0.0;
+        s->iso_.c_x4[0] = s->iso_.c_x4[0] + (double)(-beta*k);
+        s->iso_.c_x4[1] = s->iso_.c_x4[1] + (double)(-b*beta);
+        for (i = 0; i < 3; i++) s->iso_.c_t4[i] = 0.0;
+        s->iso_.c_t4[0] = s->iso_.c_t4[0] + (double)(1);
+        for (i = 0; i < 4; i++) s->iso_.extra[i] = extra[i];
+        s->iso_.nu = p->cusum_drift;
+        s->iso_.relax = p->k > 0 ? py_max_i(1, py_round(5.0 * p->b / p->k / period)) + 2 : 2;
+        s->iso_.eps_x = 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 2 + p->noise_sigmas * p->pot_noise;
+        s->iso_.h = p->cusum_h;
+        s->iso_.pot_noisy = p->pot_noise >= 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 4;
+        s->iso_.frozen_samples = (int)p->frozen_samples;
+        s->iso_.stop[0] = 0;
+        s->iso_.stop[1] = 0;
+        s->iso_.stop[2] = 0;
+        s->iso_.stop[3] = 1;
+        s->iso_.stop[4] = 1;
+        s->iso_.stop[5] = 0;
+        s->iso_.min_wait = py_round(p->isolation_window / period);
+        s->iso_.max_wait = py_max_i(1, py_round(p->isolation_wait / period));
+        (void)J_m;
+        (void)b_m;
+        (void)beta;
+        (void)alpha;
+        (void)k;
+        (void)b;
+        (void)I_o;
+        (void)b_o;
+        (void)W;
+        (void)l_c;
+    }
     Fdi_init(&s->fdi_, p, (const double (*)[3])phi, (const double (*)[5])gp, (const double (*)[5])gn, floor_);
     /* controllers' rate filter: order 2 at ctrl_cutoff, foh, 4 channels, not started */
     Discretisation_init(&d, 2, p->ctrl_cutoff, period, 1);
@@ -2089,7 +2707,7 @@ static void Supervisor_outputs(const Supervisor *s, double *o)
     o[SUP_OUT_theta_ref_used] = s->theta_ref;
     o[SUP_OUT_mode] = (double)s->mode;
     o[SUP_OUT_isolated] = (double)s->isolated;
-    o[SUP_OUT_candidates] = (double)s->iso_.candidates;
+    o[SUP_OUT_candidates] = (double)MultipleModel_candidates((MultipleModel *)&s->iso_);
     o[SUP_OUT_brake] = (double)Supervisor_brake((Supervisor *)s);
     o[SUP_OUT_r1] = s->r_values[0];
     o[SUP_OUT_thr1] = s->active_values[0];
