@@ -37,7 +37,8 @@ from rfdi_fmu import controllers
 from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
 from rfdi_fmu.startup import Discretisation
-from rfdi_fmu.supervisor import Supervisor
+from rfdi_fmu.isolation import LOOKBACK_MAX, R1, R4, MultipleModel
+from rfdi_fmu.supervisor import ARRS as _A, TAU, Supervisor
 
 from . import arrs
 from .printer import Printer
@@ -224,7 +225,6 @@ ISOLATION_METHODS = ("candidates", "decide_external", "record", "_row", "start",
 
 
 def isolation_translator() -> ClassTranslator:
-    from rfdi_fmu.isolation import MultipleModel
     arr = {("record", "r"): ("double", 4), ("record", "thr"): ("double", 4), ("record", "cusum"): ("double", 4),
            ("record", "unchanged"): ("int", 3), ("start", "alarms"): ("int", 4),
            ("_advance", "r"): ("double", 4), ("_advance", "thr"): ("double", 4), ("_advance", "unchanged"): ("int", 3),
@@ -433,7 +433,6 @@ def startup() -> list[str]:
 def _field_init(core: ClassTranslator) -> list[str]:
     """``Supervisor_init``'s statements per attribute of the translated struct: its value after
     ``Supervisor.__init__`` (every attribute listed: a new one fails here until it is)."""
-    from rfdi_fmu.supervisor import ARRS as _A, TAU
     _, _, _, terms, _, _ = arrs.fused_model()
     tau_coef = next(k for c, o, k in terms[len(_A) - 1] if c == TAU and o == 0)
     zero = "memset-0"
@@ -488,8 +487,6 @@ def _field_init(core: ClassTranslator) -> list[str]:
 def _iso_init(iso: ClassTranslator) -> list[str]:
     """``Supervisor_init``'s statements for the translated ``MultipleModel`` (``s->iso_``): its
     values after ``MultipleModel.__init__`` (every attribute listed)."""
-    from rfdi_fmu.isolation import R1, R4
-    from rfdi_fmu.supervisor import Supervisor as _S
     _, _, _, terms, _, _ = arrs.fused_model()
     ch = {n: k for k, n in enumerate(arrs.CHANNELS)}
     zero = "memset-0"
@@ -499,7 +496,7 @@ def _iso_init(iso: ClassTranslator) -> list[str]:
         return ([f"for (i = 0; i < 3; i++) {m}{name}[i] = 0.0;"]
                 + [f"{m}{name}[{o}] = {m}{name}[{o}] + {_pc(k)};" for c, o, k in terms[arr] if c == ch[channel]])
 
-    stop = _S().isolator.stop
+    stop = Supervisor().isolator.stop
     init = {
         "buf": zero, "buf_head": zero, "buf_n": zero, "grid": zero, "n_grid": zero, "g_cable": zero,
         "score_cable": zero, "g": zero, "z": zero, "u_prev": zero, "u": zero, "f_started": zero, "row_r": zero,
@@ -540,7 +537,6 @@ def interface(core: ClassTranslator, iso: ClassTranslator) -> list[str]:
         raise ValueError("the delay line is shorter than torque_delay's range")
     out = [f"#define SUP_N_INPUTS {len(ins)}"] + [f"#define SUP_IN_{n} {i}" for i, n in enumerate(ins)]
     out += [f"#define SUP_N_OUTPUTS {len(outs)}"] + [f"#define SUP_OUT_{n} {i}" for i, n in enumerate(outs)]
-    from rfdi_fmu.isolation import LOOKBACK_MAX
     out += ["enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2, SUP_ERR_LOOKBACK = 3 };",
             "#define SUPERVISOR_STEP_COMPLETE 1",
             "/* 1: Supervisor_step is the Python supervisor's step, isolation included, translated",
