@@ -309,13 +309,15 @@ def _outputs(sup, names) -> list:
 
 
 def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt=None, jacobi=False,
-             until_alarm=False) -> Supervisor:
+             until_alarm=False, plant_params=None, theta_o0=0.0, reference=None, human=None) -> Supervisor:
     """Closed loop of the Python plant and supervisor (unpatched) at 1 ms; per step an ``U`` record:
     the slave's inputs, the outputs it reads after the step and the translated struct.  ``fault``:
     (plant input, time [s], value); ``jacobi``: the plant gets the command one step late;
-    ``until_alarm``: records stop before the first alarm (the C isolation is a placeholder)."""
+    ``until_alarm``: records stop before the first alarm; ``plant_params``, ``theta_o0`` [rad]: the
+    plant's; ``reference(t)`` [rad], ``human(t)`` [N m]: the profiles (default: a 0.5 rad 0.5 Hz
+    sine, no human torque)."""
     ins, outs = _io_names()
-    plant = APVSEAPlant({}, theta_o0=0.0)
+    plant = APVSEAPlant(plant_params or {}, theta_o0=theta_o0)
     sup = Supervisor(params, T)
     lines.append("I " + _hex([*(sup.params[prm.name] for prm in PARAMETERS), T, *_state(sup)]))
     y = plant.readings
@@ -325,7 +327,7 @@ def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt
         if corrupt and k in corrupt:
             bad[corrupt[k][0]] = corrupt[k][1]
         y = tuple(bad.get(i, v) for i, v in enumerate(y))
-        ref = 0.5 * math.sin(2 * math.pi * 0.5 * t)
+        ref = 0.5 * math.sin(2 * math.pi * 0.5 * t) if reference is None else reference(t)
         tau_host = host(t, sup.tau) if host is not None else 0.0
         values = dict(zip(("theta_m", "theta_o", "x"), y), theta_ref=ref, tau_applied=tau_host, command=0.0)
         tau = sup.step(*y, ref, t, tau_host)
@@ -342,7 +344,7 @@ def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt
             else:
                 setattr(plant, fault[0], fault[2])
         plant.brake = sup.brake
-        y = plant.step(T, applied, 0.0, tau_ext)
+        y = plant.step(T, applied, 0.0 if human is None else human(t), tau_ext)
     return sup
 
 
@@ -408,3 +410,31 @@ def test_harness_detects_a_flipped_bit_in_a_step(harness, tmp_path):
     lines[i] = " ".join(fields)
     r = _replay(harness, tmp_path, lines)
     assert r.returncode == 1 and "mismatches 1" in r.stdout, r.stdout + r.stderr
+
+
+CAMPAIGN_RUNS = (0, 8, 4, 21, 26)
+"""Of ``apvsea.campaign.sample_runs(40, 7)``: potentiometer and timing belt on a held link
+(Gauss-Seidel), external force on steps (Gauss-Seidel), cable under a human's torque (Jacobi),
+fault-free under a human's torque (Jacobi, first 3 s)."""
+
+
+@pytest.mark.parametrize("index", CAMPAIGN_RUNS)
+def test_c_step_matches_python_campaign_sample(harness, tmp_path, index):
+    """Campaign runs (mismatched rig, noise seed, operating condition, master) in process: the C
+    step = the Python step, every output and the state, bit for bit."""
+    from apvsea.campaign import sample_runs
+    from apvsea.run import profile
+    spec = sample_runs(40, 7)[index]
+    rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
+    fault = None
+    if spec.component != "none":
+        fault = ("tau_ext" if spec.component == "external_force" else f"fault_{spec.component}",
+                 spec.fault_time, spec.value)
+    lines = []
+    sup = step_run(lines, spec.supervisor, fault, stop=3.0 if fault is None else spec.fault_time + 1.0,
+                   jacobi=spec.master == "jacobi", plant_params=rig, theta_o0=spec.plant.get("theta_o_start", 0.0),
+                   reference=profile(spec.reference) if spec.reference else None,
+                   human=profile(spec.human) if spec.human else None)
+    if fault is not None:
+        assert sup.isolated != 0, (spec.component, spec.condition)       # detected, isolated, switched
+    _replay_ok(harness, tmp_path, lines, 3000 if fault is None else int((spec.fault_time + 1.0) / T))
