@@ -309,7 +309,8 @@ def _outputs(sup, names) -> list:
 
 
 def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt=None, jacobi=False,
-             until_alarm=False, plant_params=None, theta_o0=0.0, reference=None, human=None) -> Supervisor:
+             until_alarm=False, plant_params=None, theta_o0=0.0, reference=None, human=None,
+             period=T) -> Supervisor:
     """Closed loop of the Python plant and supervisor (unpatched) at 1 ms; per step an ``U`` record:
     the slave's inputs, the outputs it reads after the step and the translated struct.  ``fault``:
     (plant input, time [s], value); ``jacobi``: the plant gets the command one step late;
@@ -318,12 +319,12 @@ def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt
     sine, no human torque)."""
     ins, outs = _io_names()
     plant = APVSEAPlant(plant_params or {}, theta_o0=theta_o0)
-    sup = Supervisor(params, T)
-    lines.append("I " + _hex([*(sup.params[prm.name] for prm in PARAMETERS), T, *_state(sup)]))
+    sup = Supervisor(params, period)
+    lines.append("I " + _hex([*(sup.params[prm.name] for prm in PARAMETERS), period, *_state(sup)]))
     y = plant.readings
     bad, last_tau = {}, 0.0
-    for k in range(int(round(stop / T))):
-        t = k * T
+    for k in range(int(round(stop / period))):
+        t = k * period
         if corrupt and k in corrupt:
             bad[corrupt[k][0]] = corrupt[k][1]
         y = tuple(bad.get(i, v) for i, v in enumerate(y))
@@ -344,7 +345,7 @@ def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt
             else:
                 setattr(plant, fault[0], fault[2])
         plant.brake = sup.brake
-        y = plant.step(T, applied, 0.0 if human is None else human(t), tau_ext)
+        y = plant.step(period, applied, 0.0 if human is None else human(t), tau_ext)
     return sup
 
 
@@ -438,3 +439,17 @@ def test_c_step_matches_python_campaign_sample(harness, tmp_path, index):
     if fault is not None:
         assert sup.isolated != 0, (spec.component, spec.condition)       # detected, isolated, switched
     _replay_ok(harness, tmp_path, lines, 3000 if fault is None else int((spec.fault_time + 1.0) / T))
+
+
+@pytest.mark.parametrize("params,period", [
+    ({}, 5e-4),
+    ({"fdi_cutoff": 2 * math.pi * 15, "cusum_cap": 0.0, "pot_noise": 0.0, "policy": 2}, 1e-3),
+    ({"torque_delay": 3, "k": 26000.0, "b": 90.0, "ctrl_cutoff": 2 * math.pi * 50, "isolation_wait": 0.05}, 2e-3),
+], ids=["half-period", "cutoff-cap-noise", "delay-rig"])
+def test_c_step_matches_python_other_settings(harness, tmp_path, params, period):
+    """Supervisor_init from other parameters and periods (every start-up constant: filters, gains,
+    floors, the isolator's bands and waits), then a potentiometer fault through isolation: bit for bit."""
+    lines = []
+    sup = step_run(lines, params, ("fault_potentiometer", 0.6, 1), stop=1.0, period=period)
+    assert sup.isolated != 0 and sup.mode != 0, params
+    _replay_ok(harness, tmp_path, lines, int(1.0 / period))
