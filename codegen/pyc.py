@@ -12,13 +12,20 @@ The subset (anything else raises :class:`Unsupported`, naming the construct and 
   float constants and the other arguments; methods on float / int / bool arguments
   (annotations ``float``, ``int``, ``bool``; unannotated = float);
 * statements: assignment (also to ``self.attr`` and tuples: all right-hand sides first, as
-  Python does), augmented assignment, ``if/elif/else``, ``for i in range(...)``, ``return`` of
-  a value or of a tuple (written to ``out[]``), calls, and ``try: v = float(e) except ...: v =
-  math.nan`` (kept as the conversion: a C double is always a number);
+  Python does), augmented assignment (also to subscripts), ``if/elif/else``, ``for i in
+  range(...)``, ``while``, ``return`` of a value or of a tuple (written to ``out[]``), calls,
+  and ``try: v = float(e) except ...: v = math.nan`` (kept as the conversion: a C double is
+  always a number);
 * with an ``instance`` (see :class:`ClassTranslator`): attributes typed from a live object
-  (arrays of numbers, nested objects of translated classes, properties), array arguments, and
-  subscripts of tuple-returning calls (evaluated before the statement);
-* expressions: float and int arithmetic (``/`` always in double, as Python's true division),
+  (arrays of numbers, nested objects of translated classes, properties), array arguments (an
+  array attribute, alias or local array passed on as its pointer), subscripts of
+  tuple-returning calls (evaluated before the statement), an array attribute set from a tuple
+  display of its length (all values first) or from another array of its length;
+* ``externs`` (:class:`Extern`): callables of the object that are generated code elsewhere
+  (closures in Python, functions in C), as ``self.f(...)`` in an expression or as
+  ``name = self.f(...)`` (a local array of the tuple it returns);
+* expressions: float and int arithmetic (``/`` always in double, as Python's true division;
+  ``<<`` of ints),
   comparisons (chained ones too), ``and``/``or``/``not`` on conditions, ``a if c else b``,
   ``sum`` of an int/bool array (not of floats: Python 3.12+ sums floats with compensation),
   ``abs``, two-argument ``min``/``max`` (Python's: ``min(a, b) = b if b < a else a``, so NaN

@@ -13,18 +13,22 @@ the same IEEE operations in the same order:
   ``rfdi_fmu/_differentiator.py``, printed as C;
 * the controllers (``SineReference``, ``CompressionPID``, ``CompressionReference``): translated
   from the source of :mod:`rfdi_fmu.controllers` by :mod:`codegen.pyc`;
-* the supervisor's FTC control step and its helpers (:data:`SUPERVISOR_METHODS`: sensor
-  substitution eqs. 20-21, speed supervision, nominal / ZGC / stop, the readings' check and
-  hold, the monitor-mode torque check), translated from
-  :class:`rfdi_fmu.supervisor.Supervisor`'s source, with ``Supervisor_load`` / ``_store`` (the
-  struct as an array of doubles, for tests and FMU state).
-
+* the supervisor's step (:data:`SUPERVISOR_METHODS`: ``_step`` -- ``step`` on numbers --, the
+  readings' check and hold, the FTC switch, the residuals with the first sample, the
+  torque-delay detection, sensor substitution eqs. 20-21, speed supervision, nominal / ZGC /
+  stop, the monitor-mode torque check, the delay line), translated from
+  :class:`rfdi_fmu.supervisor.Supervisor`'s source, the generated closures it calls mapped to
+  their C (:data:`EXTERNS`), with ``Supervisor_load`` / ``_store`` (its attributes as an array
+  of doubles, for tests);
+* the multiple-model isolation (``MultipleModel``): translated from :mod:`rfdi_fmu.isolation`;
 * the filters' discretisation and noise gains (``Discretisation``): translated from
   :mod:`rfdi_fmu.startup`, which ``differentiator.discretise`` and ``l1_gain`` use (no BLAS in
-  the supervisor: docs/rfdi.md).
-
-Not yet here (fmus/sup_c/README.md): the rest of the supervisor's step and the multiple-model
-isolation.
+  the supervisor: docs/rfdi.md);
+* the interface (:data:`IFACE_DOC`, at the top of the header): ``Supervisor_init`` (every
+  attribute's value after ``Supervisor.__init__``, the start-up constants printed from the ARR
+  derivation as ``Thresholds`` / ``MultipleModel.__init__`` compute them: :func:`startup`,
+  :func:`_field_init`, :func:`_iso_init`; codegen fails on an attribute without a start value),
+  ``Supervisor_step``, ``Supervisor_outputs``.
 """
 from __future__ import annotations
 
@@ -319,8 +323,9 @@ IFACE_DOC = """\
  *
  *   typedef struct { ... } Supervisor;     plain data, no pointers: memcpy = the FMU state
  *   static int  Supervisor_init(Supervisor *s, const Params *p, double period);
- *       0 ok; SUP_ERR_PERIOD (period not > 0), SUP_ERR_POLICY (policy not 0..3): the
- *       ValueErrors of rfdi_fmu.supervisor.Supervisor.__init__.  Every start-up constant
+ *       0 ok; SUP_ERR_PERIOD (period not > 0), SUP_ERR_POLICY (policy not 0..3),
+ *       SUP_ERR_LOOKBACK (10 / (fdi_cutoff period) + 40 beyond the isolation's 1024-sample
+ *       buffer): the ValueErrors of rfdi_fmu.supervisor.Supervisor.__init__.  Every start-up constant
  *       (filters' discretisation, l1 noise gains, threshold floors, the isolation's extra
  *       bands, controllers) computed here from the parameters, as the Python supervisor does
  *       (no BLAS on either side: docs/rfdi.md, "No BLAS in the supervisor").
@@ -338,9 +343,12 @@ IFACE_DOC = """\
  *   - the input `command` (0, 1, 2; else fmi2Error naming it) -- passed as inputs[SUP_IN_command];
  *   - doStep: the communication step must equal the period (|h - period| <= 1e-9 period,
  *     else fmi2Error with the slave's message); then Supervisor_step(s, t, inputs);
- *   - monitor_only outside {0, 1} is refused by the parameter check (not here).
+ *   - monitor_only outside {0, 1} is refused by the parameter check (not here);
+ *   - Supervisor_init(s, &params, params.control_period) at exitInitializationMode (the slave's
+ *     supervisor() / exit_initialization_mode), and after a parameter change before the next step.
  *
- * STATE OF THIS INTERFACE: see SUPERVISOR_STEP_COMPLETE below and fmus/sup_c/README.md.
+ * The struct is about 160 kB (the isolation's replay buffer): allocate it, do not put it on a
+ * small stack.  State: SUPERVISOR_STEP_COMPLETE below; tests/test_supervisor_c_core.py.
  * ====================================================================================== */"""
 
 

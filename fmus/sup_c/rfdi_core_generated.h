@@ -5,8 +5,9 @@
  *
  *   typedef struct { ... } Supervisor;     plain data, no pointers: memcpy = the FMU state
  *   static int  Supervisor_init(Supervisor *s, const Params *p, double period);
- *       0 ok; SUP_ERR_PERIOD (period not > 0), SUP_ERR_POLICY (policy not 0..3): the
- *       ValueErrors of rfdi_fmu.supervisor.Supervisor.__init__.  Every start-up constant
+ *       0 ok; SUP_ERR_PERIOD (period not > 0), SUP_ERR_POLICY (policy not 0..3),
+ *       SUP_ERR_LOOKBACK (10 / (fdi_cutoff period) + 40 beyond the isolation's 1024-sample
+ *       buffer): the ValueErrors of rfdi_fmu.supervisor.Supervisor.__init__.  Every start-up constant
  *       (filters' discretisation, l1 noise gains, threshold floors, the isolation's extra
  *       bands, controllers) computed here from the parameters, as the Python supervisor does
  *       (no BLAS on either side: docs/rfdi.md, "No BLAS in the supervisor").
@@ -24,9 +25,12 @@
  *   - the input `command` (0, 1, 2; else fmi2Error naming it) -- passed as inputs[SUP_IN_command];
  *   - doStep: the communication step must equal the period (|h - period| <= 1e-9 period,
  *     else fmi2Error with the slave's message); then Supervisor_step(s, t, inputs);
- *   - monitor_only outside {0, 1} is refused by the parameter check (not here).
+ *   - monitor_only outside {0, 1} is refused by the parameter check (not here);
+ *   - Supervisor_init(s, &params, params.control_period) at exitInitializationMode (the slave's
+ *     supervisor() / exit_initialization_mode), and after a parameter change before the next step.
  *
- * STATE OF THIS INTERFACE: see SUPERVISOR_STEP_COMPLETE below and fmus/sup_c/README.md.
+ * The struct is about 160 kB (the isolation's replay buffer): allocate it, do not put it on a
+ * small stack.  State: SUPERVISOR_STEP_COMPLETE below; tests/test_supervisor_c_core.py.
  * ====================================================================================== */
 #ifndef RFDI_CORE_GENERATED_H
 #define RFDI_CORE_GENERATED_H
