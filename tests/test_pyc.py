@@ -17,6 +17,7 @@ class Toy:
         self.gain = gain * p["k"]
         self.a, self.b = 1.0, 2.0
         self.n = 0
+        self.w = [0.5] * 3
 
     def swap(self, x: float) -> float:
         self.a, self.b = self.b, self.a + x           # right-hand sides first, as Python
@@ -36,6 +37,19 @@ class Toy:
                 total = total * 2.0
         self.n += m
         return total + self.n / 7
+
+    def bits(self, m: int) -> float:
+        out = 0
+        i = 0
+        while i < m and out < 1000:                   # while; << of ints
+            out = out + (1 << i)
+            i += 1
+        return out / 3
+
+    def acc(self, x: float) -> float:
+        self.w[1] += x                                # augmented assignment to a subscript
+        self.w[2] -= self.w[1] * x
+        return self.w[2]
 
 
 class Bad:
@@ -68,7 +82,8 @@ def test_translated_class_matches_python(tmp_path):
         pytest.skip(str(e))
     t = ClassTranslator(Toy)
     calls = [("swap", (0.1,)), ("swap", (3.3,)), ("clip", (math.nan, 1.0)), ("clip", (-7.0, math.nan)),
-             ("clip", (0.3, 0.2)), ("count", (5,)), ("count", (2,)), ("swap", (-1e-300,))]
+             ("clip", (0.3, 0.2)), ("count", (5,)), ("count", (2,)), ("swap", (-1e-300,)),
+             ("bits", (5,)), ("bits", (20,)), ("acc", (0.3,)), ("acc", (-1.7,))]
     py = Toy({"k": 3.0}, 0.7)
     want = [getattr(py, m)(*a) for m, a in calls]
     body = "\n".join(f"    printf(\"%a\\n\", Toy_{m}(&s, {', '.join(_c(v) for v in a)}));" for m, a in calls)
