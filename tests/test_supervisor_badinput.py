@@ -4,10 +4,12 @@ its sensor with a safe action."""
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from plant_model.plant import APVSEAPlant
+from rfdi_fmu.isolation import LOOKBACK_MAX
 from rfdi_fmu.supervisor import ESTOP, NORMAL, ZGC, Supervisor
 
 T = 1e-3
@@ -71,3 +73,13 @@ def test_non_finite_reference_holds_the_last_one():
         sup.step(*REST, 0.4)
     sup.step(*REST, math.nan)
     assert sup.theta_ref == 0.4 and sup.mode == NORMAL
+
+
+def test_a_filter_too_slow_for_the_isolation_buffer_is_refused_naming_it():
+    """The isolation replays at most LOOKBACK_MAX samples (fixed-size, as the compiled
+    supervisor): 10 / (fdi_cutoff period) + 40 beyond it is one clear ValueError; at the limit it
+    builds."""
+    with pytest.raises(ValueError, match=r"isolation lookback 1632 samples .* at most 1024; raise fdi_cutoff"):
+        Supervisor({"fdi_cutoff": 6.28}, 1e-3)
+    wc = 10.0 / ((LOOKBACK_MAX - 40) * 1e-3)
+    assert Supervisor({"fdi_cutoff": wc}, 1e-3).isolator.lookback == LOOKBACK_MAX
