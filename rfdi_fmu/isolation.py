@@ -187,12 +187,10 @@ class MultipleModel:
         b = self.buf
         o = pos * ROW
         b[o], b[o + 1], b[o + 2], b[o + 3] = th_m, th_o, x, tau
-        for i in range(4):
-            b[o + 4 + i] = r[i]
-            b[o + 8 + i] = thr[i]
-            b[o + 12 + i] = cusum[i]
-        for i in range(3):
-            b[o + 16 + i] = unchanged[i]
+        b[o + 4], b[o + 5], b[o + 6], b[o + 7] = r[0], r[1], r[2], r[3]
+        b[o + 8], b[o + 9], b[o + 10], b[o + 11] = thr[0], thr[1], thr[2], thr[3]
+        b[o + 12], b[o + 13], b[o + 14], b[o + 15] = cusum[0], cusum[1], cusum[2], cusum[3]
+        b[o + 16], b[o + 17], b[o + 18] = unchanged[0], unchanged[1], unchanged[2]
 
     def _row(self, i: int) -> int:
         """Offset in ``buf`` of the i-th oldest sample."""

@@ -265,11 +265,9 @@ class Supervisor:
             self._residuals(th_m, th_o, xs, applied)
         if self.mode == NORMAL and self.k > self.warmup:
             alarms = self._decide(self.r_values, self._thr, self._constant)
-            self.alarm_values = (int(alarms[0]), int(alarms[1]), int(alarms[2]), int(alarms[3]))
-            alarm = False
-            for i in range(4):
-                if alarms[i]:
-                    alarm = True
+            a0, a1, a2, a3 = alarms[0] != 0, alarms[1] != 0, alarms[2] != 0, alarms[3] != 0
+            self.alarm_values = (1 if a0 else 0, 1 if a1 else 0, 1 if a2 else 0, 1 if a3 else 0)
+            alarm = a0 or a1 or a2 or a3
             if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now
             if self._iso_active():
@@ -291,9 +289,13 @@ class Supervisor:
         self.tau = tau
         command = self._applied(tau_applied) if self.monitor_only else tau
         n = self.n_commands
-        for i in range(n - 1):
-            self.commands[i] = self.commands[i + 1]
-        self.commands[n - 1] = command
+        c = self.commands
+        if n == 2:
+            c[0] = c[1]
+        else:
+            for i in range(n - 1):
+                c[i] = c[i + 1]
+        c[n - 1] = command
         return tau
 
     # ------------------------------------------------------------------ the isolator
@@ -404,9 +406,8 @@ class Supervisor:
             z0 = applied - out[3] / self._tau_coef
             self._fdi_start(th_m, th_o, xs, s_o, z0)
             out = self._fdi_evaluate(th_m, th_o, xs)
-        total = 0.0                           # left to right (sum() of floats compensates, C would not)
-        for i in range(8):
-            total = total + out[i]
+        # left to right (sum() of floats compensates, C would not)
+        total = out[0] + out[1] + out[2] + out[3] + out[4] + out[5] + out[6] + out[7]
         if total - total != 0.0:              # some value is not finite (a finite sum proves all are)
             floor = self._floor
             ok0 = math.isfinite(out[0]) and math.isfinite(out[4])

@@ -1129,7 +1129,6 @@ static void MultipleModel_record(MultipleModel *s, double a_th_m, double a_th_o,
 {
     int l_pos;
     int l_o;
-    int l_i;
     if (((s->buf_n < s->lookback))) {
         l_pos = (s->buf_head + s->buf_n);
         if (((l_pos >= s->lookback))) {
@@ -1152,16 +1151,36 @@ static void MultipleModel_record(MultipleModel *s, double a_th_m, double a_th_o,
     s->buf[(l_o + 1)] = t2;
     s->buf[(l_o + 2)] = t3;
     s->buf[(l_o + 3)] = t4;
-    const int t5 = 4;
-    for (l_i = 0; l_i < t5; l_i++) {
-        s->buf[((l_o + 4) + l_i)] = a_r[l_i];
-        s->buf[((l_o + 8) + l_i)] = a_thr[l_i];
-        s->buf[((l_o + 12) + l_i)] = a_cusum[l_i];
-    }
-    const int t6 = 3;
-    for (l_i = 0; l_i < t6; l_i++) {
-        s->buf[((l_o + 16) + l_i)] = a_unchanged[l_i];
-    }
+    const double t5 = a_r[0];
+    const double t6 = a_r[1];
+    const double t7 = a_r[2];
+    const double t8 = a_r[3];
+    s->buf[(l_o + 4)] = t5;
+    s->buf[(l_o + 5)] = t6;
+    s->buf[(l_o + 6)] = t7;
+    s->buf[(l_o + 7)] = t8;
+    const double t9 = a_thr[0];
+    const double t10 = a_thr[1];
+    const double t11 = a_thr[2];
+    const double t12 = a_thr[3];
+    s->buf[(l_o + 8)] = t9;
+    s->buf[(l_o + 9)] = t10;
+    s->buf[(l_o + 10)] = t11;
+    s->buf[(l_o + 11)] = t12;
+    const double t13 = a_cusum[0];
+    const double t14 = a_cusum[1];
+    const double t15 = a_cusum[2];
+    const double t16 = a_cusum[3];
+    s->buf[(l_o + 12)] = t13;
+    s->buf[(l_o + 13)] = t14;
+    s->buf[(l_o + 14)] = t15;
+    s->buf[(l_o + 15)] = t16;
+    const int t17 = a_unchanged[0];
+    const int t18 = a_unchanged[1];
+    const int t19 = a_unchanged[2];
+    s->buf[(l_o + 16)] = t17;
+    s->buf[(l_o + 17)] = t18;
+    s->buf[(l_o + 18)] = t19;
 }
 
 /* MultipleModel._row: Offset in ``buf`` of the i-th oldest sample. */
@@ -1831,7 +1850,6 @@ static void Supervisor__residuals(Supervisor *s, double a_th_m, double a_th_o, d
     double l_s_o;
     double l_z0;
     double l_total;
-    int l_i;
     int l_ok0;
     int l_ok1;
     int l_ok2;
@@ -1849,49 +1867,45 @@ static void Supervisor__residuals(Supervisor *s, double a_th_m, double a_th_o, d
         Fdi_start(&s->fdi_, a_th_m, a_th_o, a_xs, l_s_o, l_z0);
         Fdi_evaluate(&s->fdi_, a_th_m, a_th_o, a_xs, l_out);
     }
-    l_total = 0.0;
-    const int t1 = 8;
-    for (l_i = 0; l_i < t1; l_i++) {
-        l_total = (l_total + l_out[l_i]);
-    }
+    l_total = (((((((l_out[0] + l_out[1]) + l_out[2]) + l_out[3]) + l_out[4]) + l_out[5]) + l_out[6]) + l_out[7]);
     if ((((l_total - l_total) != 0.0))) {
         l_ok0 = ((isfinite(l_out[0]) != 0) && (isfinite(l_out[4]) != 0));
         l_ok1 = ((isfinite(l_out[1]) != 0) && (isfinite(l_out[5]) != 0));
         l_ok2 = ((isfinite(l_out[2]) != 0) && (isfinite(l_out[6]) != 0));
         l_ok3 = ((isfinite(l_out[3]) != 0) && (isfinite(l_out[7]) != 0));
-        const double t2 = (l_ok0 ? l_out[0] : 0.0);
-        const double t3 = (l_ok1 ? l_out[1] : 0.0);
-        const double t4 = (l_ok2 ? l_out[2] : 0.0);
-        const double t5 = (l_ok3 ? l_out[3] : 0.0);
-        s->r_values[0] = t2;
-        s->r_values[1] = t3;
-        s->r_values[2] = t4;
-        s->r_values[3] = t5;
-        const double t6 = (l_ok0 ? l_out[4] : s->_floor[0]);
-        const double t7 = (l_ok1 ? l_out[5] : s->_floor[1]);
-        const double t8 = (l_ok2 ? l_out[6] : s->_floor[2]);
-        const double t9 = (l_ok3 ? l_out[7] : s->_floor[3]);
-        s->_thr[0] = t6;
-        s->_thr[1] = t7;
-        s->_thr[2] = t8;
-        s->_thr[3] = t9;
+        const double t1 = (l_ok0 ? l_out[0] : 0.0);
+        const double t2 = (l_ok1 ? l_out[1] : 0.0);
+        const double t3 = (l_ok2 ? l_out[2] : 0.0);
+        const double t4 = (l_ok3 ? l_out[3] : 0.0);
+        s->r_values[0] = t1;
+        s->r_values[1] = t2;
+        s->r_values[2] = t3;
+        s->r_values[3] = t4;
+        const double t5 = (l_ok0 ? l_out[4] : s->_floor[0]);
+        const double t6 = (l_ok1 ? l_out[5] : s->_floor[1]);
+        const double t7 = (l_ok2 ? l_out[6] : s->_floor[2]);
+        const double t8 = (l_ok3 ? l_out[7] : s->_floor[3]);
+        s->_thr[0] = t5;
+        s->_thr[1] = t6;
+        s->_thr[2] = t7;
+        s->_thr[3] = t8;
     } else {
-        const double t10 = l_out[0];
-        const double t11 = l_out[1];
-        const double t12 = l_out[2];
-        const double t13 = l_out[3];
-        s->r_values[0] = t10;
-        s->r_values[1] = t11;
-        s->r_values[2] = t12;
-        s->r_values[3] = t13;
-        const double t14 = l_out[4];
-        const double t15 = l_out[5];
-        const double t16 = l_out[6];
-        const double t17 = l_out[7];
-        s->_thr[0] = t14;
-        s->_thr[1] = t15;
-        s->_thr[2] = t16;
-        s->_thr[3] = t17;
+        const double t9 = l_out[0];
+        const double t10 = l_out[1];
+        const double t11 = l_out[2];
+        const double t12 = l_out[3];
+        s->r_values[0] = t9;
+        s->r_values[1] = t10;
+        s->r_values[2] = t11;
+        s->r_values[3] = t12;
+        const double t13 = l_out[4];
+        const double t14 = l_out[5];
+        const double t15 = l_out[6];
+        const double t16 = l_out[7];
+        s->_thr[0] = t13;
+        s->_thr[1] = t14;
+        s->_thr[2] = t15;
+        s->_thr[3] = t16;
     }
     if (((s->_policy != 0))) {
         for (l__i = 0; l__i < 4; l__i++) s->active_values[l__i] = s->_thr[l__i];
@@ -1999,12 +2013,16 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     double l_ref;
     double l_lim;
     double l_applied;
+    int l_a0;
+    int l_a1;
+    int l_a2;
+    int l_a3;
     int l_alarm;
-    int l_i;
     int l_result;
     double l_tau;
     double l_command;
     int l_n;
+    int l_i;
     double l_alarms[4];
     double l_rates[4];
     s->k = (s->k + 1);
@@ -2039,21 +2057,23 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     }
     if ((((s->mode == 0)) && ((s->k > s->warmup)))) {
         Decision_update(&s->decision_, s->_policy, s->r_values, s->_thr, s->_constant, l_alarms);
-        const int t5 = ((int)(l_alarms[0]));
-        const int t6 = ((int)(l_alarms[1]));
-        const int t7 = ((int)(l_alarms[2]));
-        const int t8 = ((int)(l_alarms[3]));
-        s->alarm_values[0] = t5;
-        s->alarm_values[1] = t6;
-        s->alarm_values[2] = t7;
-        s->alarm_values[3] = t8;
-        l_alarm = 0;
-        const int t9 = 4;
-        for (l_i = 0; l_i < t9; l_i++) {
-            if (l_alarms[l_i]) {
-                l_alarm = 1;
-            }
-        }
+        const int t5 = ((l_alarms[0] != 0));
+        const int t6 = ((l_alarms[1] != 0));
+        const int t7 = ((l_alarms[2] != 0));
+        const int t8 = ((l_alarms[3] != 0));
+        l_a0 = t5;
+        l_a1 = t6;
+        l_a2 = t7;
+        l_a3 = t8;
+        const int t9 = (l_a0 ? 1 : 0);
+        const int t10 = (l_a1 ? 1 : 0);
+        const int t11 = (l_a2 ? 1 : 0);
+        const int t12 = (l_a3 ? 1 : 0);
+        s->alarm_values[0] = t9;
+        s->alarm_values[1] = t10;
+        s->alarm_values[2] = t11;
+        s->alarm_values[3] = t12;
+        l_alarm = (l_a0 || l_a1 || l_a2 || l_a3);
         if ((l_alarm && (isnan(s->first_alarm_time) != 0))) {
             s->first_alarm_time = l_now;
         }
@@ -2080,9 +2100,13 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     s->tau = l_tau;
     l_command = (s->monitor_only ? Supervisor__applied(s, a_tau_applied) : l_tau);
     l_n = s->n_commands;
-    const int t10 = (l_n - 1);
-    for (l_i = 0; l_i < t10; l_i++) {
-        s->commands[l_i] = s->commands[(l_i + 1)];
+    if (((l_n == 2))) {
+        s->commands[0] = s->commands[1];
+    } else {
+        const int t13 = (l_n - 1);
+        for (l_i = 0; l_i < t13; l_i++) {
+            s->commands[l_i] = s->commands[(l_i + 1)];
+        }
     }
     s->commands[(l_n - 1)] = l_command;
     return l_tau;
