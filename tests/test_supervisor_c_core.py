@@ -108,10 +108,9 @@ def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=
 
     def readings_(values):
         before = _state(sup)
-        out, newly = readings(values)
-        pad = [*newly, -1, -1, -1][:3]
-        lines.append("Q " + _hex([*before, *values, *out, len(newly), *pad, *_state(sup)]))
-        return out, newly
+        first = readings(values)
+        lines.append("Q " + _hex([*before, *values, first, *_state(sup)]))
+        return first
 
     sup._readings = readings_
     y = plant.readings
@@ -212,9 +211,9 @@ def test_c_core_matches_python_monitor_mode(harness, tmp_path):
 def test_c_discretisation_matches_python_startup(harness, tmp_path):
     """rfdi_fmu.startup.Discretisation translated to C: the same bits, for the residual filter
     (order 3, foh and zoh) and the rate filter (order 2) over a range of cut-offs and periods;
-    and within 1e-11 of the largest entry of numpy's discretise (which sums by BLAS; measured:
+    and within 1e-11 of the largest entry of numpy's discretise_blas (which sums by BLAS; measured:
     at most 5.7e-12 over this grid)."""
-    from rfdi_fmu.differentiator import discretise
+    from rfdi_fmu.differentiator import discretise, discretise_blas
     from rfdi_fmu.startup import Discretisation
     lines = []
     for order in (2, 3):
@@ -222,8 +221,10 @@ def test_c_discretisation_matches_python_startup(harness, tmp_path):
             for period in (1e-3, 5e-4, 2e-3):
                 for foh in (True, False):
                     d = Discretisation(order, wc, period, foh)
-                    phi, gp, gn = discretise(order, wc, period, "foh" if foh else "zoh")
+                    phi, gp, gn = discretise_blas(order, wc, period, "foh" if foh else "zoh")
                     mine = np.array([*d.phi[:order * order], *d.g_prev[:order], *d.g_now[:order]])
+                    ours = discretise(order, wc, period, "foh" if foh else "zoh")     # what the supervisor uses
+                    assert np.array_equal(np.concatenate([ours[0].ravel(), ours[1], ours[2]]), mine)
                     ref = np.concatenate([phi.ravel(), gp, gn])
                     assert np.max(np.abs(mine - ref)) <= 1e-11 * np.max(np.abs(ref)), (order, wc, period, foh)
                     lines.append(f"X {order} {_hex([wc, period])} {int(foh)} {_hex(mine)}")
@@ -290,3 +291,165 @@ def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
     assert len(rows) == 96 and rows == theirs
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert [starts[p.name] for p in PARAMETERS] == defaults
+
+
+# ---------------------------------------------------------------------- the whole step (Supervisor_step)
+def _io_names():
+    from codegen.supervisor_c import _io_tables
+    return _io_tables()
+
+
+def _outputs(sup, names) -> list:
+    """The slave's outputs after a step (rfdi_supervisor_slave._fast_outputs), in ``names`` order."""
+    import types
+
+    from rfdi_fmu.rfdi_supervisor_slave import _fast_outputs
+    get = _fast_outputs(types.SimpleNamespace(_sup=sup))
+    return [float(get[n]()) for n in names]
+
+
+def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt=None, jacobi=False,
+             until_alarm=False, plant_params=None, theta_o0=0.0, reference=None, human=None,
+             period=T) -> Supervisor:
+    """Closed loop of the Python plant and supervisor (unpatched) at 1 ms; per step an ``U`` record:
+    the slave's inputs, the outputs it reads after the step and the translated struct.  ``fault``:
+    (plant input, time [s], value); ``jacobi``: the plant gets the command one step late;
+    ``until_alarm``: records stop before the first alarm; ``plant_params``, ``theta_o0`` [rad]: the
+    plant's; ``reference(t)`` [rad], ``human(t)`` [N m]: the profiles (default: a 0.5 rad 0.5 Hz
+    sine, no human torque)."""
+    ins, outs = _io_names()
+    plant = APVSEAPlant(plant_params or {}, theta_o0=theta_o0)
+    sup = Supervisor(params, period)
+    lines.append("I " + _hex([*(sup.params[prm.name] for prm in PARAMETERS), period, *_state(sup)]))
+    y = plant.readings
+    bad, last_tau = {}, 0.0
+    for k in range(int(round(stop / period))):
+        t = k * period
+        if corrupt and k in corrupt:
+            bad[corrupt[k][0]] = corrupt[k][1]
+        y = tuple(bad.get(i, v) for i, v in enumerate(y))
+        ref = 0.5 * math.sin(2 * math.pi * 0.5 * t) if reference is None else reference(t)
+        tau_host = host(t, sup.tau) if host is not None else 0.0
+        values = dict(zip(("theta_m", "theta_o", "x"), y), theta_ref=ref, tau_applied=tau_host, command=0.0)
+        tau = sup.step(*y, ref, t, tau_host)
+        if until_alarm and not math.isnan(sup.first_alarm_time):
+            break
+        lines.append("U " + _hex([t, *(values[n] for n in ins), *_outputs(sup, outs), *_state(sup)]))
+        if host is not None:
+            tau = tau_host if math.isfinite(tau_host) else 0.0
+        applied, last_tau = (last_tau, tau) if jacobi else (tau, tau)
+        tau_ext = 0.0
+        if fault is not None and t >= fault[1] - 1e-9:
+            if fault[0] == "tau_ext":
+                tau_ext = fault[2]
+            else:
+                setattr(plant, fault[0], fault[2])
+        plant.brake = sup.brake
+        y = plant.step(period, applied, 0.0 if human is None else human(t), tau_ext)
+    return sup
+
+
+def _replay_ok(harness, tmp_path, lines, n_min):
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert int(r.stdout.split()[1]) >= n_min, r.stdout
+
+
+@pytest.mark.parametrize("policy", [0, 1, 2, 3], ids=["constant", "adaptive", "doubt", "cusum"])
+def test_c_step_matches_python_nominal(harness, tmp_path, policy):
+    """Supervisor_init + Supervisor_step in C = the Python supervisor, every output and the whole
+    translated state bit for bit, each step of a fault-free run (torque delay detected: 0)."""
+    lines = []
+    sup = step_run(lines, {"policy": policy}, stop=3.0)
+    assert sup.delay_locked and sup.torque_delay == 0
+    _replay_ok(harness, tmp_path, lines, 3001)
+
+
+def test_c_step_matches_python_jacobi_detected_and_declared(harness, tmp_path):
+    """The master's one-sample delay: detected (torque_delay -1 finds 1) and declared (1)."""
+    for params in ({}, {"torque_delay": 1}):
+        lines = []
+        sup = step_run(lines, params, stop=2.0, jacobi=True)
+        assert sup.torque_delay == 1, params
+        _replay_ok(harness, tmp_path, lines, 2001)
+
+
+def test_c_step_matches_python_monitor_and_bad_input(harness, tmp_path):
+    """Monitor mode with a NaN host torque at 1.5 s; bad readings (NaN link encoder at 1.0 s, the
+    potentiometer beyond its range at 1.5 s: ZGC, then the stop); the internal reference."""
+    runs = [({"monitor_only": 1}, dict(host=lambda t, tau: math.nan if abs(t - 1.5) < 1e-9 else tau)),
+            ({}, dict(corrupt={1000: (1, math.nan), 1500: (2, 1.0)})),
+            ({"ref_internal": 1}, {})]
+    for params, kw in runs:
+        lines = []
+        sup = step_run(lines, params, stop=2.0, **kw)
+        assert sup.mode == (2 if params.get("ref_internal") is None else 0), params
+        _replay_ok(harness, tmp_path, lines, 2001)
+
+
+@pytest.mark.parametrize("fault_input,t_fault,value", PAPER_FAULTS, ids=[f[0] for f in PAPER_FAULTS])
+def test_c_step_matches_python_paper_faults(harness, tmp_path, fault_input, t_fault, value):
+    """The paper's faults through detection, isolation (the translated MultipleModel: candidates
+    every step) and the switch, to +0.5 s: every output and the state bit for bit."""
+    from common.names import COMPONENTS
+    from apvsea.scenarios import PAPER_SCENARIOS as S
+    component = next(sc.name for sc in S if sc.input == fault_input)
+    lines = []
+    sup = step_run(lines, {}, (fault_input, t_fault, value), stop=t_fault + 0.5)
+    assert sup.isolated == COMPONENTS.index(component) + 1 and sup.mode != 0
+    _replay_ok(harness, tmp_path, lines, int(t_fault / T) + 500)
+
+
+def test_harness_detects_a_flipped_bit_in_a_step(harness, tmp_path):
+    """The whole-step comparison can fail: one ulp off in one expected tau_m is reported."""
+    lines = []
+    step_run(lines, {}, stop=0.3)
+    i = next(k for k, line in enumerate(lines) if line.startswith("U") and k > 250)
+    fields = lines[i].split()
+    j = 1 + 1 + len(_io_names()[0])            # "U", t, the inputs: then tau_m
+    fields[j] = float.hex(math.nextafter(float.fromhex(fields[j]), math.inf))
+    lines[i] = " ".join(fields)
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 1 and "mismatches 1" in r.stdout, r.stdout + r.stderr
+
+
+CAMPAIGN_RUNS = (0, 8, 4, 21, 26)
+"""Of ``apvsea.campaign.sample_runs(40, 7)``: potentiometer and timing belt on a held link
+(Gauss-Seidel), external force on steps (Gauss-Seidel), cable under a human's torque (Jacobi),
+fault-free under a human's torque (Jacobi, first 3 s)."""
+
+
+@pytest.mark.parametrize("index", CAMPAIGN_RUNS)
+def test_c_step_matches_python_campaign_sample(harness, tmp_path, index):
+    """Campaign runs (mismatched rig, noise seed, operating condition, master) in process: the C
+    step = the Python step, every output and the state, bit for bit."""
+    from apvsea.campaign import sample_runs
+    from apvsea.run import profile
+    spec = sample_runs(40, 7)[index]
+    rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
+    fault = None
+    if spec.component != "none":
+        fault = ("tau_ext" if spec.component == "external_force" else f"fault_{spec.component}",
+                 spec.fault_time, spec.value)
+    lines = []
+    sup = step_run(lines, spec.supervisor, fault, stop=3.0 if fault is None else spec.fault_time + 1.0,
+                   jacobi=spec.master == "jacobi", plant_params=rig, theta_o0=spec.plant.get("theta_o_start", 0.0),
+                   reference=profile(spec.reference) if spec.reference else None,
+                   human=profile(spec.human) if spec.human else None)
+    if fault is not None:
+        assert sup.isolated != 0, (spec.component, spec.condition)       # detected, isolated, switched
+    _replay_ok(harness, tmp_path, lines, 3000 if fault is None else int((spec.fault_time + 1.0) / T))
+
+
+@pytest.mark.parametrize("params,period", [
+    ({}, 5e-4),
+    ({"fdi_cutoff": 2 * math.pi * 15, "cusum_cap": 0.0, "pot_noise": 0.0, "policy": 2}, 1e-3),
+    ({"torque_delay": 3, "k": 26000.0, "b": 90.0, "ctrl_cutoff": 2 * math.pi * 50, "isolation_wait": 0.05}, 2e-3),
+], ids=["half-period", "cutoff-cap-noise", "delay-rig"])
+def test_c_step_matches_python_other_settings(harness, tmp_path, params, period):
+    """Supervisor_init from other parameters and periods (every start-up constant: filters, gains,
+    floors, the isolator's bands and waits), then a potentiometer fault through isolation: bit for bit."""
+    lines = []
+    sup = step_run(lines, params, ("fault_potentiometer", 0.6, 1), stop=1.0, period=period)
+    assert sup.isolated != 0 and sup.mode != 0, params
+    _replay_ok(harness, tmp_path, lines, int(1.0 / period))
