@@ -23,10 +23,12 @@ verdict.
 [--spread 0.3] [OUT_DIR]``: every rig (true nominal parameters drawn +-``spread`` around the
 defaults from the rig seed, the rig file 2-5 % off them) with every effect (and ``none``) at
 every duration; each diagnosis runs in a fresh process (``--one``), the log written beforehand,
-and reports its wall time, CPU time (user + system, all threads and child processes) and peak
-resident memory.
-Prints a markdown table and checks the targets: 20 s in <= 60 s, 200 s in <= 12 x the 20 s
-time of the same rig and effect, peak memory <= 1 GB (exit status 1 if one is missed).
+and reports its wall time, CPU time (user + system, all threads and child processes), the
+main thread's share of it (100 %: single-threaded) and peak resident memory.
+Prints a markdown table and checks the targets on the CPU time (on a shared machine the wall
+time says little; the diagnosis runs on one thread, so an idle machine's wall time is close to
+its CPU time): 20 s in <= 60 s, 200 s in <= 12 x the 20 s time of the same rig and effect,
+peak memory <= 1 GB (exit status 1 if one is missed).
 """
 from __future__ import annotations
 
@@ -105,14 +107,14 @@ def one(out: Path, model: str = "apvsea") -> dict:
     def cpu():
         return sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF,
                                                                             resource.RUSAGE_CHILDREN)))
-    t0, c0 = time.perf_counter(), cpu()
+    t0, c0, m0 = time.perf_counter(), cpu(), time.thread_time()
     rc = main(["diagnose", str(out / "log.csv"), "--model", model, "--params", str(out / "rig.json"),
                "--out", str(out / "report")])
-    wall, c1 = time.perf_counter() - t0, cpu()
+    wall, c1, m1 = time.perf_counter() - t0, cpu(), time.thread_time()
     if rc != 0:
         raise SystemExit(f"diagnose failed with status {rc}")
     report = json.loads((out / "report" / "report.json").read_text())
-    return {"wall_s": wall, "cpu_s": c1 - c0, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    return {"wall_s": wall, "cpu_s": c1 - c0, "main_thread_cpu_s": m1 - m0, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "verdict": report["verdict"],
             "causes": [c["effect"] + " (" + c["location"] + ")" for c in report["causes"]],
             "gain_pct": report["gain"]["rmse_reduction_pct"],
@@ -138,17 +140,20 @@ def matrix(root: Path, rigs: list[int], effects: list[str], durations: list[floa
                     ok = False
                     continue
                 res = json.loads(r.stdout.strip().splitlines()[-1])
-                times[duration] = res["wall_s"]
-                # 20 s (or shorter) in 60 s; longer logs in 12 x the 20 s time of the same case
+                times[duration] = res["cpu_s"]
+                # 20 s (or shorter) in 60 s; longer logs in 12 x the 20 s time of the same case; on
+                # the CPU time (what an idle machine's wall time would be close to: the process
+                # runs on one thread), the wall time of a shared machine says little
                 limit = TARGET_S if duration <= DURATION_S else 12.0 * times.get(DURATION_S, float("inf"))
-                met = res["wall_s"] <= limit and res["peak_mb"] <= 1024
+                met = res["cpu_s"] <= limit and res["peak_mb"] <= 1024
                 ok &= met
                 rows.append(f"| {rig} | {effect} | {duration:g} | {res['wall_s']:.1f} | {res['cpu_s']:.1f} | "
+                            f"{100 * res['main_thread_cpu_s'] / max(res['cpu_s'], 1e-9):.0f} | "
                             f"{res['peak_mb']:.0f} | {res['verdict']} | {', '.join(res['causes']) or '-'} | "
                             f"{res['gain_pct']:.1f} | {'yes' if met else 'NO'} |")
                 print(rows[-1], flush=True)
-    print("\n| rig seed | hidden effect | log [s] | wall [s] | CPU [s] | peak RSS [MB] | verdict | causes | "
-          "gain [%] | target met |\n|---|---|---|---|---|---|---|---|---|---|")
+    print("\n| rig seed | hidden effect | log [s] | wall [s] | CPU [s] | main thread [% of CPU] | peak RSS [MB] | "
+          "verdict | causes | gain [%] | target met |\n|---|---|---|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
     return 0 if ok else 1
 

@@ -327,8 +327,8 @@ def replay_tangents(model: Model, perturbed: Sequence[Model], rec: ApvseaRecord,
     if any(m.variant != model.variant for m in perturbed):
         return None
     W = _windows(rec, length)
-    reps, tangents = _replay_group([model], rec, length, W, _iterations(model.variant),
-                                   substeps_of(model, rec.dt), list(perturbed))
+    reps, tangents, _ = _replay_group([model], rec, length, W, _iterations(model.variant),
+                                      substeps_of(model, rec.dt), list(perturbed))
     return reps[0], [np.concatenate(list(t)) for t in tangents]
 
 
@@ -348,9 +348,11 @@ def _iterations(variant: str) -> int:
 BATCH_FLOATS = 4_000_000
 
 
-def _replay_group(models, rec: ApvseaRecord, L: int, W: int, iterations: int, substeps: int, perturbed=()):
-    """Replays of ``models`` and the residual tangents of ``perturbed`` (those of
-    :func:`replay_tangents`, with ``models`` one model; ``(3, W, L)`` each)."""
+def _replay_group(models, rec: ApvseaRecord, L: int, W: int, iterations: int, substeps: int, perturbed=(),
+                  keep: bool = False):
+    """Replays of ``models``, the residual tangents of ``perturbed`` (those of
+    :func:`replay_tangents`, with ``models`` one model; ``(3, W, L)`` each) and, with ``keep``
+    (one model), its :class:`Starts` (else ``None``)."""
     n = W * L
     M = len(models)
     backlash = models[0].variant == "backlash"
@@ -362,25 +364,92 @@ def _replay_group(models, rec: ApvseaRecord, L: int, W: int, iterations: int, su
     if backlash:
         steps.append(1e-3 * max(rec.noise["x"], 1e-12))
     chunk = max(1, BATCH_FLOATS // (3 * (M * (len(steps) + 1) + len(perturbed)) * L))
-    parts = [_replay_chunk(models, rec, L, w, min(w + chunk, W), iterations, substeps, np.array(steps), perturbed)
-             for w in range(0, W, chunk)]
-    pred = np.concatenate([a for a, _ in parts], axis=2)
-    tangents = np.concatenate([t for _, t in parts], axis=2) if perturbed else np.empty((3, 0, W, L))
+    keep = keep and M == 1
+    parts = [_replay_chunk(models, rec, L, w, min(w + chunk, W), iterations, substeps, np.array(steps), perturbed,
+                           keep) for w in range(0, W, chunk)]
+    pred = np.concatenate([a for a, _, _ in parts], axis=2)
+    tangents = np.concatenate([t for _, t, _ in parts], axis=2) if perturbed else np.empty((3, 0, W, L))
     index = np.arange(n).reshape(W, L)
     reps = [MultiReplay({ch: Replay(Y[j], pred[j, i], index) for j, ch in enumerate(CHANNELS)},
                         dict(rec.noise)) for i in range(M)]
-    return reps, [tangents[:, k] for k in range(tangents.shape[1])]
+    starts = Starts(models[0], rec, L, substeps, [s for _, _, s in parts]) if keep else None
+    return reps, [tangents[:, k] for k in range(tangents.shape[1])], starts
+
+
+@dataclass(frozen=True)
+class Starts:
+    """What the tangents of a replay need (:func:`tangents_at`): for each chunk of windows, at
+    the Gauss-Newton iteration each window kept, the simulated start ``X0`` ``(6, W)``, the
+    simulated readings ``base`` ``(3, W, L)``, the weighted sensitivities ``Sw`` ``(3, nz, W,
+    L)`` and the regularised normal matrices ``A`` ``(W, nz, nz)``; with the ``model``,
+    record, window length and sub-steps they were replayed with."""
+
+    model: Model
+    rec: ApvseaRecord
+    length: int
+    substeps: int
+    chunks: list
+
+    def matches(self, model: Model, rec: ApvseaRecord, length: int) -> bool:
+        """Whether these are the starts of ``model``'s replay of ``rec`` in windows of ``length``."""
+        return rec is self.rec and length == self.length and model.params == self.model.params
+
+
+def replay_with_starts(model: Model, rec: ApvseaRecord, length: int) -> tuple[MultiReplay, Starts]:
+    """:func:`replay_apvsea` of one model, with the :class:`Starts` its tangents need."""
+    W = _windows(rec, length)
+    reps, _, starts = _replay_group([model], rec, length, W, _iterations(model.variant), substeps_of(model, rec.dt),
+                                    keep=True)
+    return reps[0], starts
+
+
+def tangents_at(starts: Starts, perturbed: Sequence[Model]) -> list[np.ndarray] | None:
+    """The tangents of :func:`replay_tangents` (flat per perturbed model: ``(3 W, L)``) from the
+    :class:`Starts` of the replay already done: only the perturbed models are simulated, once,
+    from the kept starts (the same numbers as :func:`replay_tangents`, at a fraction of its
+    cost).  ``None`` if a perturbed model has another belt variant."""
+    if any(m.variant != starts.model.variant for m in perturbed):
+        return None
+    rec, L = starts.rec, starts.length
+    E = len(perturbed)
+    wts = np.array([1.0 / rec.noise[c] for c in CHANNELS])
+    out = []
+    for st in starts.chunks:
+        W = st["X0"].shape[1]
+        sub = max(1, BATCH_FLOATS // (3 * E * L))
+        for s0 in range(0, W, sub):
+            s1 = min(s0 + sub, W)
+            a, b_ = (st["w0"] + s0) * L, (st["w0"] + s1) * L
+            tau = rec.tau[a:b_].reshape(s1 - s0, L)
+            out.append(_tangents(list(perturbed), st["X0"][:, s0:s1], tau, rec.dt, starts.substeps,
+                                 st["base"][:, s0:s1], st["Sw"][:, :, s0:s1], st["A"][s0:s1], wts))
+    t = np.concatenate(out, axis=2)
+    return [np.concatenate(list(t[:, k])) for k in range(E)]
+
+
+def _tangents(perturbed, X0, tau, dt, substeps, base, Sw, A, wts):
+    """Residual tangents ``(3, E, W, L)`` of the ``perturbed`` models simulated from the starts
+    ``X0`` ``(6, W)`` against the model's ``base`` readings, with its weighted sensitivities
+    ``Sw`` and normal matrices ``A`` (see :func:`replay_tangents`)."""
+    E = len(perturbed)
+    W, L = tau.shape
+    sims = simulate(perturbed, np.tile(X0, (1, E)), np.tile(tau, (E, 1)), dt, substeps)
+    v = (sims.reshape(3, E, W, L) - base[:, None]) * wts[:, None, None, None]
+    cv = np.linalg.solve(A[None], np.einsum("ciwl,cewl->ewi", Sw, v)[..., None])[..., 0]
+    return -(v - np.einsum("ciwl,ewi->cewl", Sw, cv))
 
 
 def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iterations: int, substeps: int,
-                  steps: np.ndarray, perturbed=()) -> tuple[np.ndarray, np.ndarray | None]:
-    """Replayed readings of windows ``w0:w1``, shape ``(3, M, w1 - w0, L)`` (module doc), and
-    the residual tangents of ``perturbed`` ``(3, E, w1 - w0, L)`` (:func:`replay_tangents`):
-    simulated in every iteration from the iteration's start, those of the iteration whose
-    start fitted best kept, as for the replay."""
+                  steps: np.ndarray, perturbed=(), keep: bool = False):
+    """Replayed readings of windows ``w0:w1``, shape ``(3, M, w1 - w0, L)`` (module doc), the
+    residual tangents of ``perturbed`` ``(3, E, w1 - w0, L)`` (:func:`replay_tangents`) or
+    ``None``, and (``keep`` or ``perturbed``, one model) the chunk's entry of :class:`Starts`
+    (else ``None``).  Every window keeps the iteration whose start fitted best, as for the
+    replay; the perturbed models are simulated once, from the kept starts."""
     W = w1 - w0
     M = len(models)
     E = len(perturbed)
+    keep = (keep or E > 0) and M == 1
     a, b_ = w0 * L, w1 * L
     backlash = models[0].variant == "backlash"
     Y = np.stack([rec.y[c][a:b_].reshape(W, L) for c in CHANNELS])           # (3, W, L)
@@ -395,9 +464,9 @@ def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iteration
     beta = np.array([m.params["beta"] for m in models])[:, None]
     alpha = np.array([m.params["alpha"] for m in models])[:, None]
     runs = nz + 1
-    U = np.tile(tau, (M * runs + E, 1))
-    batch = [m for m in models for _ in range(runs)] + list(perturbed)        # W columns each
-    best = tang = None
+    U = np.tile(tau, (M * runs, 1))
+    batch = [m for m in models for _ in range(runs)]                          # W columns each
+    best = st = None
     for _ in range(iterations):
         Z = np.repeat(z[:, None], runs, axis=1)                               # (M, runs, W, nz)
         for k in range(nz):
@@ -406,10 +475,8 @@ def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iteration
         kin = beta[:, :, None] * th_m - alpha[:, :, None] * th_o
         xs = Z[..., 4] if backlash else kin
         X0 = np.stack([th_m, w_m, th_o, w_o, xs, kin - xs]).reshape(6, -1)
-        if E:       # the perturbed models from the model's own start (those states hold no parameter)
-            X0 = np.concatenate([X0, np.tile(X0[:, :W], (1, E))], axis=1)
         sims = simulate(batch, X0, U, rec.dt, substeps)
-        base = sims[:, :M * runs * W].reshape(3, M, runs, W, L)
+        base = sims.reshape(3, M, runs, W, L)
         S = (base[:, :, 1:] - base[:, :, :1]) / steps[None, None, :, None, None]   # (3, M, nz, W, L)
         base = base[:, :, 0]                                                  # (3, M, W, L)
         e = (Y[:, None] - base) * wts[:, None, None, None]                    # weighted (3, M, W, L)
@@ -421,17 +488,22 @@ def _replay_chunk(models, rec: ApvseaRecord, L: int, w0: int, w1: int, iteration
         z = z + c
         pred = base + np.einsum("cmiwl,mwi->cmwl", S, c)
         cost = np.einsum("cmwl,cmwl->mw", e, e)
-        if E:
-            v = (sims[:, M * runs * W:].reshape(3, E, W, L) - base) * wts[:, None, None, None]
-            cv = np.linalg.solve((A + ridge)[0][None], np.einsum("ciwl,cewl->ewi", Sw[:, 0], v)[..., None])[..., 0]
-            t = -(v - np.einsum("ciwl,ewi->cewl", Sw[:, 0], cv))             # (3, E, W, L)
+        # the model's own start (column block 0, W columns) and what its tangents need
+        now = {"X0": X0[:, :W], "base": base[:, 0], "Sw": Sw[:, 0], "A": (A + ridge)[0]} if keep else None
         if best is None:
-            best, best_cost = pred, cost
-            tang = t if E else None
+            best, best_cost, st = pred, cost, now
         else:   # Gauss-Newton without a line search may overshoot where the play is crossed
             better = cost < best_cost
             best = np.where(better[None, :, :, None], pred, best)
-            if E:
-                tang = np.where(better[0][None, None, :, None], t, tang)
+            if keep:
+                w = better[0]
+                st = {"X0": np.where(w[None], now["X0"], st["X0"]),
+                      "base": np.where(w[None, :, None], now["base"], st["base"]),
+                      "Sw": np.where(w[None, None, :, None], now["Sw"], st["Sw"]),
+                      "A": np.where(w[:, None, None], now["A"], st["A"])}
             best_cost = np.where(better, cost, best_cost)
-    return best, tang
+    tang = (_tangents(list(perturbed), st["X0"], tau, rec.dt, substeps, st["base"], st["Sw"], st["A"], wts)
+            if E else None)
+    if st is not None:
+        st["w0"] = w0
+    return best, tang, st

@@ -18,6 +18,9 @@ sharing :func:`run_steps`); what differs is the model's :class:`~discrepancy.cal
    and the effects selected so far are reported as ``partial_causes``.
 4. The gain: RMSE of the calibrated nominal model and of the extended one on the held-out
    data (the validation log, else the final :data:`HELDOUT_FRACTION` of the log).
+
+Both run with OpenBLAS on one thread (:func:`discrepancy.kernel.one_blas_thread`): the
+diagnosis is single-threaded.
 """
 from __future__ import annotations
 
@@ -28,7 +31,7 @@ from typing import Any, Callable
 import numpy as np
 
 from plant_model.axis import Axis
-from discrepancy import DataError
+from discrepancy import DataError, kernel
 from discrepancy.confirm import confirm_axis_fmu
 from discrepancy.apvsea import ApvseaRecord
 from discrepancy.analysis import LARGE_QUANTILE, large, reversal_mask
@@ -193,6 +196,7 @@ def _record(log: Log, label: str) -> AxisRecord:
     return AxisRecord.from_arrays(label, log["u"], log["y"], log.dt)
 
 
+@kernel.single_threaded
 def diagnose_axis(log: Log, nominal: Axis, validation: Log | None = None,
                   window_s: float = WINDOW_S, confirm: bool = True) -> Diagnosis:
     """Run steps 1-4 (module doc) on ``log`` with the rig's ``nominal`` axis.  With
@@ -258,6 +262,7 @@ def channel_summaries(rep: Any, rec: Any) -> dict:
     return {c: summary(r, rec.dt, masks) for c, r in rep.channels.items()}
 
 
+@kernel.single_threaded
 def diagnose_apvsea(log: Log, nominal: Any, validation: Log | None = None, window_s: float = WINDOW_S,
                     rig: dict | None = None, confirm: bool = True) -> Diagnosis:
     """Steps 1-4 (module doc) on an APVSEA ``log`` with the rig's ``nominal``

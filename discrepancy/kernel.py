@@ -16,7 +16,9 @@ numpy loop runs (same physics; results agree to rounding, ``tests/test_diagnose_
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import functools
 import hashlib
 import os
 import subprocess
@@ -110,3 +112,61 @@ def simulate(fn, variant: str, P: np.ndarray, col_model: np.ndarray, X0: np.ndar
        np.ascontiguousarray(P, dtype=np.float64),
        np.ascontiguousarray(col_model, dtype=np.int64), X0, tau, ptr, th0, float(dt), out)
     return out
+
+
+def _blas_libraries() -> list:
+    """``(set, get)`` thread-count functions of every OpenBLAS loaded in this process (numpy's
+    and scipy's each bundle one), found in ``/proc/self/maps`` (Linux); empty elsewhere."""
+    if "blas" in _LIB:
+        return _LIB["blas"]
+    found, paths = [], set()
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line and line.rstrip().endswith(".so")}
+    except OSError:
+        pass
+    for path in sorted(paths):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for suffix in ("64_", "_64_", ""):
+            setter = getattr(lib, f"scipy_openblas_set_num_threads{suffix}", None)
+            getter = getattr(lib, f"scipy_openblas_get_num_threads{suffix}", None)
+            if setter is None or getter is None:
+                setter, getter = getattr(lib, "openblas_set_num_threads", None), getattr(lib, "openblas_get_num_threads", None)
+            if setter is not None and getter is not None:
+                setter.restype, setter.argtypes, getter.restype = None, [ctypes.c_int], ctypes.c_int
+                found.append((setter, getter))
+                break
+    _LIB["blas"] = found
+    return found
+
+
+@contextlib.contextmanager
+def one_blas_thread():
+    """Run the block with every loaded OpenBLAS on one thread, restoring the counts after.
+
+    The diagnosis's linear algebra is small (the fit's SVD of a 24000 x 8 Jacobian, 8 x 8
+    solves): OpenBLAS's threads, two on a two-core machine, spin and wait more than they
+    compute; measured on the shared machine, the SVD took 66 ms of CPU on two threads against
+    10 ms on one.  One thread also makes the results independent of the machine's core count."""
+    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS, so that it is found too)
+    libs = _blas_libraries()
+    before = [get() for _, get in libs]
+    for setter, _ in libs:
+        setter(1)
+    try:
+        yield
+    finally:
+        for (setter, _), n in zip(libs, before):
+            setter(n)
+
+
+def single_threaded(fn):
+    """``fn`` run inside :func:`one_blas_thread`."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with one_blas_thread():
+            return fn(*args, **kwargs)
+    return wrapper

@@ -117,11 +117,23 @@ class ApvseaProblem:
         return apvsea.replay_apvsea([model], rec, length)[0]
 
     def residuals(self, models, rec: apvsea.ApvseaRecord, length: int) -> list[np.ndarray]:
+        """Flat replay residuals; the replay of a single model keeps its starts
+        (:class:`discrepancy.apvsea.Starts`) for :meth:`tangents` at the same point."""
+        if len(models) == 1:
+            rep, self._starts = apvsea.replay_with_starts(models[0], rec, length)
+            return [rep.residual.ravel()]
         return [r.residual.ravel() for r in apvsea.replay_apvsea(list(models), rec, length)]
 
     def tangents(self, model: apvsea.Model, perturbed, rec: apvsea.ApvseaRecord, length: int):
         """Flat first-order residual change from ``model`` to each of ``perturbed``
-        (:func:`discrepancy.apvsea.replay_tangents`), or ``None``."""
+        (:func:`discrepancy.apvsea.replay_tangents`), or ``None``.  Where the last single-model
+        :meth:`residuals` call replayed this very model (the fit evaluates the residual, then
+        the Jacobian, at the same point), only the perturbed models are simulated, from its
+        kept starts (:func:`discrepancy.apvsea.tangents_at`: the same numbers)."""
+        starts = getattr(self, "_starts", None)
+        if starts is not None and starts.matches(model, rec, length):
+            got = apvsea.tangents_at(starts, perturbed)
+            return None if got is None else [t.ravel() for t in got]
         got = apvsea.replay_tangents(model, perturbed, rec, length)
         return None if got is None else [t.ravel() for t in got[1]]
 

@@ -89,3 +89,23 @@ def test_tangents_give_the_gradient_of_the_replay(record, name):
     assert abs(g_fd) > 10.0 * float(np.sum(diff * diff))           # first order dominates the step
     assert g_t == pytest.approx(g_fd, rel=2e-3)
     assert replay_tangents(rig, [rig.with_values({"backlash": 0.004})], rec, L) is None   # another variant
+
+
+@pytest.mark.parametrize("extra", ({}, {"backlash": 0.004}))
+def test_tangents_from_the_kept_starts_are_those_of_a_fresh_replay(record, extra):
+    """The fit's Jacobian reuses the starts of the residual's replay at the same point
+    (:func:`discrepancy.apvsea.tangents_at`): the very numbers of :func:`replay_tangents`."""
+    from discrepancy.apvsea import replay_with_starts, tangents_at
+    rig, rec = record
+    model = rig.with_values(extra)
+    L = 250
+    perturbed = [model.with_values({name: model.params[name] * (1 + 1e-4)}) for name in ("J_m", "k", "b")]
+    rep, starts = replay_with_starts(model, rec, L)
+    assert np.array_equal(rep.residual, replay_apvsea([model], rec, L)[0].residual)
+    assert starts.matches(model, rec, L) and not starts.matches(perturbed[0], rec, L)
+    fresh = replay_tangents(model, perturbed, rec, L)[1]
+    kept = tangents_at(starts, perturbed)
+    for a, b in zip(fresh, kept):
+        assert np.max(np.abs(a)) > 0.0
+        assert np.array_equal(a, b)
+    assert tangents_at(starts, [model.with_values({"backlash": 0.0 if extra else 0.004})]) is None
