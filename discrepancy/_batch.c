@@ -52,3 +52,57 @@ void apvsea_batch(int variant, long B, long L, int substeps, const long *fine, c
         }
     }
 }
+
+/* Batched single-axis simulation for the axis replay (discrepancy/replay.py): the loop of
+ * plant_model.axis.Axis.run, operation for operation (linearly implicit trapezoidal rule,
+ * input held over each sample, smooth Coulomb friction and cubic stiffness in the implicit
+ * slope, play operator on the reading).  B columns of L samples; force: (B, L) delivered
+ * force gain * clip(u) [N]; y0, v0, out0: (B,) true position [m], velocity [m/s], sensor
+ * reading [m]; F0 offset [N]; has_cf / has_cub switch the friction (Fc, dFc [N], v_s [m/s])
+ * and the cubic stiffness (k3 [N/m^3]) on; width the play [m] (0: none); out: (B, L)
+ * readings; state: (3, B) final y, v, reading. */
+void axis_batch(long B, long L, int substeps, double m, double c, double k, double F0,
+                int has_cf, double Fc, double dFc, double v_s, int has_cub, double k3, double width,
+                const double *force, const double *y0, const double *v0, const double *out0,
+                double dt, double *out, double *state)
+{
+    const double h = dt / substeps;
+    for (long b = 0; b < B; ++b) {
+        double y = y0[b], v = v0[b], o = out0[b];
+        double *r = out + b * L;
+        const double *fb = force + b * L;
+        r[0] = o;
+        for (long n = 0; n + 1 < L; ++n) {
+            const double fin = fb[n] - F0;
+            for (int s = 0; s < substeps; ++s) {
+                double f = fin - c * v - k * y;
+                double C = c, K = k;
+                if (has_cf) {
+                    const double th = tanh(v / v_s);
+                    const double fc = Fc + dFc * (double)((v > 0.0) - (v < 0.0));
+                    f = f - fc * th;
+                    C = C + fc * (1.0 - th * th) / v_s;
+                }
+                if (has_cub) {
+                    f = f - k3 * pow(y, 3.0);
+                    K = K + 3.0 * k3 * y * y;
+                }
+                const double a = f / m;
+                const double hc = 0.5 * h * C / m;
+                const double hk = 0.5 * h * K / m;
+                const double det = 1.0 + hc + 0.5 * h * hk;
+                const double dv = h * (a - hk * v) / det;
+                y = y + h * ((1.0 + hc) * v + 0.5 * h * a) / det;
+                v = v + dv;
+            }
+            if (width > 0.0) {
+                const double lo = y - 0.5 * width, hi = y + 0.5 * width;
+                o = o < lo ? lo : (o > hi ? hi : o);
+            } else {
+                o = y;
+            }
+            r[n + 1] = o;
+        }
+        state[b] = y; state[B + b] = v; state[2 * B + b] = o;
+    }
+}

@@ -1,11 +1,14 @@
-"""The batched APVSEA simulation compiled: a C loop around the plant's generated sub-step.
+"""The batched simulations of the replays compiled: APVSEA (a C loop around the plant's
+generated sub-step) and the single axis (:func:`axis_run`).
 
 :func:`discrepancy.apvsea.simulate` integrates a batch of columns (windows or parameter sets)
 sample by sample.  In numpy every sample costs some 200 array operations, whatever the batch:
 the interpreter's overhead, not the arithmetic, set the diagnosis's cost.  ``_batch.c`` runs
 the same loop in C on the plant's generated sub-step (``fmus/me_c/apvsea_generated.h``, the
 C twin of :mod:`plant_model._equations_np`: one bond graph, one set of operations), about
-2-20 times faster per column-sample and without the per-sample overhead.
+2-20 times faster per column-sample and without the per-sample overhead.  The axis replay
+(:mod:`discrepancy.replay`) runs :meth:`plant_model.axis.Axis.run`'s loop the same way
+(``axis_batch``: that loop's operations in C, in the same order).
 
 The library is compiled on first use with the compiler the compiled plant FMU uses
 (:func:`fmus.build_me.find_compiler`, its flags) into :func:`cache_dir`, named by a hash of
@@ -26,6 +29,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS, so that one_blas_thread finds it too)
 
 from fmus.build_me import CFLAGS, SRC, BuildError, find_compiler
 
@@ -72,26 +76,44 @@ def build() -> Path:
     return lib
 
 
+def _library():
+    """The compiled library (``ctypes.CDLL``), or ``None`` (no compiler, a failed build, or
+    ``APVSEA_REPLAY=numpy``)."""
+    if os.environ.get("APVSEA_REPLAY", "").lower() == "numpy":
+        return None
+    if "lib" not in _LIB:
+        try:
+            lib = ctypes.CDLL(str(build()))
+        except (BuildError, OSError):
+            lib = None
+        else:
+            lib.apvsea_batch.restype = None
+            lib.apvsea_batch.argtypes = [ctypes.c_int, ctypes.c_long, ctypes.c_long, ctypes.c_int, _I, _D, _I, _D, _D,
+                                         ctypes.c_void_p, ctypes.c_double, ctypes.c_double, _D]
+            lib.axis_batch.restype = None
+            lib.axis_batch.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_int, *[ctypes.c_double] * 4,
+                                       ctypes.c_int, *[ctypes.c_double] * 3, ctypes.c_int, ctypes.c_double,
+                                       ctypes.c_double, _D, _D, _D, _D, ctypes.c_double, _D, _D]
+        _LIB["lib"] = lib
+    return _LIB["lib"]
+
+
 def load():
     """The library's ``apvsea_batch`` function, or ``None`` (numpy loop: no compiler, a failed
     build, or ``APVSEA_REPLAY=numpy``)."""
-    if os.environ.get("APVSEA_REPLAY", "").lower() == "numpy":
-        return None
-    if "fn" not in _LIB:
-        try:
-            fn = ctypes.CDLL(str(build())).apvsea_batch
-        except (BuildError, OSError):
-            fn = None
-        else:
-            fn.restype = None
-            fn.argtypes = [ctypes.c_int, ctypes.c_long, ctypes.c_long, ctypes.c_int, _I, _D, _I, _D, _D,
-                           ctypes.c_void_p, ctypes.c_double, ctypes.c_double, _D]
-        _LIB["fn"] = fn
-    return _LIB["fn"]
+    lib = _library()
+    return None if lib is None else lib.apvsea_batch
+
+
+def load_axis():
+    """The library's ``axis_batch`` function, or ``None`` (as :func:`load`)."""
+    lib = _library()
+    return None if lib is None else lib.axis_batch
 
 
 def engine() -> str:
-    """``"c"`` or ``"numpy"``: what :func:`discrepancy.apvsea.simulate` runs on."""
+    """``"c"`` or ``"numpy"``: what :func:`discrepancy.apvsea.simulate` and
+    :func:`axis_run` run on."""
     return "c" if load() is not None else "numpy"
 
 
@@ -111,6 +133,33 @@ def simulate(fn, variant: str, P: np.ndarray, col_model: np.ndarray, X0: np.ndar
     fn(VARIANT[variant], B, L, int(substeps), np.ascontiguousarray(fine, dtype=np.int64),
        np.ascontiguousarray(P, dtype=np.float64),
        np.ascontiguousarray(col_model, dtype=np.int64), X0, tau, ptr, th0, float(dt), out)
+    return out
+
+
+def axis_run(axis, u: np.ndarray, dt: float, y0, v0, out0=None, substeps: int = 1) -> np.ndarray:
+    """:meth:`plant_model.axis.Axis.run` of a batch ``u`` ``(B, L)`` (already delayed) in C
+    where the library is at hand (``_batch.c`` ``axis_batch``, the same operations: results
+    agree to rounding, ``tests/test_diagnose_cost.py``), else :meth:`~plant_model.axis.Axis.run`
+    itself.  Readings [m], shape ``(B, L)``."""
+    fn = load_axis()
+    u = np.asarray(u, dtype=float)
+    if fn is None or u.ndim != 2:
+        return axis.run(u, dt, y0=y0, v0=v0, substeps=substeps, out0=out0)
+    B, L = u.shape
+    p, e = axis.params, axis.effects
+    sat = e.get("torque_saturation")
+    force = np.ascontiguousarray(p["gain"] * (np.clip(u, -sat["u_max"], sat["u_max"]) if sat else u))
+    cf, off, cub = e.get("coulomb_friction"), e.get("offset"), e.get("cubic_stiffness")
+
+    def col(v):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (B,)))
+    y0 = col(y0)
+    out = np.empty((B, L))
+    state = np.empty((3, B))
+    fn(B, L, int(substeps), p["m"], p["c"], p["k"], off["F0"] if off else 0.0,
+       cf is not None, *((cf["Fc"], cf["dFc"], cf["v_s"]) if cf else (0.0, 0.0, 1.0)),
+       cub is not None, cub["k3"] if cub else 0.0, e.get("backlash", {}).get("width", 0.0),
+       force, y0, col(v0), y0 if out0 is None else col(out0), float(dt), out, state)
     return out
 
 
@@ -151,7 +200,6 @@ def one_blas_thread():
     solves): OpenBLAS's threads, two on a two-core machine, spin and wait more than they
     compute; measured on the shared machine, the SVD took 66 ms of CPU on two threads against
     10 ms on one.  One thread also makes the results independent of the machine's core count."""
-    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS, so that it is found too)
     libs = _blas_libraries()
     before = [get() for _, get in libs]
     for setter, _ in libs:

@@ -7,7 +7,9 @@ consecutive windows of ``length`` samples; each window starts from the measured 
 and a Savitzky-Golay velocity, and its initial state ``(y0, v0)`` is then corrected by least
 squares (variable projection: the output's sensitivity to ``y0`` and ``v0`` comes from two
 perturbed runs in the same batch).  With backlash, the unmeasured position of the mass in
-the play is chosen per window among :meth:`~plant_model.axis.Axis.slack_options`.  What remains in a window is what the model's dynamics
+the play is chosen per window among :meth:`~plant_model.axis.Axis.slack_options`.  The windows
+run in C (:func:`discrepancy.kernel.axis_run`) where a compiler is at hand, else through
+:meth:`~plant_model.axis.Axis.run` in numpy.  What remains in a window is what the model's dynamics
 get wrong over ``length * dt`` seconds, never an accumulated drift.  Samples after the last
 full window are not used.
 """
@@ -19,6 +21,7 @@ import numpy as np
 from scipy.signal import savgol_filter
 
 from plant_model.axis import Axis
+from discrepancy import kernel
 
 #: Default window duration [s]: long enough for a force error to show as a position error
 #: well above encoder noise, short enough that the model's errors do not grow large.
@@ -109,10 +112,10 @@ def _sensitivities(axis: Axis, ud, dt, yt0, y0, v0, dy, dv):
     output's sensitivities to the initial position and velocity (perturbed runs)."""
     B, length = ud.shape
     U = np.concatenate([ud, ud, ud])
-    sims = axis.run(U, dt,
-                    y0=np.concatenate([yt0, yt0 + dy, yt0]),
-                    v0=np.concatenate([v0, v0, v0 + dv]),
-                    out0=np.concatenate([y0, y0 + dy, y0])).reshape(3, B, length)
+    sims = kernel.axis_run(axis, U, dt,
+                           y0=np.concatenate([yt0, yt0 + dy, yt0]),
+                           v0=np.concatenate([v0, v0, v0 + dv]),
+                           out0=np.concatenate([y0, y0 + dy, y0])).reshape(3, B, length)
     base = sims[0]
     return base, (sims[1] - base) / dy, (sims[2] - base) / dv
 

@@ -109,3 +109,61 @@ def test_tangents_from_the_kept_starts_are_those_of_a_fresh_replay(record, extra
         assert np.max(np.abs(a)) > 0.0
         assert np.array_equal(a, b)
     assert tangents_at(starts, [model.with_values({"backlash": 0.0 if extra else 0.004})]) is None
+
+
+# ----------------------------------------------------------------------------- the axis replay
+
+from plant_model.axis import Axis                      # noqa: E402
+from discrepancy.replay import AxisRecord, replay_axis  # noqa: E402
+
+AXES = {"every_force_effect": ({"m": 5.0, "c": 20.0}, {"coulomb_friction": {"Fc": 1.5, "dFc": 0.3, "v_s": 2e-4},
+                                                       "offset": {"F0": -0.5}, "cubic_stiffness": {"k3": 4e5},
+                                                       "torque_saturation": {"u_max": 2.0}}),
+        "backlash_spring": ({"m": 2.0, "c": 5.0, "k": 300.0, "gain": 3.0}, {"backlash": {"width": 2e-3},
+                                                                            "coulomb_friction": {"Fc": 0.4}}),
+        "linear": ({"m": 1.0, "c": 0.0}, {})}
+
+
+def _axis_batch(B: int = 60, L: int = 300, seed: int = 2):
+    rng = np.random.default_rng(seed)
+    u = np.cumsum(rng.normal(0.0, 0.4, (B, L)), axis=1)
+    return u, rng.normal(0.0, 0.05, B), rng.normal(0.0, 0.02, B), rng.normal(0.0, 1e-3, B)
+
+
+@pytest.mark.parametrize("name", AXES)
+@pytest.mark.parametrize("substeps", (1, 3))
+def test_compiled_axis_agrees_with_the_numpy_loop(name, substeps):
+    if kernel.load_axis() is None:
+        pytest.skip("no C compiler: the numpy loop is the only one")
+    axis = Axis.from_dict(*AXES[name])
+    u, y0, v0, dy = _axis_batch()
+    out0 = y0 + dy if "backlash" in axis.effects else None
+    plain = axis.run(u, DT, y0=y0, v0=v0, out0=out0, substeps=substeps)
+    compiled = kernel.axis_run(axis, u, DT, y0, v0, out0=out0, substeps=substeps)
+    scale = np.max(np.abs(plain))
+    assert scale > 0.0 and np.all(np.isfinite(plain))
+    assert np.max(np.abs(compiled - plain)) <= 1e-12 * scale
+    again = kernel.axis_run(axis, u, DT, y0, v0, out0=out0, substeps=substeps)
+    assert np.array_equal(compiled, again)                                    # bit-identical across runs
+    alone = kernel.axis_run(axis, u[:5], DT, y0[:5], v0[:5], out0=None if out0 is None else out0[:5],
+                            substeps=substeps)
+    assert np.array_equal(compiled[:5], alone)                                # a column alone, the same
+
+
+def test_axis_replay_is_the_same_in_c_and_numpy(monkeypatch):
+    """The whole windowed replay (initial-state fit, play positions) agrees to rounding."""
+    if kernel.load_axis() is None:
+        pytest.skip("no C compiler")
+    from discrepancy.synthetic import closed_loop_log
+    true = Axis.from_dict(*AXES["backlash_spring"])
+    log = closed_loop_log(true, 3.0, DT, seed=3, amplitude=0.05, noise_std=2e-6, quantum=1e-6)
+    rec = AxisRecord.from_arrays("log", log["u"], log["y"], DT)
+    model = Axis.from_dict({"m": 2.1, "c": 4.0, "k": 310.0, "gain": 3.0},
+                           {"backlash": {"width": 1.8e-3}, "sensor_delay": {"tau": 1.5e-3}})
+    compiled = replay_axis(model, rec, 250)
+    monkeypatch.setenv("APVSEA_REPLAY", "numpy")
+    assert kernel.engine() == "numpy"
+    plain = replay_axis(model, rec, 250)
+    assert plain.rmse > 0.0
+    assert np.max(np.abs(compiled.pred - plain.pred)) <= 1e-9 * np.max(np.abs(plain.pred))
+    assert compiled.rmse == pytest.approx(plain.rmse, rel=1e-9)
