@@ -25,6 +25,20 @@ def _subplots(*grid, figsize, **kwargs):
     return fig, fig.subplots(*grid, **kwargs)
 
 
+def _margins(fig, left: float, right: float, bottom: float, top: float, hspace: float = 0.2,
+             wspace: float = 0.2) -> None:
+    """Fixed margins [inch] and gaps (``hspace``, ``wspace`` [inch], between axes) instead of
+    ``tight_layout``: the layout pass measured every tick label once more, about a third of
+    a figure's drawing time (1.3 of 4 s for an APVSEA report's four figures)."""
+    w, h = fig.get_size_inches()
+    gs = fig.axes[0].get_subplotspec().get_gridspec()
+    rows, cols = gs.get_geometry()
+    aw = (w - left - right - (cols - 1) * wspace) / cols
+    ah = (h - bottom - top - (rows - 1) * hspace) / rows
+    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
+                        wspace=wspace / aw, hspace=hspace / ah)
+
+
 def write(diag: Diagnosis, out: str | Path) -> dict[str, Path]:
     """Write every output of ``diag`` into directory ``out`` (created); return the paths."""
     out = Path(out)
@@ -82,7 +96,7 @@ def _plot_replay(diag: Diagnosis, path: Path) -> None:
             bottom.legend(loc="best", fontsize=8)
     ax[-1].set_xlabel("time from start of held-out data [s]")
     fig.suptitle(f"held-out replay ({diag.report['gain']['on']})", fontsize=9)
-    fig.tight_layout()
+    _margins(fig, left=0.95, right=0.15, bottom=0.5, top=0.35, hspace=0.25)
     fig.savefig(path, dpi=110)
 
 
@@ -102,7 +116,7 @@ def _plot_state(diag: Diagnosis, path: Path) -> None:
     for j, (_, name) in enumerate(states):
         ax[-1, j].set_xlabel(name)
     ax[0, 0].legend(fontsize=8)
-    fig.tight_layout()
+    _margins(fig, left=0.95, right=0.15, bottom=0.5, top=0.15, hspace=0.4, wspace=0.1)
     fig.savefig(path, dpi=110)
 
 
@@ -117,7 +131,7 @@ def _plot_spectrum(diag: Diagnosis, path: Path) -> None:
         ax[0, i].set_xlabel("frequency [Hz]")
         ax[0, i].set_ylabel(f"{ch} residual PSD [{base[ch][1]}^2/Hz]")
     ax[0, 0].legend(fontsize=8)
-    fig.tight_layout()
+    _margins(fig, left=0.95, right=0.15, bottom=0.5, top=0.15, wspace=0.75)
     fig.savefig(path, dpi=110)
 
 
