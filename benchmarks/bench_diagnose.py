@@ -107,14 +107,18 @@ def one(out: Path, model: str = "apvsea") -> dict:
     def cpu():
         return sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF,
                                                                             resource.RUSAGE_CHILDREN)))
-    t0, c0, m0 = time.perf_counter(), cpu(), time.thread_time()
+    def children():
+        r = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return r.ru_utime + r.ru_stime
+    t0, c0, m0, k0 = time.perf_counter(), cpu(), time.thread_time(), children()
     rc = main(["diagnose", str(out / "log.csv"), "--model", model, "--params", str(out / "rig.json"),
                "--out", str(out / "report")])
-    wall, c1, m1 = time.perf_counter() - t0, cpu(), time.thread_time()
+    wall, c1, m1, k1 = time.perf_counter() - t0, cpu(), time.thread_time(), children()
     if rc != 0:
         raise SystemExit(f"diagnose failed with status {rc}")
     report = json.loads((out / "report" / "report.json").read_text())
-    return {"wall_s": wall, "cpu_s": c1 - c0, "main_thread_cpu_s": m1 - m0, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    return {"wall_s": wall, "cpu_s": c1 - c0, "main_thread_cpu_s": m1 - m0, "children_cpu_s": k1 - k0,
+            "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "verdict": report["verdict"],
             "causes": [c["effect"] + " (" + c["location"] + ")" for c in report["causes"]],
             "gain_pct": report["gain"]["rmse_reduction_pct"],
