@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
@@ -27,7 +28,21 @@ DURATION = 8.0
 AMPLITUDE = 0.1        # [m] reference moves
 NOISE = 2e-6           # [m] encoder noise std
 QUANTUM = 1e-6         # [m] encoder resolution
-EMPS_DIR = Path(__file__).resolve().parents[2] / "shared" / "data" / "emps"
+
+
+def _emps_dir() -> Path:
+    """The EMPS benchmark's folder: ``$APVSEA_EMPS_DIR``, else ``shared/data/emps`` beside the
+    checkout or beside any folder above it (a clone in /work/main, a worktree in /work/wt/x,
+    a CI clone elsewhere under /work all find /work/shared)."""
+    if os.environ.get("APVSEA_EMPS_DIR"):
+        return Path(os.environ["APVSEA_EMPS_DIR"])
+    for up in Path(__file__).resolve().parents[1:]:
+        if (up / "shared" / "data" / "emps" / "DATA_EMPS.mat").exists():
+            return up / "shared" / "data" / "emps"
+    return Path(__file__).resolve().parents[2] / "shared" / "data" / "emps"
+
+
+EMPS_DIR = _emps_dir()
 
 
 def _hidden(effect: str, rng: np.random.Generator, pilot: dict) -> dict:
