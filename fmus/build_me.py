@@ -41,7 +41,7 @@ SOURCES = ("apvsea_fmi2.c", "apvsea_generated.h")
 COMPILED = ("apvsea_fmi2.c",)
 """The translation units (the <SourceFiles> of the description); the rest are included."""
 GUID_HEADER = "apvsea_guid.h"
-CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c99", "-D_DEFAULT_SOURCE", "-fvisibility=default")
+CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-D_DEFAULT_SOURCE", "-fvisibility=default")
 
 
 def _platform() -> tuple[str, str]:

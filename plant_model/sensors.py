@@ -61,12 +61,36 @@ class Xoshiro:
 #: Offset of the spike generator's seed from the noise seed ("SPIKE").
 SPIKE_SEED = 0x5350494B45
 
+#: splitmix64's increment (the golden ratio in 64 bits).
+GAMMA = 0x9E3779B97F4A7C15
+
+
+def noise_uniforms(seed: int, start: int, n: int) -> np.ndarray:
+    """Uniforms ``u_j`` in (0, 1] for ``j = start + 1 .. start + n`` of the counter-based
+    generator of the potentiometer's noise: ``u_j = ((mix(seed + j GAMMA) >> 11) + 1) 2^-53``,
+    ``mix`` splitmix64's output function, all mod 2^64.  ``u_j`` is the ``j``-th output of
+    splitmix64 seeded with ``seed``, so the C plant (``fmus/me_c/apvsea_fmi2.c``) draws the
+    same numbers one at a time; here a block at once (numpy's uint64 arithmetic wraps)."""
+    z = np.arange(start + 1, start + n + 1, dtype=np.uint64) * np.uint64(GAMMA) + np.uint64(int(seed) & Xoshiro._M)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    z ^= z >> np.uint64(31)
+    return ((z >> np.uint64(11)) + np.uint64(1)).astype(np.float64) * 2.0 ** -53
+
+
+def box_muller(u1: float, u2: float) -> float:
+    """A standard normal number from two uniforms in (0, 1]: sqrt(-2 ln u1) cos(2 pi u2), with
+    libm's functions in the C plant's order of operations (same bits on the same machine)."""
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
 
 class Potentiometer:
     """Linear potentiometer on the spring, read by a ``bits``-bit ADC over +-``range`` [m].
 
     reading = clip(round((x(t - delay) + n + s) / q) q, -range, range), q = 2 range / 2^bits,
-    n ~ N(0, noise^2) from a seeded generator (same seed, same readings).  ``delay`` [s] is
+    n = noise g, g the next standard normal number of the seeded noise stream: Box-Muller
+    (:func:`box_muller`) on consecutive pairs of :func:`noise_uniforms` (same seed, same
+    readings; the C plant's stream, so both plants read the same).  ``delay`` [s] is
     realised on the sample history by linear interpolation.  ``s`` is a spike: in each sample,
     with probability ``spike_rate * step`` [1/s * s], ``+-spike_amp`` [m] (either sign equally
     likely) from a :class:`Xoshiro` stream seeded by ``seed ^ SPIKE_SEED`` (the C FMU's, so
@@ -82,8 +106,9 @@ class Potentiometer:
         self.q = 2.0 * range_ / (1 << int(bits))
         self.noise = noise
         self.delay = delay
-        self._rng = np.random.default_rng(seed)
-        self._n = self._rng.standard_normal(self._BLOCK)
+        self.seed = int(seed)
+        self._drawn = 0               # uniforms of the noise stream used so far (blocks)
+        self._n = self._gaussians()
         self._i = 0
         self._hist: list[float] = []
         self.last = 0.0
@@ -112,13 +137,19 @@ class Potentiometer:
         frac = pos - i
         return self._hist[i] if i + 1 >= n else (1 - frac) * self._hist[i] + frac * self._hist[i + 1]
 
+    def _gaussians(self) -> list[float]:
+        """The next :data:`_BLOCK` standard normal numbers of the noise stream."""
+        u = noise_uniforms(self.seed, self._drawn, 2 * self._BLOCK).tolist()
+        self._drawn += 2 * self._BLOCK
+        return [box_muller(a, b) for a, b in zip(u[0::2], u[1::2])]
+
     def _noise(self) -> float:
         if self._i == self._BLOCK:
-            self._n = self._rng.standard_normal(self._BLOCK)
+            self._n = self._gaussians()
             self._i = 0
         v = self._n[self._i]
         self._i += 1
-        return float(v)
+        return v
 
     def read(self, x: float, mode: int, step: float) -> float:
         xd = self._delayed(x, step)

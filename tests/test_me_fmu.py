@@ -10,6 +10,10 @@ Tolerances, and why:
   3.2e-7, 1.8e-6, 3.8e-8, 2.9e-6, 8.9e-6, so the bounds keep a margin of about 5.  What is left
   is the fixed-step midpoint rule's O(h^2) error: halving h_int divides it by about 4 (asserted).
 * readings: one count/LSB apart at most where the two true states straddle a quantisation edge.
+* noise: both plants draw the potentiometer noise from the same counter-based splitmix64 stream
+  with Box-Muller (plant_model.sensors.noise_uniforms): same seed, bit-equal readings through
+  the CS interface (before, numpy's generator against xoshiro256**: 2266 of 5001 readings of
+  a 5 s staircase run differed, by up to 3 LSB).
 """
 from __future__ import annotations
 
@@ -224,6 +228,19 @@ def test_potentiometer_noise_is_seeded_gaussian(me_fmu):
     assert np.std(e) == pytest.approx(math.sqrt(noise ** 2 + Q_POT ** 2 / 12), rel=0.08)
 
 
+@pytest.mark.parametrize("seed", [0, 7, 2**31 - 1])
+def test_noise_is_the_python_plants(me_fmu, plant_fmu, seed):
+    """Same seed, same noise: the CS interface reads exactly what the pythonfmu plant reads with
+    the default noise (and a large one, and spikes on top), every sample, over 5 s."""
+    u = staircase()
+    for extra in ({}, {"pot_noise": 20 * Q_POT, "pot_spike_rate": 40.0, "pot_spike_amp": 60 * Q_POT}):
+        start = dict(theta_o_start=0.4, seed=seed, **extra)
+        c, py = run_cs(me_fmu, u, **start), run_cs(plant_fmu, u, **start)
+        for name in ("theta_m", "theta_o", "x") + STATES:
+            np.testing.assert_array_equal(c[name], py[name], err_msg=f"{name}, {start}")
+        assert np.count_nonzero(py["x"] != np.round(py["x_true"] / Q_POT) * Q_POT) > 100   # the noise is there
+
+
 # ------------------------------------------------------------------ errors
 
 def test_bad_parameter_is_refused_with_its_name(me_fmu):
@@ -296,10 +313,9 @@ SUPERVISOR = Path(__file__).resolve().parent.parent / "rfdi_fmu" / "rfdi_supervi
 @pytest.mark.parametrize("noise", ["off", "default"])
 def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu, fmu_dir, noise):
     """The coupled plant + supervisor on the paper's fault scenarios, with either plant.
-    Noise off (the nominal run and the two physical faults): the same runs, the CS interface
-    being the Python plant.  Default noise (every scenario): the two
-    plants draw different noise sequences (numpy's vs xoshiro256**), so the same component
-    must be isolated, with the same mode and false alarms, detected within 5 samples."""
+    Noise off (the nominal run and the two physical faults) and default noise (every
+    scenario): the same runs, the CS interface being the Python plant and both plants drawing
+    the same noise -- every recorded signal bit-equal, so the same summaries."""
     from apvsea.scenarios import PAPER_SCENARIOS
     from apvsea.run import run, summarize
     from fmus.build import build_plant, build_supervisor
@@ -313,17 +329,10 @@ def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu,
     plant_params = {"pot_noise": 0.0} if noise == "off" else {}
     scenarios = [sc for sc in PAPER_SCENARIOS if noise == "default" or sc.name in ("nominal", "timing_belt", "cable")]
     for sc in scenarios:
-        summaries = [summarize(run(sc, dirs[k], None, plant_params, progress=False), sc) for k in ("py", "c")]
-        py, c = summaries
-        if noise == "off":
-            assert py == c, sc.name
-        else:
-            for key in ("isolated", "mode", "false_alarms"):
-                assert py[key] == c[key], (sc.name, key, py, c)
-            for key in ("detected_at", "mode_switch_at"):
-                assert (py[key] is None) == (c[key] is None), (sc.name, key, py, c)
-                if py[key] is not None:
-                    assert abs(py[key] - c[key]) <= 5 * STEP + 1e-12, (sc.name, key, py, c)
+        results = [run(sc, dirs[k], None, plant_params, progress=False) for k in ("py", "c")]
+        for name in results[0].dtype.names:
+            np.testing.assert_array_equal(results[1][name], results[0][name], err_msg=f"{sc.name}: {name}")
+        assert summarize(results[0], sc) == summarize(results[1], sc), sc.name
 
 
 def test_potentiometer_spikes_are_the_python_plants(me_fmu, plant_fmu):

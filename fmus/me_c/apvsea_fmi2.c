@@ -14,10 +14,11 @@
  *    contact edges are state events (event indicators, contact modes frozen in between);
  *  - CS: fixed sub-steps h <= h_int of the generated linearly implicit midpoint rule (the
  *    Python plant's integrator), sensors sampled at every communication point;
- *  - the potentiometer's noise is N(0, pot_noise^2) from a seeded xoshiro256** generator with
- *    Box-Muller (same seed, same readings; not numpy's sequence), its spikes come from a
- *    second xoshiro256** stream, the same as plant_model.sensors.Xoshiro's (same spikes as
- *    the Python plant), its delay line is that of plant_model.sensors.Potentiometer.
+ *  - the potentiometer's noise is pot_noise times Box-Muller on consecutive pairs of the
+ *    splitmix64 stream seeded with `seed` (plant_model.sensors.noise_uniforms / box_muller:
+ *    the Python plant's numbers, the same bits with the same libm), its spikes come from a
+ *    xoshiro256** stream, the same as plant_model.sensors.Xoshiro's (same spikes as the
+ *    Python plant), its delay line is that of plant_model.sensors.Potentiometer.
  *
  * MODEL_GUID comes from apvsea_guid.h, written into the FMU's sources/ by fmus/build_me.py:
  * the content hash of the FMU (fmus/metadata.py), checked by fmi2Instantiate.
@@ -55,7 +56,7 @@ typedef struct {
     long steps;                 /* CS: steps taken */
     long samples;               /* ME: sample events since the start */
     int ready;                  /* initial state computed for the current parameters */
-    uint64_t rng[4];
+    uint64_t rng;               /* potentiometer noise: splitmix64 state (seed + j GAMMA) */
     uint64_t rng_spike[4];      /* potentiometer spikes (plant_model.sensors.Xoshiro) */
     double *hist;               /* potentiometer delay line */
     int n_hist, cap_hist;
@@ -106,7 +107,7 @@ static void seed_state(uint64_t *state, uint64_t seed)
 
 static void seed_rng(Model *m, uint64_t seed)
 {
-    seed_state(m->rng, seed);
+    m->rng = seed;
     seed_state(m->rng_spike, seed ^ SPIKE_SEED);
 }
 
@@ -117,8 +118,17 @@ static double uniform_of(uint64_t *s)     /* xoshiro256**, in (0, 1] */
     return ((r >> 11) + 1) * 0x1.0p-53;
 }
 
-static double uniform(Model *m) { return uniform_of(m->rng); }
+/* the noise stream's next uniform in (0, 1]: splitmix64 (plant_model.sensors.noise_uniforms) */
+static double uniform(Model *m)
+{
+    uint64_t z = (m->rng += 0x9e3779b97f4a7c15ULL);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    z ^= z >> 31;
+    return ((z >> 11) + 1) * 0x1.0p-53;
+}
 
+/* plant_model.sensors.box_muller, same order of operations */
 static double gaussian(Model *m)
 {
     const double u1 = uniform(m), u2 = uniform(m);
