@@ -12,7 +12,7 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
-from . import shim
+from . import build_me, build_sup_c, shim
 from .isolate import STATE_OPTIONS, build_fmu, build_lock, source_tag
 from .metadata import finished_by_this_version
 
@@ -47,11 +47,20 @@ def build_supervisor(dest: Path = FMU_DIR) -> Path:
     return _build("RFDI_Supervisor.fmu", dest)
 
 
+COMPILED = {"APVSEA_Plant_ME.fmu": build_me.is_fresh, "RFDI_Supervisor_C.fmu": build_sup_c.is_fresh}
+"""Compiled FMU file -> its freshness check (the FMU's GUID is today's content GUID)."""
+COMPILED_PAIR = ("APVSEA_Plant_ME.fmu", "RFDI_Supervisor_C.fmu")
+"""The compiled plant and supervisor (``--compiled``)."""
+
+
 def is_fresh(fmu: Path) -> bool:
-    """Whether ``fmu`` (one of :data:`SOURCES`) exists and was built from today's sources, the
-    FMI shim's included, with the shim wherever it can be compiled (:func:`fmus.shim.is_current`),
-    its description finished by this version of the package (:mod:`fmus.metadata`)."""
+    """Whether ``fmu`` (one of :data:`SOURCES` or :data:`COMPILED`) exists and was built from
+    today's sources, the FMI shim's included, with the shim wherever it can be compiled
+    (:func:`fmus.shim.is_current`), its description finished by this version of the package
+    (:mod:`fmus.metadata`); a compiled one: :data:`COMPILED`."""
     fmu = Path(fmu)
+    if fmu.name in COMPILED:
+        return COMPILED[fmu.name](fmu)
     script, packages = SOURCES[fmu.name]
     expected = f"resources/{script.stem}_{source_tag(script, packages)}.py"
     try:
