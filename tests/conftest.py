@@ -47,7 +47,7 @@ FMU_FIXTURES = {"fmu_dir", "plant_fmu", "supervisor_fmu", "real_supervisor_fmu",
 SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_cost", "test_diagnose_axis", "test_diagnose_conventions", "test_campaign", "test_libcosim", "test_me_fmu",
                 "test_fmu_compliance", "test_fmu_isolation", "test_scenarios", "test_calibrate", "test_effects",
                 "test_axis_fmu", "test_plant_fmu", "test_system_fmu", "test_supervisor_fmu",
-                "test_supervisor_c_core", "test_pyc"}
+                "test_supervisor_c_core", "test_pyc", "test_supervisor_c_fmu"}
 
 
 #: Single tests that run a closed loop for seconds, start interpreters, compile or run the generators.

@@ -5,8 +5,12 @@ import pytest
 
 from tests.conftest import fmpy_cli
 
+from fmus.build_sup_c import core_complete
+
+COMPILED = {"APVSEA_Plant_ME.fmu"} | ({"RFDI_Supervisor_C.fmu"} if core_complete() else set())
+"""The compiled FMUs (the supervisor's once its generated core is complete: fmus/sup_c/README.md)."""
 EXPECTED = {"APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Axis.fmu", "APVSEA_System.fmu", "APVSEA_System.ssp",
-            "APVSEA_FaultSource.fmu", "APVSEA_Plant_ME.fmu"}
+            "APVSEA_FaultSource.fmu"} | COMPILED
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +35,8 @@ def test_without_a_compiler_everything_but_the_compiled_plant_builds(tmp_path, m
     monkeypatch.setenv("CC", "no-such-compiler")
     with pytest.warns(RuntimeWarning) as warned:
         built = build_all(tmp_path)
-    assert {p.name for p in built} == EXPECTED - {"APVSEA_Plant_ME.fmu"}
+    assert {p.name for p in built} == EXPECTED - COMPILED
     messages = [str(w.message) for w in warned]
     assert any(re.match("APVSEA_Plant_ME.fmu not built: .*compiler", m) for m in messages), messages
+    assert any(re.match("RFDI_Supervisor_C.fmu not built: .*(compiler|placeholder)", m) for m in messages), messages
     assert any(m.startswith("APVSEA_Plant.fmu built without its FMI shim (no C compiler") for m in messages), messages

@@ -50,12 +50,20 @@ ILLEGAL = {
                                                                    ["terminate", None], ["get", None]],
 }
 NAMES = ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_FaultSource.fmu", "APVSEA_Axis.fmu",
-         "APVSEA_Plant_ME.fmu"]
+         "APVSEA_Plant_ME.fmu", "RFDI_Supervisor_C.fmu"]
+
+
+def _built(fmus: Path, name: str) -> Path:
+    """``fmus/name``; skipped if `apvsea build` did not write it (RFDI_Supervisor_C.fmu while
+    its generated core is incomplete, fmus/sup_c/README.md)."""
+    if not (fmus / name).exists():
+        pytest.skip(f"{name} not built")
+    return fmus / name
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_illegal_calls_are_refused_and_never_crash(fmus, name):
-    report = _run(fmus / name, list(ILLEGAL.values()))
+    report = _run(_built(fmus, name), list(ILLEGAL.values()))
     for (what, seq), statuses in zip(ILLEGAL.items(), report):
         first_bad = next(i for i, (s, _) in enumerate(statuses) if s != 0)
         expected = {"fixed parameter after initialization": 4, "negative step": 3,
@@ -74,7 +82,7 @@ RECOVER = START + [STEP, ["step", {"offset": 0.0, "h": -H}], STEP, ["reset", Non
 
 @pytest.mark.parametrize("name", NAMES)
 def test_after_an_error_reset_gives_a_working_instance(fmus, name):
-    (statuses,) = _run(fmus / name, [RECOVER])
+    (statuses,) = _run(_built(fmus, name), [RECOVER])
     assert [s for s, _ in statuses] == [0, 0, 0, 0, 3, 3] + [0] * 8, f"{name}: {statuses}"
     assert all(math.isfinite(v) for v in statuses[-2][1])
 
@@ -95,7 +103,7 @@ def test_a_refusal_by_the_python_slave_is_fmi2error_and_reset_recovers(fmus):
 
 def test_the_pythonfmu_fmus_carry_the_shim(fmus):
     import zipfile
-    for name in NAMES[:-1] + ["APVSEA_System.fmu"]:
+    for name in NAMES[:-2] + ["APVSEA_System.fmu"]:
         ident = name[:-len(".fmu")]
         names = zipfile.ZipFile(fmus / name).namelist()
         assert {f"binaries/linux64/{ident}.so", f"binaries/linux64/{ident}.pythonfmu.so"} <= set(names), name
@@ -144,10 +152,10 @@ print(json.dumps({"statuses": statuses, "same": runs[0] == row, "same_serialized
 """
 
 
-@pytest.mark.parametrize("name", ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"])
+@pytest.mark.parametrize("name", ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "RFDI_Supervisor_C.fmu"])
 def test_set_fmu_state_after_an_error_continues_as_without_the_error(fmus, name):
     """FMI 2.0 section 2.1.3: after fmi2Error a state saved before may be set again."""
-    r = subprocess.run([sys.executable, "-c", RESTORE_SCRIPT, str(fmus / name)], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-c", RESTORE_SCRIPT, str(_built(fmus, name))], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     got = json.loads(r.stdout.strip().splitlines()[-1])
@@ -195,7 +203,7 @@ print(json.dumps({"declared": md.coSimulation.canGetAndSetFMUstate, "same": a ==
 
 @pytest.mark.parametrize("name", NAMES + ["APVSEA_System.fmu"])
 def test_fmu_state_restores_exactly_or_is_refused(fmus, name):
-    r = subprocess.run([sys.executable, "-c", STATE_SCRIPT, str(fmus / name)], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-c", STATE_SCRIPT, str(_built(fmus, name))], capture_output=True, text=True,
                        timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     got = json.loads(r.stdout.strip().splitlines()[-1])
@@ -258,9 +266,10 @@ def _expected(seq):
 
 @settings(max_examples=4, deadline=None, suppress_health_check=list(HealthCheck))
 @given(batch=st.lists(st.lists(CALL, min_size=1, max_size=25), min_size=6, max_size=6))
-@pytest.mark.parametrize("name", ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Plant_ME.fmu"])
+@pytest.mark.parametrize("name", ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Plant_ME.fmu",
+                                  "RFDI_Supervisor_C.fmu"])
 def test_random_call_sequences_no_crash_no_ok_for_illegal_outputs_finite(fmus, name, batch):
-    for seq, statuses in zip(batch, _run(fmus / name, [START[:0] + s for s in batch])):
+    for seq, statuses in zip(batch, _run(_built(fmus, name), [START[:0] + s for s in batch])):
         for (call, arg), ok, (status, values) in zip(seq, _expected(seq), statuses):
             assert status in (0, 3), f"{name}: status {status} for {call} {arg} in {seq}"   # never Fatal
             if not ok:

@@ -48,6 +48,10 @@
 #include "rfdi_params.h"
 #include "rfdi_guid.h"
 
+#if !SUPERVISOR_STEP_COMPLETE && !defined(RFDI_ALLOW_INCOMPLETE_CORE)
+#error "rfdi_core_generated.h: Supervisor_step is a placeholder (SUPERVISOR_STEP_COMPLETE 0): no FMU on it"
+#endif
+
 #define TIME_TOLERANCE 1e-9          /* |t - now| <= this (h + |now|), as common/slave_table.py */
 
 enum Phase { PH_INSTANTIATED, PH_INIT, PH_STEP, PH_TERMINATED, PH_ERROR, N_PHASES };
@@ -123,7 +127,9 @@ static fmi2Status build(Instance *m, const char *call)
     if (m->st.ready) return fmi2OK;
     const int code = Supervisor_init(&m->st.s, &m->st.p, m->st.p.control_period);
     if (code != 0)
-        return refuse(m, call, "the supervisor cannot be built from these parameters (Supervisor_init error %d)", code);
+        return refuse(m, call, "the supervisor cannot be built from these parameters: %s (Supervisor_init error %d)",
+                      code == SUP_ERR_PERIOD ? "control_period is not > 0" :
+                      code == SUP_ERR_POLICY ? "policy is not 0..3" : "unknown error", code);
     Supervisor_outputs(&m->st.s, m->st.out);
     m->st.ready = 1;
     return fmi2OK;
