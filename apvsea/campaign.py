@@ -230,9 +230,12 @@ def sample_runs(n: int, seed: int, mismatch: float = 0.10, plant: dict | None = 
     return specs
 
 
-def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...]) -> dict:
-    """Co-simulate one run under every policy; return its per-policy summaries (a missed
-    fault with its :func:`trace` against the fault-free twin run)."""
+def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...], compiled: bool = False,
+            reuse: bool = True) -> dict:
+    """Co-simulate one run under every policy (``compiled``: on the compiled pair); return its
+    per-policy summaries (a missed fault with its :func:`trace` against the fault-free twin
+    run).  ``reuse``: the process's instances of the FMUs are reset and reused from run to run
+    (:func:`apvsea.run.reused_execution`) instead of extracted and instantiated anew."""
     sc = spec.scenario()
     out = {"index": spec.index, "component": spec.component, "fault_time": spec.fault_time,
            "value": spec.value, "condition": spec.condition, "master": spec.master,
@@ -240,12 +243,13 @@ def run_one(spec: RunSpec, fmu_dir: str, policies: tuple[str, ...]) -> dict:
     twin = None
     for name in policies:
         sup = dict(spec.supervisor, policy=POLICIES.index(name))
-        result = run(sc, Path(fmu_dir), supervisor=sup, truth=spec.plant, progress=False)
+        result = run(sc, Path(fmu_dir), supervisor=sup, truth=spec.plant, progress=False, compiled=compiled,
+                     reuse=reuse)
         summary = summarize(result, sc)
         if spec.component != NONE and summary["detected_at"] is None:
             if twin is None and spec.component not in SENSOR_OF:
                 twin = run(replace(sc, component=NONE, fault_time=None), Path(fmu_dir), supervisor=sup,
-                           truth=spec.plant, progress=False)
+                           truth=spec.plant, progress=False, compiled=compiled, reuse=reuse)
             rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
             summary["trace"] = trace(result, twin, spec.component, spec.fault_time, resolve(rig))
         out["policies"][name] = summary
@@ -374,14 +378,17 @@ class Checkpoint:
 
 
 def run_campaign(specs: list[RunSpec], fmu_dir: Path, policies: tuple[str, ...], workers: int = 1,
-                 dask_address: str | None = None, progress=None, checkpoint: Checkpoint | None = None) -> list[dict]:
-    """Run every spec (local worker processes, or a Dask cluster); results in spec order.
+                 dask_address: str | None = None, progress=None, checkpoint: Checkpoint | None = None,
+                 compiled: bool = False) -> list[dict]:
+    """Run every spec (local worker processes, or a Dask cluster; ``compiled``: on the compiled
+    pair); results in spec order.  Each process reuses its FMU instances from run to run
+    (fmi2Reset, :func:`run_one`).
 
     With ``checkpoint``, runs it holds are not run again and each completed run is added to
     it.  :class:`cosim.Interrupted` after :func:`cosim.request_interrupt` (the runs
     completed until then are in the checkpoint; local workers are stopped)."""
     done = dict(checkpoint.done) if checkpoint else {}
-    jobs = [(s, str(fmu_dir), tuple(policies)) for s in specs]
+    jobs = [(s, str(fmu_dir), tuple(policies), compiled) for s in specs]
     results: list[dict | None] = [done.get(s.index) for s in specs]
     todo = [k for k, r in enumerate(results) if r is None]
 

@@ -3,11 +3,11 @@
     apvsea build [--out DIR]                 build the FMUs into fmus/ (or DIR)
     apvsea plant [--stop-time T] --out DIR   run the plant FMU alone on an open-loop test input
     apvsea scenarios                         list the paper's fault scenarios
-    apvsea simulate --scenario NAME|all [--stop-time T] [--out DIR] [--params RIG.json]
+    apvsea simulate --scenario NAME|all [--stop-time T] [--out DIR] [--params RIG.json] [--compiled]
                                              co-simulate plant + supervisor with our master
-    apvsea campaign --runs N [--workers K] [--seed S] [--dask ADDRESS] [--conditions A,B] --out DIR
+    apvsea campaign --runs N [--workers K] [--seed S] [--dask ADDRESS] [--conditions A,B] [--compiled] --out DIR
                                              Monte Carlo fault campaign, metrics per policy and condition
-    apvsea soak --hours H [--run-length L] [--workers K] [--seed S] --out DIR
+    apvsea soak --hours H [--run-length L] [--workers K] [--seed S] [--compiled] --out DIR
                                              fault-free runs: false alarms per hour and their 95 % bound
     apvsea diagnose DATA.csv ... --out DIR   measured data: what the simulation gets wrong
 
@@ -115,21 +115,35 @@ def _cmd_plant(args) -> int:
     return 0
 
 
-def _fmu_dir(path: str) -> Path:
+def _fmu_dir(path: str, compiled: bool = False) -> Path:
     """The FMU folder, (re)building the FMUs first if one is missing or was built from other
     sources than these (an old FMU runs its own old code: its packages are bundled under
-    tagged names, :mod:`fmus.isolate`, and the tag is read back from the FMU)."""
+    tagged names, :mod:`fmus.isolate`, and the tag is read back from the FMU; a compiled one
+    carries the content hash of its sources as its GUID).  ``compiled``: the compiled pair
+    is needed too; :class:`UserError` if it cannot be built, saying why."""
     from apvsea.build import build_all
+    from apvsea.system import COMPILED_PAIR, PAIR
     from fmus.build import stale
+    from fmus.build_sup_c import core_complete
     from fmus.isolate import build_lock
+    if compiled and not core_complete():
+        raise UserError("--compiled: RFDI_Supervisor_C.fmu cannot be built yet: the generated supervisor core's "
+                        "Supervisor_step is a placeholder (SUPERVISOR_STEP_COMPLETE 0 in "
+                        "fmus/sup_c/rfdi_core_generated.h, see fmus/sup_c/README.md); run without --compiled "
+                        "for the pythonfmu pair")
     d = Path(path)
+    names = PAIR + (COMPILED_PAIR if compiled else ())
     with build_lock(d):                  # concurrent commands: one builds, the others wait
-        old = stale(d)
+        old = stale(d, names)
         if old:
             print(f"building the FMUs into {d} ({', '.join(old)} missing or built from other sources)",
                   file=sys.stderr)
             build_all(d)
-    _check_fmus(d, ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"))
+        missing = stale(d, names)
+    if missing:
+        raise UserError(f"{', '.join(missing)} could not be built (see the warnings above)"
+                        + ("; run without --compiled for the pythonfmu pair" if compiled else ""))
+    _check_fmus(d, names)
     return d
 
 
@@ -149,13 +163,13 @@ def _cmd_simulate(args) -> int:
         if n not in catalog:
             raise UserError(f"unknown scenario {n!r}; `apvsea scenarios` lists them")
     params = _read_params(args.params)
-    fmu_dir = _fmu_dir(args.fmus)
+    fmu_dir = _fmu_dir(args.fmus, args.compiled)
     out = Path(args.out)
     rows, fig14 = [], {}
     for n in names:
         where = out / n if len(names) > 1 else out
         try:
-            result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, rig=params)
+            result = run_scenario.run(catalog[n], fmu_dir, args.stop_time, rig=params, compiled=args.compiled)
         except Interrupted as e:
             if e.result is not None and len(e.result):
                 # the rows only: drawing the figures would take seconds the user did not ask for
@@ -207,7 +221,8 @@ def _run_checkpointed(specs, request: dict, args, fmu_dir: Path, policies: tuple
             print(f"\r[{'#' * (30 * done // total):30s}] {done}/{total} runs, {rate:.2f} runs/s",
                   end="" if sys.stderr.isatty() and done < total else "\n", file=sys.stderr, flush=True)
     try:
-        return checkpoint, campaign.run_campaign(specs, fmu_dir, policies, args.workers, dask, progress, checkpoint)
+        return checkpoint, campaign.run_campaign(specs, fmu_dir, policies, args.workers, dask, progress, checkpoint,
+                                                 compiled=args.compiled)
     except Interrupted:
         checkpoint.close()
         print(f"\napvsea: interrupted; {len(checkpoint.done)} of {len(specs)} runs completed and kept in "
@@ -223,7 +238,7 @@ def _cmd_campaign(args) -> int:
     for p in policies:
         if p not in POLICIES:
             raise UserError(f"unknown policy {p!r}; known: {', '.join(POLICIES)}")
-    fmu_dir = _fmu_dir(args.fmus).resolve()
+    fmu_dir = _fmu_dir(args.fmus, args.compiled).resolve()
     plant = {}
     if args.pot_spikes:
         rate, amp = args.pot_spikes
@@ -239,7 +254,7 @@ def _cmd_campaign(args) -> int:
     specs = campaign.sample_runs(args.runs, args.seed, args.mismatch, plant, conditions, masters)
     request = {"runs": args.runs, "seed": args.seed, "mismatch": args.mismatch, "plant": plant,
                "policies": list(policies), "conditions": list(conditions),
-               "masters": list(masters), "fmus": str(fmu_dir)}
+               "masters": list(masters), "fmus": str(fmu_dir)} | ({"compiled": True} if args.compiled else {})
     t0 = time.monotonic()
     checkpoint, results = _run_checkpointed(specs, request, args, fmu_dir, policies, args.dask)
     if results is None:
@@ -247,6 +262,7 @@ def _cmd_campaign(args) -> int:
     m = campaign.metrics(results, policies)
     meta = {"runs": args.runs, "seed": args.seed, "workers": args.workers, "mismatch": args.mismatch, "plant": plant,
             "policies": list(policies), "conditions": list(conditions), "masters": list(masters),
+            "compiled": args.compiled,
             "default_policy": POLICIES[3] if POLICIES[3] in policies else policies[0],
             "wall_s": time.monotonic() - t0}
     paths = campaign.write_report(results, m, Path(args.out), meta)
@@ -263,13 +279,13 @@ def _cmd_soak(args) -> int:
     from apvsea import campaign, soak
     from rfdi_fmu.settings import POLICIES
     policy = POLICIES[3]
-    fmu_dir = _fmu_dir(args.fmus).resolve()
+    fmu_dir = _fmu_dir(args.fmus, args.compiled).resolve()
     try:
         specs = soak.soak_runs(args.hours, args.seed, args.run_length)
     except ValueError as e:
         raise UserError(str(e)) from None
     request = {"soak": True, "hours": args.hours, "seed": args.seed, "run_length": args.run_length,
-               "policy": policy, "fmus": str(fmu_dir)}
+               "policy": policy, "fmus": str(fmu_dir)} | ({"compiled": True} if args.compiled else {})
     t0 = time.monotonic()
     checkpoint, results = _run_checkpointed(specs, request, args, fmu_dir, (policy,), None)
     if results is None:
@@ -299,6 +315,10 @@ def _read_params(path: str | None) -> dict:
     return data
 
 
+COMPILED_HELP = ("the compiled pair: APVSEA_Plant_ME.fmu (its Co-Simulation interface) and RFDI_Supervisor_C.fmu "
+                 "(no Python inside), the same results bit for bit as the pythonfmu pair")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="apvsea", description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -321,6 +341,7 @@ def _parser() -> argparse.ArgumentParser:
     si.add_argument("--out", default="out", help="output folder (default: out/)")
     si.add_argument("--params", help="JSON rig file of plant parameters (plant and supervisor model)")
     si.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
+    si.add_argument("--compiled", action="store_true", help=COMPILED_HELP)
     si.set_defaults(func=_cmd_simulate)
     ca = sub.add_parser("campaign", help="Monte Carlo fault campaign")
     ca.add_argument("--runs", type=_number(1, MAX_RUNS, integer=True), required=True)
@@ -339,6 +360,7 @@ def _parser() -> argparse.ArgumentParser:
     ca.add_argument("--out", required=True)
     ca.add_argument("--resume", action="store_true",
                     help="continue the interrupted campaign in --out (same options): only the missing runs")
+    ca.add_argument("--compiled", action="store_true", help=COMPILED_HELP)
     ca.set_defaults(func=_cmd_campaign)
     so = sub.add_parser("soak", help="fault-free runs for hours: false alarms per hour and their 95 % bound")
     so.add_argument("--hours", type=_number(0.0, MAX_SOAK_HOURS, low_open=True, unit="h"), required=True,
@@ -350,6 +372,7 @@ def _parser() -> argparse.ArgumentParser:
     so.add_argument("--fmus", default="fmus", help="folder of the built FMUs (built if missing)")
     so.add_argument("--out", required=True)
     so.add_argument("--resume", action="store_true", help="continue the interrupted soak in --out (same options)")
+    so.add_argument("--compiled", action="store_true", help=COMPILED_HELP)
     so.set_defaults(func=_cmd_soak)
     from discrepancy import cli as dcli
     d = sub.add_parser("diagnose", help="measured data: what the simulation gets wrong, why, and the gain")

@@ -7,6 +7,7 @@ The system is :func:`apvsea.system.apvsea_system` stepped Gauss-Seidel in
 """
 from __future__ import annotations
 
+import atexit
 import json
 import math
 from pathlib import Path
@@ -15,7 +16,7 @@ import numpy as np
 from fmpy.util import write_csv
 
 from common.names import SENSORS, isolated_label, mode_label
-from cosim import GaussSeidel, Jacobi, Scenario, simulate_system
+from cosim import Execution, GaussSeidel, Jacobi, Scenario, SimulationError, simulate_system
 from rfdi_fmu.residuals import ARRS
 
 from .figures import plot
@@ -123,12 +124,14 @@ def record_names() -> list[str]:
 
 def run(scenario: FaultScenario, fmu_dir: Path, stop_time: float | None = None,
         rig: dict | None = None, supervisor: dict | None = None, truth: dict | None = None,
-        progress=None) -> np.ndarray:
+        progress=None, compiled: bool = False, reuse: bool = False) -> np.ndarray:
     """Co-simulate ``scenario`` (parameters as in :func:`apvsea_system`, the scenario's own
-    ``truth`` and ``supervisor`` settings first); return the recorded structured array
-    (fields "comp.var")."""
+    ``truth`` and ``supervisor`` settings first; ``compiled``: the compiled pair); return the
+    recorded structured array (fields "comp.var").  ``reuse``: keep the instances for the
+    next run of this process on the same FMUs and master, which then starts them again by
+    fmi2Reset instead of extracting and instantiating the FMUs (:func:`reused_execution`)."""
     system = apvsea_system(fmu_dir, rig, dict(scenario.supervisor, **(supervisor or {})),
-                           dict(scenario.truth, **(truth or {})))
+                           dict(scenario.truth, **(truth or {})), compiled=compiled)
     hooks = Scenario(scenario.events(), name=scenario.name)
     stop = scenario.stop_time if stop_time is None else stop_time
     hooks_more = [Profile("plant.tau_h", scenario.human)] if scenario.human else []
@@ -137,8 +140,38 @@ def run(scenario: FaultScenario, fmu_dir: Path, stop_time: float | None = None,
     if scenario.reference:
         hooks_more.append(Profile("supervisor.theta_ref", scenario.reference))
     algorithm = GaussSeidel(list(ORDER)) if scenario.algorithm == "gauss-seidel" else Jacobi()
-    return simulate_system(system, stop_time=stop, algorithm=algorithm,
-                           scenario=hooks, manipulators=hooks_more, record=record_names(), progress=progress)
+    execution = reused_execution(system, algorithm) if reuse else None
+    return simulate_system(system, stop_time=stop, algorithm=algorithm, scenario=hooks, manipulators=hooks_more,
+                           record=record_names(), progress=progress, execution=execution)
+
+
+_reused: dict[tuple, Execution] = {}
+
+
+def reused_execution(system, algorithm) -> Execution:
+    """This process's execution of ``system``'s FMUs (path, size and modification time) under
+    ``algorithm``, reset (:meth:`cosim.Execution.reset`: fmi2Reset, no new extraction or
+    instantiation) to ``system``'s parameters; created on first use, closed at exit."""
+    key = (tuple((n, str(p), p.stat().st_size, p.stat().st_mtime_ns) for n, p in system.components.items()),
+           tuple(system.connections), algorithm.name)
+    execution = _reused.get(key)
+    if execution is None:
+        if not _reused:
+            atexit.register(close_reused)
+        execution = _reused[key] = Execution(system, algorithm)
+    else:
+        try:
+            execution.reset(system.parameters)
+        except SimulationError:          # an instance left by fmi2Fatal: start afresh
+            execution.close()
+            execution = _reused[key] = Execution(system, algorithm)
+    return execution
+
+
+def close_reused() -> None:
+    """Close every execution kept by :func:`reused_execution`."""
+    while _reused:
+        _reused.popitem()[1].close()
 
 
 def summarize(result: np.ndarray, scenario: FaultScenario) -> dict:

@@ -61,22 +61,29 @@ def defaults_for(supervisor_fmu) -> dict:
     return {c: {n: v for n, v in values.items() if n in names} for c, values in DEFAULTS.items()}
 
 
+PAIR = ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu")
+"""The pythonfmu plant and supervisor (file names in the FMU folder)."""
+COMPILED_PAIR = ("APVSEA_Plant_ME.fmu", "RFDI_Supervisor_C.fmu")
+"""The compiled plant (its Co-Simulation interface) and supervisor: ``--compiled``."""
+
+
 def apvsea_system(fmu_dir: Path, rig: dict | None = None, supervisor: dict | None = None,
-                  truth: dict | None = None, step: float = STEP) -> System:
-    """The coupled system of ``fmu_dir/APVSEA_Plant.fmu`` and ``fmu_dir/RFDI_Supervisor.fmu``,
-    the supervisor following its internal sine reference.  ``rig`` parameters configure the
-    plant and, where it has the same name, the supervisor's model (one rig file for both);
-    ``truth`` overrides the plant only (a plant off its model); ``supervisor`` parameters go
-    to the supervisor only."""
+                  truth: dict | None = None, step: float = STEP, compiled: bool = False) -> System:
+    """The coupled system of ``fmu_dir/APVSEA_Plant.fmu`` and ``fmu_dir/RFDI_Supervisor.fmu``
+    (``compiled``: :data:`COMPILED_PAIR`), the supervisor following its internal sine
+    reference.  ``rig`` parameters configure the plant and, where it has the same name, the
+    supervisor's model (one rig file for both); ``truth`` overrides the plant only (a plant
+    off its model); ``supervisor`` parameters go to the supervisor only."""
     fmu_dir = Path(fmu_dir)
-    for name in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"):
+    names = COMPILED_PAIR if compiled else PAIR
+    for name in names:
         if not (fmu_dir / name).exists():
             raise FileNotFoundError(f"{fmu_dir / name} does not exist: run `apvsea build` first")
     rig = dict(rig or {})
     plant = dict(rig, **(truth or {}))
     shared = {k: v for k, v in rig.items() if k in SUPERVISOR_PARAMETERS}
     sup = dict(DEFAULTS["supervisor"], **shared, **(supervisor or {}))
-    return coupled_system(fmu_dir / "APVSEA_Plant.fmu", fmu_dir / "RFDI_Supervisor.fmu", step=step,
+    return coupled_system(fmu_dir / names[0], fmu_dir / names[1], step=step,
                           parameters={"plant": plant, "supervisor": sup})
 
 

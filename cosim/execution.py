@@ -14,6 +14,7 @@ The slaves themselves (FMI calls, hot path, logs) are :mod:`cosim.slave`.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 import sys
@@ -349,6 +350,35 @@ class Execution:
             raise ValueError(f"{name} is a connected input: the connection would overwrite it")
         if not (v.causality == "input" or (v.causality == "parameter" and v.variability == "tunable")):
             raise ValueError(f"{name} ({v.causality}, {v.variability}) cannot be changed during a run")
+
+    def reset(self, parameters: dict | None = None):
+        """Back to before :meth:`initialize` for another run on the same instances: each is
+        terminated (if initialised) and reset (fmi2Reset: no new extraction, no new
+        instantiation), the time back to the start, observers and manipulators removed, the
+        shared outputs zeroed; ``parameters`` (``{component: {name: value}}``) replace the
+        system's.  An instance left by fmi2Fatal cannot be reset (SimulationError)."""
+        for s in self.slaves.values():
+            if s.state == "fatal":
+                raise SimulationError(s.name, "fmi2Reset", 4, list(s.log))
+            if s.state == "initialized":
+                s.call("terminate")
+            s.call("reset")
+            s.state = "instantiated"
+        if parameters is not None:
+            self.system = dataclasses.replace(self.system, parameters=parameters)
+            for component, values in parameters.items():
+                for var in values:
+                    _, v = self.variable(f"{component}.{var}")
+                    if v.causality not in ("parameter", "input") or v.variability == "constant":
+                        raise ValueError(f"{component}.{var} ({v.causality}, {v.variability}) cannot be "
+                                         "given a value: only parameters and input start values can")
+        self.step_count = 0
+        self.terminated_by = None
+        self._initialized = False
+        self.observers.clear()
+        self.manipulators.clear()
+        for a in self.outputs.values():
+            a[:] = 0
 
     def close(self):
         """Terminate and free every instance, delete the extracted FMUs. Idempotent."""

@@ -1,6 +1,7 @@
 """The flat entry point: simulate a system, get a structured array (as ``fmpy.simulate_fmu``)."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from typing import Any, Iterable, Sequence
 
@@ -16,7 +17,8 @@ from .system import System, load_system
 def simulate_system(system: System | Any, stop_time: float | None = None, step: float | None = None,
                     algorithm: Any = "jacobi", scenario: Scenario | Iterable[Event | tuple] | None = None,
                     record: Sequence[str] | None = None, progress: bool | ProgressBar | None = None,
-                    start_time: float | None = None, manipulators: Sequence[Any] = ()) -> np.ndarray:
+                    start_time: float | None = None, manipulators: Sequence[Any] = (),
+                    execution: Execution | None = None) -> np.ndarray:
     """Co-simulate a system on a fixed communication grid and return the recorded variables.
 
     Args:
@@ -33,6 +35,10 @@ def simulate_system(system: System | Any, stop_time: float | None = None, step: 
         start_time: start time [s] (default: the system's).
         manipulators: further step hooks (``start``/``commence``, see
             :class:`cosim.execution.StepHook`), e.g. an input profile, applied after ``scenario``.
+        execution: run on this :class:`~cosim.execution.Execution` of the same system (e.g.
+            one kept for several runs and :meth:`~cosim.execution.Execution.reset` between
+            them) instead of a new one; it is left open, and its own algorithm, parameters,
+            step and start time apply.
 
     Returns:
         Structured array, ``time`` [s] first, one field per recorded variable, one row per
@@ -56,7 +62,7 @@ def simulate_system(system: System | Any, stop_time: float | None = None, step: 
     elif progress is False:
         progress = None
     observer = TimeSeriesObserver(record)
-    with Execution(system, algorithm) as execution:
+    with (contextlib.nullcontext(execution) if execution is not None else Execution(system, algorithm)) as execution:
         execution.add_observer(observer)
         scenario = as_scenario(scenario)
         if scenario is not None:

@@ -208,3 +208,23 @@ def test_potentiometer_spikes_reach_the_supervisor_through_the_fmus(fmus):
     calm = campaign.run_one(quiet, str(fmus), ("constant",))["policies"]["constant"]
     assert calm["false_alarms"] == 0 and calm["mode"] == "normal"
     assert spiky["false_alarms"] > 0
+
+
+def test_reused_instances_give_the_runs_of_fresh_ones(fmus):
+    """A process keeps its FMU instances from run to run (fmi2Reset, no new extraction,
+    apvsea.run.reused_execution): every recorded signal of each run bit-equal to the same
+    run on fresh instances, whatever ran before on the reused ones."""
+    from apvsea import run as run_mod
+    every = campaign.sample_runs(40, seed=11)
+    specs = [every[i] for i in (9, 5, 28, 9)]        # cable/Jacobi, none/human, motor encoder/GS, cable again
+    run_mod.close_reused()
+    for spec in specs:
+        sc = spec.scenario()
+        sup = dict(spec.supervisor, policy=3)
+        reused = run_mod.run(sc, fmus, supervisor=sup, truth=spec.plant, progress=False, reuse=True)
+        fresh = run_mod.run(sc, fmus, supervisor=sup, truth=spec.plant, progress=False)
+        assert reused.dtype == fresh.dtype and len(reused) == len(fresh)
+        for name in fresh.dtype.names:
+            assert (reused[name] == fresh[name]).all(), (spec.index, name)
+    assert len(run_mod._reused) == 2                 # one execution per master, reused
+    run_mod.close_reused()

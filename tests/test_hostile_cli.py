@@ -117,3 +117,18 @@ def test_sigint_stops_simulate_within_a_second_and_writes_the_rows_so_far(tmp_pa
     assert (tmp_path / "result.csv").is_file(), err
     rows = (tmp_path / "result.csv").read_text().splitlines()
     assert len(rows) > 10 and "interrupted at t =" in err
+
+
+@pytest.mark.parametrize("command", [["simulate", "--scenario", "nominal"], ["campaign", "--runs", "2"],
+                                     ["soak", "--hours", "0.01"]])
+def test_compiled_refuses_while_the_c_supervisor_cannot_be_built(tmp_path, command, capsys):
+    """--compiled never silently runs something else: without a complete generated core
+    (fmus/sup_c/README.md) it stops with one line saying why."""
+    from apvsea.cli import main
+    from fmus.build_sup_c import core_complete
+    if core_complete():
+        pytest.skip("the generated core is complete: --compiled runs (tests/test_supervisor_c_fmu.py)")
+    assert main([*command, "--compiled", "--out", str(tmp_path / "o"), "--fmus", str(tmp_path / "f")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [err[0]] and "--compiled: RFDI_Supervisor_C.fmu cannot be built yet" in err[0]
+    assert not (tmp_path / "f").exists()                       # nothing was built
