@@ -381,3 +381,31 @@ def test_bit_identical_to_the_pythonfmu_supervisor_over_the_paper_scenarios(sup_
         a, b = (run(sc, dirs[k], progress=False) for k in ("py", "c"))
         for name in a.dtype.names:
             np.testing.assert_array_equal(b[name], a[name], err_msg=f"{sc.name}: {name}")
+
+
+@needs_step
+def test_the_compiled_pair_reproduces_the_pythonfmu_pair(sup_c, sup_py, tmp_path):
+    """APVSEA_Plant_ME.fmu + RFDI_Supervisor_C.fmu (`--compiled`) against the pythonfmu pair:
+    every recorded signal of the paper scenarios bit-equal, and a campaign sample with one run
+    per operating condition (both masters, faults and fault-free) gives the same results."""
+    from apvsea import campaign
+    from apvsea.run import close_reused, run
+    from apvsea.scenarios import PAPER_SCENARIOS
+    from fmus.build import build_plant
+    from fmus.build_me import build_plant_me
+    folder = tmp_path / "fmus"
+    build_plant(folder)
+    build_plant_me(folder)
+    shutil.copy(sup_py, folder / "RFDI_Supervisor.fmu")
+    shutil.copy(sup_c, folder / "RFDI_Supervisor_C.fmu")
+    for sc in PAPER_SCENARIOS:
+        a, b = (run(sc, folder, progress=False, compiled=c) for c in (False, True))
+        for name in a.dtype.names:
+            np.testing.assert_array_equal(b[name], a[name], err_msg=f"{sc.name}: {name}")
+    every = campaign.sample_runs(60, seed=11)
+    specs = [next(s for s in every if s.condition == c) for c in campaign.CONDITIONS]
+    assert {s.master for s in specs} == set(campaign.MASTERS) and len({s.component for s in specs}) > 3
+    from rfdi_fmu.settings import POLICIES
+    py, c = (campaign.run_campaign(specs, folder, POLICIES, compiled=k) for k in (False, True))
+    close_reused()
+    assert py == c
