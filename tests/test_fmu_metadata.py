@@ -23,8 +23,8 @@ from plant_model.parameters import PARAMETERS as PLANT_PARAMETERS
 
 ROOT = Path(__file__).resolve().parent.parent
 FMUS = ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Axis.fmu", "APVSEA_System.fmu",
-        "APVSEA_FaultSource.fmu", "APVSEA_Plant_ME.fmu")
-PYTHONFMU = FMUS[:-1]
+        "APVSEA_FaultSource.fmu", "APVSEA_Plant_ME.fmu", "RFDI_Supervisor_C.fmu")
+PYTHONFMU = FMUS[:-2]
 
 
 def _fmu(all_fmus, name) -> Path:
@@ -214,7 +214,8 @@ def test_generation_tool_names_our_package_and_version(all_fmus):
     import pythonfmu
     for name in FMUS:
         root = _root(_fmu(all_fmus, name))
-        builder = f"pythonfmu {pythonfmu.__version__}" if name in PYTHONFMU else "codegen/plant_c.py"
+        builder = (f"pythonfmu {pythonfmu.__version__}" if name in PYTHONFMU else
+                   "codegen/plant_c.py" if name == "APVSEA_Plant_ME.fmu" else "codegen/supervisor_c.py")
         assert root.get("generationTool") == f"apvsea-rfdi {metadata.version()} ({builder})"
         assert root.get("generationDateAndTime") is None
 

@@ -109,10 +109,15 @@ def test_no_python_in_the_binary(sup_c, tmp_path):
 
 
 def test_the_guid_is_the_content_hash_and_is_checked(sup_c):
+    from fmus import metadata
     root = _root(sup_c)
     with zipfile.ZipFile(sup_c) as z:
         guid_h = z.read("sources/rfdi_guid.h").decode()
+        files = {n: z.read(n) for n in z.namelist() if n != "sources/rfdi_guid.h"}
     assert root.get("guid") in guid_h
+    assert metadata.content_guid(root, files) == root.get("guid")
+    if COMPLETE:
+        assert build_sup_c.contents()[0].get("guid") == root.get("guid")      # same sources, same GUID
     md = read_model_description(str(sup_c))
     fmu = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=extract(str(sup_c)),
                     modelIdentifier="RFDI_Supervisor_C", instanceName="wrong")
