@@ -82,11 +82,11 @@ class Profile:
         self.variable, self.function = variable, profile(spec)
 
     def start(self, execution, k, k_end):
-        self._execution = execution
+        self._set = execution.setter(self.variable)
         return k
 
     def commence(self, k, t):
-        self._execution.set_value(self.variable, self.function(t))
+        self._set(self.function(t))
         return k + 1
 
 
@@ -98,7 +98,7 @@ class UserTorque:
         self.segments, self.variable = tuple(segments), variable
 
     def start(self, execution, k, k_end):
-        self._execution = execution
+        self._set = execution.setter(self.variable)
         return k
 
     def value(self, t: float) -> float:
@@ -108,7 +108,7 @@ class UserTorque:
         return 0.0
 
     def commence(self, k, t):
-        self._execution.set_value(self.variable, self.value(t))
+        self._set(self.value(t))
         return k + 1
 
 

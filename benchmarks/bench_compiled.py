@@ -1,7 +1,7 @@
 """The compiled pair against the pythonfmu pair (issue 13 item 3): wall time of a coupled 1 ms
 step through our master, and campaign runs per worker.
 
-    python benchmarks/bench_compiled.py [--repeat 3] [--runs 8] [--placeholder]
+    python benchmarks/bench_compiled.py [--repeat 3] [--runs 8] [--campaign-repeat 2] [--placeholder]
 
 Rows of the coupled step (10 s at 1 ms, Gauss-Seidel supervisor then plant as ``apvsea
 simulate``, every output recorded; best of ``repeat`` interleaved rounds, set-up included,
@@ -16,8 +16,8 @@ divided by the 10 000 steps):
   master and the two compiled FMUs' FMI calls, NOT the supervisor's cost.
 
 Campaign (``--runs`` runs of ``apvsea.campaign.sample_runs(seed=2024)``, every policy, one
-worker, instances reused from run to run): runs per second of the pythonfmu pair and of the
-compiled pair (when complete; target ratio >= 8).  Writes benchmarks/results_compiled.json.
+worker, instances reused from run to run; best of ``--campaign-repeat`` interleaved rounds):
+runs per second of the pythonfmu pair and of the compiled pair (when complete; target ratio >= 8).  Writes benchmarks/results_compiled.json.
 """
 from __future__ import annotations
 
@@ -50,6 +50,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--runs", type=int, default=8)
+    ap.add_argument("--campaign-repeat", type=int, default=2, help="interleaved campaign rounds (best of)")
     ap.add_argument("--placeholder", action="store_true",
                     help="with an incomplete core: time the C supervisor's placeholder step (a floor, not the supervisor)")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results_compiled.json")
@@ -72,8 +73,8 @@ def main(argv=None):
                 simulate_system(system, STOP, algorithm=GaussSeidel(list(ORDER)), progress=False)
                 per_step[name] = min(per_step[name], (time.perf_counter() - t) / N)
         specs = campaign.sample_runs(args.runs, seed=2024)
-        runs_per_s = {}
         labels = [("pythonfmu_pair", False)] + ([("compiled_pair", True)] if complete else [])
+        runs_per_s = {label: 0.0 for label, _ in labels}
         for label, compiled in labels:
             folder = tmp / label
             folder.mkdir()
@@ -82,16 +83,18 @@ def main(argv=None):
                 src = {"APVSEA_Plant.fmu": "plant", "RFDI_Supervisor.fmu": "sup", "APVSEA_Plant_ME.fmu": "me",
                        "RFDI_Supervisor_C.fmu": "sup_c"}[name]
                 (folder / name).write_bytes(fmu[src].read_bytes())
-            t = time.perf_counter()
-            campaign.run_campaign(specs, folder, POLICIES, workers=1, compiled=compiled)
-            runs_per_s[label] = args.runs / (time.perf_counter() - t)
-            close_reused()
+        for _ in range(args.campaign_repeat):            # interleaved rounds, best of
+            for label, compiled in labels:
+                t = time.perf_counter()
+                campaign.run_campaign(specs, tmp / label, POLICIES, workers=1, compiled=compiled)
+                runs_per_s[label] = max(runs_per_s[label], args.runs / (time.perf_counter() - t))
+                close_reused()
     ratios = {f"{k} / pythonfmu_pair (step time)": v / per_step["pythonfmu_pair"] for k, v in per_step.items()
               if k != "pythonfmu_pair"}
     if "compiled_pair" in runs_per_s:
         ratios["campaign runs/s compiled / pythonfmu (1 worker)"] = runs_per_s["compiled_pair"] / runs_per_s["pythonfmu_pair"]
     result = {"stop_time_s": STOP, "step_s": H, "steps": N, "repeat": args.repeat, "campaign_runs": args.runs,
-              "core_complete": complete, "cpus": os.cpu_count(), "load_average_1min_after": os.getloadavg()[0],
+              "campaign_repeat": args.campaign_repeat, "core_complete": complete, "cpus": os.cpu_count(), "load_average_1min_after": os.getloadavg()[0],
               "python": platform.python_version(), "machine": platform.machine(),
               "seconds_per_step": per_step, "campaign_runs_per_s_1_worker": runs_per_s, "ratios": ratios,
               "targets": {"compiled_pair us/step <=": 15.0, "campaign compiled / pythonfmu >=": 8.0}}

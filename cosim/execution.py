@@ -337,6 +337,17 @@ class Execution:
         slave, v = self.variable(name)
         slave.set_values({v.name: value})
 
+    def setter(self, name: str):
+        """A fast ``f(value)`` setting one Real or Integer variable now, e.g. for a manipulator
+        that changes an input before every step (the same effect as :meth:`set_value`)."""
+        slave, v = self.variable(name)
+        if v.type == "Real":
+            return slave.writer("Real", v.name)
+        if v.type == "Integer":
+            write = slave.writer("Integer", v.name)
+            return lambda value: write(int(value))
+        return lambda value: slave.set_values({v.name: value})
+
     def get_value(self, name: str) -> Value:
         """Read one variable now (outside the hot path)."""
         slave, v = self.variable(name)

@@ -207,6 +207,21 @@ class Slave:
 
         return read
 
+    def writer(self, type_name: str, name: str):
+        """A function setting the one variable ``name`` (of type ``type_name``) to a value,
+        through pre-built ctypes arguments: for manipulators that set a variable every step."""
+        vr = (c_uint * 1)(self.variables[name].valueReference)
+        buffer = (_CTYPES[type_name] * 1)()
+        fn, fname, c = getattr(self.fmu.dll, f"fmi2Set{type_name}"), f"fmi2Set{type_name}", self._c
+
+        def write(value):
+            buffer[0] = value
+            status = fn(c, vr, 1, buffer)
+            if status > _WARNING:
+                self.fail(fname, status)
+
+        return write
+
     def set_values(self, values: dict[str, Value]):
         """Set variables by name (outside the hot path), one call per type."""
         by_type: dict[str, tuple[list, list]] = {}
