@@ -32,6 +32,22 @@ def all_fmus(tmp_path_factory) -> list[Path]:
     return build_all(tmp_path_factory.mktemp("all"))
 
 
+def assert_same_bits(actual, expected, err_msg: str = "") -> None:
+    """Two arrays equal bit for bit: floats compared by their 64 bits (-0.0 is not 0.0, which
+    ``np.testing.assert_array_equal`` would accept), other types by value."""
+    import numpy as np
+    a, b = np.asarray(actual), np.asarray(expected)
+    assert a.shape == b.shape, f"{err_msg}: shapes {a.shape} and {b.shape}"
+    if a.dtype.kind == "f" or b.dtype.kind == "f":
+        a, b = a.astype(np.float64), b.astype(np.float64)
+        differ = a.view(np.uint64) != b.view(np.uint64)
+        assert not differ.any(), (f"{err_msg}: {int(differ.sum())} of {a.size} values differ in their bits, "
+                                  f"first at {int(np.flatnonzero(differ.ravel())[0])}: "
+                                  f"{a.ravel()[differ.ravel()][:3]!r} vs {b.ravel()[differ.ravel()][:3]!r}")
+    else:
+        np.testing.assert_array_equal(a, b, err_msg=err_msg)
+
+
 def fmpy_cli(*args: str) -> subprocess.CompletedProcess:
     """Run fmpy's own command line (``python -m fmpy.cli``) in this interpreter."""
     return subprocess.run([sys.executable, "-m", "fmpy.cli", *args], capture_output=True, text=True,

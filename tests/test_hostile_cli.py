@@ -121,13 +121,12 @@ def test_sigint_stops_simulate_within_a_second_and_writes_the_rows_so_far(tmp_pa
 
 @pytest.mark.parametrize("command", [["simulate", "--scenario", "nominal"], ["campaign", "--runs", "2"],
                                      ["soak", "--hours", "0.01"]])
-def test_compiled_refuses_while_the_c_supervisor_cannot_be_built(tmp_path, command, capsys):
+def test_compiled_refuses_while_the_c_supervisor_cannot_be_built(tmp_path, command, capsys, monkeypatch):
     """--compiled never silently runs something else: without a complete generated core
-    (fmus/sup_c/README.md) it stops with one line saying why."""
+    (fmus/sup_c/README.md; here pretended) it stops with one line saying why."""
     from apvsea.cli import main
-    from fmus.build_sup_c import core_complete
-    if core_complete():
-        pytest.skip("the generated core is complete: --compiled runs (tests/test_supervisor_c_fmu.py)")
+    from fmus import build_sup_c
+    monkeypatch.setattr(build_sup_c, "core_complete", lambda src=build_sup_c.SRC: False)
     assert main([*command, "--compiled", "--out", str(tmp_path / "o"), "--fmus", str(tmp_path / "f")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [err[0]] and "--compiled: RFDI_Supervisor_C.fmu cannot be built yet" in err[0]

@@ -28,7 +28,7 @@ from fmpy.fmi1 import FMICallException
 
 from fmus.build_me import CompilerNotFoundError, build_plant_me, find_compiler
 from plant_model.parameters import defaults
-from tests.conftest import fmpy_cli
+from tests.conftest import assert_same_bits, fmpy_cli
 
 P = defaults()
 STEP = 1e-3
@@ -237,7 +237,7 @@ def test_noise_is_the_python_plants(me_fmu, plant_fmu, seed):
         start = dict(theta_o_start=0.4, seed=seed, **extra)
         c, py = run_cs(me_fmu, u, **start), run_cs(plant_fmu, u, **start)
         for name in ("theta_m", "theta_o", "x") + STATES:
-            np.testing.assert_array_equal(c[name], py[name], err_msg=f"{name}, {start}")
+            assert_same_bits(c[name], py[name], err_msg=f"{name}, {start}")
         assert np.count_nonzero(py["x"] != np.round(py["x_true"] / Q_POT) * Q_POT) > 100   # the noise is there
 
 
@@ -331,7 +331,7 @@ def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu,
     for sc in scenarios:
         results = [run(sc, dirs[k], None, plant_params, progress=False) for k in ("py", "c")]
         for name in results[0].dtype.names:
-            np.testing.assert_array_equal(results[1][name], results[0][name], err_msg=f"{sc.name}: {name}")
+            assert_same_bits(results[1][name], results[0][name], err_msg=f"{sc.name}: {name}")
         assert summarize(results[0], sc) == summarize(results[1], sc), sc.name
 
 

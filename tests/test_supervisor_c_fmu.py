@@ -12,6 +12,7 @@ step itself (bit-identity over the scenarios, outputs that move) are skipped unt
 """
 from __future__ import annotations
 
+import json
 import math
 import re
 import shutil
@@ -27,7 +28,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from fmus import build_sup_c
 from fmus.compiler import find_compiler, fmi2_headers
-from tests.conftest import fmpy_cli
+from tests.conftest import assert_same_bits, fmpy_cli
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
                                 reason="no C compiler")
@@ -164,7 +165,7 @@ def test_outputs_after_initialisation_are_the_python_supervisors(sup_c, sup_py, 
     b = simulate_fmu(str(sup_py), stop_time=0.0, output_interval=step, start_values=start)
     assert a.dtype.names == b.dtype.names
     for name in a.dtype.names:
-        np.testing.assert_array_equal(a[name][:1], b[name][:1], err_msg=name)
+        assert_same_bits(a[name][:1], b[name][:1], err_msg=name)
     assert a["thr1"][0] > 0
 
 
@@ -288,7 +289,7 @@ def test_fmpy_compile_rebuilds_it_from_its_shipped_sources(sup_c, tmp_path):
     a = simulate_fmu(str(sup_c), stop_time=1.0, input=u)
     b = simulate_fmu(str(copy), stop_time=1.0, input=u)
     for name in a.dtype.names:
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        assert_same_bits(a[name], b[name], err_msg=name)
     assert fmpy_cli("validate", str(copy)).returncode == 0
 
 
@@ -316,7 +317,7 @@ def test_a_plain_c_host_runs_it_like_fmpy(sup_c, tmp_path):
                        start_values={"ref_internal": 1, "x": 1e-4})
     assert rows.shape == (len(ref), len(outputs) + 1)
     for i, name in enumerate(outputs):
-        np.testing.assert_array_equal(rows[:, i + 1], ref[name], err_msg=name)
+        assert_same_bits(rows[:, i + 1], ref[name], err_msg=name)
 
 
 def _pair_args(plant, sup, tmp_path, stop):
@@ -361,9 +362,9 @@ def test_a_plain_c_host_runs_the_compiled_pair_like_our_master(sup_c, tmp_path):
     system = coupled_system(plant, sup_c, parameters={"supervisor": dict(DEFAULTS["supervisor"])})
     ref = simulate_system(system, stop_time=stop, algorithm=GaussSeidel(list(ORDER)), record=printed)
     assert rows.shape == (len(ref), len(printed) + 1)
-    np.testing.assert_array_equal(rows[:, 0], ref["time"])
+    assert_same_bits(rows[:, 0], ref["time"])
     for i, name in enumerate(printed):
-        np.testing.assert_array_equal(rows[:, i + 1], ref[name].astype(float), err_msg=name)
+        assert_same_bits(rows[:, i + 1], ref[name].astype(float), err_msg=name)
     assert np.ptp(ref["plant.theta_o_true"]) > 1e-3 or not COMPLETE     # the link moved (with the real step)
 
 
@@ -385,7 +386,7 @@ def test_bit_identical_to_the_pythonfmu_supervisor_over_the_paper_scenarios(sup_
     for sc in PAPER_SCENARIOS:
         a, b = (run(sc, dirs[k], progress=False) for k in ("py", "c"))
         for name in a.dtype.names:
-            np.testing.assert_array_equal(b[name], a[name], err_msg=f"{sc.name}: {name}")
+            assert_same_bits(b[name], a[name], err_msg=f"{sc.name}: {name}")
 
 
 @needs_step
@@ -406,11 +407,52 @@ def test_the_compiled_pair_reproduces_the_pythonfmu_pair(sup_c, sup_py, tmp_path
     for sc in PAPER_SCENARIOS:
         a, b = (run(sc, folder, progress=False, compiled=c) for c in (False, True))
         for name in a.dtype.names:
-            np.testing.assert_array_equal(b[name], a[name], err_msg=f"{sc.name}: {name}")
+            assert_same_bits(b[name], a[name], err_msg=f"{sc.name}: {name}")
     every = campaign.sample_runs(60, seed=11)
     specs = [next(s for s in every if s.condition == c) for c in campaign.CONDITIONS]
     assert {s.master for s in specs} == set(campaign.MASTERS) and len({s.component for s in specs}) > 3
     from rfdi_fmu.settings import POLICIES
     py, c = (campaign.run_campaign(specs, folder, POLICIES, compiled=k) for k in (False, True))
     close_reused()
-    assert py == c
+    assert json.dumps(py) == json.dumps(c)          # repr of every float: -0.0 is not 0.0
+
+
+@needs_step
+def test_apvsea_simulate_compiled_writes_the_pythonfmu_pairs_results(all_fmus, tmp_path):
+    """`apvsea simulate --compiled` runs the compiled pair (built by `apvsea build`): the same
+    result.csv and summary.json as without it."""
+    from apvsea.cli import main
+    folder = all_fmus[0].parent
+    assert (folder / "RFDI_Supervisor_C.fmu").exists()
+    for flag, out in (([], "py"), (["--compiled"], "c")):
+        assert main(["simulate", "--scenario", "cable", "--fmus", str(folder), "--out", str(tmp_path / out), *flag]) == 0
+    for name in ("result.csv", "summary.json"):
+        assert (tmp_path / "c" / name).read_bytes() == (tmp_path / "py" / name).read_bytes(), name
+
+
+@needs_step
+@pytest.mark.parametrize("name", ["motor_encoder", "cable"])
+def test_libcosim_runs_the_compiled_pair_as_our_master_runs_the_pythonfmu_pair(sup_c, sup_py, tmp_path, name):
+    """Another master (libcosim, Jacobi) on the compiled pair: mode, isolation and every sensor
+    reading at every sample bit-equal to our master's Jacobi run of the pythonfmu pair -- what
+    tests/test_libcosim.py compares for the pythonfmu pair in both masters (the torque command
+    is left out there too; here it differed in its last bits in 5869 of 6001 samples of the
+    motor-encoder run, unexplained so far)."""
+    pytest.importorskip("libcosimpy")
+    from apvsea.scenarios import PAPER_SCENARIOS
+    from cosim.libcosim import simulate_libcosim
+    from fmus.build import build_plant
+    from fmus.build_me import build_plant_me
+    from tests.test_libcosim import RECORD, system_for
+    sc = next(s for s in PAPER_SCENARIOS if s.name == name)
+    plant, me = build_plant(tmp_path / "py"), build_plant_me(tmp_path / "c")
+    theirs = simulate_libcosim(system_for(me, sup_c, sc, torque_delay=1), sc.stop_time, scenario=sc.events(),
+                               record=RECORD)
+    from cosim import simulate_system
+    ours = simulate_system(system_for(plant, sup_py, sc, torque_delay=1), sc.stop_time, scenario=sc.events(),
+                           record=RECORD, progress=False)
+    assert len(theirs) == len(ours)
+    for var in ("supervisor.mode", "supervisor.isolated", "plant.theta_m", "plant.theta_o", "plant.x"):
+        assert_same_bits(theirs[var], ours[var], var)
+    from common.names import COMPONENTS
+    assert theirs["supervisor.isolated"][-1] == 1 + list(COMPONENTS).index(name)

@@ -246,15 +246,17 @@ static void sample(Model *m, double step)
     const double cpr[2] = {m->p[P_enc_m_cpr], m->p[P_enc_o_cpr]};
     const double theta[2] = {m->X[X_theta_m], m->X[X_theta_o]};
     const int fault[2] = {m->fault[F_motor_encoder], m->fault[F_link_encoder]};
+    /* "+ 0.0": Python's floor() and round() return ints, so a reading of zero is +0.0 there;
+       C's floor(-0.0) and rint(-0.4) are -0.0 (the same number, other bits) */
     for (int i = 0; i < 2; i++) {
-        if (fault[i] == 0) m->readings[i] = encoder_law(theta[i], cpr[i]);
+        if (fault[i] == 0) m->readings[i] = encoder_law(theta[i], cpr[i]) + 0.0;
         else if (fault[i] == 2) m->readings[i] = 0.0;
     }
     const double xd = delayed(m, m->X[X_x], step);
     const double n = gaussian(m) * m->p[P_pot_noise];
     const double s = spike(m, step);
     const int f = m->fault[F_potentiometer];
-    if (f == 0) m->readings[2] = potentiometer_law(xd + n + s, m->p[P_pot_range], m->p[P_pot_bits]);
+    if (f == 0) m->readings[2] = potentiometer_law(xd + n + s, m->p[P_pot_range], m->p[P_pot_bits]) + 0.0;
     else if (f == 1) m->readings[2] = -m->p[P_pot_range];
 }
 
