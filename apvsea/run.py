@@ -13,10 +13,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from fmpy.util import write_csv
 
 from common.names import SENSORS, isolated_label, mode_label
-from cosim import Execution, GaussSeidel, Jacobi, Scenario, SimulationError, simulate_system
+from cosim import Execution, GaussSeidel, Jacobi, Scenario, SimulationError, simulate_system, write_csv
 from rfdi_fmu.residuals import ARRS
 
 from .figures import plot
