@@ -48,6 +48,38 @@ def assert_same_bits(actual, expected, err_msg: str = "") -> None:
         np.testing.assert_array_equal(a, b, err_msg=err_msg)
 
 
+# ------------------------------------------------------------- fmpy's process-wide log proxy
+# fmpy formats an FMU's variadic log message in a native proxy that forwards to ONE
+# process-wide Python callback: the last one given to `fmpy.logging.addLoggerProxy`.
+# `fmpy.simulate_fmu(..., logger=f)` registers a callback that lives only during that call,
+# so afterwards the proxy points at freed memory, and the next FMU in the same process that
+# logs through fmpy's default callbacks crashes it (seen: a segfault of a pytest-xdist worker
+# in fmi2Instantiate of a wrong-GUID test, after test_me_fmu's logger test had run in the
+# same worker).  After every test the proxy is pointed back at a callback that lives as long
+# as the process.
+def _print_log(env, instance, status, category, message):
+    from fmpy.fmi1 import printLogMessage
+    printLogMessage(env, instance, status, category, message)
+
+
+_LIVE = {}
+
+
+@pytest.fixture(autouse=True)
+def _fmpy_log_proxy_stays_alive():
+    yield
+    if "fmpy" not in sys.modules:
+        return
+    from ctypes import byref
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+    if not _LIVE:
+        _LIVE["logger"] = fmi2CallbackLoggerTYPE(_print_log)        # lives as long as the process
+        _LIVE["callbacks"] = fmi2CallbackFunctions()
+    _LIVE["callbacks"].logger = _LIVE["logger"]
+    addLoggerProxy(byref(_LIVE["callbacks"]))
+
+
 def fmpy_cli(*args: str) -> subprocess.CompletedProcess:
     """Run fmpy's own command line (``python -m fmpy.cli``) in this interpreter."""
     return subprocess.run([sys.executable, "-m", "fmpy.cli", *args], capture_output=True, text=True,
