@@ -177,8 +177,10 @@ def test_same_results_for_one_or_two_workers_and_dask(fmus, tmp_path):
 def test_a_latent_miss_is_traced_through_the_fmus(fmus):
     """A frozen link encoder on a link held still reads the truth: not detected, and counted
     as latent (its reading never leaves one count of the true angle, and through the other
-    two sensors nothing tells it from a healthy encoder)."""
-    spec = campaign.sample_runs(346, seed=1)[345]
+    two sensors nothing tells it from a healthy encoder).  Run 952 of seed 1 (with the plants'
+    shared noise stream; run 345 was one before it, and is now an observable miss: the creep
+    of a held link depends on the readings the controller saw)."""
+    spec = campaign.sample_runs(953, seed=1)[952]
     assert (spec.component, spec.value, spec.condition) == ("link_encoder", 1, "held")
     s = campaign.run_one(spec, str(fmus), ("cusum",))["policies"]["cusum"]
     assert s["detected_at"] is None and s["mode"] == "normal"
