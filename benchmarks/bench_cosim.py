@@ -146,6 +146,7 @@ def python_work(system, fmu_dir: Path, repeat: int) -> dict:
 
     def slave_plant():
         sl = APVSEA_Plant(instance_name="p", resources=str(fmu_dir))
+        sl.enter_initialization_mode()              # the slaves keep the FMI 2.0 call order
         sl.exit_initialization_mode()
         for k in range(N):
             sl.tau_m = tau[k + 1]
@@ -155,6 +156,7 @@ def python_work(system, fmu_dir: Path, repeat: int) -> dict:
         sl = RFDI_Supervisor(instance_name="s", resources=str(fmu_dir))
         for name, v in sup_params.items():
             setattr(sl, name, v)
+        sl.enter_initialization_mode()
         sl.exit_initialization_mode()
         for k in range(N):
             sl.theta_m, sl.theta_o, sl.x = th_m[k], th_o[k], x[k]
