@@ -1,5 +1,6 @@
 """``apvsea build``: every artefact of the project, in dependency order (component FMUs, the
-coupled system's FMU and SSP, the compiled plant and supervisor)."""
+compiled plant and supervisor, the coupled system's FMU -- the compiled pair inside when
+built -- and SSP)."""
 from __future__ import annotations
 
 import warnings
@@ -20,7 +21,6 @@ def build_all(dest: Path = FMU_DIR) -> list[Path]:
     everything else still builds."""
     dest = Path(dest)
     out = [build_plant(dest), build_supervisor(dest), build_axis(dest)]
-    out += build_system_artifacts(dest)
     try:
         out.append(build_plant_me(dest))
     except BuildError as e:
@@ -29,4 +29,5 @@ def build_all(dest: Path = FMU_DIR) -> list[Path]:
         out.append(build_supervisor_c(dest))
     except BuildError as e:
         warnings.warn(f"RFDI_Supervisor_C.fmu not built: {e}", RuntimeWarning, stacklevel=2)
+    out += build_system_artifacts(dest)     # after the compiled pair: the System FMU runs it inside
     return out

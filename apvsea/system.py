@@ -87,15 +87,39 @@ def apvsea_system(fmu_dir: Path, rig: dict | None = None, supervisor: dict | Non
                           parameters={"plant": plant, "supervisor": sup})
 
 
+SYSTEM_DESCRIPTION = ("APVSEA actuator and RFDI+FTC supervisor co-simulated as one FMU by the project's "
+                      "master, inside: {plant} + {supervisor}{how}; fault inputs pass through. SI units.")
+"""The System FMU's modelDescription description (names the FMUs inside)."""
+
+
 def build_apvsea_system_fmu(dest, plant_fmu, supervisor_fmu, algorithm: str = "gauss-seidel",
-                            order=ORDER, step: float = STEP, parameters: dict | None = None) -> Path:
-    """Write ``dest/APVSEA_System.fmu``: plant + supervisor as one FMI 2.0 co-simulation FMU
-    running our master (``algorithm`` in ``order``, inner step ``step`` [s]); ``parameters``
-    are its start values where they differ from the components' (default
-    :func:`defaults_for`)."""
+                            order=ORDER, step: float = STEP, parameters: dict | None = None,
+                            interface: tuple | None = None) -> Path:
+    """Write ``dest/APVSEA_System.fmu``: plant + supervisor (run inside) as one FMI 2.0
+    co-simulation FMU running our master (``algorithm`` in ``order``, inner step ``step``
+    [s]); ``parameters`` are its start values where they differ from the components'
+    (default :func:`defaults_for`); ``interface``: the ``(plant, supervisor)`` FMUs whose
+    variables it shows (default the two inside), e.g. the pythonfmu pair's with the compiled
+    pair inside."""
     system = coupled_system(plant_fmu, supervisor_fmu, step,
                             parameters=defaults_for(supervisor_fmu) if parameters is None else parameters)
-    return build_system_fmu(dest, system, algorithm, order)
+    shown = None if interface is None else dict(zip(("plant", "supervisor"), map(Path, interface)))
+    names = (Path(plant_fmu).name, Path(supervisor_fmu).name)
+    how = " (compiled)" if names == COMPILED_PAIR else " (pythonfmu)" if names == PAIR else ""
+    description = SYSTEM_DESCRIPTION.format(plant=names[0], supervisor=names[1], how=how)
+    return build_system_fmu(dest, system, algorithm, order, interface=shown, description=description)
+
+
+def system_pair(dest) -> tuple[Path, Path]:
+    """The pair the System FMU runs inside: :data:`COMPILED_PAIR` when both are built in
+    ``dest`` and fresh, else :data:`PAIR` (the pythonfmu pair: no C compiler, or the
+    compiled supervisor's core incomplete)."""
+    from fmus.build import is_fresh
+    dest = Path(dest)
+    compiled = tuple(dest / n for n in COMPILED_PAIR)
+    if all(is_fresh(p) for p in compiled):
+        return compiled
+    return tuple(dest / n for n in PAIR)
 
 
 def build_apvsea_system_ssp(dest, plant_fmu, supervisor_fmu, faults_fmu=None, events=(), step: float = STEP,
@@ -116,12 +140,15 @@ def build_apvsea_system_ssp(dest, plant_fmu, supervisor_fmu, faults_fmu=None, ev
 
 def build_system_artifacts(dest=Path("fmus")) -> list[Path]:
     """Build ``APVSEA_System.fmu``, ``APVSEA_System.ssp`` (and ``APVSEA_FaultSource.fmu``) in
-    ``dest`` from ``dest/APVSEA_Plant.fmu`` and ``dest/RFDI_Supervisor.fmu``; return the paths."""
+    ``dest`` from ``dest/APVSEA_Plant.fmu`` and ``dest/RFDI_Supervisor.fmu``; return the paths.
+    The System FMU shows the pythonfmu pair's variables and runs :func:`system_pair` inside
+    (the compiled pair when it is built: build it first); the SSP holds the pythonfmu pair."""
     dest = Path(dest)
     plant, supervisor = dest / "APVSEA_Plant.fmu", dest / "RFDI_Supervisor.fmu"
     for p in (plant, supervisor):
         if not p.exists():
             raise FileNotFoundError(f"{p} does not exist: build the component FMUs first")
     faults = build_fault_source(dest)
-    return [build_apvsea_system_fmu(dest, plant, supervisor), build_apvsea_system_ssp(dest, plant, supervisor, faults),
-            faults]
+    inner = system_pair(dest)
+    return [build_apvsea_system_fmu(dest, *inner, interface=(plant, supervisor)),
+            build_apvsea_system_ssp(dest, plant, supervisor, faults), faults]

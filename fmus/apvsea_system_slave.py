@@ -7,11 +7,18 @@ variables this FMU shows: every output of every component, every input no connec
 (the fault inputs and disturbance torques pass through), every parameter; named
 ``"component.variable"``.  One ``doStep`` of length ``H`` runs ``H / h`` steps of the inner
 master (``h`` the inner step; ``H`` must be a multiple of it).  The host needs numpy, lxml and
-fmpy (the inner master is built on fmpy).
+fmpy (the inner master is built on fmpy).  The FMUs inside are named in ``system.json``
+(``inside``) and in the modelDescription's description.
+
+Outputs are read from the inner master's shared output arrays (``Execution.outputs``): a get
+of outputs only is one ``numpy.take`` per call, planned once per list of value references
+(a host reads the same list after every step), and nothing is recorded inside: the host
+records what it reads.
 """
 import json
 import os
 
+import numpy as np
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
@@ -24,8 +31,6 @@ _CAST = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 class APVSEA_System(FmiGuard, Fmi2Slave):
     author = "apvsea-rfdi"
-    description = ("APVSEA actuator and RFDI+FTC supervisor co-simulated as one FMU by the project's "
-                   "master; fault inputs pass through. SI units.")
     can_save_state = False      # the inner FMUs' states are not saved: refused (FmiGuard)
 
     def __init__(self, **kwargs):
@@ -33,6 +38,10 @@ class APVSEA_System(FmiGuard, Fmi2Slave):
         with open(os.path.join(self.resources, "system.json"), encoding="utf-8") as f:
             self._config = json.load(f)
         cfg = self._config
+        self.description = cfg.get("description")   # names the FMUs inside (an instance attribute:
+        # pythonfmu writes a class attribute over it)
+        self._plans = {}        # (FMI type, value references) -> indices into the inner outputs
+        self._output_of = {}    # value reference -> (FMI type, output name) of every output
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=cfg["stop_time"],
                                                     step_size=cfg["step"])
         self._values = {}       # value of each variable before the inner execution exists
@@ -53,6 +62,49 @@ class APVSEA_System(FmiGuard, Fmi2Slave):
                 kwargs["setter"] = self._setter(v["name"], v["type"])
             self.register_variable(_KINDS[v["type"]](v["name"], start=self._values[v["name"]], **kwargs),
                                    nested=False)
+        for vr, var in self.vars.items():
+            if var.causality == Fmi2Causality.output:
+                self._output_of[vr] = (type(var).__name__, var.name)
+
+    # ------------------------------------------------------------------ fast output gets
+    def _plan(self, type_name, vrs):
+        """Indices into ``outputs[type_name]`` of the inner master for ``vrs``, or None
+        unless every one is an output of that type (then pythonfmu's own get answers)."""
+        ex = self._execution
+        index = []
+        for vr in vrs:
+            kind, name = self._output_of.get(vr, (None, None))
+            where = ex.output_index(name) if kind == type_name else None
+            if where is None or where[0] != type_name:
+                return None
+            index.append(where[1])
+        return np.array(index, dtype=np.intp)
+
+    def _outputs(self, type_name, vrs):
+        """Current values of the outputs ``vrs`` (all of ``type_name``) as Python numbers, or
+        None when the slow path must answer (before initialisation, or not only outputs)."""
+        ex = self._execution
+        if ex is None:
+            return None
+        key = (type_name, tuple(vrs))
+        plan = self._plans.get(key, False)
+        if plan is False:
+            plan = self._plans[key] = self._plan(type_name, key[1])
+        if plan is None:
+            return None
+        return ex.outputs[type_name].take(plan).tolist()
+
+    def get_real(self, vrs):
+        values = self._outputs("Real", vrs)
+        return super().get_real(vrs) if values is None else values
+
+    def get_integer(self, vrs):
+        values = self._outputs("Integer", vrs)
+        return super().get_integer(vrs) if values is None else values
+
+    def get_boolean(self, vrs):
+        values = self._outputs("Boolean", vrs)      # held as int32 inside
+        return super().get_boolean(vrs) if values is None else [v != 0 for v in values]
 
     # ------------------------------------------------------------------ variable plumbing
     def _getter(self, name, type_name, causality):

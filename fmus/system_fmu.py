@@ -5,7 +5,11 @@
 
 The system FMU is a pythonfmu slave running our master (:class:`cosim.Execution`) on the
 component FMUs bundled as resources, with a given algorithm and order, so ``fmpy simulate``
-of it reproduces our master's run exactly.  fmpy's own container FMU (``fmpy.container_fmu``)
+of it reproduces our master's run exactly.  The variables it shows may come from other FMUs
+than the ones inside (``interface``): the APVSEA system shows the pythonfmu pair's variables
+and runs the compiled pair inside when it was built (bit-equal outputs, a fraction of the
+time per step; :mod:`apvsea.system`).  Its modelDescription's ``description`` names the FMUs
+inside.  fmpy's own container FMU (``fmpy.container_fmu``)
 was not used: it only steps Jacobi (every component steps, then all connections are copied),
 so it cannot give a supervisor-first Gauss-Seidel result.
 
@@ -39,11 +43,19 @@ _TYPES = ("Real", "Integer", "Boolean", "String")
 _ZERO = {"Real": 0.0, "Integer": 0, "Boolean": False, "String": ""}
 
 
-def _interface(components: dict[str, Path], connections, overrides: dict) -> list[dict]:
-    """Variables the system FMU shows: outputs, open inputs, parameters, as "comp.var"."""
+def _interface(components: dict[str, Path], connections, overrides: dict,
+               inside: dict[str, Path] | None = None) -> list[dict]:
+    """Variables the system FMU shows: outputs, open inputs, parameters of ``components``, as
+    "comp.var".  ``inside``: the FMUs that run instead (default the same); each shown variable
+    must be there with the same type and causality, a parameter with the same variability
+    (ValueError naming the first that is not; an output may be discrete inside where it is
+    continuous outside, as the compiled plant's sampled sensors are)."""
     connected = {target for _, target in connections}
     out = []
     for name, fmu in components.items():
+        inner = None
+        if inside is not None:
+            inner = {v.name: v for v in read_model_description(str(inside[name])).modelVariables}
         for v in read_model_description(str(fmu)).modelVariables:
             full = f"{name}.{v.name}"
             if v.type not in _TYPES or v.causality not in ("output", "input", "parameter"):
@@ -52,6 +64,14 @@ def _interface(components: dict[str, Path], connections, overrides: dict) -> lis
                 continue
             if v.causality == "parameter" and v.variability not in ("fixed", "tunable"):
                 continue
+            if inner is not None:
+                w = inner.get(v.name)
+                same = w is not None and (w.type, w.causality) == (v.type, v.causality) and (
+                    w.variability == v.variability or v.causality != "parameter")
+                if not same:
+                    raise ValueError(f"{inside[name].name} has no {v.type} {v.causality} "
+                                     f"{v.variability if v.causality == 'parameter' else ''} {v.name!r} as "
+                                     f"{fmu.name} has: it cannot run in its place")
             start = v.start if v.start is not None else _ZERO[v.type]
             if v.type == "Boolean" and isinstance(start, str):
                 start = start.lower() in ("true", "1")
@@ -62,17 +82,23 @@ def _interface(components: dict[str, Path], connections, overrides: dict) -> lis
     return out
 
 
-def build_system_fmu(dest, system: System, algorithm: str = "gauss-seidel", order=None) -> Path:
+def build_system_fmu(dest, system: System, algorithm: str = "gauss-seidel", order=None,
+                     interface: dict | None = None, description: str | None = None) -> Path:
     """Write ``dest/<system.name>.fmu``: the system as one FMI 2.0 co-simulation FMU.
 
     Args:
         dest: output folder.
-        system: components (their FMUs are copied into the FMU's resources), connections,
-            inner communication step [s] (the host's step must be a multiple of it), stop
-            time, and the parameters the FMU starts from where they differ from the
+        system: components (their FMUs are copied into the FMU's resources and run inside),
+            connections, inner communication step [s] (the host's step must be a multiple of
+            it), stop time, and the parameters the FMU starts from where they differ from the
             components'.
         algorithm: ``"gauss-seidel"`` (in ``order``) or ``"jacobi"``.
         order: Gauss-Seidel order of the component names (default: the system's order).
+        interface: ``{component: FMU}`` whose variables the system FMU shows (default: the
+            components themselves); each FMU inside must have every shown variable, with the
+            same type and causality (parameters: variability too; ValueError otherwise).
+        description: the modelDescription's ``description`` (default: the slave's, naming
+            the FMUs inside).
 
     Returns:
         The path written.
@@ -85,11 +111,16 @@ def build_system_fmu(dest, system: System, algorithm: str = "gauss-seidel", orde
         files = {n: tmp / f"{n}.fmu" for n in system.components}
         for n, fmu in system.components.items():
             shutil.copy2(fmu, files[n])
+        shown = files if interface is None else {n: Path(interface[n]) for n in system.components}
+        inside = ", ".join(f"{n} = {Path(p).name}" for n, p in system.components.items())
         config = {"name": system.name, "step": system.step, "stop_time": system.stop_time,
                   "components": {n: p.name for n, p in files.items()},
+                  "inside": {n: Path(p).name for n, p in system.components.items()},
+                  "description": description or f"{system.name}: our master over {inside}",
                   "connections": system.connections, "algorithm": algorithm, "order": order,
                   "parameters": system.parameters,
-                  "variables": _interface(files, system.connections, system.parameters)}
+                  "variables": _interface(shown, system.connections, system.parameters,
+                                          None if interface is None else files)}
         (tmp / "system.json").write_text(json.dumps(config, indent=1), encoding="utf-8")
         out = build_fmu(ROOT / "fmus" / "apvsea_system_slave.py", [ROOT / "cosim", ROOT / "common"], dest,
                         extra_files=[*files.values(), tmp / "system.json"],
