@@ -120,7 +120,8 @@ def build_system_fmu(dest, system: System, algorithm: str = "gauss-seidel", orde
                   "connections": system.connections, "algorithm": algorithm, "order": order,
                   "parameters": system.parameters,
                   "variables": _interface(shown, system.connections, system.parameters,
-                                          None if interface is None else files)}
+                                          None if interface is None else
+                                          {n: Path(f) for n, f in system.components.items()})}
         (tmp / "system.json").write_text(json.dumps(config, indent=1), encoding="utf-8")
         out = build_fmu(ROOT / "fmus" / "apvsea_system_slave.py", [ROOT / "cosim", ROOT / "common"], dest,
                         extra_files=[*files.values(), tmp / "system.json"],

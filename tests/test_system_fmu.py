@@ -2,6 +2,7 @@
 APVSEA_System.ssp in fmpy.ssp and libcosim, each against our master on the same graph."""
 from __future__ import annotations
 
+import shutil
 import zipfile
 
 import numpy as np
@@ -168,3 +169,83 @@ def test_ssp_runs_in_libcosim_as_our_jacobi(ssp, master_jacobi):
             c, v = name.split(".")
             assert observer.last_integer_values(index[c], [refs[c, v]])[0] == master_jacobi[name][k], (stop, name)
     assert master_jacobi["faults.fault_motor_encoder"][-1] == 1 and master_jacobi["supervisor.isolated"][-1] != 0
+
+
+# ------------------------------------------------------------------ the compiled pair inside
+
+def _built(all_fmus, name):
+    found = [p for p in all_fmus if p.name == name]
+    if not found:
+        pytest.skip(f"{name} not built (no C compiler)")
+    return found[0]
+
+
+@pytest.fixture(scope="module")
+def built_system(all_fmus):
+    """``apvsea build``'s System FMU and the FMU folder; skipped unless the compiled pair is
+    inside (no C compiler: the pythonfmu pair, tested above)."""
+    from apvsea.system import COMPILED_PAIR
+    for name in COMPILED_PAIR:
+        _built(all_fmus, name)
+    fmu = _built(all_fmus, "APVSEA_System.fmu")
+    return fmu, fmu.parent
+
+
+def test_apvsea_build_puts_the_compiled_pair_inside_with_the_pythonfmu_variables(built_system, system_fmu):
+    fmu, folder = built_system
+    md = read_model_description(str(fmu))
+    assert "inside: APVSEA_Plant_ME.fmu + RFDI_Supervisor_C.fmu (compiled)" in md.description
+    assert "inside: APVSEA_Plant.fmu + RFDI_Supervisor.fmu (pythonfmu)" in read_model_description(
+        str(system_fmu)).description
+    with zipfile.ZipFile(fmu) as z:
+        inner = {n: len(z.read(n)) for n in ("resources/plant.fmu", "resources/supervisor.fmu")}
+    assert inner == {"resources/plant.fmu": (folder / "APVSEA_Plant_ME.fmu").stat().st_size,
+                     "resources/supervisor.fmu": (folder / "RFDI_Supervisor_C.fmu").stat().st_size}
+    # the variables of the System FMU with the pythonfmu pair inside: names, types, causality,
+    # variability, start values (the interface does not depend on what runs inside)
+    shown = [(v.name, v.type, v.causality, v.variability, v.start) for v in md.modelVariables]
+    assert shown == [(v.name, v.type, v.causality, v.variability, v.start)
+                     for v in read_model_description(str(system_fmu)).modelVariables]
+    assert validate_fmu(str(fmu)) == []
+
+
+def test_the_compiled_pair_inside_gives_our_master_s_run_bit_for_bit(built_system):
+    """fmpy's API on the built System FMU, a fault input passed through, against our master
+    on the compiled pair and on the pythonfmu pair (bit-equal to each other): every output,
+    every bit."""
+    from apvsea.system import COMPILED_PAIR, PAIR
+    from tests.conftest import assert_same_bits
+    fmu, folder = built_system
+    t_fault, stop = 1.2005, 2.5
+    signal = np.array([(0.0, 0), (t_fault, 1)], dtype=[("time", "f8"), ("plant.fault_potentiometer", "i4")])
+    theirs = simulate_fmu(str(fmu), stop_time=stop, output_interval=1e-3, input=signal)
+    assert len(theirs) == 2501
+    for pair in (COMPILED_PAIR, PAIR):
+        plant, sup = folder / pair[0], folder / pair[1]
+        ours = simulate_system(coupled_system(plant, sup, parameters=defaults_for(sup)), stop,
+                               algorithm=GaussSeidel(list(ORDER)), progress=False,
+                               scenario=[(t_fault, "plant.fault_potentiometer", 1)])
+        for name in outputs(theirs):
+            assert_same_bits(theirs[name], ours[name], f"{pair}: {name}")
+    assert theirs["supervisor.isolated"][-1] != 0                       # the fault was seen
+
+
+def test_system_pair_falls_back_to_the_pythonfmu_pair(tmp_path, built_system):
+    from apvsea.system import system_pair
+    _, folder = built_system
+    assert [p.name for p in system_pair(folder)] == ["APVSEA_Plant_ME.fmu", "RFDI_Supervisor_C.fmu"]
+    for name in ("APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_Plant_ME.fmu"):
+        shutil.copy2(folder / name, tmp_path / name)
+    # no compiled supervisor (no C compiler, or its core incomplete): the pythonfmu pair
+    assert [p.name for p in system_pair(tmp_path)] == ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"]
+    (tmp_path / "RFDI_Supervisor_C.fmu").write_bytes(b"not an FMU")            # a broken one: the same
+    assert [p.name for p in system_pair(tmp_path)] == ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu"]
+
+
+def test_an_fmu_inside_must_have_the_variables_shown(tmp_path, built_system, plant_fmu, supervisor_fmu):
+    from apvsea.system import build_apvsea_system_fmu
+    _, folder = built_system
+    with pytest.raises(ValueError, match=r"^APVSEA_Plant_ME.fmu has no .* as RFDI_Supervisor.fmu has"):
+        # the plant's FMU where the supervisor should be: the supervisor's variables are missing
+        build_apvsea_system_fmu(tmp_path, folder / "APVSEA_Plant_ME.fmu", folder / "APVSEA_Plant_ME.fmu",
+                                parameters={}, interface=(plant_fmu, supervisor_fmu))
