@@ -18,8 +18,8 @@ extraction, instantiation, the 10 000 steps of 1 ms and recording included):
 Wall time and CPU time (user + system, of the process and its children, from ``wait4``),
 best of N interleaved rounds (default 5), so that the machine's other load hits every row
 alike; the ratios come from the same run.  Before timing, one untimed run of each System FMU
-with ``--output-file`` checks that the compiled pair inside gives the pythonfmu pair's
-outputs bit for bit.
+(fmpy's API) checks that the compiled pair inside gives the pythonfmu pair's outputs bit for
+bit.
 
 Run: ``python benchmarks/bench_system_fmu.py [--repeat N] [--fmus DIR]`` (default: build
 everything into a temporary folder); writes ``benchmarks/results_system_fmu.json``.  Never
@@ -98,20 +98,16 @@ def paths(d: Path) -> dict[str, Path]:
             "plant": d / "APVSEA_Plant.fmu", "supervisor": d / "RFDI_Supervisor.fmu"}
 
 
-def check_same_outputs(fmpy: str, fmus: dict, tmp: Path) -> int:
-    """Untimed: the two System FMUs' CSV results equal (text, i.e. every printed digit);
-    returns the number of rows."""
-    from fmpy.util import read_csv
-    results = {}
-    for kind in ("compiled", "pythonfmu"):
-        csv = tmp / f"{kind}.csv"
-        subprocess.run([fmpy, "simulate", str(fmus[kind]), "--stop-time", str(STOP), "--output-interval", str(H),
-                        "--output-file", str(csv)], check=True, stdout=subprocess.DEVNULL)
-        results[kind] = read_csv(str(csv))
-    a, b = results["compiled"], results["pythonfmu"]
+def check_same_outputs(fmus: dict) -> int:
+    """Untimed: the two System FMUs' results through fmpy's API (the CLI's code path, in this
+    process) equal bit for bit, every output; returns the number of rows."""
+    from fmpy import simulate_fmu
+    a, b = (simulate_fmu(str(fmus[k]), stop_time=STOP, output_interval=H) for k in ("compiled", "pythonfmu"))
     assert a.dtype.names == b.dtype.names and len(a) == len(b) == N + 1
     for name in a.dtype.names:
-        assert np.array_equal(a[name], b[name]), f"{name}: the compiled pair inside differs"
+        x, y = np.asarray(a[name]), np.asarray(b[name])
+        same = np.array_equal(x.view(np.uint64), y.view(np.uint64)) if x.dtype == np.float64 else np.array_equal(x, y)
+        assert same, f"{name}: the compiled pair inside differs from the pythonfmu pair inside"
     return len(a)
 
 
@@ -129,7 +125,7 @@ def main(argv=None):
         else:
             d = args.fmus or tmp / "fmus"
             fmus = build(d)
-        rows_checked = check_same_outputs(fmpy, fmus, tmp)
+        rows_checked = check_same_outputs(fmus)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
 
         def fmpy_run(kind, stop):

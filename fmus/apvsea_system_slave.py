@@ -135,12 +135,37 @@ class APVSEA_System(FmiGuard, Fmi2Slave):
         from cosim import SimulationError
         try:
             return fn(*args)
+        except (SimulationError, ValueError) as e:
+            self.log(str(e), Fmi2Status.error)
+            raise
+
+    def _advance(self, n: int):
+        """``n`` inner steps.  The inner execution has no observers and no manipulators (the
+        host records what it reads, inputs are set between doSteps), so the algorithm's step
+        is called directly, on the grid of :meth:`cosim.Execution.simulate_until`
+        (``t_k = t0 + k h``), with its handling of a terminate request and of a failure (the
+        same results, without the step loop's per-call set-up); otherwise simulate_until."""
+        SimulationError, TerminateRequest = self._errors
+        ex = self._execution
+        if ex.observers or ex.manipulators or ex.terminated_by is not None:
+            return self._call(ex.simulate_until, ex.start_time + (ex.step_count + n) * ex.step_size)
+        step, t0, h = ex.algorithm.step, ex.start_time, ex.step_size
+        k = ex.step_count
+        k_end = k + n
+        try:
+            while k < k_end:
+                step(t0 + k * h, h)
+                k += 1
+        except TerminateRequest as request:
+            ex.terminated_by = request.component
+            self.log(f"{request.component} asked to terminate the simulation in the step from "
+                     f"t = {t0 + k * h:.9g} s", Fmi2Status.warning)
         except SimulationError as e:
+            e.time = t0 + k * h
             self.log(str(e), Fmi2Status.error)
             raise
-        except ValueError as e:
-            self.log(str(e), Fmi2Status.error)
-            raise
+        finally:
+            ex.step_count = k
 
     # ------------------------------------------------------------------ FMI calls
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -148,6 +173,8 @@ class APVSEA_System(FmiGuard, Fmi2Slave):
 
     def exit_initialization_mode(self):
         from cosim import Execution, GaussSeidel, System
+        from cosim.slave import SimulationError, TerminateRequest
+        self._errors = (SimulationError, TerminateRequest)
 
         cfg = self._config
         parameters = {}
@@ -172,7 +199,7 @@ class APVSEA_System(FmiGuard, Fmi2Slave):
             self.log(f"doStep at t = {current_time} s, but the inner master is at {ex.time} s",
                      Fmi2Status.error)
             raise ValueError("doStep not at the current time")
-        self._call(ex.simulate_until, ex.start_time + (ex.step_count + round(n)) * ex.step_size)
+        self._advance(round(n))
         return ex.terminated_by is None
 
     def terminate(self):
