@@ -17,6 +17,7 @@ from fmpy import read_model_description
 
 from common.names import PERIOD, SENSORS, STOP_TIME
 from cosim import System
+from fmus.build import is_fresh
 from fmus.fault_source_slave import OUTPUTS as FAULT_SOURCE_OUTPUTS
 from fmus.system_fmu import build_fault_source, build_system_fmu, build_system_ssp, scenario_parameters
 from rfdi_fmu.settings import BY_NAME as SUPERVISOR_PARAMETERS
@@ -114,7 +115,6 @@ def system_pair(dest) -> tuple[Path, Path]:
     """The pair the System FMU runs inside: :data:`COMPILED_PAIR` when both are built in
     ``dest`` and fresh, else :data:`PAIR` (the pythonfmu pair: no C compiler, or the
     compiled supervisor's core incomplete)."""
-    from fmus.build import is_fresh
     dest = Path(dest)
     compiled = tuple(dest / n for n in COMPILED_PAIR)
     if all(is_fresh(p) for p in compiled):
