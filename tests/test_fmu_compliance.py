@@ -40,3 +40,6 @@ def test_without_a_compiler_everything_but_the_compiled_plant_builds(tmp_path, m
     assert any(re.match("APVSEA_Plant_ME.fmu not built: .*compiler", m) for m in messages), messages
     assert any(re.match("RFDI_Supervisor_C.fmu not built: .*(compiler|placeholder)", m) for m in messages), messages
     assert any(m.startswith("APVSEA_Plant.fmu built without its FMI shim (no C compiler") for m in messages), messages
+    from fmpy import read_model_description
+    (system,) = [p for p in built if p.name == "APVSEA_System.fmu"]      # the pythonfmu pair inside
+    assert "inside: APVSEA_Plant.fmu + RFDI_Supervisor.fmu (pythonfmu)" in read_model_description(str(system)).description
