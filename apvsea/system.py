@@ -7,6 +7,11 @@ scenario (fault inputs, ``tau_h``, ``tau_ext``, the supervisor's ``theta_ref`` i
 Gauss-Seidel with the supervisor first (:data:`ORDER`): the torque computed from the samples
 at ``t_k`` acts over ``[t_k, t_k+1]``, as on a real 1 kHz controller with negligible computing
 time.  The generic builders of the system FMU and the SSP are :mod:`fmus.system_fmu`.
+
+``APVSEA_System.fmu`` shows the pythonfmu pair's variables and runs the compiled pair
+(:data:`COMPILED_PAIR`) inside when it is built, else the pythonfmu pair (:func:`system_pair`);
+its description names which.  The two give the same outputs bit for bit, the compiled pair in
+about a third of the whole ``fmpy simulate`` process (README, "Speed").
 """
 from __future__ import annotations
 
