@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from common.names import SENSORS, isolated_label, mode_label
-from cosim import Execution, GaussSeidel, Jacobi, Scenario, SimulationError, simulate_system, write_csv
+from cosim import Execution, GaussSeidel, Jacobi, Scenario, SimulationError, TimeTable, simulate_system, write_csv
+
 from rfdi_fmu.residuals import ARRS
 
 from .figures import plot
@@ -74,41 +75,28 @@ def profile(spec: tuple):
     raise ValueError(f"unknown profile kind {kind!r}")
 
 
-class Profile:
-    """Manipulator: ``variable = f(t)`` before every step (``f`` from :func:`profile`)."""
+class Profile(TimeTable):
+    """Manipulator: ``variable = f(t)`` before every step (``f`` from :func:`profile`), a time
+    table (set from the master's C step loop where it has one)."""
 
     def __init__(self, variable: str, spec: tuple):
-        self.variable, self.function = variable, profile(spec)
-
-    def start(self, execution, k, k_end):
-        self._set = execution.setter(self.variable)
-        return k
-
-    def commence(self, k, t):
-        self._set(self.function(t))
-        return k + 1
+        super().__init__(variable, profile(spec))
 
 
-class UserTorque:
+class UserTorque(TimeTable):
     """Manipulator: ``plant.tau_h`` [N m] from segments ``(start, end, amplitude, frequency)``:
-    ``amplitude sin(2 pi f (t - start))`` inside a segment (a constant for ``f = 0``), 0 outside."""
+    ``amplitude sin(2 pi f (t - start))`` inside a segment (a constant for ``f = 0``), 0 outside;
+    a time table."""
 
     def __init__(self, segments, variable: str = "plant.tau_h"):
-        self.segments, self.variable = tuple(segments), variable
-
-    def start(self, execution, k, k_end):
-        self._set = execution.setter(self.variable)
-        return k
+        self.segments = tuple(segments)
+        super().__init__(variable, self.value)
 
     def value(self, t: float) -> float:
         for t0, t1, amp, f in self.segments:
             if t0 <= t < t1:
                 return amp * math.sin(2 * math.pi * f * (t - t0)) if f else amp
         return 0.0
-
-    def commence(self, k, t):
-        self._set(self.value(t))
-        return k + 1
 
 
 def record_names() -> list[str]:

@@ -15,10 +15,10 @@ from .execution import (Execution, Interrupted, SimulationError, clear_interrupt
                         request_interrupt, watching_interrupt)
 from .observer import RecordLimitError, TimeSeriesObserver, write_csv
 from .progress import ProgressBar
-from .manipulator import Event, Scenario
+from .manipulator import Event, Scenario, TimeTable
 from .simulation import simulate_system
 from .system import System, load_system
 
 __all__ = ["Event", "Execution", "GaussSeidel", "Interrupted", "Jacobi", "ProgressBar", "RecordLimitError",
-           "Scenario", "SimulationError", "clear_interrupt", "interrupt_watched", "request_interrupt", "watching_interrupt", "System", "TimeSeriesObserver", "gauss_seidel_order",
+           "Scenario", "SimulationError", "TimeTable", "clear_interrupt", "interrupt_watched", "request_interrupt", "watching_interrupt", "System", "TimeSeriesObserver", "gauss_seidel_order",
            "load_system", "simulate_system", "write_csv"]

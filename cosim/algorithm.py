@@ -100,6 +100,11 @@ class Jacobi:
         """Bind to the execution's slaves (declaration order)."""
         self._slaves = list(execution.slaves.values())
 
+    def program(self) -> list[tuple]:
+        """The calls of one step in order, ``(slave, "set" | "step" | "get")``, for the C step
+        loop (:mod:`cosim.native`); :meth:`step` makes the same calls."""
+        return [(s, "set") for s in self._slaves] + [(s, a) for s in self._slaves for a in ("step", "get")]
+
     def step(self, t: float, h: float):
         """One communication step from ``t`` to ``t + h`` [s]."""
         slaves = self._slaves
@@ -132,8 +137,13 @@ class GaussSeidel:
         if sorted(sequence) != sorted(execution.slaves):
             raise ValueError(f"Gauss-Seidel order {sequence} is not a permutation of the components")
         self.sequence = sequence
-        self._calls = [(s.set_inputs, s.do_step, s.get_outputs)
-                       for s in (execution.slaves[n] for n in sequence)]
+        self._slaves = [execution.slaves[n] for n in sequence]
+        self._calls = [(s.set_inputs, s.do_step, s.get_outputs) for s in self._slaves]
+
+    def program(self) -> list[tuple]:
+        """The calls of one step in order, ``(slave, "set" | "step" | "get")``, for the C step
+        loop (:mod:`cosim.native`); :meth:`step` makes the same calls."""
+        return [(s, a) for s in self._slaves for a in ("set", "step", "get")]
 
     def step(self, t: float, h: float):
         """One communication step from ``t`` to ``t + h`` [s]."""

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from ctypes import byref, c_int, c_long
 import shutil
 import sys
 import threading
@@ -25,8 +26,10 @@ from typing import Any, Protocol
 import numpy as np
 from fmpy import extract, read_model_description
 
+from fmpy.fmi2 import fmi2Terminated
+
 from .algorithm import make_algorithm
-from .slave import DTYPES, TYPES, SimulationError, Slave, TerminateRequest
+from .slave import _DISCARD, DTYPES, TYPES, SimulationError, Slave, TerminateRequest
 from .system import System, Value, load_system, split_name
 
 #: "No further wake-up" for step hooks.
@@ -122,10 +125,15 @@ class Execution:
         algorithm: ``"jacobi"``, ``"gauss-seidel"`` or an algorithm object
             (:mod:`cosim.algorithm`).
         log_size: number of recent log messages kept per instance.
+        native: False: step in Python; None (default): step in C (:mod:`cosim.native`) where
+            the compiled loop is available and the algorithm, observers and manipulators allow
+            it, with the same results bit for bit.
     """
 
-    def __init__(self, system: System | Any, algorithm: Any = "jacobi", *, log_size: int = 100):
+    def __init__(self, system: System | Any, algorithm: Any = "jacobi", *, log_size: int = 100,
+                 native: bool | None = None):
         self.system = load_system(system)
+        self.native = native
         self.start_time = self.system.start_time
         self.step_size = self.system.step
         self.step_count = 0
@@ -298,6 +306,10 @@ class Execution:
             o.reserve(k_end - k)
         hooks = self.manipulators + ([progress] if progress is not None else [])
         wakes = [hook.start(self, k, k_end) for hook in hooks]
+        plan = self._native_plan(k_end)
+        if plan is not None:                   # the time tables are set by the C loop
+            hooks = [hook for i, hook in enumerate(hooks) if i not in plan.table_hooks]
+            wakes = [w for i, w in enumerate(wakes) if i not in plan.table_hooks]
         wake = min(wakes, default=NEVER)
         t0, h = self.start_time, self.step_size
         step = self.algorithm.step
@@ -314,11 +326,19 @@ class Execution:
                         if wakes[i] <= k:
                             wakes[i] = hook.commence(k, t)
                     wake = min(wakes)
-                step(t, h)
-                k += 1
-                t = t0 + k * h
-                for f in observe:
-                    f(t)
+                if plan is None:
+                    step(t, h)
+                    k += 1
+                    t = t0 + k * h
+                    for f in observe:
+                        f(t)
+                else:                          # a block of steps in C, to the next wake-up or check
+                    stop = min(k_end, max(wake, k + 1), (k // INTERRUPT_EVERY + 1) * INTERRUPT_EVERY)
+                    try:
+                        plan.run(k, stop)
+                    finally:
+                        k = plan.k
+                        t = t0 + k * h
         except TerminateRequest as request:
             self.terminated_by = request.component
             warnings.warn(f"{request.component} asked to terminate the simulation in the step from "
@@ -331,6 +351,32 @@ class Execution:
             self.step_count = k
             if progress is not None and hasattr(progress, "finish"):
                 progress.finish(k, t)
+
+    def _native_plan(self, k_end: int) -> _NativePlan | None:
+        """The C step loop's program for this run (:mod:`cosim.native`), or None for the Python
+        loop: no compiled loop, ``native`` off, or an algorithm or observer that cannot say
+        what it does as FMI calls.  Time tables (:class:`cosim.manipulator.TimeTable` of a Real
+        or Integer variable) among the manipulators after the last other one are set from C;
+        hooks before them stay Python (their order against the tables is kept)."""
+        if self.native is False or not hasattr(self.algorithm, "program"):
+            return None
+        if not all(hasattr(o, "native_records") and hasattr(o, "advance") for o in self.observers):
+            return None
+        from . import native
+        lib = native.library()
+        if lib is None:
+            return None
+        tables = []
+        for i in range(len(self.manipulators) - 1, -1, -1):
+            hook = self.manipulators[i]
+            if not hasattr(hook, "values"):
+                break
+            slave, v = self.variable(hook.variable)
+            if v.type not in ("Real", "Integer"):
+                break
+            tables.append((i, hook, slave, v))
+        tables.reverse()
+        return _NativePlan(self, lib, tables, k_end)
 
     def set_value(self, name: str, value: Value):
         """Set one variable now (outside the hot path), e.g. from a manipulator."""
@@ -405,3 +451,93 @@ class Execution:
 
     def __exit__(self, *exc):
         self.close()
+
+
+TABLE_BLOCK = 8192
+"""Steps of time-table values computed at a time for the C step loop."""
+
+
+class _NativePlan:
+    """One run's program for the C step loop: ``run(k, stop)`` steps from grid index ``k`` to
+    ``stop`` and returns ``stop``, or raises what the Python loop would (``k`` then the
+    grid index reached, observers advanced by the rows they completed)."""
+
+    def __init__(self, execution: Execution, lib, tables: list, k_end: int):
+        from . import native
+        self._native = native
+        self.lib = lib
+        self.execution = execution
+        self.table_hooks = {i for i, *_ in tables}
+        entries = []                           # (Op, kind, slave, function name, observer index)
+        self.keep = []
+        self.tables = []                       # (position in ops, hook, dtype)
+        for _, hook, slave, v in tables:
+            fn, vrs = slave.native_write(v.type, [v.name])
+            self.keep.append(vrs)
+            self.tables.append((len(entries), hook, DTYPES[v.type], int if v.type == "Integer" else None))
+            entries.append((native.Op(kind=native.OP_TABLE, real=int(v.type == "Real"), fn=native.address(fn),
+                                      component=slave._c.value, vr=native.address(vrs), n=1),
+                            native.OP_TABLE, slave, f"fmi2Set{v.type}", -1))
+        for slave, action in execution.algorithm.program():
+            for op, fname, keep in slave.native_ops(action):
+                self.keep.append(keep)
+                entries.append((op, op.kind, slave, fname, -1))
+        self.records = []                      # per observer: [(position, base address, bytes per row)]
+        for j, o in enumerate(execution.observers):
+            mine = []
+            for op, fname, slave, keep in o.native_records():
+                self.keep.append(keep)
+                row_bytes = 8 if op.kind == native.OP_RECORD_TIME else op.stride * (8 if op.real else 4)
+                mine.append((len(entries), op.dst, row_bytes))
+                entries.append((op, op.kind, slave, fname, j))
+            self.records.append(mine)
+        self.ops = (native.Op * len(entries))(*(e[0] for e in entries))
+        self.meta = [e[1:] for e in entries]
+        self.blocks = {}
+        self.table_end = -1
+        self.k_end = k_end
+        self.k = execution.step_count
+        self._done, self._status = c_long(), c_int()
+
+    def run(self, k: int, stop: int) -> int:
+        """Steps ``k`` .. ``stop - 1`` (fewer if the time tables' block ends first); ``self.k``
+        is then the grid index reached."""
+        ex, ops, native = self.execution, self.ops, self._native
+        self.k = k
+        if self.tables:
+            if k >= self.table_end:
+                n = min(TABLE_BLOCK, self.k_end - k)
+                for position, hook, dtype, cast in self.tables:
+                    values = hook.values(k, n)
+                    block = self.blocks[position] = np.array([cast(v) for v in values] if cast else values, dtype)
+                    ops[position].src, ops[position].first = block.ctypes.data, k
+                self.table_end = k + n
+            stop = min(stop, self.table_end)
+        observers = ex.observers
+        for j, mine in enumerate(self.records):
+            rows = len(observers[j])
+            for position, base, row_bytes in mine:
+                ops[position].dst = base + rows * row_bytes
+        failed = self.lib.cosim_run(ops, len(ops), k, stop, ex.start_time, ex.step_size, 0,
+                                    byref(self._done), byref(self._status))
+        done = self._done.value
+        if failed < 0:
+            for o in observers:
+                o.advance(done)
+            self.k = stop
+            return stop
+        kind, slave, fname, owner = self.meta[failed]
+        if kind in native.RECORD_KINDS:        # the step is complete, its row only in earlier observers
+            for j, o in enumerate(observers):
+                o.advance(done + (j < owner))
+            self.k = k + done + 1
+        else:
+            for o in observers:
+                o.advance(done)
+            self.k = k + done
+        status = self._status.value
+        if kind == native.OP_STEP:
+            if status == _DISCARD and slave.fmu.getBooleanStatus(fmi2Terminated):
+                raise TerminateRequest(slave.name)
+            slave.fail("fmi2DoStep", status)
+        slave.fail(fname, status)

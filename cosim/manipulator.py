@@ -79,3 +79,36 @@ def as_scenario(scenario: Union[Scenario, Iterable[Event | tuple], None]) -> Sce
     if scenario is None or isinstance(scenario, Scenario):
         return scenario
     return Scenario(scenario)
+
+
+class TimeTable:
+    """Manipulator: ``variable = f(t)`` before every step, ``f`` a pure function of time [s].
+
+    The execution may ask for the values of a block of steps at once (:meth:`values`, at the
+    grid times ``t_k = t0 + k h``, the times :meth:`commence` is called with) and set them
+    from its C step loop (:mod:`cosim.native`) instead of calling :meth:`commence` every step:
+    the same values, set at the same points, without a Python call per step.  ``f`` must
+    depend on ``t`` only (no state carried from one call to the next).
+
+    Args:
+        variable: ``"component.variable"``, a Real or Integer input or tunable parameter.
+        function: ``f(t)`` [the variable's unit].
+    """
+
+    def __init__(self, variable: str, function):
+        self.variable, self.function = variable, function
+
+    def start(self, execution, k: int, k_end: int) -> int:
+        self._set = execution.setter(self.variable)
+        self._grid = (execution.start_time, execution.step_size)
+        return k
+
+    def commence(self, k: int, t: float) -> int:
+        self._set(self.function(t))
+        return k + 1
+
+    def values(self, k: int, n: int) -> list:
+        """``f(t_i)`` for the ``n`` steps from grid index ``k`` on (``t_i = t0 + i h``)."""
+        t0, h = self._grid
+        f = self.function
+        return [f(t0 + i * h) for i in range(k, k + n)]

@@ -68,6 +68,7 @@ class TimeSeriesObserver:
         self._where: dict[str, tuple[str, int]] = {}
         width = dict.fromkeys(TYPES, 0)
         self._out_plan = []
+        self._native_plan = []                 # ("take", type, source array, index) / ("get", type, slave, names, first)
         for t in TYPES:
             for name, _ in outputs[t]:
                 self._where[name] = (t, width[t])
@@ -75,6 +76,7 @@ class TimeSeriesObserver:
             if outputs[t]:
                 self._out_plan.append((t, execution.outputs[t].take,
                                        np.array([i for _, i in outputs[t]], np.intp), width[t]))
+                self._native_plan.append(("take", t, execution.outputs[t], self._out_plan[-1][2]))
         self._other_plan = []
         for (component, t), pairs in others.items():
             first = width[t]
@@ -83,6 +85,7 @@ class TimeSeriesObserver:
                 width[t] += 1
             self._other_plan.append((t, execution.slaves[component].reader(t, [v for _, v in pairs]),
                                      first, width[t]))
+            self._native_plan.append(("get", t, execution.slaves[component], [v for _, v in pairs], first))
         self._data = {t: np.zeros((self._capacity, width[t]), DTYPES[t]) for t in TYPES if width[t]}
         self._time = np.zeros(self._capacity)
         self._n = 0
@@ -116,6 +119,32 @@ class TimeSeriesObserver:
         for t, read, first, last in self._other_plan:
             data[t][i, first:last] = read()
         self._n = i + 1
+
+    def native_records(self) -> list[tuple]:
+        """What :meth:`observe` does, as operations of the C step loop (:mod:`cosim.native`)
+        writing the rows from the current one on: ``(Op, FMI function name or None, slave or
+        None, objects to keep alive)``.  Valid until the storage moves (:meth:`reserve`)."""
+        from .native import OP_RECORD_GET, OP_RECORD_TAKE, OP_RECORD_TIME, Op, address
+        ops = [(Op(kind=OP_RECORD_TIME, dst=address(self._time)), None, None, (self._time,))]
+        for plan in self._native_plan:
+            data = self._data[plan[1]]
+            real = int(plan[1] == "Real")
+            if plan[0] == "take":
+                _, t, src, index = plan
+                ops.append((Op(kind=OP_RECORD_TAKE, real=real, n=len(index), src=address(src),
+                               index=address(index), dst=address(data), stride=data.shape[1]),
+                            None, None, (src, index, data)))
+            else:
+                _, t, slave, names, first = plan
+                fn, vrs = slave.native_read(t, names)
+                ops.append((Op(kind=OP_RECORD_GET, real=real, fn=address(fn), component=slave._c.value,
+                               vr=address(vrs), n=len(names), dst=address(data) + first * data.itemsize,
+                               stride=data.shape[1]), f"fmi2Get{t}", slave, (vrs, data)))
+        return ops
+
+    def advance(self, rows: int):
+        """Count ``rows`` rows written by the C step loop (:meth:`native_records`)."""
+        self._n += rows
 
     def __len__(self):
         return self._n

@@ -124,6 +124,7 @@ class Slave:
         self._do_step = self.fmu.dll.fmi2DoStep
         self._get_ops: list[tuple] = []
         self._set_ops: list[tuple] = []
+        self._native: dict[str, list[tuple]] = {"set": [], "get": []}
         self.outputs = {t: [v.name for v in model_description.modelVariables
                             if v.causality == "output" and v.type == t] for t in TYPES}
 
@@ -157,6 +158,7 @@ class Slave:
                 # the view rides along to keep the memory behind its pointer alive
                 self._get_ops.append((getattr(dll, f"fmi2Get{t}"), vrs, len(names),
                                       view.ctypes.data_as(POINTER(_CTYPES[t])), f"fmi2Get{t}", view))
+                self._native["get"].append((t, getattr(dll, f"fmi2Get{t}"), vrs, len(names), None, None, view))
             connected = inputs.get(t, [])
             if connected:
                 vrs = (c_uint * len(connected))(*(self.variables[n].valueReference for n, _ in connected))
@@ -165,6 +167,8 @@ class Slave:
                 self._set_ops.append((outputs[t].take, index, buffer, getattr(dll, f"fmi2Set{t}"), vrs,
                                       len(connected), buffer.ctypes.data_as(POINTER(_CTYPES[t])),
                                       f"fmi2Set{t}"))
+                self._native["set"].append((t, getattr(dll, f"fmi2Set{t}"), vrs, len(connected), outputs[t],
+                                            index, buffer))
 
     def set_inputs(self):
         """Connected inputs <- shared outputs: ``u_i = y_src(i)``, one set call per type."""
@@ -190,6 +194,34 @@ class Slave:
             if status == _DISCARD and self.fmu.getBooleanStatus(fmi2Terminated):
                 raise TerminateRequest(self.name)
             self.fail("fmi2DoStep", status)
+
+    def native_ops(self, action: str) -> list[tuple]:
+        """The hot-path call ``action`` (``"set"``, ``"step"`` or ``"get"``) as operations of
+        the C step loop (:mod:`cosim.native`): ``(Op, FMI function name, objects to keep alive)``."""
+        from .native import OP_GET, OP_SET, OP_STEP, Op, address
+        c = self._c.value
+        if action == "step":
+            return [(Op(kind=OP_STEP, fn=address(self._do_step), component=c), "fmi2DoStep", ())]
+        ops = []
+        for t, fn, vrs, n, src, index, buf in self._native[action]:
+            op = Op(kind=OP_SET if action == "set" else OP_GET, real=int(t == "Real"), fn=address(fn),
+                    component=c, vr=address(vrs), n=n, dst=address(buf))
+            if action == "set":
+                op.src, op.index = address(src), address(index)
+            ops.append((op, f"fmi2{action.capitalize()}{t}", (vrs, src, index, buf)))
+        return ops
+
+    def native_read(self, type_name: str, names: list[str]) -> tuple:
+        """``(fmi2Get<type> function, value-reference array)`` to read ``names`` (one type)
+        from the C step loop, e.g. for recording variables that are not outputs."""
+        vrs = (c_uint * len(names))(*(self.variables[n].valueReference for n in names))
+        return getattr(self.fmu.dll, f"fmi2Get{type_name}"), vrs
+
+    def native_write(self, type_name: str, names: list[str]) -> tuple:
+        """``(fmi2Set<type> function, value-reference array)`` to set ``names`` (one type)
+        from the C step loop (time tables)."""
+        vrs = (c_uint * len(names))(*(self.variables[n].valueReference for n in names))
+        return getattr(self.fmu.dll, f"fmi2Set{type_name}"), vrs
 
     def reader(self, type_name: str, names: list[str]):
         """A function returning the current values of ``names`` (one type) as a numpy array
