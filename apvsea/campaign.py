@@ -46,6 +46,7 @@ temporary file and renamed.
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import math
@@ -328,13 +329,37 @@ def observability(rec: np.ndarray, component: str, fault_time: float, value: flo
     the potentiometer's errors are not the white Gaussian noise the likelihood ratio assumes
     (``pot_noise`` = 0, or spikes)."""
     sup = {k: v.default for k, v in SUP.items()} | dict(supervisor or {})
+    fields = [f for f in OBSERVED if f in (rec.dtype.names or ())]
+    declared = {k: v for k, v in sup.items() if k.startswith("delta_") or k in ("tau_h_max", "tau_f_max")}
+    key = (component, fault_time, value, repr(sorted(plant.items())), repr(sorted(declared.items())),
+           hashlib.sha256(b"".join(np.ascontiguousarray(rec[f]).tobytes() for f in fields)).hexdigest())
+    if key not in _observed:
+        if len(_observed) >= 16:
+            _observed.pop(next(iter(_observed)))
+        _observed[key] = _observability(rec, component, fault_time, value, plant, sup)
+    return json.loads(_observed[key])
+
+
+OBSERVED = ("time", "plant.theta_m", "plant.theta_o", "plant.x_true", "plant.theta_o_true", "plant.omega_o_true",
+            "plant.tau_h", "plant.tau_ext")
+"""The recorded signals the observability tests read (:mod:`apvsea.observability`); of the
+supervisor's settings they read the declared tolerances (``delta_*``) and the disturbance
+bounds (``tau_h_max``, ``tau_f_max``) only, not the decision policy."""
+_observed: dict[tuple, str] = {}
+"""The last observability figures by their inputs: the policies of one run often miss a fault
+alike, on the same trajectory (no decision, so no different command), and the test is then
+computed once (its figures are a function of these inputs only)."""
+
+
+def _observability(rec, component, fault_time, value, plant, sup) -> str:
+    """:func:`observability`'s figures as JSON text."""
     if component in ENCODERS:
         if plant["pot_noise"] <= 0 or (plant["pot_spike_rate"] > 0 and plant["pot_spike_amp"] > 0):
-            return None
-        return obs.encoder_observability(rec, component, fault_time, plant, sup)
+            return "null"
+        return json.dumps(obs.encoder_observability(rec, component, fault_time, plant, sup))
     if component == "external_force" and value is not None:
-        return obs.force_observability(rec, value, plant, resolve({}), sup)
-    return None
+        return json.dumps(obs.force_observability(rec, value, plant, resolve({}), sup))
+    return "null"
 
 
 ENCODERS = tuple(obs.SENSOR_OF)

@@ -130,16 +130,30 @@ def encoder_observability(rec: np.ndarray, component: str, fault_time: float, pl
     hi = beta * (r_m + q_m) - alpha * r_o + drift + bias
     c_max = d_b * beta * abs(r_m[k0]) + d_a * alpha * abs(r_o[k0])
     c = np.linspace(-c_max, c_max, grid) if c_max > 0 else np.zeros(1)
-    # distance of the true compression from [lo + c, hi + c], per sample and offset
-    dist = np.maximum(0.0, np.maximum((lo[:, None] + c[None, :]) - x[:, None], x[:, None] - (hi[:, None] + c[None, :])))
-    running = np.cumsum(dist ** 2, axis=0) / (2 * var)
-    llr_t = running.min(axis=1)                # the best tracking explanation of the data so far
-    best = int(np.argmin(running[-1]))
+
+    def distance(cols):
+        """Distance of the true compression from [lo + c, hi + c], per sample and offset."""
+        return np.maximum(0.0, np.maximum((lo[:, None] + cols[None, :]) - x[:, None],
+                                          x[:, None] - (hi[:, None] + cols[None, :])))
+    # by blocks of offsets that stay in the cache (the running sums are sequential per offset,
+    # so the figures are those of the whole samples x offsets array at once, bit for bit)
+    llr_t, final, best = None, None, 0
+    for j in range(0, len(c), ENCODER_BLOCK):
+        running = np.cumsum(distance(c[j:j + ENCODER_BLOCK]) ** 2, axis=0) / (2 * var)
+        low = running.min(axis=1)
+        llr_t = low if llr_t is None else np.minimum(llr_t, low)   # the best tracking explanation so far
+        i = int(np.argmin(running[-1]))
+        if final is None or running[-1, i] < final:                # the first offset of the least sum
+            final, best = running[-1, i], j + i
     h = llr_threshold(period)
     over = np.flatnonzero(llr_t >= h)
     return {"llr": float(llr_t[-1]), "threshold": h, "observable": bool(llr_t[-1] >= h),
             "crossed_s": float(t[over[0]] - fault_time) if over.size else None,
-            "excess_m": float(dist[:, best].max()), "sigma_m": math.sqrt(var)}
+            "excess_m": float(distance(c[best:best + 1])[:, 0].max()), "sigma_m": math.sqrt(var)}
+
+
+ENCODER_BLOCK = 32
+"""Offsets of the encoder test computed at a time (:func:`encoder_observability`)."""
 
 
 def force_observability(rec: np.ndarray, tau_ext: float, truth: dict, nominal: dict, sup: dict) -> dict:

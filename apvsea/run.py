@@ -75,12 +75,75 @@ def profile(spec: tuple):
     raise ValueError(f"unknown profile kind {kind!r}")
 
 
+def _sines(x: np.ndarray) -> np.ndarray:
+    """``math.sin`` of every element (the C library's sine, as :func:`profile` calls it:
+    numpy's own may differ in the last bit)."""
+    return np.fromiter(map(math.sin, x.tolist()), np.float64, len(x))
+
+
+def _envelopes(t: np.ndarray, ramp: float):
+    """:func:`_envelope` of every element of ``t``, the same operations in the same order."""
+    if ramp <= 0:
+        return 1.0
+    u = np.minimum(np.maximum(t / ramp, 0.0), 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def profile_block(spec: tuple):
+    """:func:`profile` over an array of times: ``f(t)`` -> the array of ``profile(spec)(t_i)``,
+    bit for bit (the same floating-point operations in the same order, numpy for the
+    arithmetic and ``math.sin`` for the sines), at a fraction of the cost of a Python call
+    per value."""
+    two_pi = 2 * math.pi
+    if not isinstance(spec[0], str):
+        a, f = spec
+        w = two_pi * f
+        return lambda t: a * _sines(w * t)
+    kind, *p = spec
+    if kind == "hold":
+        v = float(p[0])
+        return lambda t: np.full(len(t), v)
+    if kind == "sine":
+        off, a, f, ramp = p
+        w = two_pi * f
+        return lambda t: off + a * _envelopes(t, ramp) * _sines(w * t)
+    if kind == "steps":
+        v0, *steps = p
+
+        def steps_at(t):
+            v = np.full(len(t), float(v0))
+            for ti, vi in steps:
+                v[t >= ti - 1e-9] = vi
+            return v
+        return steps_at
+    if kind == "chirp":
+        off, a, f0, f1, dur, ramp = p
+        df, twice = f1 - f0, 2 * dur
+        return lambda t: off + a * _envelopes(t, ramp) * _sines(two_pi * (f0 * t + df * t * t / twice))
+    if kind == "multisine":
+        ramp, *terms = p
+
+        def multisine(t):
+            total = 0
+            for a, f, ph in terms:
+                total = total + a * _sines(two_pi * f * t + ph)
+            return _envelopes(t, ramp) * total
+        return multisine
+    raise ValueError(f"unknown profile kind {kind!r}")
+
+
 class Profile(TimeTable):
     """Manipulator: ``variable = f(t)`` before every step (``f`` from :func:`profile`), a time
-    table (set from the master's C step loop where it has one)."""
+    table (set from the master's C step loop where it has one; its blocks of values from
+    :func:`profile_block`)."""
 
     def __init__(self, variable: str, spec: tuple):
         super().__init__(variable, profile(spec))
+        self._block = profile_block(spec)
+
+    def values(self, k: int, n: int) -> np.ndarray:
+        t0, h = self._grid
+        return self._block(t0 + np.arange(k, k + n) * h)
 
 
 class UserTorque(TimeTable):

@@ -198,3 +198,24 @@ def test_the_c_loop_is_the_one_that_runs(toys, monkeypatch):
             simulate_system(ex.system, 1.5, manipulators=[TimeTable("src.u", lambda t: t)], progress=False,
                             execution=ex)
         assert blocks == expected
+
+
+def test_profile_blocks_are_the_profiles_bit_for_bit():
+    """apvsea.run.profile_block (the time tables' blocks) against profile (one call per step)
+    over the campaign's sampled references and human torques, every kind."""
+    from apvsea import campaign
+    from apvsea.run import profile, profile_block
+    t0, h, n = 0.25, 1e-3, 3001
+    times = t0 + np.arange(0, n) * h
+    kinds = set()
+    for s in campaign.sample_runs(150, seed=5):
+        for spec in (s.reference, s.human):
+            if spec:
+                kinds.add(spec[0] if isinstance(spec[0], str) else "human sine")
+                f = profile(spec)
+                assert_same_bits(profile_block(spec)(times), np.array([f(t0 + i * h) for i in range(n)], float),
+                                 err_msg=str(spec))
+    assert kinds == {"hold", "sine", "steps", "chirp", "multisine", "human sine"}
+    for spec in (("sine", 0.1, 0.5, 1.0, 0.0), ("chirp", 0.0, 0.2, 0.1, 2.0, 6.0, 0.0)):   # no soft start
+        f = profile(spec)
+        assert_same_bits(profile_block(spec)(times), np.array([f(t0 + i * h) for i in range(n)], float))
