@@ -132,24 +132,30 @@ def encoder_observability(rec: np.ndarray, component: str, fault_time: float, pl
     c = np.linspace(-c_max, c_max, grid) if c_max > 0 else np.zeros(1)
 
     def distance(cols):
-        """Distance of the true compression from [lo + c, hi + c], per sample and offset."""
-        return np.maximum(0.0, np.maximum((lo[:, None] + cols[None, :]) - x[:, None],
-                                          x[:, None] - (hi[:, None] + cols[None, :])))
+        """Distance of the true compression from [lo + c, hi + c], per offset (rows) and sample."""
+        near = lo[None, :] + cols[:, None]
+        near -= x[None, :]
+        far = hi[None, :] + cols[:, None]
+        np.subtract(x[None, :], far, out=far)
+        np.maximum(near, far, out=near)
+        return np.maximum(0.0, near, out=near)
     # by blocks of offsets that stay in the cache (the running sums are sequential per offset,
-    # so the figures are those of the whole samples x offsets array at once, bit for bit)
+    # so the figures are those of the whole offsets x samples array at once, bit for bit)
     llr_t, final, best = None, None, 0
     for j in range(0, len(c), ENCODER_BLOCK):
-        running = np.cumsum(distance(c[j:j + ENCODER_BLOCK]) ** 2, axis=0) / (2 * var)
-        low = running.min(axis=1)
+        d = distance(c[j:j + ENCODER_BLOCK])
+        running = np.cumsum(np.square(d, out=d), axis=1)
+        running /= 2 * var
+        low = running.min(axis=0)
         llr_t = low if llr_t is None else np.minimum(llr_t, low)   # the best tracking explanation so far
-        i = int(np.argmin(running[-1]))
-        if final is None or running[-1, i] < final:                # the first offset of the least sum
-            final, best = running[-1, i], j + i
+        i = int(np.argmin(running[:, -1]))
+        if final is None or running[i, -1] < final:                # the first offset of the least sum
+            final, best = running[i, -1], j + i
     h = llr_threshold(period)
     over = np.flatnonzero(llr_t >= h)
     return {"llr": float(llr_t[-1]), "threshold": h, "observable": bool(llr_t[-1] >= h),
             "crossed_s": float(t[over[0]] - fault_time) if over.size else None,
-            "excess_m": float(distance(c[best:best + 1])[:, 0].max()), "sigma_m": math.sqrt(var)}
+            "excess_m": float(distance(c[best:best + 1])[0].max()), "sigma_m": math.sqrt(var)}
 
 
 ENCODER_BLOCK = 32
