@@ -28,6 +28,7 @@ from fmpy import extract, read_model_description
 
 from fmpy.fmi2 import fmi2Terminated
 
+from . import native
 from .algorithm import make_algorithm
 from .slave import _DISCARD, DTYPES, TYPES, SimulationError, Slave, TerminateRequest
 from .system import System, Value, load_system, split_name
@@ -362,7 +363,6 @@ class Execution:
             return None
         if not all(hasattr(o, "native_records") and hasattr(o, "advance") for o in self.observers):
             return None
-        from . import native
         lib = native.library()
         if lib is None:
             return None
@@ -463,7 +463,6 @@ class _NativePlan:
     grid index reached, observers advanced by the rows they completed)."""
 
     def __init__(self, execution: Execution, lib, tables: list, k_end: int):
-        from . import native
         self._native = native
         self.lib = lib
         self.execution = execution

@@ -12,6 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from .execution import DTYPES, TYPES
+from .native import OP_RECORD_GET, OP_RECORD_TAKE, OP_RECORD_TIME, Op, address
 
 _RESULT_DTYPES = {"Real": np.float64, "Integer": np.int32, "Boolean": np.bool_}
 MAX_RECORD_BYTES = 2 * 2**30
@@ -124,7 +125,6 @@ class TimeSeriesObserver:
         """What :meth:`observe` does, as operations of the C step loop (:mod:`cosim.native`)
         writing the rows from the current one on: ``(Op, FMI function name or None, slave or
         None, objects to keep alive)``.  Valid until the storage moves (:meth:`reserve`)."""
-        from .native import OP_RECORD_GET, OP_RECORD_TAKE, OP_RECORD_TIME, Op, address
         ops = [(Op(kind=OP_RECORD_TIME, dst=address(self._time)), None, None, (self._time,))]
         for plan in self._native_plan:
             data = self._data[plan[1]]

@@ -28,6 +28,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Terminated)
 from fmpy.logging import addLoggerProxy
 
+from .native import OP_GET, OP_SET, OP_STEP, Op, address
 from .system import Value, convert_value
 
 #: FMI types exchanged through connections and recorded, with their numpy and ctypes types.
@@ -198,7 +199,6 @@ class Slave:
     def native_ops(self, action: str) -> list[tuple]:
         """The hot-path call ``action`` (``"set"``, ``"step"`` or ``"get"``) as operations of
         the C step loop (:mod:`cosim.native`): ``(Op, FMI function name, objects to keep alive)``."""
-        from .native import OP_GET, OP_SET, OP_STEP, Op, address
         c = self._c.value
         if action == "step":
             return [(Op(kind=OP_STEP, fn=address(self._do_step), component=c), "fmi2DoStep", ())]
