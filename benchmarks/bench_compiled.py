@@ -5,8 +5,8 @@ step through our master, and campaign runs per worker.
 
 Rows of the coupled step (10 s at 1 ms, Gauss-Seidel supervisor then plant as ``apvsea
 simulate``, every output recorded; best of ``repeat`` interleaved rounds, set-up included,
-divided by the 10 000 steps; ``steady``: a 12 s run less a 2 s run, divided by 10 000: the
-step without the set-up), each on our master's C step loop (``cosim.native``) and, rows
+divided by the 10 000 steps; ``steady``: the 10 s from 2 s to 12 s of one execution, timed
+alone, divided by 10 000: the step without the set-up), each on our master's C step loop (``cosim.native``) and, rows
 ending in ``_python_loop``, on its Python loop (``Execution(native=False)``):
 
 - ``pythonfmu_pair``: APVSEA_Plant.fmu + RFDI_Supervisor.fmu;
@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT))
 from apvsea import campaign  # noqa: E402
 from apvsea.run import close_reused  # noqa: E402
 from apvsea.system import ORDER, coupled_system, defaults_for  # noqa: E402
-from cosim import Execution, GaussSeidel, native, simulate_system  # noqa: E402
+from cosim import Execution, GaussSeidel, TimeSeriesObserver, native, simulate_system  # noqa: E402
 from fmus.build import build_plant, build_supervisor  # noqa: E402
 from fmus.build_me import build_plant_me  # noqa: E402
 from fmus.build_sup_c import build_supervisor_c, core_complete  # noqa: E402
@@ -80,13 +80,21 @@ def main(argv=None):
             with Execution(system, GaussSeidel(list(ORDER)), native=flag) as ex:
                 simulate_system(system, stop, progress=False, execution=ex)
             return time.perf_counter() - t
+        def steady_seconds(system, flag):
+            """The 10 s from 2 s to 12 s of one execution (every output recorded): no set-up."""
+            with Execution(system, GaussSeidel(list(ORDER)), native=flag) as ex:
+                ex.add_observer(TimeSeriesObserver())
+                ex.simulate_until(2.0)
+                t = time.perf_counter()
+                ex.simulate_until(2.0 + STOP)
+                return time.perf_counter() - t
         per_step = {label[n, f]: float("inf") for n, _, f in rows}
         steady = dict(per_step)
         for _ in range(args.repeat):           # interleaved: the machine's other load hits every row alike
             for name, system, flag in rows:
                 key = label[name, flag]
                 per_step[key] = min(per_step[key], seconds(system, STOP, flag) / N)
-                steady[key] = min(steady[key], (seconds(system, STOP + 2.0, flag) - seconds(system, 2.0, flag)) / N)
+                steady[key] = min(steady[key], steady_seconds(system, flag) / N)
         specs = campaign.sample_runs(args.runs, seed=2024)
         labels = [("pythonfmu_pair", False, "1")] + ([("compiled_pair", True, "1"), ("compiled_pair_python_loop", True, "0")]
                                                      if complete else [])
