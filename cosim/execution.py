@@ -16,16 +16,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from ctypes import byref, c_int, c_long
 import shutil
 import sys
 import threading
 import warnings
+from ctypes import byref, c_int, c_long
 from typing import Any, Protocol
 
 import numpy as np
 from fmpy import extract, read_model_description
-
 from fmpy.fmi2 import fmi2Terminated
 
 from . import native
@@ -458,18 +457,17 @@ TABLE_BLOCK = 8192
 
 
 class _NativePlan:
-    """One run's program for the C step loop: ``run(k, stop)`` steps from grid index ``k`` to
-    ``stop`` and returns ``stop``, or raises what the Python loop would (``k`` then the
-    grid index reached, observers advanced by the rows they completed)."""
+    """One run's program for the C step loop: ``run(k, stop)`` steps from grid index ``k``
+    towards ``stop`` and returns the grid index reached, or raises what the Python loop would
+    (``self.k`` then the grid index reached, observers advanced by the rows they completed)."""
 
     def __init__(self, execution: Execution, lib, tables: list, k_end: int):
-        self._native = native
         self.lib = lib
         self.execution = execution
         self.table_hooks = {i for i, *_ in tables}
         entries = []                           # (Op, kind, slave, function name, observer index)
         self.keep = []
-        self.tables = []                       # (position in ops, hook, dtype)
+        self.tables = []                       # (position in ops, hook, dtype, cast of each value)
         for _, hook, slave, v in tables:
             fn, vrs = slave.native_write(v.type, [v.name])
             self.keep.append(vrs)
@@ -501,7 +499,7 @@ class _NativePlan:
     def run(self, k: int, stop: int) -> int:
         """Steps ``k`` .. ``stop - 1`` (fewer if the time tables' block ends first); ``self.k``
         is then the grid index reached."""
-        ex, ops, native = self.execution, self.ops, self._native
+        ex, ops = self.execution, self.ops
         self.k = k
         if self.tables:
             if k >= self.table_end:
