@@ -10,7 +10,9 @@ Communication grid: ``t_k = t0 + k h`` with ``h`` the system's communication ste
 earlier than ``t`` (up to a rounding tolerance of 1e-9 steps). Stop times and scenario events
 use this rule, so a run to ``stop_time`` ends at the first grid point at or after it.
 
-The slaves themselves (FMI calls, hot path, logs) are :mod:`cosim.slave`.
+The slaves themselves (FMI calls, hot path, logs) are :mod:`cosim.slave`.  Where it can, the
+step loop runs in C (:mod:`cosim.native`: the same FMI calls in the same order, the same
+results bit for bit); ``Execution(native=False)`` or ``COSIM_NATIVE=0`` keeps it in Python.
 """
 from __future__ import annotations
 
