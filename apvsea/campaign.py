@@ -486,8 +486,14 @@ def run_campaign(specs: list[RunSpec], fmu_dir: Path, policies: tuple[str, ...],
                 if interrupt_requested():
                     raise Interrupted(math.nan)
     elif workers <= 1:
-        for k in todo:
-            finished(k, _run_packed(jobs[k]))
+        # watched: a SIGINT only sets the flag, which the step loop and this loop check (raised
+        # as KeyboardInterrupt it could land inside a pythonfmu FMU's own Python, between the
+        # step loops of two runs, and come back as that FMU's fmi2Error)
+        with watching_interrupt():
+            for k in todo:
+                if interrupt_requested():
+                    raise Interrupted(math.nan)
+                finished(k, _run_packed(jobs[k]))
     else:
         pool = get_context("spawn").Pool(workers, initializer=_worker_init)
         try:
