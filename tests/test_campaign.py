@@ -252,3 +252,26 @@ def test_reused_instances_give_the_runs_of_fresh_ones(fmus):
             assert (reused[name] == fresh[name]).all(), (spec.index, name)
     assert len(run_mod._reused) == 2                 # one execution per master, reused
     run_mod.close_reused()
+
+
+def test_one_worker_watches_the_interrupt_flag_between_and_during_runs(monkeypatch, tmp_path):
+    """With one worker a SIGINT must only set the flag throughout (raised as KeyboardInterrupt
+    it could land inside a pythonfmu FMU's own Python during a run's set-up and come back as
+    that FMU's error): the runs execute watched, and a flag set between runs stops the
+    campaign before the next one (Interrupted, the completed runs kept)."""
+    from cosim import Interrupted, clear_interrupt, interrupt_watched, request_interrupt
+    seen = []
+
+    def fake_run_one(spec, fmu_dir, policies, compiled=False, reuse=True):
+        seen.append(interrupt_watched())
+        if spec.index == 1:
+            request_interrupt()
+        return {"index": spec.index}
+    monkeypatch.setattr(campaign, "run_one", fake_run_one)
+    specs = campaign.sample_runs(4, seed=0)
+    try:
+        with pytest.raises(Interrupted):
+            campaign.run_campaign(specs, tmp_path, ("cusum",), workers=1)
+    finally:
+        clear_interrupt()
+    assert seen == [True, True]
