@@ -520,12 +520,15 @@ class _Function:
         self._store(tgt, value, self.expr(value), indent)
 
     def _array_init(self, tgt, value, indent: str) -> bool:
-        """``self.x = [c] * n`` in __init__: an array field of n copies of c."""
+        """``self.x = [c] * n`` in __init__ (``n`` an int or a module-level int constant): an array
+        field of n copies of c."""
         if not (self.node.name == "__init__" and isinstance(tgt, ast.Attribute) and isinstance(value, ast.BinOp)
                 and isinstance(value.op, ast.Mult) and isinstance(value.left, ast.List) and len(value.left.elts) == 1
-                and isinstance(value.right, ast.Constant) and isinstance(value.right.value, int)):
+                and (isinstance(value.right, ast.Constant) and isinstance(value.right.value, int)
+                     or isinstance(value.right, ast.Name) and isinstance(self.cls.constants.get(value.right.id), int))):
             return False
-        n, c = value.right.value, value.left.elts[0]
+        n = value.right.value if isinstance(value.right, ast.Constant) else self.cls.constants[value.right.id]
+        c = value.left.elts[0]
         t = self.type_of(c)
         self.cls.fields[tgt.attr] = ("array", "double" if t == "double" else "int", n)
         self.locals.setdefault("_i", "int")

@@ -38,6 +38,7 @@ from pathlib import Path
 import sympy as sp
 
 from rfdi_fmu import controllers
+from rfdi_fmu.change_test import ChangeTest
 from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
 from rfdi_fmu.startup import Discretisation
@@ -51,7 +52,8 @@ from .unrolled import DECISION_SIZES, STEPPERS
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET = ROOT / "fmus" / "sup_c" / "rfdi_core_generated.h"
-CONTROLLER_CLASSES = (controllers.SineReference, controllers.CompressionPID, controllers.CompressionReference)
+CONTROLLER_CLASSES = (controllers.SineReference, controllers.CompressionPID, controllers.CompressionReference,
+                      ChangeTest)
 
 _PC = Printer("c")
 
@@ -483,6 +485,9 @@ def _field_init(core: ClassTranslator) -> list[str]:
         "n_commands": ["s->n_commands = s->delay_auto ? 2 : (int)p->torque_delay + 1;"],
         "_dg_tau": ["s->_dg_tau = p->delta_g_tau;"],
         "monitor_only": ["s->monitor_only = p->monitor_only != 0.0;"],
+        "_change_on": ["s->_change_on = p->change_test != 0.0;"],
+        "change": ["ChangeTest_init(&s->change, p, period);"],
+        "change_alarm": zero, "change_time": ["s->change_time = NAN;"],
     }
     missing = [f for f in core.fields if f not in init]
     if missing:

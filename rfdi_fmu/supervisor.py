@@ -46,6 +46,7 @@ from common.names import COMPONENTS, ESTOP, MODES, NORMAL, SENSORS, STRATEGY, UN
 
 from . import _arrs
 from . import controllers as ctl
+from .change_test import ChangeTest
 from .decision import Decision
 from .differentiator import Differentiator
 from .residuals import ARRS, CHANNELS, Residuals, slot
@@ -118,6 +119,12 @@ class Supervisor:
         self.delay_n = 0
         self.delay_locked = False
         self.monitor_only = bool(p["monitor_only"])
+        self._change_on = bool(p["change_test"])
+        """``change_test`` = 1: the pose-referenced kinematic change test (rfdi_fmu.change_test)."""
+        self.change = ChangeTest(p, self.period)
+        self.change_alarm = 0
+        """1 once the change test alarmed (reported as ARR2's alarm at that sample)."""
+        self.change_time = math.nan
         self.torque_failed = False
         self.tau_applied = 0.0
         self.k = 0
@@ -268,6 +275,14 @@ class Supervisor:
             a0, a1, a2, a3 = alarms[0] != 0, alarms[1] != 0, alarms[2] != 0, alarms[3] != 0
             self.alarm_values = (1 if a0 else 0, 1 if a1 else 0, 1 if a2 else 0, 1 if a3 else 0)
             alarm = a0 or a1 or a2 or a3
+            if self._change_on and not alarm and self.change_alarm == 0 and not self._iso_active():
+                if self.change.step(th_m, th_o, xs) != 0:
+                    # the kinematics changed since an earlier block: ARR2's relation, so the
+                    # isolation rejects the candidates that keep r2 (cable, external force)
+                    self.change_alarm = 1
+                    self.change_time = now
+                    self.alarm_values = (self.alarm_values[0], 1, self.alarm_values[2], self.alarm_values[3])
+                    alarm = True
             if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now
             if self._iso_active():

@@ -116,6 +116,7 @@ typedef struct {  /* rfdi_fmu.settings.PARAMETERS, in order */
     double ref_amplitude;
     double ref_frequency;
     double ref_ramp;
+    double change_test;
 } Params;
 
 typedef struct {  /* rfdi_fmu.controllers.SineReference */
@@ -264,6 +265,184 @@ static double CompressionReference_zgc(CompressionReference *s, double a_theta_o
         l_tau = (l_tau - copysign((s->speed_gain * l_excess), a_omega_o));
     }
     return (l_tau / s->ak);
+}
+
+typedef struct {  /* rfdi_fmu.change_test.ChangeTest */
+    double alpha;
+    double beta;
+    double var;
+    double bias;
+    double gain_m;
+    double gain_o;
+    double width;
+    double noise;
+    int n;
+    double sy;
+    double sm;
+    double so;
+    double lo_m;
+    double hi_m;
+    double lo_o;
+    double hi_o;
+    double y[50];
+    double m[50];
+    double o[50];
+    double w[50];
+    int count;
+    int head;
+    int alarm;
+    double excess;
+    double worst;
+} ChangeTest;
+
+static void ChangeTest_init(ChangeTest *s, const Params *p, double a_period);
+static int ChangeTest_step(ChangeTest *s, double a_th_m, double a_th_o, double a_x);
+
+/* ChangeTest.__init__ */
+static void ChangeTest_init(ChangeTest *s, const Params *p, double a_period)
+{
+    double l_q_m;
+    double l_q_o;
+    double l_lsb;
+    double l_sigma;
+    double l_var;
+    double l_bias;
+    double l_c;
+    double l_s0;
+    double l_s1;
+    double l_s2;
+    int l_k;
+    double l_kf;
+    double l_r;
+    double l_v;
+    double l_b;
+    int l__i;
+    s->alpha = p->alpha;
+    s->beta = p->beta;
+    l_q_m = ((2.0 * 3.141592653589793) / p->enc_m_cpr);
+    l_q_o = ((2.0 * 3.141592653589793) / p->enc_o_cpr);
+    l_lsb = ((2.0 * p->pot_range) / pow(2.0, (double)(p->pot_bits)));
+    l_sigma = p->pot_noise;
+    l_var = ((l_sigma + (0.5 * l_lsb)) * (l_sigma + (0.5 * l_lsb)));
+    l_bias = (0.5 * l_lsb);
+    l_c = (((((2.0 * 3.141592653589793) * 3.141592653589793) * l_sigma) * l_sigma) / (l_lsb * l_lsb));
+    if (((l_c > 0.7))) {
+        l_s0 = 0.0;
+        l_s1 = 0.0;
+        l_s2 = 0.0;
+        const int t1 = 8;
+        for (l_k = 0; l_k < t1; l_k++) {
+            l_kf = ((double)((l_k + 1)));
+            l_r = exp(((-l_c) * (l_kf * l_kf)));
+            l_s0 = (l_s0 + l_r);
+            l_s1 = (l_s1 + (l_r / l_kf));
+            l_s2 = (l_s2 + (l_r / (l_kf * l_kf)));
+        }
+        l_v = ((((l_sigma * l_sigma) + ((l_lsb * l_lsb) / 12.0)) + (((l_lsb * l_lsb) / (3.141592653589793 * 3.141592653589793)) * l_s2)) + (((4.0 * l_sigma) * l_sigma) * l_s0));
+        l_b = ((l_lsb / 3.141592653589793) * l_s1);
+        l_var = py_min_d(l_var, l_v);
+        l_bias = py_min_d(l_bias, l_b);
+    }
+    s->var = l_var;
+    s->bias = l_bias;
+    s->gain_m = (p->delta_beta * s->beta);
+    s->gain_o = (p->delta_alpha * s->alpha);
+    s->width = ((((s->alpha * l_q_o) + (s->beta * l_q_m)) + (2.0 * l_bias)) + (3.0 * ((s->gain_m * l_q_m) + (s->gain_o * l_q_o))));
+    s->noise = (6.5 * sqrt(((2.0 * l_var) / (double)(20))));
+    s->n = 0;
+    s->sy = 0.0;
+    s->sm = 0.0;
+    s->so = 0.0;
+    s->lo_m = 0.0;
+    s->hi_m = 0.0;
+    s->lo_o = 0.0;
+    s->hi_o = 0.0;
+    for (l__i = 0; l__i < 50; l__i++) s->y[l__i] = 0.0;
+    for (l__i = 0; l__i < 50; l__i++) s->m[l__i] = 0.0;
+    for (l__i = 0; l__i < 50; l__i++) s->o[l__i] = 0.0;
+    for (l__i = 0; l__i < 50; l__i++) s->w[l__i] = 0.0;
+    s->count = 0;
+    s->head = 0;
+    s->alarm = 0;
+    s->excess = 0.0;
+    s->worst = 0.0;
+}
+
+/* ChangeTest.step: One sample of the readings (motor angle [rad], link angle [rad], compression [m], as */
+static int ChangeTest_step(ChangeTest *s, double a_th_m, double a_th_o, double a_x)
+{
+    double l_y;
+    double l_yb;
+    double l_mb;
+    double l_ob;
+    double l_wb;
+    int l_hit;
+    int l_i;
+    double l_bound;
+    double l_d;
+    double l_ratio;
+    int l_pos;
+    l_y = (a_x - ((s->beta * a_th_m) - (s->alpha * a_th_o)));
+    if (((s->n == 0))) {
+        s->sy = l_y;
+        s->sm = a_th_m;
+        s->so = a_th_o;
+        s->lo_m = a_th_m;
+        s->hi_m = a_th_m;
+        s->lo_o = a_th_o;
+        s->hi_o = a_th_o;
+    } else {
+        s->sy = (s->sy + l_y);
+        s->sm = (s->sm + a_th_m);
+        s->so = (s->so + a_th_o);
+        s->lo_m = py_min_d(s->lo_m, a_th_m);
+        s->hi_m = py_max_d(s->hi_m, a_th_m);
+        s->lo_o = py_min_d(s->lo_o, a_th_o);
+        s->hi_o = py_max_d(s->hi_o, a_th_o);
+    }
+    s->n = (s->n + 1);
+    if (((s->n < 20))) {
+        return 0;
+    }
+    s->n = 0;
+    l_yb = (s->sy / (double)(20));
+    l_mb = (s->sm / (double)(20));
+    l_ob = (s->so / (double)(20));
+    l_wb = ((s->gain_m * (s->hi_m - s->lo_m)) + (s->gain_o * (s->hi_o - s->lo_o)));
+    l_hit = 0;
+    const int t1 = s->count;
+    for (l_i = 0; l_i < t1; l_i++) {
+        l_bound = (((((s->width + s->noise) + l_wb) + s->w[l_i]) + (s->gain_m * fabs((l_mb - s->m[l_i])))) + (s->gain_o * fabs((l_ob - s->o[l_i]))));
+        l_d = fabs((l_yb - s->y[l_i]));
+        l_ratio = (l_d / l_bound);
+        if (((l_ratio > s->worst))) {
+            s->worst = l_ratio;
+        }
+        if (((l_d > l_bound))) {
+            if ((((l_hit == 0)) || (((l_d - l_bound) > s->excess)))) {
+                s->excess = (l_d - l_bound);
+            }
+            l_hit = 1;
+        }
+    }
+    if (((s->count < 50))) {
+        l_pos = s->count;
+        s->count = (s->count + 1);
+    } else {
+        l_pos = s->head;
+        s->head = (s->head + 1);
+        if (((s->head >= 50))) {
+            s->head = 0;
+        }
+    }
+    s->y[l_pos] = l_yb;
+    s->m[l_pos] = l_mb;
+    s->o[l_pos] = l_ob;
+    s->w[l_pos] = l_wb;
+    if (((l_hit != 0))) {
+        s->alarm = 1;
+    }
+    return l_hit;
 }
 
 typedef struct {  /* rfdi_fmu.startup.Discretisation */
@@ -1670,6 +1849,10 @@ typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     int delay_auto;
     double _constant[4];
     int alarm_values[4];
+    int _change_on;
+    int change_alarm;
+    ChangeTest change;
+    double change_time;
     double tau;
     int monitor_only;
     int n_commands;
@@ -2074,6 +2257,21 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
         s->alarm_values[2] = t11;
         s->alarm_values[3] = t12;
         l_alarm = (l_a0 || l_a1 || l_a2 || l_a3);
+        if ((s->_change_on && (!l_alarm) && ((s->change_alarm == 0)) && (!s->iso_.active))) {
+            if (((ChangeTest_step(&s->change, l_th_m, l_th_o, l_xs) != 0))) {
+                s->change_alarm = 1;
+                s->change_time = l_now;
+                const int t13 = s->alarm_values[0];
+                const int t14 = 1;
+                const int t15 = s->alarm_values[2];
+                const int t16 = s->alarm_values[3];
+                s->alarm_values[0] = t13;
+                s->alarm_values[1] = t14;
+                s->alarm_values[2] = t15;
+                s->alarm_values[3] = t16;
+                l_alarm = 1;
+            }
+        }
         if ((l_alarm && (isnan(s->first_alarm_time) != 0))) {
             s->first_alarm_time = l_now;
         }
@@ -2103,8 +2301,8 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     if (((l_n == 2))) {
         s->commands[0] = s->commands[1];
     } else {
-        const int t13 = (l_n - 1);
-        for (l_i = 0; l_i < t13; l_i++) {
+        const int t17 = (l_n - 1);
+        for (l_i = 0; l_i < t17; l_i++) {
             s->commands[l_i] = s->commands[(l_i + 1)];
         }
     }
@@ -2112,7 +2310,7 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     return l_tau;
 }
 
-#define SUPERVISOR_N_STATE 128
+#define SUPERVISOR_N_STATE 352
 static void Supervisor_load(Supervisor *s, const double *v)
 {
     s->k = (int)v[0];
@@ -2240,9 +2438,233 @@ static void Supervisor_load(Supervisor *s, const double *v)
     s->alarm_values[1] = (int)v[122];
     s->alarm_values[2] = (int)v[123];
     s->alarm_values[3] = (int)v[124];
-    s->tau = v[125];
-    s->monitor_only = (int)v[126];
-    s->n_commands = (int)v[127];
+    s->_change_on = (int)v[125];
+    s->change_alarm = (int)v[126];
+    s->change.alpha = v[127];
+    s->change.beta = v[128];
+    s->change.var = v[129];
+    s->change.bias = v[130];
+    s->change.gain_m = v[131];
+    s->change.gain_o = v[132];
+    s->change.width = v[133];
+    s->change.noise = v[134];
+    s->change.n = (int)v[135];
+    s->change.sy = v[136];
+    s->change.sm = v[137];
+    s->change.so = v[138];
+    s->change.lo_m = v[139];
+    s->change.hi_m = v[140];
+    s->change.lo_o = v[141];
+    s->change.hi_o = v[142];
+    s->change.y[0] = v[143];
+    s->change.y[1] = v[144];
+    s->change.y[2] = v[145];
+    s->change.y[3] = v[146];
+    s->change.y[4] = v[147];
+    s->change.y[5] = v[148];
+    s->change.y[6] = v[149];
+    s->change.y[7] = v[150];
+    s->change.y[8] = v[151];
+    s->change.y[9] = v[152];
+    s->change.y[10] = v[153];
+    s->change.y[11] = v[154];
+    s->change.y[12] = v[155];
+    s->change.y[13] = v[156];
+    s->change.y[14] = v[157];
+    s->change.y[15] = v[158];
+    s->change.y[16] = v[159];
+    s->change.y[17] = v[160];
+    s->change.y[18] = v[161];
+    s->change.y[19] = v[162];
+    s->change.y[20] = v[163];
+    s->change.y[21] = v[164];
+    s->change.y[22] = v[165];
+    s->change.y[23] = v[166];
+    s->change.y[24] = v[167];
+    s->change.y[25] = v[168];
+    s->change.y[26] = v[169];
+    s->change.y[27] = v[170];
+    s->change.y[28] = v[171];
+    s->change.y[29] = v[172];
+    s->change.y[30] = v[173];
+    s->change.y[31] = v[174];
+    s->change.y[32] = v[175];
+    s->change.y[33] = v[176];
+    s->change.y[34] = v[177];
+    s->change.y[35] = v[178];
+    s->change.y[36] = v[179];
+    s->change.y[37] = v[180];
+    s->change.y[38] = v[181];
+    s->change.y[39] = v[182];
+    s->change.y[40] = v[183];
+    s->change.y[41] = v[184];
+    s->change.y[42] = v[185];
+    s->change.y[43] = v[186];
+    s->change.y[44] = v[187];
+    s->change.y[45] = v[188];
+    s->change.y[46] = v[189];
+    s->change.y[47] = v[190];
+    s->change.y[48] = v[191];
+    s->change.y[49] = v[192];
+    s->change.m[0] = v[193];
+    s->change.m[1] = v[194];
+    s->change.m[2] = v[195];
+    s->change.m[3] = v[196];
+    s->change.m[4] = v[197];
+    s->change.m[5] = v[198];
+    s->change.m[6] = v[199];
+    s->change.m[7] = v[200];
+    s->change.m[8] = v[201];
+    s->change.m[9] = v[202];
+    s->change.m[10] = v[203];
+    s->change.m[11] = v[204];
+    s->change.m[12] = v[205];
+    s->change.m[13] = v[206];
+    s->change.m[14] = v[207];
+    s->change.m[15] = v[208];
+    s->change.m[16] = v[209];
+    s->change.m[17] = v[210];
+    s->change.m[18] = v[211];
+    s->change.m[19] = v[212];
+    s->change.m[20] = v[213];
+    s->change.m[21] = v[214];
+    s->change.m[22] = v[215];
+    s->change.m[23] = v[216];
+    s->change.m[24] = v[217];
+    s->change.m[25] = v[218];
+    s->change.m[26] = v[219];
+    s->change.m[27] = v[220];
+    s->change.m[28] = v[221];
+    s->change.m[29] = v[222];
+    s->change.m[30] = v[223];
+    s->change.m[31] = v[224];
+    s->change.m[32] = v[225];
+    s->change.m[33] = v[226];
+    s->change.m[34] = v[227];
+    s->change.m[35] = v[228];
+    s->change.m[36] = v[229];
+    s->change.m[37] = v[230];
+    s->change.m[38] = v[231];
+    s->change.m[39] = v[232];
+    s->change.m[40] = v[233];
+    s->change.m[41] = v[234];
+    s->change.m[42] = v[235];
+    s->change.m[43] = v[236];
+    s->change.m[44] = v[237];
+    s->change.m[45] = v[238];
+    s->change.m[46] = v[239];
+    s->change.m[47] = v[240];
+    s->change.m[48] = v[241];
+    s->change.m[49] = v[242];
+    s->change.o[0] = v[243];
+    s->change.o[1] = v[244];
+    s->change.o[2] = v[245];
+    s->change.o[3] = v[246];
+    s->change.o[4] = v[247];
+    s->change.o[5] = v[248];
+    s->change.o[6] = v[249];
+    s->change.o[7] = v[250];
+    s->change.o[8] = v[251];
+    s->change.o[9] = v[252];
+    s->change.o[10] = v[253];
+    s->change.o[11] = v[254];
+    s->change.o[12] = v[255];
+    s->change.o[13] = v[256];
+    s->change.o[14] = v[257];
+    s->change.o[15] = v[258];
+    s->change.o[16] = v[259];
+    s->change.o[17] = v[260];
+    s->change.o[18] = v[261];
+    s->change.o[19] = v[262];
+    s->change.o[20] = v[263];
+    s->change.o[21] = v[264];
+    s->change.o[22] = v[265];
+    s->change.o[23] = v[266];
+    s->change.o[24] = v[267];
+    s->change.o[25] = v[268];
+    s->change.o[26] = v[269];
+    s->change.o[27] = v[270];
+    s->change.o[28] = v[271];
+    s->change.o[29] = v[272];
+    s->change.o[30] = v[273];
+    s->change.o[31] = v[274];
+    s->change.o[32] = v[275];
+    s->change.o[33] = v[276];
+    s->change.o[34] = v[277];
+    s->change.o[35] = v[278];
+    s->change.o[36] = v[279];
+    s->change.o[37] = v[280];
+    s->change.o[38] = v[281];
+    s->change.o[39] = v[282];
+    s->change.o[40] = v[283];
+    s->change.o[41] = v[284];
+    s->change.o[42] = v[285];
+    s->change.o[43] = v[286];
+    s->change.o[44] = v[287];
+    s->change.o[45] = v[288];
+    s->change.o[46] = v[289];
+    s->change.o[47] = v[290];
+    s->change.o[48] = v[291];
+    s->change.o[49] = v[292];
+    s->change.w[0] = v[293];
+    s->change.w[1] = v[294];
+    s->change.w[2] = v[295];
+    s->change.w[3] = v[296];
+    s->change.w[4] = v[297];
+    s->change.w[5] = v[298];
+    s->change.w[6] = v[299];
+    s->change.w[7] = v[300];
+    s->change.w[8] = v[301];
+    s->change.w[9] = v[302];
+    s->change.w[10] = v[303];
+    s->change.w[11] = v[304];
+    s->change.w[12] = v[305];
+    s->change.w[13] = v[306];
+    s->change.w[14] = v[307];
+    s->change.w[15] = v[308];
+    s->change.w[16] = v[309];
+    s->change.w[17] = v[310];
+    s->change.w[18] = v[311];
+    s->change.w[19] = v[312];
+    s->change.w[20] = v[313];
+    s->change.w[21] = v[314];
+    s->change.w[22] = v[315];
+    s->change.w[23] = v[316];
+    s->change.w[24] = v[317];
+    s->change.w[25] = v[318];
+    s->change.w[26] = v[319];
+    s->change.w[27] = v[320];
+    s->change.w[28] = v[321];
+    s->change.w[29] = v[322];
+    s->change.w[30] = v[323];
+    s->change.w[31] = v[324];
+    s->change.w[32] = v[325];
+    s->change.w[33] = v[326];
+    s->change.w[34] = v[327];
+    s->change.w[35] = v[328];
+    s->change.w[36] = v[329];
+    s->change.w[37] = v[330];
+    s->change.w[38] = v[331];
+    s->change.w[39] = v[332];
+    s->change.w[40] = v[333];
+    s->change.w[41] = v[334];
+    s->change.w[42] = v[335];
+    s->change.w[43] = v[336];
+    s->change.w[44] = v[337];
+    s->change.w[45] = v[338];
+    s->change.w[46] = v[339];
+    s->change.w[47] = v[340];
+    s->change.w[48] = v[341];
+    s->change.w[49] = v[342];
+    s->change.count = (int)v[343];
+    s->change.head = (int)v[344];
+    s->change.alarm = (int)v[345];
+    s->change.excess = v[346];
+    s->change.worst = v[347];
+    s->change_time = v[348];
+    s->tau = v[349];
+    s->monitor_only = (int)v[350];
+    s->n_commands = (int)v[351];
 }
 
 static void Supervisor_store(const Supervisor *s, double *v)
@@ -2372,9 +2794,233 @@ static void Supervisor_store(const Supervisor *s, double *v)
     v[122] = (double)s->alarm_values[1];
     v[123] = (double)s->alarm_values[2];
     v[124] = (double)s->alarm_values[3];
-    v[125] = (double)s->tau;
-    v[126] = (double)s->monitor_only;
-    v[127] = (double)s->n_commands;
+    v[125] = (double)s->_change_on;
+    v[126] = (double)s->change_alarm;
+    v[127] = (double)s->change.alpha;
+    v[128] = (double)s->change.beta;
+    v[129] = (double)s->change.var;
+    v[130] = (double)s->change.bias;
+    v[131] = (double)s->change.gain_m;
+    v[132] = (double)s->change.gain_o;
+    v[133] = (double)s->change.width;
+    v[134] = (double)s->change.noise;
+    v[135] = (double)s->change.n;
+    v[136] = (double)s->change.sy;
+    v[137] = (double)s->change.sm;
+    v[138] = (double)s->change.so;
+    v[139] = (double)s->change.lo_m;
+    v[140] = (double)s->change.hi_m;
+    v[141] = (double)s->change.lo_o;
+    v[142] = (double)s->change.hi_o;
+    v[143] = (double)s->change.y[0];
+    v[144] = (double)s->change.y[1];
+    v[145] = (double)s->change.y[2];
+    v[146] = (double)s->change.y[3];
+    v[147] = (double)s->change.y[4];
+    v[148] = (double)s->change.y[5];
+    v[149] = (double)s->change.y[6];
+    v[150] = (double)s->change.y[7];
+    v[151] = (double)s->change.y[8];
+    v[152] = (double)s->change.y[9];
+    v[153] = (double)s->change.y[10];
+    v[154] = (double)s->change.y[11];
+    v[155] = (double)s->change.y[12];
+    v[156] = (double)s->change.y[13];
+    v[157] = (double)s->change.y[14];
+    v[158] = (double)s->change.y[15];
+    v[159] = (double)s->change.y[16];
+    v[160] = (double)s->change.y[17];
+    v[161] = (double)s->change.y[18];
+    v[162] = (double)s->change.y[19];
+    v[163] = (double)s->change.y[20];
+    v[164] = (double)s->change.y[21];
+    v[165] = (double)s->change.y[22];
+    v[166] = (double)s->change.y[23];
+    v[167] = (double)s->change.y[24];
+    v[168] = (double)s->change.y[25];
+    v[169] = (double)s->change.y[26];
+    v[170] = (double)s->change.y[27];
+    v[171] = (double)s->change.y[28];
+    v[172] = (double)s->change.y[29];
+    v[173] = (double)s->change.y[30];
+    v[174] = (double)s->change.y[31];
+    v[175] = (double)s->change.y[32];
+    v[176] = (double)s->change.y[33];
+    v[177] = (double)s->change.y[34];
+    v[178] = (double)s->change.y[35];
+    v[179] = (double)s->change.y[36];
+    v[180] = (double)s->change.y[37];
+    v[181] = (double)s->change.y[38];
+    v[182] = (double)s->change.y[39];
+    v[183] = (double)s->change.y[40];
+    v[184] = (double)s->change.y[41];
+    v[185] = (double)s->change.y[42];
+    v[186] = (double)s->change.y[43];
+    v[187] = (double)s->change.y[44];
+    v[188] = (double)s->change.y[45];
+    v[189] = (double)s->change.y[46];
+    v[190] = (double)s->change.y[47];
+    v[191] = (double)s->change.y[48];
+    v[192] = (double)s->change.y[49];
+    v[193] = (double)s->change.m[0];
+    v[194] = (double)s->change.m[1];
+    v[195] = (double)s->change.m[2];
+    v[196] = (double)s->change.m[3];
+    v[197] = (double)s->change.m[4];
+    v[198] = (double)s->change.m[5];
+    v[199] = (double)s->change.m[6];
+    v[200] = (double)s->change.m[7];
+    v[201] = (double)s->change.m[8];
+    v[202] = (double)s->change.m[9];
+    v[203] = (double)s->change.m[10];
+    v[204] = (double)s->change.m[11];
+    v[205] = (double)s->change.m[12];
+    v[206] = (double)s->change.m[13];
+    v[207] = (double)s->change.m[14];
+    v[208] = (double)s->change.m[15];
+    v[209] = (double)s->change.m[16];
+    v[210] = (double)s->change.m[17];
+    v[211] = (double)s->change.m[18];
+    v[212] = (double)s->change.m[19];
+    v[213] = (double)s->change.m[20];
+    v[214] = (double)s->change.m[21];
+    v[215] = (double)s->change.m[22];
+    v[216] = (double)s->change.m[23];
+    v[217] = (double)s->change.m[24];
+    v[218] = (double)s->change.m[25];
+    v[219] = (double)s->change.m[26];
+    v[220] = (double)s->change.m[27];
+    v[221] = (double)s->change.m[28];
+    v[222] = (double)s->change.m[29];
+    v[223] = (double)s->change.m[30];
+    v[224] = (double)s->change.m[31];
+    v[225] = (double)s->change.m[32];
+    v[226] = (double)s->change.m[33];
+    v[227] = (double)s->change.m[34];
+    v[228] = (double)s->change.m[35];
+    v[229] = (double)s->change.m[36];
+    v[230] = (double)s->change.m[37];
+    v[231] = (double)s->change.m[38];
+    v[232] = (double)s->change.m[39];
+    v[233] = (double)s->change.m[40];
+    v[234] = (double)s->change.m[41];
+    v[235] = (double)s->change.m[42];
+    v[236] = (double)s->change.m[43];
+    v[237] = (double)s->change.m[44];
+    v[238] = (double)s->change.m[45];
+    v[239] = (double)s->change.m[46];
+    v[240] = (double)s->change.m[47];
+    v[241] = (double)s->change.m[48];
+    v[242] = (double)s->change.m[49];
+    v[243] = (double)s->change.o[0];
+    v[244] = (double)s->change.o[1];
+    v[245] = (double)s->change.o[2];
+    v[246] = (double)s->change.o[3];
+    v[247] = (double)s->change.o[4];
+    v[248] = (double)s->change.o[5];
+    v[249] = (double)s->change.o[6];
+    v[250] = (double)s->change.o[7];
+    v[251] = (double)s->change.o[8];
+    v[252] = (double)s->change.o[9];
+    v[253] = (double)s->change.o[10];
+    v[254] = (double)s->change.o[11];
+    v[255] = (double)s->change.o[12];
+    v[256] = (double)s->change.o[13];
+    v[257] = (double)s->change.o[14];
+    v[258] = (double)s->change.o[15];
+    v[259] = (double)s->change.o[16];
+    v[260] = (double)s->change.o[17];
+    v[261] = (double)s->change.o[18];
+    v[262] = (double)s->change.o[19];
+    v[263] = (double)s->change.o[20];
+    v[264] = (double)s->change.o[21];
+    v[265] = (double)s->change.o[22];
+    v[266] = (double)s->change.o[23];
+    v[267] = (double)s->change.o[24];
+    v[268] = (double)s->change.o[25];
+    v[269] = (double)s->change.o[26];
+    v[270] = (double)s->change.o[27];
+    v[271] = (double)s->change.o[28];
+    v[272] = (double)s->change.o[29];
+    v[273] = (double)s->change.o[30];
+    v[274] = (double)s->change.o[31];
+    v[275] = (double)s->change.o[32];
+    v[276] = (double)s->change.o[33];
+    v[277] = (double)s->change.o[34];
+    v[278] = (double)s->change.o[35];
+    v[279] = (double)s->change.o[36];
+    v[280] = (double)s->change.o[37];
+    v[281] = (double)s->change.o[38];
+    v[282] = (double)s->change.o[39];
+    v[283] = (double)s->change.o[40];
+    v[284] = (double)s->change.o[41];
+    v[285] = (double)s->change.o[42];
+    v[286] = (double)s->change.o[43];
+    v[287] = (double)s->change.o[44];
+    v[288] = (double)s->change.o[45];
+    v[289] = (double)s->change.o[46];
+    v[290] = (double)s->change.o[47];
+    v[291] = (double)s->change.o[48];
+    v[292] = (double)s->change.o[49];
+    v[293] = (double)s->change.w[0];
+    v[294] = (double)s->change.w[1];
+    v[295] = (double)s->change.w[2];
+    v[296] = (double)s->change.w[3];
+    v[297] = (double)s->change.w[4];
+    v[298] = (double)s->change.w[5];
+    v[299] = (double)s->change.w[6];
+    v[300] = (double)s->change.w[7];
+    v[301] = (double)s->change.w[8];
+    v[302] = (double)s->change.w[9];
+    v[303] = (double)s->change.w[10];
+    v[304] = (double)s->change.w[11];
+    v[305] = (double)s->change.w[12];
+    v[306] = (double)s->change.w[13];
+    v[307] = (double)s->change.w[14];
+    v[308] = (double)s->change.w[15];
+    v[309] = (double)s->change.w[16];
+    v[310] = (double)s->change.w[17];
+    v[311] = (double)s->change.w[18];
+    v[312] = (double)s->change.w[19];
+    v[313] = (double)s->change.w[20];
+    v[314] = (double)s->change.w[21];
+    v[315] = (double)s->change.w[22];
+    v[316] = (double)s->change.w[23];
+    v[317] = (double)s->change.w[24];
+    v[318] = (double)s->change.w[25];
+    v[319] = (double)s->change.w[26];
+    v[320] = (double)s->change.w[27];
+    v[321] = (double)s->change.w[28];
+    v[322] = (double)s->change.w[29];
+    v[323] = (double)s->change.w[30];
+    v[324] = (double)s->change.w[31];
+    v[325] = (double)s->change.w[32];
+    v[326] = (double)s->change.w[33];
+    v[327] = (double)s->change.w[34];
+    v[328] = (double)s->change.w[35];
+    v[329] = (double)s->change.w[36];
+    v[330] = (double)s->change.w[37];
+    v[331] = (double)s->change.w[38];
+    v[332] = (double)s->change.w[39];
+    v[333] = (double)s->change.w[40];
+    v[334] = (double)s->change.w[41];
+    v[335] = (double)s->change.w[42];
+    v[336] = (double)s->change.w[43];
+    v[337] = (double)s->change.w[44];
+    v[338] = (double)s->change.w[45];
+    v[339] = (double)s->change.w[46];
+    v[340] = (double)s->change.w[47];
+    v[341] = (double)s->change.w[48];
+    v[342] = (double)s->change.w[49];
+    v[343] = (double)s->change.count;
+    v[344] = (double)s->change.head;
+    v[345] = (double)s->change.alarm;
+    v[346] = (double)s->change.excess;
+    v[347] = (double)s->change.worst;
+    v[348] = (double)s->change_time;
+    v[349] = (double)s->tau;
+    v[350] = (double)s->monitor_only;
+    v[351] = (double)s->n_commands;
 }
 
 /* thresholds' floor (rfdi_fmu.thresholds: noise + bounds) and the isolation's extra bands
@@ -2715,6 +3361,9 @@ static int Supervisor_init(Supervisor *s, const Params *p, double period)
     s->first_alarm_time = NAN;
     s->torque_delay = s->delay_auto ? 0 : (int)p->torque_delay;
     s->_dg_tau = p->delta_g_tau;
+    s->_change_on = p->change_test != 0.0;
+    ChangeTest_init(&s->change, p, period);
+    s->change_time = NAN;
     s->monitor_only = p->monitor_only != 0.0;
     s->n_commands = s->delay_auto ? 2 : (int)p->torque_delay + 1;
     return SUP_OK;

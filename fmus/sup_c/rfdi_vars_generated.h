@@ -71,40 +71,41 @@ typedef struct { unsigned vr; char type; int causality; long param_offset; const
 #define VR_ref_amplitude 61
 #define VR_ref_frequency 62
 #define VR_ref_ramp 63
-#define VR_theta_m 64
-#define VR_theta_o 65
-#define VR_x 66
-#define VR_theta_ref 67
-#define VR_tau_applied 68
-#define VR_command 69
-#define VR_tau_m 70
-#define VR_theta_ref_used 71
-#define VR_mode 72
-#define VR_isolated 73
-#define VR_candidates 74
-#define VR_brake 75
-#define VR_r1 76
-#define VR_thr1 77
-#define VR_alarm1 78
-#define VR_doubt1 79
-#define VR_cusum1 80
-#define VR_r2 81
-#define VR_thr2 82
-#define VR_alarm2 83
-#define VR_doubt2 84
-#define VR_cusum2 85
-#define VR_r3 86
-#define VR_thr3 87
-#define VR_alarm3 88
-#define VR_doubt3 89
-#define VR_cusum3 90
-#define VR_r4 91
-#define VR_thr4 92
-#define VR_alarm4 93
-#define VR_doubt4 94
-#define VR_cusum4 95
+#define VR_change_test 64
+#define VR_theta_m 65
+#define VR_theta_o 66
+#define VR_x 67
+#define VR_theta_ref 68
+#define VR_tau_applied 69
+#define VR_command 70
+#define VR_tau_m 71
+#define VR_theta_ref_used 72
+#define VR_mode 73
+#define VR_isolated 74
+#define VR_candidates 75
+#define VR_brake 76
+#define VR_r1 77
+#define VR_thr1 78
+#define VR_alarm1 79
+#define VR_doubt1 80
+#define VR_cusum1 81
+#define VR_r2 82
+#define VR_thr2 83
+#define VR_alarm2 84
+#define VR_doubt2 85
+#define VR_cusum2 86
+#define VR_r3 87
+#define VR_thr3 88
+#define VR_alarm3 89
+#define VR_doubt3 90
+#define VR_cusum3 91
+#define VR_r4 92
+#define VR_thr4 93
+#define VR_alarm4 94
+#define VR_doubt4 95
+#define VR_cusum4 96
 
-#define N_VARS 96
+#define N_VARS 97
 static const VarInfo VARS[N_VARS] = {
     {0, 'R', CAUS_PARAMETER, offsetof(Params, J_m), "J_m"},
     {1, 'R', CAUS_PARAMETER, offsetof(Params, b_m), "b_m"},
@@ -170,38 +171,39 @@ static const VarInfo VARS[N_VARS] = {
     {61, 'R', CAUS_PARAMETER, offsetof(Params, ref_amplitude), "ref_amplitude"},
     {62, 'R', CAUS_PARAMETER, offsetof(Params, ref_frequency), "ref_frequency"},
     {63, 'R', CAUS_PARAMETER, offsetof(Params, ref_ramp), "ref_ramp"},
-    {64, 'R', CAUS_INPUT, -1, "theta_m"},
-    {65, 'R', CAUS_INPUT, -1, "theta_o"},
-    {66, 'R', CAUS_INPUT, -1, "x"},
-    {67, 'R', CAUS_INPUT, -1, "theta_ref"},
-    {68, 'R', CAUS_INPUT, -1, "tau_applied"},
-    {69, 'I', CAUS_INPUT, -1, "command"},
-    {70, 'R', CAUS_OUTPUT, -1, "tau_m"},
-    {71, 'R', CAUS_OUTPUT, -1, "theta_ref_used"},
-    {72, 'I', CAUS_OUTPUT, -1, "mode"},
-    {73, 'I', CAUS_OUTPUT, -1, "isolated"},
-    {74, 'I', CAUS_OUTPUT, -1, "candidates"},
-    {75, 'I', CAUS_OUTPUT, -1, "brake"},
-    {76, 'R', CAUS_OUTPUT, -1, "r1"},
-    {77, 'R', CAUS_OUTPUT, -1, "thr1"},
-    {78, 'I', CAUS_OUTPUT, -1, "alarm1"},
-    {79, 'R', CAUS_OUTPUT, -1, "doubt1"},
-    {80, 'R', CAUS_OUTPUT, -1, "cusum1"},
-    {81, 'R', CAUS_OUTPUT, -1, "r2"},
-    {82, 'R', CAUS_OUTPUT, -1, "thr2"},
-    {83, 'I', CAUS_OUTPUT, -1, "alarm2"},
-    {84, 'R', CAUS_OUTPUT, -1, "doubt2"},
-    {85, 'R', CAUS_OUTPUT, -1, "cusum2"},
-    {86, 'R', CAUS_OUTPUT, -1, "r3"},
-    {87, 'R', CAUS_OUTPUT, -1, "thr3"},
-    {88, 'I', CAUS_OUTPUT, -1, "alarm3"},
-    {89, 'R', CAUS_OUTPUT, -1, "doubt3"},
-    {90, 'R', CAUS_OUTPUT, -1, "cusum3"},
-    {91, 'R', CAUS_OUTPUT, -1, "r4"},
-    {92, 'R', CAUS_OUTPUT, -1, "thr4"},
-    {93, 'I', CAUS_OUTPUT, -1, "alarm4"},
-    {94, 'R', CAUS_OUTPUT, -1, "doubt4"},
-    {95, 'R', CAUS_OUTPUT, -1, "cusum4"},
+    {64, 'I', CAUS_PARAMETER, offsetof(Params, change_test), "change_test"},
+    {65, 'R', CAUS_INPUT, -1, "theta_m"},
+    {66, 'R', CAUS_INPUT, -1, "theta_o"},
+    {67, 'R', CAUS_INPUT, -1, "x"},
+    {68, 'R', CAUS_INPUT, -1, "theta_ref"},
+    {69, 'R', CAUS_INPUT, -1, "tau_applied"},
+    {70, 'I', CAUS_INPUT, -1, "command"},
+    {71, 'R', CAUS_OUTPUT, -1, "tau_m"},
+    {72, 'R', CAUS_OUTPUT, -1, "theta_ref_used"},
+    {73, 'I', CAUS_OUTPUT, -1, "mode"},
+    {74, 'I', CAUS_OUTPUT, -1, "isolated"},
+    {75, 'I', CAUS_OUTPUT, -1, "candidates"},
+    {76, 'I', CAUS_OUTPUT, -1, "brake"},
+    {77, 'R', CAUS_OUTPUT, -1, "r1"},
+    {78, 'R', CAUS_OUTPUT, -1, "thr1"},
+    {79, 'I', CAUS_OUTPUT, -1, "alarm1"},
+    {80, 'R', CAUS_OUTPUT, -1, "doubt1"},
+    {81, 'R', CAUS_OUTPUT, -1, "cusum1"},
+    {82, 'R', CAUS_OUTPUT, -1, "r2"},
+    {83, 'R', CAUS_OUTPUT, -1, "thr2"},
+    {84, 'I', CAUS_OUTPUT, -1, "alarm2"},
+    {85, 'R', CAUS_OUTPUT, -1, "doubt2"},
+    {86, 'R', CAUS_OUTPUT, -1, "cusum2"},
+    {87, 'R', CAUS_OUTPUT, -1, "r3"},
+    {88, 'R', CAUS_OUTPUT, -1, "thr3"},
+    {89, 'I', CAUS_OUTPUT, -1, "alarm3"},
+    {90, 'R', CAUS_OUTPUT, -1, "doubt3"},
+    {91, 'R', CAUS_OUTPUT, -1, "cusum3"},
+    {92, 'R', CAUS_OUTPUT, -1, "r4"},
+    {93, 'R', CAUS_OUTPUT, -1, "thr4"},
+    {94, 'I', CAUS_OUTPUT, -1, "alarm4"},
+    {95, 'R', CAUS_OUTPUT, -1, "doubt4"},
+    {96, 'R', CAUS_OUTPUT, -1, "cusum4"},
 };
 
 /* every parameter's default (rfdi_fmu.settings), in Params order */
@@ -270,5 +272,6 @@ static const Params PARAMS_DEFAULT = {
     0.5,  /* ref_amplitude [rad] */
     0.5,  /* ref_frequency [Hz] */
     0.5,  /* ref_ramp [s] */
+    0.0,  /* change_test [1] */
 };
 #endif

@@ -1,0 +1,172 @@
+"""The pose-referenced kinematic change test (supervisor parameter ``change_test`` = 1).
+
+ARR2's band is the declared worst case of ``r2 = k (beta th_m - alpha th_o - x)`` at every
+sample in absolute terms; at a held pose it is dominated by the transmission tolerances times
+the absolute angles (``delta_alpha alpha |th_o| + delta_beta beta |th_m|``), in which a frozen
+link encoder on a held link is invisible.  A ratio error cannot change while the pose stays,
+so this test looks at the *change* of the kinematic mismatch
+
+    y = x - (beta th_m - alpha th_o)   [m]   (= -r2 / k, from the readings)
+
+between block means of ``BLOCK`` samples up to ``HORIZON`` blocks apart.  Fault-free, the
+difference of two block means ``yb_j - yb_i`` is bounded by (every term from a declared
+parameter; docs/rfdi.md, "Change test"):
+
+* the two encoders' counts, ``alpha q_o + beta q_m`` (the readings are used at mid-count: each
+  sample's error lies in an interval of that width, so does a block mean's);
+* the potentiometer's dither bias, twice ``|E[e]|`` of one reading's error ``e`` (the worst
+  position within an LSB), and ``Z`` standard deviations of the difference of two means of
+  ``BLOCK`` independent readings, ``Z sqrt(2 var / BLOCK)`` (white Gaussian ``pot_noise``
+  before a rounding ADC: :func:`pot_error_bounds`);
+* what the transmission tolerances change with the pose: ``delta_beta beta |D th_m| +
+  delta_alpha alpha |D th_o|`` for the change of the block means, plus each block's own spread
+  (max - min of the angles within it) and one count of reading error per term.
+
+``Z`` = 6.5: at one comparison per block pair (2500 per second at 1 kHz) the union bound gives
+at most 2500 * 3600 * P(|N(0,1)| > 6.5) = 7e-4 false alarms per hour, below the 0.01 per hour
+the observability analysis is held to (docs/campaign_conditions/README.md section 5).
+
+:meth:`ChangeTest.step` once per sample (normal mode, after the warm-up, no isolation under
+way); it returns 1 at the block end where some earlier block differs beyond its bound.
+Written in the subset :mod:`codegen.pyc` translates, ``__init__`` included (the compiled
+supervisor's ``ChangeTest_init`` / ``ChangeTest_step``).
+"""
+from __future__ import annotations
+
+import math
+
+BLOCK = 20
+"""Samples per block mean (20 ms at 1 kHz)."""
+HORIZON = 50
+"""Earlier blocks each block is compared with (1 s at 1 kHz)."""
+Z = 6.5
+"""Standard deviations of a block-mean difference's noise in the bound (module doc)."""
+TERMS = 8
+"""Terms of the dither series in :func:`pot_error_bounds` (used only where ``exp(-c) < 0.5``:
+the rest is below ``exp(-0.69 * 81)`` of the first)."""
+
+
+class ChangeTest:
+    """``ChangeTest(p, period)``: ``step(th_m, th_o, x) -> 1`` when the kinematic mismatch's
+    block mean has changed beyond what the declared tolerances and sensors explain (module doc);
+    ``alarm`` latches the first, ``excess`` [m] is that comparison's ``|D yb|`` beyond its bound,
+    ``worst`` the largest ratio ``|D yb| / bound`` of any comparison so far (1 = the bound)."""
+
+    def __init__(self, p: dict, period: float):
+        self.alpha = p["alpha"]
+        self.beta = p["beta"]
+        q_m = 2.0 * math.pi / p["enc_m_cpr"]
+        q_o = 2.0 * math.pi / p["enc_o_cpr"]
+        lsb = 2.0 * p["pot_range"] / 2.0 ** p["pot_bits"]
+        sigma = p["pot_noise"]
+        # one potentiometer reading's error e = round((x + n)/lsb) lsb - x, n ~ N(0, sigma^2):
+        # bounds without dither (Minkowski; |E e| <= lsb/2) ...
+        var = (sigma + 0.5 * lsb) * (sigma + 0.5 * lsb)
+        bias = 0.5 * lsb
+        c = 2.0 * math.pi * math.pi * sigma * sigma / (lsb * lsb)
+        if c > 0.7:
+            # ... and the dither series (Fourier series of the rounding error, Poisson summation
+            # of the Gaussian; every cosine at its worst): with rho_k = exp(-c k^2),
+            # |E e| <= lsb/pi sum rho_k / k, E e^2 <= sigma^2 + lsb^2/12 + lsb^2/pi^2 sum rho_k / k^2
+            # + 4 sigma^2 sum rho_k (the cross term E[n eps] by Stein's lemma)
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            for k in range(TERMS):
+                kf = float(k + 1)
+                r = math.exp(-c * (kf * kf))
+                s0 = s0 + r
+                s1 = s1 + r / kf
+                s2 = s2 + r / (kf * kf)
+            v = sigma * sigma + lsb * lsb / 12.0 + lsb * lsb / (math.pi * math.pi) * s2 + 4.0 * sigma * sigma * s0
+            b = lsb / math.pi * s1
+            var = min(var, v)
+            bias = min(bias, b)
+        self.var = var
+        self.bias = bias
+        self.gain_m = p["delta_beta"] * self.beta
+        self.gain_o = p["delta_alpha"] * self.alpha
+        self.width = self.alpha * q_o + self.beta * q_m + 2.0 * bias + 3.0 * (self.gain_m * q_m + self.gain_o * q_o)
+        """The constant part of the bound [m]: two counts, twice the dither bias, the drift terms'
+        reading error (one count in the means' change, one in each block's spread)."""
+        self.noise = Z * math.sqrt(2.0 * var / BLOCK)
+        self.n = 0
+        self.sy = 0.0
+        self.sm = 0.0
+        self.so = 0.0
+        self.lo_m = 0.0
+        self.hi_m = 0.0
+        self.lo_o = 0.0
+        self.hi_o = 0.0
+        self.y = [0.0] * HORIZON
+        self.m = [0.0] * HORIZON
+        self.o = [0.0] * HORIZON
+        self.w = [0.0] * HORIZON
+        self.count = 0
+        self.head = 0
+        self.alarm = 0
+        self.excess = 0.0
+        self.worst = 0.0
+
+    def step(self, th_m: float, th_o: float, x: float) -> int:
+        """One sample of the readings (motor angle [rad], link angle [rad], compression [m], as
+        the supervisor holds them); 1 at the block end that alarms, else 0."""
+        y = x - (self.beta * th_m - self.alpha * th_o)
+        if self.n == 0:
+            self.sy = y
+            self.sm = th_m
+            self.so = th_o
+            self.lo_m = th_m
+            self.hi_m = th_m
+            self.lo_o = th_o
+            self.hi_o = th_o
+        else:
+            self.sy = self.sy + y
+            self.sm = self.sm + th_m
+            self.so = self.so + th_o
+            self.lo_m = min(self.lo_m, th_m)
+            self.hi_m = max(self.hi_m, th_m)
+            self.lo_o = min(self.lo_o, th_o)
+            self.hi_o = max(self.hi_o, th_o)
+        self.n = self.n + 1
+        if self.n < BLOCK:
+            return 0
+        self.n = 0
+        yb = self.sy / BLOCK
+        mb = self.sm / BLOCK
+        ob = self.so / BLOCK
+        wb = self.gain_m * (self.hi_m - self.lo_m) + self.gain_o * (self.hi_o - self.lo_o)
+        hit = 0
+        for i in range(self.count):
+            bound = (self.width + self.noise + wb + self.w[i] + self.gain_m * abs(mb - self.m[i])
+                     + self.gain_o * abs(ob - self.o[i]))
+            d = abs(yb - self.y[i])
+            ratio = d / bound
+            if ratio > self.worst:
+                self.worst = ratio
+            if d > bound:
+                if hit == 0 or d - bound > self.excess:
+                    self.excess = d - bound
+                hit = 1
+        if self.count < HORIZON:
+            pos = self.count
+            self.count = self.count + 1
+        else:
+            pos = self.head
+            self.head = self.head + 1
+            if self.head >= HORIZON:
+                self.head = 0
+        self.y[pos] = yb
+        self.m[pos] = mb
+        self.o[pos] = ob
+        self.w[pos] = wb
+        if hit != 0:
+            self.alarm = 1
+        return hit
+
+
+def pot_error_bounds(p: dict) -> tuple[float, float]:
+    """``(variance bound [m^2], |mean| bound [m])`` of one potentiometer reading's error, as
+    :class:`ChangeTest` computes them (for reports and tests)."""
+    t = ChangeTest(p, 1e-3)
+    return t.var, t.bias
