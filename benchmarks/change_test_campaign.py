@@ -62,11 +62,11 @@ def simulate(spec, change_test: int, fault: bool = True, period: float = 1e-3) -
     applied = False
     for k in range(n):
         t = k * period
-        tau = sup.step(*y, ref(t), t=t)
-        if faulty and not applied and t + period >= spec.fault_time - 1e-12:
+        if faulty and not applied and t >= spec.fault_time - 1e-9:      # as apvsea.held.held_run
             applied = True
             if spec.component != "external_force":
                 setattr(plant, f"fault_{spec.component}", int(spec.value))
+        tau = sup.step(*y, ref(t), t=t)
         ext = spec.value if (faulty and spec.component == "external_force" and applied) else 0.0
         y = plant.step(period, tau_prev if jacobi else tau, hand(t), ext)
         tau_prev = tau

@@ -288,7 +288,7 @@ def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
     defaults = [float(v.strip("()")) for v in re.findall(r"^    (\S+),  /\* ", text.split("PARAMS_DEFAULT")[1], re.M)]
     md = read_model_description(str(build_supervisor(tmp_path)))
     theirs = [(str(v.valueReference), v.type[0], v.causality.upper(), v.name) for v in md.modelVariables]
-    assert len(rows) == 96 and rows == theirs
+    assert len(rows) == 97 and rows == theirs
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert [starts[p.name] for p in PARAMETERS] == defaults
 
@@ -441,11 +441,43 @@ def test_c_step_matches_python_campaign_sample(harness, tmp_path, index):
     _replay_ok(harness, tmp_path, lines, 3000 if fault is None else int((spec.fault_time + 1.0) / T))
 
 
+CHANGE_RUNS = (1813, 221, 1286, "fault-free")
+"""``change_test`` = 1: of ``apvsea.campaign.sample_runs(2000, 1)``, frozen link encoders on a held
+link that the campaign missed (Gauss-Seidel, Jacobi, Jacobi; docs/campaign_conditions/README.md
+section 5), and the first fault-free held run of ``sample_runs(n, 101)``'s held condition (3 s)."""
+
+
+@pytest.mark.parametrize("index", CHANGE_RUNS)
+def test_c_step_matches_python_change_test(harness, tmp_path, index):
+    """The change test (rfdi_fmu/change_test.py, translated with its ``__init__``) through its
+    alarm, the isolation and the switch: every output and the state bit for bit."""
+    from apvsea.campaign import sample_runs
+    from apvsea.run import profile
+    if index == "fault-free":
+        spec = sample_runs(10, 101, conditions=("held",), components=("none",))[0]
+    else:
+        spec = sample_runs(index + 1, 1)[index]
+    rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
+    fault = None if spec.fault_time is None else (f"fault_{spec.component}", spec.fault_time, spec.value)
+    stop = 3.0 if fault is None else spec.fault_time + 0.6
+    lines = []
+    sup = step_run(lines, dict(spec.supervisor, change_test=1), fault, stop=stop, jacobi=spec.master == "jacobi",
+                   plant_params=rig, theta_o0=spec.plant.get("theta_o_start", 0.0),
+                   reference=profile(spec.reference) if spec.reference else None,
+                   human=profile(spec.human) if spec.human else None)
+    if fault is None:
+        assert sup.change_alarm == 0 and sup.mode == 0 and sup.change.worst > 0.0
+    else:
+        assert sup.change_alarm == 1 and sup.isolated_name() == "link_encoder" and sup.mode == 1
+    _replay_ok(harness, tmp_path, lines, int(stop / T) - 1)
+
+
 @pytest.mark.parametrize("params,period", [
+    ({"pot_noise": 0.0, "change_test": 1}, 1e-3),
     ({}, 5e-4),
     ({"fdi_cutoff": 2 * math.pi * 15, "cusum_cap": 0.0, "pot_noise": 0.0, "policy": 2}, 1e-3),
     ({"torque_delay": 3, "k": 26000.0, "b": 90.0, "ctrl_cutoff": 2 * math.pi * 50, "isolation_wait": 0.05}, 2e-3),
-], ids=["half-period", "cutoff-cap-noise", "delay-rig"])
+], ids=["change-test-no-dither", "half-period", "cutoff-cap-noise", "delay-rig"])
 def test_c_step_matches_python_other_settings(harness, tmp_path, params, period):
     """Supervisor_init from other parameters and periods (every start-up constant: filters, gains,
     floors, the isolator's bands and waits), then a potentiometer fault through isolation: bit for bit."""

@@ -153,7 +153,7 @@ def _slave(fmu_path, logs=None):
 
 START_CASES = [{}, {"policy": 0}, {"policy": 1}, {"policy": 2, "fdi_cutoff": 40.0}, {"monitor_only": 1},
                {"x_max": 0.003, "noise_sigmas": 3.0, "delta_k": 0.1}, {"control_period": 0.002, "torque_delay": 2},
-               {"ref_internal": 1, "ref_amplitude": 0.3}]
+               {"ref_internal": 1, "ref_amplitude": 0.3}, {"change_test": 1, "pot_noise": 1e-6}]
 
 
 @pytest.mark.parametrize("start", START_CASES, ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "defaults")

@@ -38,7 +38,7 @@ def test_variables_follow_the_design(supervisor_fmu):
     for n in ["mode", "isolated", "candidates", "alarm1", "alarm4"]:
         assert var[n].causality == "output" and var[n].type == "Integer"
     for n in ["J_m", "b_m", "beta", "alpha", "k", "b", "I_o", "b_o", "W", "l_c", "enc_m_cpr", "pot_noise",
-              "policy", "monitor_only", "control_period", "delta_k", "tau_h_max", "doubt_limit", "cusum_h", "kp_x", "ref_amplitude"]:
+              "policy", "monitor_only", "change_test", "control_period", "delta_k", "tau_h_max", "doubt_limit", "cusum_h", "kp_x", "ref_amplitude"]:
         assert var[n].causality == "parameter", n
 
 

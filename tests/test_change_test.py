@@ -1,0 +1,142 @@
+"""The supervisor's pose-referenced kinematic change test (parameter ``change_test``, default 0;
+rfdi_fmu/change_test.py, docs/rfdi.md "Change test"): a frozen link encoder on a held link,
+missed by the absolute bands, caught and isolated with ``change_test`` = 1; no alarm on
+fault-free held runs; off by default and refused outside {0, 1}; with 1, a run it does not
+alarm on is bit for bit the run without it."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from apvsea.held import held_run
+from apvsea.observability import pot_error_moments
+from benchmarks import held_sweep
+from common.names import COMPONENTS
+from plant_model.plant import APVSEAPlant
+from rfdi_fmu.change_test import ChangeTest, pot_error_bounds
+from rfdi_fmu.settings import ParameterError, resolve
+from rfdi_fmu.supervisor import ESTOP, NORMAL, ZGC, Supervisor
+
+LINK = COMPONENTS.index("link_encoder") + 1
+
+
+def _held(angle, t_fault, name, value, change_test, algorithm="jacobi"):
+    return held_run(angle, t_fault, name, value, algorithm, sup_params={"change_test": change_test},
+                    stop_after=0.6, settle=0.02)
+
+
+def test_change_test_outside_0_1_refused():
+    with pytest.raises(ParameterError, match="change_test"):
+        resolve({"change_test": 2})
+    with pytest.raises(ParameterError, match="change_test"):
+        Supervisor({"change_test": -1})
+    assert resolve({})["change_test"] == 0
+
+
+@pytest.mark.parametrize("angle", [0.5, -0.8])
+def test_frozen_link_encoder_on_a_held_link_caught_and_isolated(angle):
+    """The held sweep's two misses (tests/test_supervisor_held.py LATENT): with 0 no alarm
+    (today's behaviour), with 1 the change test alarms and the isolation names the link
+    encoder (ZGC), after the fault."""
+    off = _held(angle, 2.5, "fault_link_encoder", 1, 0)
+    assert off.mode == NORMAL and off.isolated == 0 and math.isnan(off.first_alarm_time)
+    assert off.change_alarm == 0 and off.change.worst == 0.0          # not even stepped
+    on = _held(angle, 2.5, "fault_link_encoder", 1, 1)
+    assert on.change_alarm == 1 and on.change_time > 2.5
+    assert on.isolated == LINK and on.mode == ZGC, on.isolated_name()
+    assert on.candidates == 1 << (LINK - 1)
+    assert 2.5 < on.switch_time < 2.5 + 0.6
+
+
+def test_frozen_link_encoder_of_the_campaign_caught_gauss_seidel():
+    """Campaign run 1813 of seed 1 (held at -1.0 rad, Gauss-Seidel: an observable miss of the
+    2000-run campaign), in process: missed with 0, isolated as the link encoder with 1."""
+    from benchmarks.change_test_campaign import simulate
+    from apvsea.campaign import sample_runs
+    spec = sample_runs(1814, 1)[1813]
+    assert spec.component == "link_encoder" and spec.condition == "held"
+    off, on = simulate(spec, 0), simulate(spec, 1)
+    assert off["alarm_at"] is None and off["isolated"] == "none"
+    assert on["change_at"] is not None and spec.fault_time < on["alarm_at"] < spec.fault_time + 0.6
+    assert on["isolated"] == "link_encoder" and on["mode"] == "zgc"
+
+
+def test_held_fault_free_no_alarm():
+    """Held at the sweep's angles (Jacobi and Gauss-Seidel), 3 s: no alarm, the statistic below
+    its bound."""
+    for angle in held_sweep.ANGLES:
+        for algorithm in ("jacobi", "gauss-seidel"):
+            sup = held_run(angle, 3.0, "fault_cable", 0, algorithm, sup_params={"change_test": 1},
+                           stop_after=0.0)
+            assert sup.mode == NORMAL and math.isnan(sup.first_alarm_time), (angle, algorithm)
+            assert sup.change_alarm == 0 and 0.0 < sup.change.worst < 1.0
+
+
+def test_without_an_alarm_the_run_is_the_run_without_the_test():
+    """change_test only observes until it alarms: a fault-free sine run gives the same torque,
+    residuals and thresholds, bit for bit, with 0 and 1."""
+    runs = []
+    for ct in (0, 1):
+        plant = APVSEAPlant({}, theta_o0=0.0)
+        sup = Supervisor({"change_test": ct, "ref_internal": 1})
+        y, out = plant.readings, []
+        for k in range(2500):
+            tau = sup.step(*y, 0.0, t=k * 1e-3)
+            out.append((tau, *sup.r_values, *sup._thr, *sup.alarm_values, sup.mode))
+            y = plant.step(1e-3, tau)
+        runs.append(out)
+        assert sup.change_alarm == 0
+    assert runs[0] == runs[1]
+
+
+def test_pot_error_bounds_are_the_numerical_worst_case():
+    """The dither series' bounds on one potentiometer reading's error (variance, |mean|) against
+    the numerical worst case over the position within an LSB (apvsea.observability): never
+    below it; within 1e-5 where the series is used (pot_noise >= 0.19 LSB)."""
+    for sigma in (1e-6, 2e-6, 3e-6, 5e-6):
+        p = resolve({"pot_noise": sigma})
+        lsb = 2 * p["pot_range"] / 2 ** p["pot_bits"]
+        var, bias = pot_error_bounds(p)
+        v, b = pot_error_moments(lsb, sigma, points=2000)
+        assert v <= var <= v * (1 + 1e-5), sigma
+        assert b <= bias <= b * 1.05 + 1e-18, sigma
+    p = resolve({"pot_noise": 0.0})                 # no dither: the rounding as a bounded error
+    var, bias = pot_error_bounds(p)
+    assert bias == 2 * p["pot_range"] / 2 ** p["pot_bits"] / 2
+
+
+def test_a_step_of_the_kinematics_alarms_and_a_pose_change_does_not():
+    """The test itself: a constant mismatch never alarms; a step of 1.5 counts' width beyond the
+    two counts alarms at a block end; a slow pose drift within the tolerances does not."""
+    p = resolve({"pot_noise": 0.0})
+    t = ChangeTest(p, 1e-3)
+    alpha, beta = p["alpha"], p["beta"]
+    width = alpha * 2 * math.pi / p["enc_o_cpr"] + beta * 2 * math.pi / p["enc_m_cpr"]
+    for k in range(1000):                                # 1 s at rest, a constant offset
+        assert t.step(0.3 / beta * alpha, 0.3, 1e-4) == 0
+    for k in range(1000):                                # the link turns 0.2 rad, kinematics exact
+        th_o = 0.3 + 0.2 * k / 1000
+        assert t.step(th_o * alpha / beta, th_o, 1e-4) == 0
+    hits = [t.step(0.5 * alpha / beta, 0.5, 1e-4 + 3.5 * width) for k in range(40)]
+    assert sum(hits) >= 1 and hits.index(1) in (19, 39) and t.alarm == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("angle", held_sweep.ANGLES)
+@pytest.mark.parametrize("case", held_sweep.fault_cases(), ids=lambda c: c[0])
+def test_held_sweep_with_the_change_test(case, angle):
+    """Every fault mode on the held link under Jacobi (tests/test_supervisor_held.py's sweep) with
+    ``change_test`` = 1: the same decisions, and the two frozen link encoders missed there
+    (its LATENT) isolated; at 0 rad the frozen link encoder and the broken belt stay
+    inseparable: the stop, the link encoder among the candidates (its AMBIGUOUS)."""
+    from tests.test_supervisor_held import AMBIGUOUS, STOP
+    label, component, name, value = case
+    sup = _held(angle, 2.5, name, value, 1)
+    bit = 1 << COMPONENTS.index(component)
+    if (label, angle) in AMBIGUOUS:
+        assert sup.mode == ESTOP and sup.candidates & bit
+        return
+    assert sup.isolated == COMPONENTS.index(component) + 1, (label, angle, sup.isolated_name())
+    assert sup.mode == (ESTOP if component in STOP else ZGC)
+    assert sup.switch_time > 2.5 and sup.candidates & bit
