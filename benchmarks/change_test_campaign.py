@@ -16,7 +16,8 @@
 Runs are co-simulated in process (Python plant and supervisor, the campaign's master: the
 torque of the previous step under Jacobi), the way benchmarks/kinematic_change_test.py ran its
 fault-free runs; ``--fmus DIR`` re-runs the misses through the FMUs instead
-(:func:`apvsea.campaign.run_one`, the campaign's own path).
+(:func:`apvsea.campaign.run_one`, the campaign's own path; ``--compiled``: the compiled pair,
+bit for bit the pythonfmu pair, tests/test_supervisor_c_fmu.py).
 
     nice -n 5 python -m benchmarks.change_test_campaign --misses --fault-free 200
 """
@@ -83,7 +84,7 @@ def poisson_upper(k: int, conf: float = 0.95) -> float:
     return float(chi2.ppf(conf, 2 * (k + 1)) / 2)
 
 
-def misses(specs, fmus=None) -> list[dict]:
+def misses(specs, fmus=None, compiled=False) -> list[dict]:
     rows = []
     for i in sorted(MISSES, key=lambda i: (specs[i].component, i)):
         s = specs[i]
@@ -92,8 +93,13 @@ def misses(specs, fmus=None) -> list[dict]:
         for ct in (0, 1):
             if fmus:
                 spec = dataclasses.replace(s, supervisor=dict(s.supervisor, change_test=ct))
-                r = campaign.run_one(spec, fmus, ("cusum",))["policies"]["cusum"]
+                r = campaign.run_one(spec, fmus, ("cusum",), compiled=compiled)["policies"]["cusum"]
                 row[f"ct{ct}"] = {k: r.get(k) for k in ("detected_at", "isolated", "mode")}
+                if "trace" in r:        # missed: today's class of the run (the recorded one predates
+                    o = r["trace"].get("observability") or {}      # the plants' shared noise stream)
+                    row[f"ct{ct}"]["class_now"] = campaign.miss_class(r["trace"])
+                    row[f"ct{ct}"]["llr"] = o.get("llr")
+                    row[f"ct{ct}"]["disturbance"] = o.get("needed")
             else:
                 row[f"ct{ct}"] = simulate(s, ct)
         row["twin"] = simulate(s, 1, fault=False)
@@ -110,7 +116,10 @@ def misses(specs, fmus=None) -> list[dict]:
 def _d(r, s) -> str:
     det = r.get("alarm_at", r.get("detected_at"))
     if det is None:
-        return "no alarm" + (f" (worst {r['change_worst']:.2f})" if "change_worst" in r else "")
+        extra = f" (worst {r['change_worst']:.2f})" if "change_worst" in r else ""
+        if "class_now" in r:
+            extra += f" [today: {r['class_now']}, llr {r['llr']}, {r['disturbance']}]"
+        return "no alarm" + extra
     rel = f"+{1e3 * (det - s.fault_time):.0f} ms" if s.fault_time is not None else f"at {det:.3f} s"
     return f"alarm {rel} -> {r['isolated']} ({r['mode']})"
 
@@ -158,6 +167,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--misses", action="store_true")
     ap.add_argument("--fmus", default=None)
+    ap.add_argument("--compiled", action="store_true", help="with --fmus: the compiled pair (C plant and supervisor)")
     ap.add_argument("--fault-free", type=int, default=0)
     ap.add_argument("--faults", type=int, default=0)
     ap.add_argument("--seed", type=int, default=101)
@@ -166,7 +176,7 @@ def main(argv=None):
     res = {}
     if a.misses:
         specs = campaign.sample_runs(2000, 1)
-        rows = misses(specs, a.fmus)
+        rows = misses(specs, a.fmus, a.compiled)
         link = [r for r in rows if r["component"] == "link_encoder" and r["class"] == "observable"]
         force = [r for r in rows if r["component"] == "external_force" and r["class"] == "observable"]
         other = [r for r in rows if r["class"] != "observable"]
