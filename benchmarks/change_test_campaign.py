@@ -124,8 +124,9 @@ def _d(r, s) -> str:
     return f"alarm {rel} -> {r['isolated']} ({r['mode']})"
 
 
-def fault_free(n: int, seed: int) -> dict:
-    specs = campaign.sample_runs(n, seed, conditions=FREE_CONDITIONS, components=("none",))
+def fault_free(n: int, seed: int, duration: float | None = None, conditions=FREE_CONDITIONS,
+               progress: bool = False) -> dict:
+    specs = campaign.sample_runs(n, seed, conditions=conditions, components=("none",), duration=duration)
     alarms, hours, worst, t0, per = 0, 0.0, 0.0, time.time(), {}
     for s in specs:
         r = simulate(s, 1)
@@ -135,12 +136,16 @@ def fault_free(n: int, seed: int) -> dict:
         c["runs"] += 1
         c["hours"] += r["hours"]
         c["worst"] = max(c["worst"], r["change_worst"])
+        if progress:
+            print(f"fault-free run {s.index} ({s.condition}, {s.master}, {r['hours'] * 3600:.0f} s): "
+                  f"{'ALARM' if r['alarm_at'] is not None else 'quiet'}, worst {r['change_worst']:.3f}; "
+                  f"{hours:.3f} h so far", flush=True)
         if r["alarm_at"] is not None or not r["normal"]:
             alarms += 1
             c["alarms"] += 1
             print(f"fault-free run {s.index} ({s.condition}, {s.master}): ALARM at {r['alarm_at']} "
                   f"(change test {r['change_at']}) -> {r['isolated']}", flush=True)
-    out = {"runs": n, "seed": seed, "conditions": FREE_CONDITIONS, "alarms": alarms, "hours": hours,
+    out = {"runs": n, "seed": seed, "conditions": conditions, "duration": duration, "alarms": alarms, "hours": hours,
            "rate_per_h": alarms / hours, "rate_95_upper_per_h": poisson_upper(alarms) / hours,
            "worst_ratio": worst, "per_condition": per, "seconds": time.time() - t0}
     print(json.dumps(out, indent=1), flush=True)
@@ -171,6 +176,9 @@ def main(argv=None):
     ap.add_argument("--fault-free", type=int, default=0)
     ap.add_argument("--faults", type=int, default=0)
     ap.add_argument("--seed", type=int, default=101)
+    ap.add_argument("--duration", type=float, default=None, help="length of each fault-free run [s] (default: "
+                    "the campaign's)")
+    ap.add_argument("--conditions", nargs="+", default=list(FREE_CONDITIONS))
     ap.add_argument("--json", default=None, help="write the results here")
     a = ap.parse_args(argv)
     res = {}
@@ -190,7 +198,7 @@ def main(argv=None):
             "twin_alarms": sum(r["twin"]["alarm_at"] is not None for r in rows)}
         print(json.dumps(res["summary"]), flush=True)
     if a.fault_free:
-        res["fault_free"] = fault_free(a.fault_free, a.seed)
+        res["fault_free"] = fault_free(a.fault_free, a.seed, a.duration, tuple(a.conditions), progress=True)
     if a.faults:
         res["faults"] = faults(a.faults, a.seed + 1)
     if a.json:

@@ -197,7 +197,7 @@ def test_a_step_other_than_the_period_is_refused_with_both(sup_c):
     ("setInteger", "policy", 4, "parameter 'policy' [1] = 4 is outside its physical range [0, 3]"),
     ("setInteger", "command", 3, "input command: 3 is not 0 (task), 1 (motor off) or 2 (hand guiding)"),
     ("setReal", "tau_m", 1.0, "tau_m (output, continuous) cannot be set"),
-    ("setInteger", "x", 1, "x (value reference 66) is a Real, not Integer"),
+    ("setInteger", "x", 1, "x (value reference 67) is a Real, not Integer"),
 ])
 def test_bad_values_are_refused_naming_them(sup_c, setter, name, value, message):
     logs = []
