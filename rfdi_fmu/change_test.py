@@ -28,6 +28,11 @@ the observability analysis is held to (docs/campaign_conditions/README.md sectio
 
 :meth:`ChangeTest.step` once per sample (normal mode, after the warm-up, no isolation under
 way); it returns 1 at the block end where some earlier block differs beyond its bound.
+Outliers: a sample whose ``y`` is farther than ``jump`` (the counts' width plus twice the
+potentiometer's per-sample bound ``LSB/2 + noise_sigmas pot_noise``, the ARRs' own, plus the
+pose term) from both its neighbours is no healthy reading; it enters its block as the median
+of the three (one sample of delay).  A potentiometer spike (100 um) would otherwise move a
+block mean by 5 um; a change of the kinematics that persists is not touched.
 Written in the subset :mod:`codegen.pyc` translates, ``__init__`` included (the compiled
 supervisor's ``ChangeTest_init`` / ``ChangeTest_step``).
 """
@@ -90,6 +95,17 @@ class ChangeTest:
         """The constant part of the bound [m]: two counts, twice the dither bias, the drift terms'
         reading error (one count in the means' change, one in each block's spread)."""
         self.noise = Z * math.sqrt(2.0 * var / BLOCK)
+        eps_x = 0.5 * lsb + p["noise_sigmas"] * sigma
+        self.jump = self.alpha * q_o + self.beta * q_m + 2.0 * eps_x
+        """Largest fault-free change of ``y`` from one sample to the next [m] (the pose term
+        added per sample): the counts' width and twice the potentiometer's per-sample bound
+        (``LSB/2 + noise_sigmas pot_noise``, the ARRs' own)."""
+        self.started = 0
+        self.y0 = 0.0
+        self.y1 = 0.0
+        self.m1 = 0.0
+        self.o1 = 0.0
+        self.outliers = 0
         self.n = 0
         self.sy = 0.0
         self.sm = 0.0
@@ -110,8 +126,33 @@ class ChangeTest:
 
     def step(self, th_m: float, th_o: float, x: float) -> int:
         """One sample of the readings (motor angle [rad], link angle [rad], compression [m], as
-        the supervisor holds them); 1 at the block end that alarms, else 0."""
-        y = x - (self.beta * th_m - self.alpha * th_o)
+        the supervisor holds them); 1 at the block end that alarms, else 0.  The samples enter
+        the blocks one sample late: a sample farther than ``jump`` from both its neighbours is
+        an outlier no healthy sensor gives (a potentiometer spike) and enters as the median of
+        the three."""
+        y_new = x - (self.beta * th_m - self.alpha * th_o)
+        if self.started == 0:
+            self.started = 1
+            self.y0 = y_new
+            self.y1 = y_new
+            self.m1 = th_m
+            self.o1 = th_o
+            return 0
+        y = self.y1
+        lim = self.jump + self.gain_m * abs(th_m - self.m1) + self.gain_o * abs(th_o - self.o1)
+        if abs(y - self.y0) > lim and abs(y - y_new) > lim:
+            y = max(min(self.y0, y_new), min(max(self.y0, y_new), y))
+        self.outliers = self.outliers + (1 if y != self.y1 else 0)
+        th_m_d = self.m1
+        th_o_d = self.o1
+        self.y0 = y
+        self.y1 = y_new
+        self.m1 = th_m
+        self.o1 = th_o
+        return self._block(th_m_d, th_o_d, y)
+
+    def _block(self, th_m: float, th_o: float, y: float) -> int:
+        """One (cleaned, delayed) sample into the current block; at its end the comparisons."""
         if self.n == 0:
             self.sy = y
             self.sm = th_m

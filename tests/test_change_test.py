@@ -107,8 +107,9 @@ def test_pot_error_bounds_are_the_numerical_worst_case():
 
 
 def test_a_step_of_the_kinematics_alarms_and_a_pose_change_does_not():
-    """The test itself: a constant mismatch never alarms; a step of 1.5 counts' width beyond the
-    two counts alarms at a block end; a slow pose drift within the tolerances does not."""
+    """The test itself: a constant mismatch never alarms, nor does a pose change with exact
+    kinematics, nor one potentiometer spike of 100 um (20 LSB: taken out as an outlier); a
+    persistent step of 3.5 times the two counts' width alarms at a block end (one sample late)."""
     p = resolve({"pot_noise": 0.0})
     t = ChangeTest(p, 1e-3)
     alpha, beta = p["alpha"], p["beta"]
@@ -118,8 +119,10 @@ def test_a_step_of_the_kinematics_alarms_and_a_pose_change_does_not():
     for k in range(1000):                                # the link turns 0.2 rad, kinematics exact
         th_o = 0.3 + 0.2 * k / 1000
         assert t.step(th_o * alpha / beta, th_o, 1e-4) == 0
+    spike = [t.step(0.5 * alpha / beta, 0.5, 1e-4 + (1e-4 if k == 7 else 0.0)) for k in range(40)]
+    assert sum(spike) == 0 and t.alarm == 0 and t.outliers == 1    # one 100 um spike: taken out
     hits = [t.step(0.5 * alpha / beta, 0.5, 1e-4 + 3.5 * width) for k in range(40)]
-    assert sum(hits) >= 1 and hits.index(1) in (19, 39) and t.alarm == 1
+    assert sum(hits) >= 1 and hits.index(1) in (20, 40) and t.alarm == 1 and t.outliers == 1
 
 
 @pytest.mark.slow
