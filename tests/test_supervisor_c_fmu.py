@@ -153,7 +153,7 @@ def _slave(fmu_path, logs=None):
 
 START_CASES = [{}, {"policy": 0}, {"policy": 1}, {"policy": 2, "fdi_cutoff": 40.0}, {"monitor_only": 1},
                {"x_max": 0.003, "noise_sigmas": 3.0, "delta_k": 0.1}, {"control_period": 0.002, "torque_delay": 2},
-               {"ref_internal": 1, "ref_amplitude": 0.3}]
+               {"ref_internal": 1, "ref_amplitude": 0.3}, {"change_test": 1, "pot_noise": 1e-6}]
 
 
 @pytest.mark.parametrize("start", START_CASES, ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "defaults")
@@ -197,7 +197,7 @@ def test_a_step_other_than_the_period_is_refused_with_both(sup_c):
     ("setInteger", "policy", 4, "parameter 'policy' [1] = 4 is outside its physical range [0, 3]"),
     ("setInteger", "command", 3, "input command: 3 is not 0 (task), 1 (motor off) or 2 (hand guiding)"),
     ("setReal", "tau_m", 1.0, "tau_m (output, continuous) cannot be set"),
-    ("setInteger", "x", 1, "x (value reference 66) is a Real, not Integer"),
+    ("setInteger", "x", 1, "x (value reference 67) is a Real, not Integer"),
 ])
 def test_bad_values_are_refused_naming_them(sup_c, setter, name, value, message):
     logs = []
