@@ -370,7 +370,7 @@ class Execution:
         tables = []
         for i in range(len(self.manipulators) - 1, -1, -1):
             hook = self.manipulators[i]
-            if not (hasattr(hook, "values") and hasattr(hook, "variable")):
+            if getattr(hook, "native_table", False) is not True:
                 break
             slave, v = self.variable(hook.variable)
             if v.type not in ("Real", "Integer"):

@@ -95,6 +95,10 @@ class TimeTable:
         function: ``f(t)`` [the variable's unit].
     """
 
+    native_table = True
+    """Marks a time table for the C step loop (any other manipulator stays a Python hook, even
+    one that happens to have ``values`` and ``variable`` attributes)."""
+
     def __init__(self, variable: str, function):
         self.variable, self.function = variable, function
 

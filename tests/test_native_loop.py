@@ -92,6 +92,32 @@ def test_a_table_before_a_python_hook_keeps_their_order(toys):
     assert_same_results(py, c)
 
 
+def test_a_hook_that_only_looks_like_a_table_stays_python(toys):
+    """A manipulator with ``variable`` and an array ``values`` (discrepancy.confirm's replayed
+    input has both) is not a time table: it runs as its own hook, in both loops (it was taken
+    for a table and its array called: TypeError in the CI run of 2026-12-16)."""
+    class Replay:
+        def __init__(self):
+            self.variable, self.values = "src.u", np.linspace(0.0, 3.0, 61)
+
+        def start(self, execution, k, k_end):
+            self._ex = execution
+            return k
+
+        def commence(self, k, t):
+            self._ex.set_value(self.variable, float(self.values[min(k, len(self.values) - 1)]))
+            return k + 1
+
+    def run(flag):
+        with Execution(loop_system(toys), "gauss-seidel", native=flag) as ex:
+            return simulate_system(ex.system, 0.6, manipulators=[Replay()], record=RECORD, progress=False,
+                                   execution=ex)
+    py, c = both(run)
+    replayed = set(np.linspace(0.0, 3.0, 61).tolist())
+    assert set(py["src.u"].tolist()) <= replayed and len(set(py["src.u"].tolist())) > 50
+    assert_same_results(py, c)
+
+
 def test_a_continued_run_and_a_late_observer(toys):
     def run(flag):
         with Execution(loop_system(toys), "gauss-seidel", native=flag) as ex:
