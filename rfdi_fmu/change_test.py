@@ -27,7 +27,20 @@ at most 2500 * 3600 * P(|N(0,1)| > 6.5) = 7e-4 false alarms per hour, below the 
 the observability analysis is held to (docs/campaign_conditions/README.md section 5).
 
 :meth:`ChangeTest.step` once per sample (normal mode, after the warm-up, no isolation under
-way); it returns 1 at the block end where some earlier block differs beyond its bound.
+way); it returns 1 at the block end where the supervisor's decision policy alarms on the test.
+
+Decision: the test answers to the same policy as the ARRs.  A block end where some comparison
+exceeds its bound (a "hit") is already a decisive event (a Z = 6.5 bound on top of every
+declared worst case), so the policy sets how long it must be confirmed: the time the policy
+takes to alarm on a residual at its largest weight, a block standing for its ``BLOCK``
+samples.  Policies 0 and 1 (constant, adaptive) alarm at the first hit; the doubt index (2)
+once consecutive block ends have hit for ``doubt_limit`` samples from the first hitting block's
+end (6 block ends = 0.1 s after the first with the defaults: a persistence in time, as the
+index itself); the CUSUM (3) once ``run BLOCK (cusum_cap - cusum_drift) >= cusum_h`` for ``run``
+consecutive hitting block ends (the first with the defaults, 20 * 2 >= 4; never when
+``cusum_drift >= cusum_cap``, and ``cusum_h`` at its maximum switches it off with the ARRs').
+A hit is needed in every case, so the alarms are a subset of those of the plain rule "any
+comparison beyond its bound" that the soak measured.
 Outliers: a sample whose ``y`` is farther than ``jump`` (the counts' width plus twice the
 potentiometer's per-sample bound ``LSB/2 + noise_sigmas pot_noise``, the ARRs' own, plus the
 pose term) from both its neighbours is no healthy reading; it enters its block as the median
@@ -120,6 +133,16 @@ class ChangeTest:
         self.w = [0.0] * HORIZON
         self.count = 0
         self.head = 0
+        self.policy = p["policy"]
+        self.doubt_limit = p["doubt_limit"]
+        self.nu = p["cusum_drift"]
+        self.h = p["cusum_h"]
+        cap = p["cusum_cap"]
+        if cap <= 0.0:
+            cap = 1e300
+        self.cap = cap
+        self.run = 0.0
+        """Consecutive block ends where some comparison exceeded its bound."""
         self.alarm = 0
         self.excess = 0.0
         self.worst = 0.0
@@ -189,6 +212,7 @@ class ChangeTest:
                 if hit == 0 or d - bound > self.excess:
                     self.excess = d - bound
                 hit = 1
+        alarm = self._decide(hit)
         if self.count < HORIZON:
             pos = self.count
             self.count = self.count + 1
@@ -201,9 +225,30 @@ class ChangeTest:
         self.m[pos] = mb
         self.o[pos] = ob
         self.w[pos] = wb
-        if hit != 0:
+        if alarm != 0:
             self.alarm = 1
-        return hit
+        return alarm
+
+    def _decide(self, hit: int) -> int:
+        """The supervisor's decision policy on this block end (``hit``: some comparison beyond
+        its bound; module doc, "Decision"): ``run`` counts the consecutive block ends that hit;
+        policies 0 and 1 alarm at the first; the doubt index (2) once the hits have lasted
+        ``doubt_limit`` samples, ``(run - 1) BLOCK + 1 >= doubt_limit`` (counted from the first
+        hitting block's end: that block may hold only a few samples after the onset); the CUSUM
+        (3) once ``run BLOCK (cusum_cap - cusum_drift) >= cusum_h`` (a hitting block brings the
+        evidence of its ``BLOCK`` samples at the cap; never when ``cusum_drift >= cusum_cap``,
+        as the CUSUM itself)."""
+        if hit == 0:
+            self.run = 0.0
+            return 0
+        self.run = self.run + 1.0
+        if self.policy == 2.0:
+            return 1 if (self.run - 1.0) * BLOCK + 1.0 >= self.doubt_limit else 0
+        if self.policy == 3.0:
+            if self.cap <= self.nu:
+                return 0
+            return 1 if self.run * BLOCK * (self.cap - self.nu) >= self.h else 0
+        return 1
 
 
 def pot_error_bounds(p: dict) -> tuple[float, float]:

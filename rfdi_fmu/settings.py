@@ -125,7 +125,7 @@ TUNABLES: tuple[Parameter, ...] = (
     _P("ref_frequency", "Hz", 0.5, 0.0, 100.0, "internal sine reference: frequency", "section 5.3", group=_R),
     _P("ref_ramp", "s", 0.5, 0.0, 100.0, "internal sine reference: soft-start time (0 = plain sine)",
        "no velocity step at t = 0", group=_R),
-    _P("change_test", "1", 0, 0, 1, "1: the pose-referenced kinematic change test runs beside the ARRs (a "
+    _P("change_test", "1", 1, 0, 1, "1: the pose-referenced kinematic change test runs beside the ARRs (a "
        "frozen encoder on a held link); 0: off, the supervisor as without it, bit for bit",
        "docs/rfdi.md, change test", group=_R, integer=True),
 )

@@ -31,13 +31,13 @@ def test_change_test_outside_0_1_refused():
         resolve({"change_test": 2})
     with pytest.raises(ParameterError, match="change_test"):
         Supervisor({"change_test": -1})
-    assert resolve({})["change_test"] == 0
+    assert resolve({})["change_test"] == 1          # on by default since 2026-12-16
 
 
 @pytest.mark.parametrize("angle", [0.5, -0.8])
 def test_frozen_link_encoder_on_a_held_link_caught_and_isolated(angle):
-    """The held sweep's two misses (tests/test_supervisor_held.py LATENT): with 0 no alarm
-    (today's behaviour), with 1 the change test alarms and the isolation names the link
+    """The held sweep's two misses (tests/test_supervisor_held.py MISSED_WITHOUT_CHANGE_TEST): with 0 no alarm
+    (the behaviour before the change test), with 1 the change test alarms and the isolation names the link
     encoder (ZGC), after the fault."""
     off = _held(angle, 2.5, "fault_link_encoder", 1, 0)
     assert off.mode == NORMAL and off.isolated == 0 and math.isnan(off.first_alarm_time)
@@ -125,13 +125,68 @@ def test_a_step_of_the_kinematics_alarms_and_a_pose_change_does_not():
     assert sum(hits) >= 1 and hits.index(1) in (20, 40) and t.alarm == 1 and t.outliers == 1
 
 
+def _first_alarm(params: dict, n: int = 2000) -> int | None:
+    """Sample index at which a :class:`ChangeTest` under ``params`` alarms on a persistent step
+    of the kinematics (3.5 times the two counts' width from sample 1000 on, the link at rest),
+    None if it does not within ``n`` samples; and the first block end that hit before it (None:
+    it alarmed at the first)."""
+    p = resolve({"pot_noise": 0.0, **params})
+    t = ChangeTest(p, 1e-3)
+    alpha, beta = p["alpha"], p["beta"]
+    width = alpha * 2 * math.pi / p["enc_o_cpr"] + beta * 2 * math.pi / p["enc_m_cpr"]
+    first_hit = None
+    for k in range(n):
+        before = t.run
+        if t.step(0.5 * alpha / beta, 0.5, 1e-4 + (3.5 * width if k >= 1000 else 0.0)):
+            return k, first_hit
+        if t.run > before and first_hit is None:
+            first_hit = k
+    return None, first_hit
+
+
+def test_the_change_test_answers_to_the_decision_policy():
+    """The same persistent step under each policy: constant, adaptive and CUSUM (defaults: one
+    block's 20 samples at the cap, 40 >= h = 4) alarm at the first block end that hits; the doubt
+    index only once the hits have lasted ``doubt_limit`` samples (its 0.1 s); ``cusum_h`` at its
+    maximum (how discrepancy.synthetic logs fault-free operation) and a drift at the cap switch
+    it off, as they switch off the ARRs' CUSUM; a smaller ``doubt_limit`` shortens the wait."""
+    first = {}
+    for policy in (0, 1, 3):
+        at, hit = _first_alarm({"policy": policy})
+        assert hit is None and at is not None and 1000 < at <= 1041, (policy, at, hit)   # at the first hit
+        first[policy] = at
+    assert first[0] == first[1] == first[3]
+    at, hit = _first_alarm({"policy": 2})
+    assert hit == first[1] and at == hit + 100, (at, hit)     # 6 block ends: 101 samples, from the first hit's end
+    at, hit = _first_alarm({"policy": 2, "doubt_limit": 1})
+    assert at == first[1]
+    at, hit = _first_alarm({"policy": 2, "doubt_limit": 41})
+    assert at == first[1] + 40
+    assert _first_alarm({"policy": 3, "cusum_h": 1e6})[0] is None
+    assert _first_alarm({"policy": 3, "cusum_drift": 3.0})[0] is None      # drift = cap: the CUSUM never alarms
+    assert _first_alarm({"policy": 3, "cusum_h": 41.0})[0] == first[3] + 20        # two blocks' evidence
+    assert _first_alarm({"policy": 3, "cusum_cap": 0.0, "cusum_h": 1e5})[0] == first[3]   # no cap
+
+
+def test_held_frozen_link_encoder_under_the_doubt_index_waits_its_persistence():
+    """In closed loop (link held at 0.5 rad, Jacobi): the doubt index's change-test alarm comes
+    0.1 s after the adaptive policy's (the first hit) and isolates the same link encoder."""
+    runs = {policy: held_run(0.5, 2.5, "fault_link_encoder", 1, "jacobi", stop_after=0.8, settle=0.02,
+                             sup_params={"policy": policy, "change_test": 1}) for policy in (1, 2)}
+    adaptive, doubt = runs[1], runs[2]
+    assert adaptive.change_alarm == 1 and doubt.change_alarm == 1
+    assert doubt.change_time - adaptive.change_time == pytest.approx(0.1, abs=1.5e-3)
+    for sup in (adaptive, doubt):
+        assert sup.isolated == LINK and sup.mode == ZGC, sup.isolated_name()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("angle", held_sweep.ANGLES)
 @pytest.mark.parametrize("case", held_sweep.fault_cases(), ids=lambda c: c[0])
 def test_held_sweep_with_the_change_test(case, angle):
     """Every fault mode on the held link under Jacobi (tests/test_supervisor_held.py's sweep) with
     ``change_test`` = 1: the same decisions, and the two frozen link encoders missed there
-    (its LATENT) isolated; at 0 rad the frozen link encoder and the broken belt stay
+    (its MISSED_WITHOUT_CHANGE_TEST) isolated; at 0 rad the frozen link encoder and the broken belt stay
     inseparable: the stop, the link encoder among the candidates (its AMBIGUOUS)."""
     from tests.test_supervisor_held import AMBIGUOUS, STOP
     label, component, name, value = case

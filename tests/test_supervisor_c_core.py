@@ -441,16 +441,18 @@ def test_c_step_matches_python_campaign_sample(harness, tmp_path, index):
     _replay_ok(harness, tmp_path, lines, 3000 if fault is None else int((spec.fault_time + 1.0) / T))
 
 
-CHANGE_RUNS = (1813, 221, 1286, "fault-free")
-"""``change_test`` = 1: of ``apvsea.campaign.sample_runs(2000, 1)``, frozen link encoders on a held
-link that the campaign missed (Gauss-Seidel, Jacobi, Jacobi; docs/campaign_conditions/README.md
-section 5), and the first fault-free held run of ``sample_runs(n, 101)``'s held condition (3 s)."""
+CHANGE_RUNS = ((1813, 3), (221, 3), (1286, 3), (221, 2), ("fault-free", 3))
+"""``change_test`` = 1, (run, policy): of ``apvsea.campaign.sample_runs(2000, 1)``, frozen link
+encoders on a held link that the campaign missed (Gauss-Seidel, Jacobi, Jacobi;
+docs/campaign_conditions/README.md section 5), one of them under the doubt index (the change
+test's persistence rule), and the first fault-free held run of ``sample_runs(n, 101)``'s held
+condition (3 s)."""
 
 
-@pytest.mark.parametrize("index", CHANGE_RUNS)
-def test_c_step_matches_python_change_test(harness, tmp_path, index):
+@pytest.mark.parametrize("index,policy", CHANGE_RUNS, ids=[f"{i}-policy{p}" for i, p in CHANGE_RUNS])
+def test_c_step_matches_python_change_test(harness, tmp_path, index, policy):
     """The change test (rfdi_fmu/change_test.py, translated with its ``__init__``) through its
-    alarm, the isolation and the switch: every output and the state bit for bit."""
+    alarm under the policy, the isolation and the switch: every output and the state bit for bit."""
     from apvsea.campaign import sample_runs
     from apvsea.run import profile
     if index == "fault-free":
@@ -461,7 +463,7 @@ def test_c_step_matches_python_change_test(harness, tmp_path, index):
     fault = None if spec.fault_time is None else (f"fault_{spec.component}", spec.fault_time, spec.value)
     stop = 3.0 if fault is None else spec.fault_time + 0.6
     lines = []
-    sup = step_run(lines, dict(spec.supervisor, change_test=1), fault, stop=stop, jacobi=spec.master == "jacobi",
+    sup = step_run(lines, dict(spec.supervisor, change_test=1, policy=policy), fault, stop=stop, jacobi=spec.master == "jacobi",
                    plant_params=rig, theta_o0=spec.plant.get("theta_o_start", 0.0),
                    reference=profile(spec.reference) if spec.reference else None,
                    human=profile(spec.human) if spec.human else None)

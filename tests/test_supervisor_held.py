@@ -5,9 +5,9 @@
   ``torque_delay = -1``, as a user would: it detects the delay), every fault mode of every
   component: the right
   component, or, where physics leaves the faults apart only by motion that is not there,
-  the safe side (the stop) with the true component among ``candidates``, or no detection of
-  a frozen link encoder on the held link at 0.5 / -0.8 rad (the supervisor's behaviour as it
-  is, not physics: see ``LATENT``) -- never ZGC for a fault that needs the stop;
+  the safe side (the stop) with the true component among ``candidates`` -- never ZGC for a
+  fault that needs the stop; the frozen link encoder on the held link at 0.5 / -0.8 rad
+  isolated by the change test, and missed without it (``MISSED_WITHOUT_CHANGE_TEST``);
 * the master's torque delay detected (0 under Gauss-Seidel, 1 under Jacobi), bit-identical to
   the declared 0 where it finds 0, and a declared ``torque_delay`` taking precedence;
 * a communication step other than ``control_period`` refused at the first doStep;
@@ -29,12 +29,12 @@ from rfdi_fmu.supervisor import ESTOP, NORMAL, ZGC, Supervisor
 from tests.conftest_system import real_supervisor_fmu  # noqa: F401
 
 STOP = {"timing_belt", "cable"}
-LATENT = {("link_encoder:1", 0.5), ("link_encoder:1", -0.8)}
-"""Link encoder frozen on the held link: not detected.  Not latent by physics: the true link
-creeps about 3 counts from the frozen reading within 0.8 s, which the potentiometer path
-shows (likelihood ratio 1.7e3-3.6e4 nats against 19.7, apvsea.observability), but inside
-r2's absolute band (docs/campaign_conditions/README.md, section 5).  Recorded as what the
-supervisor does today, a miss, not as the right answer."""
+MISSED_WITHOUT_CHANGE_TEST = {("link_encoder:1", 0.5), ("link_encoder:1", -0.8)}
+"""Link encoder frozen on the held link.  Not latent by physics: the true link creeps about 3
+counts from the frozen reading within 0.8 s, which the potentiometer path shows (likelihood
+ratio 1.7e3-3.6e4 nats against 19.7, apvsea.observability), but inside r2's absolute band
+(docs/campaign_conditions/README.md, section 5): missed with ``change_test`` = 0, caught and
+isolated by the change test (the default since 2026-12-16; docs/rfdi.md, change test)."""
 AMBIGUOUS = {("link_encoder:1", 0.0), ("link_encoder:2", 0.0)}
 """At 0 rad gravity gives no torque: a link encoder that stops while the link creeps 2 counts
 and a broken belt (link still, motor drifting) differ only by r1 ~1e-3 N m inside its
@@ -47,9 +47,6 @@ supervisor stops (safe side) with the link encoder still a candidate (docs/rfdi.
 def test_held_link_under_jacobi_isolates_each_fault_mode(case, angle):
     label, component, name, value = case
     sup = _held(angle, 2.5, name, value)
-    if (label, angle) in LATENT:
-        assert sup.mode == NORMAL and sup.isolated == 0
-        return
     if (label, angle) in AMBIGUOUS:
         assert sup.mode == ESTOP
         assert sup.candidates & (1 << COMPONENTS.index(component))
@@ -60,6 +57,13 @@ def test_held_link_under_jacobi_isolates_each_fault_mode(case, angle):
     assert sup.candidates & (1 << COMPONENTS.index(component))
     if sup.candidates != 1 << COMPONENTS.index(component):    # undecided at isolation_wait
         assert sup.mode == ESTOP or not sup.candidates & sum(1 << COMPONENTS.index(c) for c in STOP)
+
+
+@pytest.mark.parametrize("label, angle", sorted(MISSED_WITHOUT_CHANGE_TEST))
+def test_held_frozen_link_encoder_missed_without_the_change_test(label, angle):
+    case = next(c for c in held_sweep.fault_cases() if c[0] == label)
+    sup = _held(angle, 2.5, case[2], case[3], sup_params={"change_test": 0})
+    assert sup.mode == NORMAL and sup.isolated == 0
 
 
 def _held(angle, t_fault, name, value, algorithm="jacobi", sup_params=None):

@@ -297,6 +297,12 @@ typedef struct {  /* rfdi_fmu.change_test.ChangeTest */
     double w[50];
     int count;
     int head;
+    double policy;
+    double doubt_limit;
+    double nu;
+    double h;
+    double cap;
+    double run;
     int alarm;
     double excess;
     double worst;
@@ -305,6 +311,7 @@ typedef struct {  /* rfdi_fmu.change_test.ChangeTest */
 static void ChangeTest_init(ChangeTest *s, const Params *p, double a_period);
 static int ChangeTest_step(ChangeTest *s, double a_th_m, double a_th_o, double a_x);
 static int ChangeTest__block(ChangeTest *s, double a_th_m, double a_th_o, double a_y);
+static int ChangeTest__decide(ChangeTest *s, int a_hit);
 
 /* ChangeTest.__init__ */
 static void ChangeTest_init(ChangeTest *s, const Params *p, double a_period)
@@ -326,6 +333,7 @@ static void ChangeTest_init(ChangeTest *s, const Params *p, double a_period)
     double l_b;
     double l_eps_x;
     int l__i;
+    double l_cap;
     s->alpha = p->alpha;
     s->beta = p->beta;
     l_q_m = ((2.0 * 3.141592653589793) / p->enc_m_cpr);
@@ -380,6 +388,16 @@ static void ChangeTest_init(ChangeTest *s, const Params *p, double a_period)
     for (l__i = 0; l__i < 50; l__i++) s->w[l__i] = 0.0;
     s->count = 0;
     s->head = 0;
+    s->policy = p->policy;
+    s->doubt_limit = p->doubt_limit;
+    s->nu = p->cusum_drift;
+    s->h = p->cusum_h;
+    l_cap = p->cusum_cap;
+    if (((l_cap <= 0.0))) {
+        l_cap = 1e+300;
+    }
+    s->cap = l_cap;
+    s->run = 0.0;
     s->alarm = 0;
     s->excess = 0.0;
     s->worst = 0.0;
@@ -429,6 +447,7 @@ static int ChangeTest__block(ChangeTest *s, double a_th_m, double a_th_o, double
     double l_bound;
     double l_d;
     double l_ratio;
+    int l_alarm;
     int l_pos;
     if (((s->n == 0))) {
         s->sy = a_y;
@@ -472,6 +491,7 @@ static int ChangeTest__block(ChangeTest *s, double a_th_m, double a_th_o, double
             l_hit = 1;
         }
     }
+    l_alarm = ChangeTest__decide(s, l_hit);
     if (((s->count < 50))) {
         l_pos = s->count;
         s->count = (s->count + 1);
@@ -486,10 +506,30 @@ static int ChangeTest__block(ChangeTest *s, double a_th_m, double a_th_o, double
     s->m[l_pos] = l_mb;
     s->o[l_pos] = l_ob;
     s->w[l_pos] = l_wb;
-    if (((l_hit != 0))) {
+    if (((l_alarm != 0))) {
         s->alarm = 1;
     }
-    return l_hit;
+    return l_alarm;
+}
+
+/* ChangeTest._decide: The supervisor's decision policy on this block end (``hit``: some comparison beyond */
+static int ChangeTest__decide(ChangeTest *s, int a_hit)
+{
+    if (((a_hit == 0))) {
+        s->run = 0.0;
+        return 0;
+    }
+    s->run = (s->run + 1.0);
+    if (((s->policy == 2.0))) {
+        return ((((((s->run - 1.0) * 20) + 1.0) >= s->doubt_limit)) ? 1 : 0);
+    }
+    if (((s->policy == 3.0))) {
+        if (((s->cap <= s->nu))) {
+            return 0;
+        }
+        return (((((s->run * 20) * (s->cap - s->nu)) >= s->h)) ? 1 : 0);
+    }
+    return 1;
 }
 
 typedef struct {  /* rfdi_fmu.startup.Discretisation */
@@ -2357,7 +2397,7 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     return l_tau;
 }
 
-#define SUPERVISOR_N_STATE 359
+#define SUPERVISOR_N_STATE 365
 static void Supervisor_load(Supervisor *s, const double *v)
 {
     s->k = (int)v[0];
@@ -2712,13 +2752,19 @@ static void Supervisor_load(Supervisor *s, const double *v)
     s->change.w[49] = v[349];
     s->change.count = (int)v[350];
     s->change.head = (int)v[351];
-    s->change.alarm = (int)v[352];
-    s->change.excess = v[353];
-    s->change.worst = v[354];
-    s->change_time = v[355];
-    s->tau = v[356];
-    s->monitor_only = (int)v[357];
-    s->n_commands = (int)v[358];
+    s->change.policy = v[352];
+    s->change.doubt_limit = v[353];
+    s->change.nu = v[354];
+    s->change.h = v[355];
+    s->change.cap = v[356];
+    s->change.run = v[357];
+    s->change.alarm = (int)v[358];
+    s->change.excess = v[359];
+    s->change.worst = v[360];
+    s->change_time = v[361];
+    s->tau = v[362];
+    s->monitor_only = (int)v[363];
+    s->n_commands = (int)v[364];
 }
 
 static void Supervisor_store(const Supervisor *s, double *v)
@@ -3075,13 +3121,19 @@ static void Supervisor_store(const Supervisor *s, double *v)
     v[349] = (double)s->change.w[49];
     v[350] = (double)s->change.count;
     v[351] = (double)s->change.head;
-    v[352] = (double)s->change.alarm;
-    v[353] = (double)s->change.excess;
-    v[354] = (double)s->change.worst;
-    v[355] = (double)s->change_time;
-    v[356] = (double)s->tau;
-    v[357] = (double)s->monitor_only;
-    v[358] = (double)s->n_commands;
+    v[352] = (double)s->change.policy;
+    v[353] = (double)s->change.doubt_limit;
+    v[354] = (double)s->change.nu;
+    v[355] = (double)s->change.h;
+    v[356] = (double)s->change.cap;
+    v[357] = (double)s->change.run;
+    v[358] = (double)s->change.alarm;
+    v[359] = (double)s->change.excess;
+    v[360] = (double)s->change.worst;
+    v[361] = (double)s->change_time;
+    v[362] = (double)s->tau;
+    v[363] = (double)s->monitor_only;
+    v[364] = (double)s->n_commands;
 }
 
 /* thresholds' floor (rfdi_fmu.thresholds: noise + bounds) and the isolation's extra bands

@@ -272,6 +272,6 @@ static const Params PARAMS_DEFAULT = {
     0.5,  /* ref_amplitude [rad] */
     0.5,  /* ref_frequency [Hz] */
     0.5,  /* ref_ramp [s] */
-    0.0,  /* change_test [1] */
+    1.0,  /* change_test [1] */
 };
 #endif
