@@ -1,8 +1,8 @@
-"""The supervisor's pose-referenced kinematic change test (parameter ``change_test``, default 0;
+"""The supervisor's pose-referenced kinematic change test (parameter ``change_test``, default 1;
 rfdi_fmu/change_test.py, docs/rfdi.md "Change test"): a frozen link encoder on a held link,
 missed by the absolute bands, caught and isolated with ``change_test`` = 1; no alarm on
-fault-free held runs; off by default and refused outside {0, 1}; with 1, a run it does not
-alarm on is bit for bit the run without it."""
+fault-free held runs; on by default and refused outside {0, 1}; with 1, a run it does not
+alarm on is bit for bit the run without it; its alarm answers to the decision policy."""
 from __future__ import annotations
 
 import math
