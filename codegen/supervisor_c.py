@@ -38,7 +38,7 @@ from pathlib import Path
 import sympy as sp
 
 from rfdi_fmu import controllers
-from rfdi_fmu.change_test import ChangeTest
+from rfdi_fmu.change_test import LAG_MAX, ChangeTest
 from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
 from rfdi_fmu.startup import Discretisation
@@ -327,7 +327,8 @@ IFACE_DOC = """\
  *   static int  Supervisor_init(Supervisor *s, const Params *p, double period);
  *       0 ok; SUP_ERR_PERIOD (period not > 0), SUP_ERR_POLICY (policy not 0..3),
  *       SUP_ERR_LOOKBACK (10 / (fdi_cutoff period) + 40 beyond the isolation's 1024-sample
- *       buffer): the ValueErrors of rfdi_fmu.supervisor.Supervisor.__init__.  Every start-up constant
+ *       buffer), SUP_ERR_LAG (pot_delay beyond 63 control periods): the ValueErrors of
+ *       rfdi_fmu.supervisor.Supervisor.__init__.  Every start-up constant
  *       (filters' discretisation, l1 noise gains, threshold floors, the isolation's extra
  *       bands, controllers) computed here from the parameters, as the Python supervisor does
  *       (no BLAS on either side: docs/rfdi.md, "No BLAS in the supervisor").
@@ -550,7 +551,7 @@ def interface(core: ClassTranslator, iso: ClassTranslator) -> list[str]:
         raise ValueError("the delay line is shorter than torque_delay's range")
     out = [f"#define SUP_N_INPUTS {len(ins)}"] + [f"#define SUP_IN_{n} {i}" for i, n in enumerate(ins)]
     out += [f"#define SUP_N_OUTPUTS {len(outs)}"] + [f"#define SUP_OUT_{n} {i}" for i, n in enumerate(outs)]
-    out += ["enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2, SUP_ERR_LOOKBACK = 3 };",
+    out += ["enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2, SUP_ERR_LOOKBACK = 3, SUP_ERR_LAG = 4 };",
             "#define SUPERVISOR_STEP_COMPLETE 1",
             "/* 1: Supervisor_step is the Python supervisor's step, isolation included, translated",
             " * (Supervisor._step, MultipleModel); bit for bit: tests/test_supervisor_c_core.py. */", "",
@@ -563,6 +564,7 @@ def interface(core: ClassTranslator, iso: ClassTranslator) -> list[str]:
             "    if (!((int)p->policy >= 0 && (int)p->policy < 4)) return SUP_ERR_POLICY;",
             "    lookback = py_round(10.0 / p->fdi_cutoff / period) + 40;",
             f"    if (!(lookback >= 1 && lookback <= {LOOKBACK_MAX})) return SUP_ERR_LOOKBACK;",
+            f"    if (!(floor(p->pot_delay / period + 0.5) <= {LAG_MAX})) return SUP_ERR_LAG;",
             "    memset(s, 0, sizeof *s);",
             "    /* residual filter: order 3 at fdi_cutoff, foh for the sensors, zoh for the torque */",
             "    Discretisation_init(&d, 3, p->fdi_cutoff, period, 1);",

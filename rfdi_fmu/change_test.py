@@ -41,6 +41,11 @@ consecutive hitting block ends (the first with the defaults, 20 * 2 >= 4; never 
 ``cusum_drift >= cusum_cap``, and ``cusum_h`` at its maximum switches it off with the ARRs').
 A hit is needed in every case, so the alarms are a subset of those of the plain rule "any
 comparison beyond its bound" that the soak measured.
+Sensor delay: the bound assumes the three readings are of one instant.  A potentiometer channel
+that lags the encoders (an anti-alias filter, an ADC pipeline) makes ``y`` follow the
+compression rate; declared as ``pot_delay`` [s] (the plant's name, so one rig file sets both),
+the encoder readings enter the test ``round(pot_delay / period)`` samples late (at most
+``LAG_MAX``), at the potentiometer's instant; the rounding leaves at most half a period of skew.
 Outliers: a sample whose ``y`` is farther than ``jump`` (the counts' width plus twice the
 potentiometer's per-sample bound ``LSB/2 + noise_sigmas pot_noise``, the ARRs' own, plus the
 pose term) from both its neighbours is no healthy reading; it enters its block as the median
@@ -59,6 +64,10 @@ HORIZON = 50
 """Earlier blocks each block is compared with (1 s at 1 kHz)."""
 Z = 6.5
 """Standard deviations of a block-mean difference's noise in the bound (module doc)."""
+LAG_MAX = 63
+"""Most control periods the declared ``pot_delay`` may span."""
+LAG_LEN = 64
+"""Length of the encoders' delay line (``LAG_MAX + 1``)."""
 TERMS = 8
 """Terms of the dither series in :func:`pot_error_bounds` (used only where ``exp(-c) < 0.5``:
 the rest is below ``exp(-0.69 * 81)`` of the first)."""
@@ -113,6 +122,15 @@ class ChangeTest:
         """Largest fault-free change of ``y`` from one sample to the next [m] (the pose term
         added per sample): the counts' width and twice the potentiometer's per-sample bound
         (``LSB/2 + noise_sigmas pot_noise``, the ARRs' own)."""
+        self.lag = math.floor(p["pot_delay"] / period + 0.5)
+        """The declared potentiometer delay in control periods: the encoder readings enter the
+        test that many samples late, at the potentiometer's instant (module doc)."""
+        self.lag_m = [0.0] * LAG_LEN
+        self.lag_o = [0.0] * LAG_LEN
+        self.late_m = 0.0
+        self.late_o = 0.0
+        self.lag_n = 0
+        self.lag_head = 0
         self.started = 0
         self.y0 = 0.0
         self.y1 = 0.0
@@ -152,7 +170,12 @@ class ChangeTest:
         the supervisor holds them); 1 at the block end that alarms, else 0.  The samples enter
         the blocks one sample late: a sample farther than ``jump`` from both its neighbours is
         an outlier no healthy sensor gives (a potentiometer spike) and enters as the median of
-        the three."""
+        the three.  With a declared ``pot_delay`` the encoder readings are taken ``lag``
+        samples back (the oldest one until that many were seen)."""
+        if self.lag > 0:
+            self._align(th_m, th_o)
+            th_m = self.late_m
+            th_o = self.late_o
         y_new = x - (self.beta * th_m - self.alpha * th_o)
         if self.started == 0:
             self.started = 1
@@ -173,6 +196,21 @@ class ChangeTest:
         self.m1 = th_m
         self.o1 = th_o
         return self._block(th_m_d, th_o_d, y)
+
+    def _align(self, th_m: float, th_o: float) -> None:
+        """``late_m``, ``late_o``: the encoder readings of ``lag`` samples ago (a delay line of
+        ``lag + 1`` samples)."""
+        n = self.lag + 1
+        self.lag_m[self.lag_head] = th_m
+        self.lag_o[self.lag_head] = th_o
+        if self.lag_n < n:
+            self.lag_n = self.lag_n + 1
+        self.lag_head = self.lag_head + 1
+        if self.lag_head >= n:
+            self.lag_head = 0
+        old = self.lag_head if self.lag_n == n else 0
+        self.late_m = self.lag_m[old]
+        self.late_o = self.lag_o[old]
 
     def _block(self, th_m: float, th_o: float, y: float) -> int:
         """One (cleaned, delayed) sample into the current block; at its end the comparisons."""

@@ -2,7 +2,8 @@
 :class:`rfdi_fmu.supervisor.Supervisor`, no diagnosis logic.
 
 Parameters are generated from :mod:`rfdi_fmu.settings` (the plant's model and sensor
-parameters under the plant's names, then the supervisor's tunables).  The supervisor's
+parameters under the plant's names, then the supervisor's tunables; those of
+``settings.LATE`` after the outputs, so that adding them moved no value reference).  The supervisor's
 control period is its parameter ``control_period`` (the DefaultExperiment's stepSize); a
 communication step of another size is refused (fmi2Error, logged with the step and the
 period); ``do_step(t, h)`` takes the inputs at
@@ -20,7 +21,7 @@ from pythonfmu.variables import Integer, Real
 
 from common.slave_table import TableAccess
 from rfdi_fmu.residuals import ARRS
-from rfdi_fmu.settings import PARAMETERS, ParameterError
+from rfdi_fmu.settings import LATE, PARAMETERS, ParameterError
 from rfdi_fmu.supervisor import Supervisor
 
 C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial
@@ -87,7 +88,7 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
         period = next(p.default for p in PARAMETERS if p.name == "control_period")
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=6.0, step_size=period)
         self._sup = None
-        self._register_parameters(PARAMETERS, self._param_setter)
+        self._register_parameters([p for p in PARAMETERS if p.name not in LATE], self._param_setter)
         for name, desc in INPUTS:
             setattr(self, name, 0.0)
             self.register_variable(Real(name, causality=C.input, variability=V.continuous, start=0.0,
@@ -100,6 +101,7 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
         for name, kind, var, desc, get in _outputs():
             self.register_variable(kind(name, causality=C.output, variability=var, initial=I.exact,
                                         description=desc, getter=self._getter(get)))
+        self._register_parameters([p for p in PARAMETERS if p.name in LATE], self._param_setter)
         self._build_tables(_fast_outputs(self))
 
     def _ready(self) -> bool:

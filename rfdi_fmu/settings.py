@@ -9,6 +9,7 @@ defaults are manufacturing tolerances of the kind of component named in each des
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Mapping
 
 from plant_model.parameters import BY_NAME as PLANT_BY_NAME
@@ -131,8 +132,16 @@ TUNABLES: tuple[Parameter, ...] = (
 )
 
 SHARED: tuple[Parameter, ...] = tuple(p for p in PLANT_PARAMETERS if p.group == "plant") + tuple(
-    p for p in PLANT_PARAMETERS if p.group == "sensor" and p.name != "seed")
-"""Plant parameters the supervisor's model uses, under the plant's names."""
+    p for p in PLANT_PARAMETERS if p.group == "sensor" and p.name != "seed") + (
+    replace(PLANT_BY_NAME["pot_delay"], high=0.03, description="delay of the potentiometer channel behind "
+            "the encoders (0 = none), declared: the change test takes the encoder readings that much later "
+            "(rounded to control periods, at most 63 of them)",
+            source="the rig's filter / ADC pipeline; the measured-data workflow names it (sensor_delay)"),)
+"""Plant parameters the supervisor's model uses, under the plant's names (``pot_delay``: a rig
+file naming the delay the measured-data workflow found configures both)."""
+LATE = ("pot_delay",)
+"""Parameters the supervisor FMUs declare after their outputs, so that adding them moved no
+earlier value reference (the order of :data:`PARAMETERS` is otherwise the FMU's)."""
 PARAMETERS: tuple[Parameter, ...] = SHARED + TUNABLES
 BY_NAME = {p.name: p for p in PARAMETERS}
 
@@ -149,4 +158,4 @@ def resolve(values: Mapping[str, float] | None = None) -> dict:
     return out
 
 
-__all__ = ["PARAMETERS", "TUNABLES", "SHARED", "BY_NAME", "POLICIES", "resolve", "ParameterError"]
+__all__ = ["PARAMETERS", "TUNABLES", "SHARED", "LATE", "BY_NAME", "POLICIES", "resolve", "ParameterError"]

@@ -180,6 +180,63 @@ def test_held_frozen_link_encoder_under_the_doubt_index_waits_its_persistence():
         assert sup.isolated == LINK and sup.mode == ZGC, sup.isolated_name()
 
 
+def test_a_declared_potentiometer_delay_is_aligned():
+    """The link in a 0.5 Hz sine, the spring compression in a 2 Hz one, the kinematics exact, the
+    potentiometer 4 samples behind the encoders: undeclared, ``y`` follows the compression rate
+    and the test alarms; with
+    ``pot_delay`` = 4 ms declared (4.3 ms: rounded to 4 periods) it does not, and a persistent
+    step of the kinematics still alarms."""
+    lag = 4
+
+    def run(params, step_at=None, n=1500):
+        p = resolve({"pot_noise": 0.0, **params})
+        t = ChangeTest(p, 1e-3)
+        alpha, beta = p["alpha"], p["beta"]
+        width = alpha * 2 * math.pi / p["enc_o_cpr"] + beta * 2 * math.pi / p["enc_m_cpr"]
+        def x(k):                       # the spring compression [m]: 1 mm at 2 Hz
+            return 1e-3 * math.sin(2 * math.pi * 2.0 * max(k, 0) * 1e-3)
+        for k in range(n):
+            th_o = 0.3 * math.sin(2 * math.pi * 0.5 * k * 1e-3)
+            th_m = (alpha * th_o + x(k)) / beta
+            x_late = x(k - lag)
+            if step_at is not None and k >= step_at:
+                x_late += 3.5 * width
+            if t.step(th_m, th_o, x_late):
+                return k
+        return None
+
+    assert run({}) is not None                                   # undeclared: the lag looks like a fault
+    assert run({"pot_delay": 0.0043}) is None
+    assert run({"pot_delay": 0.0043}, step_at=1000) is not None
+    with pytest.raises(ParameterError, match="pot_delay"):
+        resolve({"pot_delay": 0.05})                             # the supervisor's range: 0.03 s
+    with pytest.raises(ValueError, match="pot_delay"):
+        Supervisor({"pot_delay": 0.02, "control_period": 2e-4})  # 100 periods: beyond the delay line
+
+
+def test_a_rig_with_a_potentiometer_delay_keeps_running_when_it_is_declared():
+    """The measured-data tests' rig of seed 24 in sine tracking with a 4 ms potentiometer delay:
+    undeclared, the change test alarms and the supervisor stops a healthy actuator (docs/rfdi.md,
+    "A sensor delay the model lacks"); declared (``pot_delay``, the plant's name: the rig file of
+    the delay the measured-data workflow found), no alarm in 6 s."""
+    from discrepancy.synthetic import SUPERVISOR_NAMES
+    from tests.test_diagnose_apvsea import _setup
+    runs = {}
+    for declared in (False, True):
+        _, truth, rig, ref = _setup(24)
+        plant = APVSEAPlant({**rig, **truth, "pot_delay": 0.004, "seed": 24})
+        params = {k: v for k, v in rig.items() if k in SUPERVISOR_NAMES}
+        params.update({"ref_internal": 1, **ref}, **({"pot_delay": 0.004} if declared else {}))
+        sup = Supervisor(params, 1e-3)
+        y = plant.readings
+        for _ in range(6000):
+            y = plant.step(1e-3, sup.step(*y, 0.0))
+        runs[declared] = sup
+    assert runs[False].change_alarm == 1 and runs[False].mode == ESTOP
+    assert runs[True].change_alarm == 0 and runs[True].mode == NORMAL and math.isnan(runs[True].first_alarm_time)
+    assert runs[True].change.worst < 0.5
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("angle", held_sweep.ANGLES)
 @pytest.mark.parametrize("case", held_sweep.fault_cases(), ids=lambda c: c[0])

@@ -479,7 +479,8 @@ def test_c_step_matches_python_change_test(harness, tmp_path, index, policy):
     ({}, 5e-4),
     ({"fdi_cutoff": 2 * math.pi * 15, "cusum_cap": 0.0, "pot_noise": 0.0, "policy": 2}, 1e-3),
     ({"torque_delay": 3, "k": 26000.0, "b": 90.0, "ctrl_cutoff": 2 * math.pi * 50, "isolation_wait": 0.05}, 2e-3),
-], ids=["change-test-no-dither", "half-period", "cutoff-cap-noise", "delay-rig"])
+    ({"pot_delay": 0.0042}, 1e-3),
+], ids=["change-test-no-dither", "half-period", "cutoff-cap-noise", "delay-rig", "pot-delay"])
 def test_c_step_matches_python_other_settings(harness, tmp_path, params, period):
     """Supervisor_init from other parameters and periods (every start-up constant: filters, gains,
     floors, the isolator's bands and waits), then a potentiometer fault through isolation: bit for bit."""

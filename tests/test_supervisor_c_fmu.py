@@ -153,7 +153,8 @@ def _slave(fmu_path, logs=None):
 
 START_CASES = [{}, {"policy": 0}, {"policy": 1}, {"policy": 2, "fdi_cutoff": 40.0}, {"monitor_only": 1},
                {"x_max": 0.003, "noise_sigmas": 3.0, "delta_k": 0.1}, {"control_period": 0.002, "torque_delay": 2},
-               {"ref_internal": 1, "ref_amplitude": 0.3}, {"change_test": 1, "pot_noise": 1e-6}]
+               {"ref_internal": 1, "ref_amplitude": 0.3}, {"change_test": 1, "pot_noise": 1e-6},
+               {"pot_delay": 0.0042}]
 
 
 @pytest.mark.parametrize("start", START_CASES, ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "defaults")
@@ -208,6 +209,21 @@ def test_bad_values_are_refused_naming_them(sup_c, setter, name, value, message)
         getattr(fmu, setter)([var[name].valueReference], [value])
     assert getattr(e.value, "status", None) == 3
     assert any(message in m for m in logs), logs
+    fmu.freeInstance()
+
+
+def test_a_pot_delay_beyond_the_delay_line_is_refused_naming_it(sup_c):
+    """pot_delay within its range (<= 0.03 s) but beyond the change test's 63 control periods
+    at a 0.2 ms period: refused when the supervisor is built, naming the parameter."""
+    logs = []
+    _, fmu, var = _slave(sup_c, logs)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([var["control_period"].valueReference, var["pot_delay"].valueReference], [2e-4, 0.02])
+    with pytest.raises(Exception) as e:
+        fmu.exitInitializationMode()
+    assert getattr(e.value, "status", None) == 3
+    assert any("pot_delay spans more than 63 control periods" in m for m in logs), logs
     fmu.freeInstance()
 
 

@@ -129,7 +129,9 @@ static fmi2Status build(Instance *m, const char *call)
     if (code != 0)
         return refuse(m, call, "the supervisor cannot be built from these parameters: %s (Supervisor_init error %d)",
                       code == SUP_ERR_PERIOD ? "control_period is not > 0" :
-                      code == SUP_ERR_POLICY ? "policy is not 0..3" : "unknown error", code);
+                      code == SUP_ERR_POLICY ? "policy is not 0..3" :
+                      code == SUP_ERR_LAG ? "pot_delay spans more than 63 control periods (lower pot_delay "
+                                            "or raise control_period)" : "unknown error", code);
     Supervisor_outputs(&m->st.s, m->st.out);
     m->st.ready = 1;
     return fmi2OK;

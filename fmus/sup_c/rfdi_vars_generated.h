@@ -104,8 +104,9 @@ typedef struct { unsigned vr; char type; int causality; long param_offset; const
 #define VR_alarm4 94
 #define VR_doubt4 95
 #define VR_cusum4 96
+#define VR_pot_delay 97
 
-#define N_VARS 97
+#define N_VARS 98
 static const VarInfo VARS[N_VARS] = {
     {0, 'R', CAUS_PARAMETER, offsetof(Params, J_m), "J_m"},
     {1, 'R', CAUS_PARAMETER, offsetof(Params, b_m), "b_m"},
@@ -204,6 +205,7 @@ static const VarInfo VARS[N_VARS] = {
     {94, 'I', CAUS_OUTPUT, -1, "alarm4"},
     {95, 'R', CAUS_OUTPUT, -1, "doubt4"},
     {96, 'R', CAUS_OUTPUT, -1, "cusum4"},
+    {97, 'R', CAUS_PARAMETER, offsetof(Params, pot_delay), "pot_delay"},
 };
 
 /* every parameter's default (rfdi_fmu.settings), in Params order */
@@ -225,6 +227,7 @@ static const Params PARAMS_DEFAULT = {
     2e-06,  /* pot_noise [m] */
     0.0,  /* pot_spike_rate [1/s] */
     0.0,  /* pot_spike_amp [m] */
+    0.0,  /* pot_delay [s] */
     3.0,  /* policy [1] */
     0.2,  /* delta_J_m [1] */
     0.5,  /* delta_b_m [1] */
