@@ -133,7 +133,7 @@ TUNABLES: tuple[Parameter, ...] = (
 
 SHARED: tuple[Parameter, ...] = tuple(p for p in PLANT_PARAMETERS if p.group == "plant") + tuple(
     p for p in PLANT_PARAMETERS if p.group == "sensor" and p.name != "seed") + (
-    replace(PLANT_BY_NAME["pot_delay"], high=0.03, description="delay of the potentiometer channel behind "
+    replace(PLANT_BY_NAME["pot_delay"], description="delay of the potentiometer channel behind "
             "the encoders (0 = none), declared: the change test takes the encoder readings that much later "
             "(rounded to control periods, at most 63 of them)",
             source="the rig's filter / ADC pipeline; the measured-data workflow names it (sensor_delay)"),)

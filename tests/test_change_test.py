@@ -209,9 +209,12 @@ def test_a_declared_potentiometer_delay_is_aligned():
     assert run({"pot_delay": 0.0043}) is None
     assert run({"pot_delay": 0.0043}, step_at=1000) is not None
     with pytest.raises(ParameterError, match="pot_delay"):
-        resolve({"pot_delay": 0.05})                             # the supervisor's range: 0.03 s
+        resolve({"pot_delay": -0.001})                           # the plant's range
+    with pytest.raises(ValueError, match="pot_delay 0.1 s is 100 control periods"):
+        Supervisor({"pot_delay": 0.1})                           # beyond the 63-period delay line
     with pytest.raises(ValueError, match="pot_delay"):
-        Supervisor({"pot_delay": 0.02, "control_period": 2e-4})  # 100 periods: beyond the delay line
+        Supervisor({"pot_delay": 0.02, "control_period": 2e-4})
+    assert Supervisor({"pot_delay": 0.063}).change.lag == 63
 
 
 def test_a_rig_with_a_potentiometer_delay_keeps_running_when_it_is_declared():

@@ -213,8 +213,8 @@ def test_bad_values_are_refused_naming_them(sup_c, setter, name, value, message)
 
 
 def test_a_pot_delay_beyond_the_delay_line_is_refused_naming_it(sup_c):
-    """pot_delay within its range (<= 0.03 s) but beyond the change test's 63 control periods
-    at a 0.2 ms period: refused when the supervisor is built, naming the parameter."""
+    """pot_delay within its range but beyond the change test's 63 control periods at a 0.2 ms
+    period: refused when the supervisor is built, naming the parameter."""
     logs = []
     _, fmu, var = _slave(sup_c, logs)
     fmu.setupExperiment(startTime=0.0)
