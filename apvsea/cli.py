@@ -312,6 +312,11 @@ def _read_params(path: str | None) -> dict:
     except ParameterError as e:
         raise UserError(str(e)) from None
     resolve(data)          # refuses unknown or out-of-range parameters by name
+    from rfdi_fmu.supervisor import Supervisor
+    try:                   # and the supervisor's own limits (e.g. pot_delay beyond its delay line)
+        Supervisor(data)
+    except ValueError as e:
+        raise UserError(f"{path}: the supervisor cannot be built from this rig: {e}") from None
     return data
 
 

@@ -59,3 +59,16 @@ def test_apvsea_simulate_with_a_missing_params_file_says_so(tmp_path, capsys):
                "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert rc != 0 and "nope.json" in err and "cannot read" in err and "Traceback" not in err
+
+
+def test_apvsea_simulate_refuses_a_rig_the_supervisor_cannot_take(tmp_path, capsys):
+    """A plant parameter within the plant's range that the supervisor cannot follow (a
+    potentiometer delay beyond the change test's 63-period delay line): one line naming the
+    file and the parameter, exit 2, before any FMU is built."""
+    from apvsea.cli import main
+    (tmp_path / "rig.json").write_text('{"pot_delay": 0.1}')
+    rc = main(["simulate", "--scenario", "motor_encoder", "--params", str(tmp_path / "rig.json"),
+               "--out", str(tmp_path / "out"), "--fmus", str(tmp_path / "fmus")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "rig.json" in err and "pot_delay 0.1 s is 100 control periods" in err
+    assert "Traceback" not in err and not (tmp_path / "fmus").exists()
