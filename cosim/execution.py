@@ -148,6 +148,7 @@ class Execution:
         self.connected_inputs: set[str] = set()
         self._unzipdirs: dict[str, str] = {}
         self._initialized = False
+        self._bare_plan: _NativePlan | None = None   # the C loop's program without observers or tables
         try:
             descriptions = {}
             for name, path in self.system.components.items():
@@ -295,33 +296,57 @@ class Execution:
         raises :class:`Interrupted` within :data:`INTERRUPT_EVERY` steps of
         :func:`request_interrupt`.
         """
+        self._check_running()
+        if not math.isfinite(stop_time):
+            raise ValueError(f"stop time {stop_time} s is not a finite number")
+        k_end = self.grid_index(stop_time)
+        if k_end < self.step_count:
+            raise ValueError(f"stop time {stop_time} s is before the current time {self.time} s")
+        self._run(k_end, progress, watch=True)
+
+    def advance(self, n: int):
+        """``n`` steps from the current time (grid index ``k`` to ``k + n``), for a caller that
+        steps often, e.g. one ``doStep`` of a host (:mod:`fmus.apvsea_system_slave`): the loop
+        of :meth:`simulate_until` (manipulators, observers, the C step loop, failures), without
+        its per-call set-up where nothing needs it (no observer, no time table: the C loop's
+        program is built once).  Two differences, both left to the caller: the interrupt flag
+        is not looked at (the caller's own loop does), and a terminate request gives no
+        warning (``terminated_by`` is set; the step that asked starts at :attr:`time`).
+        """
+        self._check_running()
+        if n < 0:
+            raise ValueError(f"cannot advance by {n} steps")
+        self._run(self.step_count + n, None, watch=False)
+
+    def _check_running(self):
         if not self._initialized:
             self.initialize()
         if self.terminated_by is not None:
             raise RuntimeError(f"execution was terminated by {self.terminated_by}")
-        if not math.isfinite(stop_time):
-            raise ValueError(f"stop time {stop_time} s is not a finite number")
-        k, k_end = self.step_count, self.grid_index(stop_time)
-        if k_end < k:
-            raise ValueError(f"stop time {stop_time} s is before the current time {self.time} s")
+
+    def _run(self, k_end: int, progress: StepHook | None, watch: bool):
+        """The step loop: grid index ``step_count`` to ``k_end``.  ``watch``: look at the
+        interrupt flag every :data:`INTERRUPT_EVERY` steps and warn of a terminate request."""
+        k = self.step_count
         for o in self.observers:
             o.reserve(k_end - k)
         hooks = self.manipulators + ([progress] if progress is not None else [])
         wakes = [hook.start(self, k, k_end) for hook in hooks]
         plan = self._native_plan(k_end)
-        if plan is not None:                   # the time tables are set by the C loop
+        if plan is not None and plan.table_hooks:  # the time tables are set by the C loop
             hooks = [hook for i, hook in enumerate(hooks) if i not in plan.table_hooks]
             wakes = [w for i, w in enumerate(wakes) if i not in plan.table_hooks]
         wake = min(wakes, default=NEVER)
+        every = INTERRUPT_EVERY if watch else NEVER
         t0, h = self.start_time, self.step_size
         step = self.algorithm.step
         observe = [o.observe for o in self.observers]
         t = t0 + k * h
-        interrupted = _interrupt.is_set
-        _watching[0] += 1
+        interrupted = _interrupt.is_set if watch else bool
+        _watching[0] += watch
         try:
             while k < k_end:
-                if not k % INTERRUPT_EVERY and interrupted():
+                if not k % every and interrupted():
                     raise Interrupted(t)
                 if k >= wake:
                     for i, hook in enumerate(hooks):
@@ -335,7 +360,7 @@ class Execution:
                     for f in observe:
                         f(t)
                 else:                          # a block of steps in C, to the next wake-up or check
-                    stop = min(k_end, max(wake, k + 1), (k // INTERRUPT_EVERY + 1) * INTERRUPT_EVERY)
+                    stop = min(k_end, max(wake, k + 1), (k // every + 1) * every)
                     try:
                         plan.run(k, stop)
                     finally:
@@ -343,13 +368,14 @@ class Execution:
                         t = t0 + k * h
         except TerminateRequest as request:
             self.terminated_by = request.component
-            warnings.warn(f"{request.component} asked to terminate the simulation in the step from "
-                          f"t = {t:.9g} s", RuntimeWarning, stacklevel=2)
+            if watch:
+                warnings.warn(f"{request.component} asked to terminate the simulation in the step from "
+                              f"t = {t:.9g} s", RuntimeWarning, stacklevel=3)
         except SimulationError as e:
             e.time = t
             raise
         finally:
-            _watching[0] -= 1
+            _watching[0] -= watch
             self.step_count = k
             if progress is not None and hasattr(progress, "finish"):
                 progress.finish(k, t)
@@ -359,7 +385,11 @@ class Execution:
         loop: no compiled loop, ``native`` off, or an algorithm or observer that cannot say
         what it does as FMI calls.  Time tables (:class:`cosim.manipulator.TimeTable` of a Real
         or Integer variable) among the manipulators after the last other one are set from C;
-        hooks before them stay Python (their order against the tables is kept)."""
+        hooks before them stay Python (their order against the tables is kept).
+
+        Without observers and time tables the program is only the algorithm's calls, fixed for
+        the execution's life (the slaves' functions, instances and buffers): it is built once
+        and reused by every such run (a host's doStep of a step or a few, :meth:`advance`)."""
         if self.native is False or not hasattr(self.algorithm, "program"):
             return None
         if not all(hasattr(o, "native_records") and hasattr(o, "advance") for o in self.observers):
@@ -377,7 +407,13 @@ class Execution:
                 break
             tables.append((i, hook, slave, v))
         tables.reverse()
-        return _NativePlan(self, lib, tables, k_end)
+        if tables or self.observers:
+            return _NativePlan(self, lib, tables, k_end)
+        plan = self._bare_plan
+        if plan is None or plan.lib is not lib or plan.algorithm is not self.algorithm:
+            plan = self._bare_plan = _NativePlan(self, lib, [], k_end)
+        plan.k_end, plan.k = k_end, self.step_count
+        return plan
 
     def set_value(self, name: str, value: Value):
         """Set one variable now (outside the hot path), e.g. from a manipulator."""
@@ -440,6 +476,7 @@ class Execution:
 
     def close(self):
         """Terminate and free every instance, delete the extracted FMUs. Idempotent."""
+        self._bare_plan = None
         for slave in self.slaves.values():
             if slave.state != "freed":
                 slave.close(terminate=True)
@@ -466,6 +503,7 @@ class _NativePlan:
     def __init__(self, execution: Execution, lib, tables: list, k_end: int):
         self.lib = lib
         self.execution = execution
+        self.algorithm = execution.algorithm
         self.table_hooks = {i for i, *_ in tables}
         entries = []                           # (Op, kind, slave, function name, observer index)
         self.keep = []

@@ -6,7 +6,8 @@ FMUs, the connections, the algorithm and its order, the communication step [s], 
 variables this FMU shows: every output of every component, every input no connection feeds
 (the fault inputs and disturbance torques pass through), every parameter; named
 ``"component.variable"``.  One ``doStep`` of length ``H`` runs ``H / h`` steps of the inner
-master (``h`` the inner step; ``H`` must be a multiple of it).  The host needs numpy, lxml and
+master (``h`` the inner step; ``H`` must be a multiple of it): :meth:`cosim.Execution.advance`,
+the master's own step loop, in C where the compiled loop is available (:mod:`cosim.native`).  The host needs numpy, lxml and
 fmpy (the inner master is built on fmpy).  The FMUs inside are named in ``system.json``
 (``inside``) and in the modelDescription's description.
 
@@ -131,41 +132,24 @@ class APVSEA_System(FmiGuard, Fmi2Slave):
         return set_
 
     def _call(self, fn, *args):
-        """Call into the inner master; log its error (with the inner FMU's log) and re-raise."""
-        from cosim import SimulationError
+        """Call into the inner master; log its error (with the inner FMU's log, or a doStep
+        after an inner FMU ended the run) and re-raise."""
         try:
             return fn(*args)
-        except (SimulationError, ValueError) as e:
+        except (RuntimeError, ValueError) as e:     # SimulationError is a RuntimeError
             self.log(str(e), Fmi2Status.error)
             raise
 
     def _advance(self, n: int):
-        """``n`` inner steps.  The inner execution has no observers and no manipulators (the
-        host records what it reads, inputs are set between doSteps), so the algorithm's step
-        is called directly, on the grid of :meth:`cosim.Execution.simulate_until`
-        (``t_k = t0 + k h``), with its handling of a terminate request and of a failure (the
-        same results, without the step loop's per-call set-up); otherwise simulate_until."""
-        SimulationError, TerminateRequest = self._errors
+        """``n`` inner steps: :meth:`cosim.Execution.advance` (the master's step loop, in C
+        where it can be; its program is built once, the inner execution has no observers and
+        no manipulators: the host records what it reads, inputs are set between doSteps); a
+        terminate request of an inner FMU is logged as a warning."""
         ex = self._execution
-        if ex.observers or ex.manipulators or ex.terminated_by is not None:
-            return self._call(ex.simulate_until, ex.start_time + (ex.step_count + n) * ex.step_size)
-        step, t0, h = ex.algorithm.step, ex.start_time, ex.step_size
-        k = ex.step_count
-        k_end = k + n
-        try:
-            while k < k_end:
-                step(t0 + k * h, h)
-                k += 1
-        except TerminateRequest as request:
-            ex.terminated_by = request.component
-            self.log(f"{request.component} asked to terminate the simulation in the step from "
-                     f"t = {t0 + k * h:.9g} s", Fmi2Status.warning)
-        except SimulationError as e:
-            e.time = t0 + k * h
-            self.log(str(e), Fmi2Status.error)
-            raise
-        finally:
-            ex.step_count = k
+        self._call(ex.advance, n)
+        if ex.terminated_by is not None:
+            self.log(f"{ex.terminated_by} asked to terminate the simulation in the step from "
+                     f"t = {ex.time:.9g} s", Fmi2Status.warning)
 
     # ------------------------------------------------------------------ FMI calls
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -173,8 +157,6 @@ class APVSEA_System(FmiGuard, Fmi2Slave):
 
     def exit_initialization_mode(self):
         from cosim import Execution, GaussSeidel, System
-        from cosim.slave import SimulationError, TerminateRequest
-        self._errors = (SimulationError, TerminateRequest)
 
         cfg = self._config
         parameters = {}

@@ -245,3 +245,112 @@ def test_profile_blocks_are_the_profiles_bit_for_bit():
     for spec in (("sine", 0.1, 0.5, 1.0, 0.0), ("chirp", 0.0, 0.2, 0.1, 2.0, 6.0, 0.0)):   # no soft start
         f = profile(spec)
         assert_same_bits(profile_block(spec)(times), np.array([f(t0 + i * h) for i in range(n)], float))
+
+
+def _state(ex) -> dict:
+    """Every output and the non-outputs of RECORD, now."""
+    out = {t: a.copy() for t, a in ex.outputs.items()}
+    out.update({n: np.asarray(ex.get_value(n)) for n in RECORD if ex.output_index(n) is None})
+    return out
+
+
+def _assert_same_state(a, b):
+    assert a.keys() == b.keys()
+    for name in a:
+        assert_same_bits(b[name], a[name], err_msg=name)
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_advance_in_pieces_is_simulate_until_bit_for_bit(toys, algorithm):
+    """Execution.advance (a host's doStep: the step loop without its per-call set-up) in
+    pieces of 1, 7, 64 and 28 steps, a Python hook added in between and removed, an observer
+    added later: the same outputs, non-outputs and rows as one simulate_until, in both loops."""
+    def reference(flag):
+        with Execution(loop_system(toys), algorithm, native=flag) as ex:
+            ex.set_value("src.u", 0.5)
+            ex.simulate_until(0.72)
+            late = TimeSeriesObserver(["sink.y", "src.y", "clock.n"])
+            ex.add_observer(late)
+            ex.simulate_until(1.0)
+            return _state(ex), late.result(), ex.step_count
+
+    def pieces(flag):
+        with Execution(loop_system(toys), algorithm, native=flag) as ex:
+            ex.set_value("src.u", 0.5)
+            for n in (1, 7, 64):
+                ex.advance(n)
+            ex.advance(0)
+            late = TimeSeriesObserver(["sink.y", "src.y", "clock.n"])
+            ex.add_observer(late)
+            ex.advance(28)
+            return _state(ex), late.result(), ex.step_count
+
+    runs = [run(flag) for run in (reference, pieces) for flag in (False, None)]
+    state, rows, k = runs[0]
+    assert k == 100 and len(rows) == 28 and rows["clock.n"].tolist() == list(range(73, 101)) and state["Real"].any()
+    for other_state, other_rows, other_k in runs[1:]:
+        assert other_k == k
+        _assert_same_state(state, other_state)
+        assert_same_results(rows, other_rows)
+
+
+@pytest.mark.parametrize("flag", [False, None])
+def test_a_failure_or_a_terminate_request_inside_an_advance_of_several_steps(toys, flag):
+    """The step from 0.2 s fails (mode 0) or asks to terminate (mode 1) inside an advance of
+    5 steps from 0.1 s: the same step count, error time and final outputs as simulate_until;
+    advance gives no warning of the request (its caller reports it), simulate_until does."""
+    def run(mode, by_advance):
+        with Execution(faulty(toys, mode), native=flag) as ex:
+            with warnings.catch_warnings(record=True) as w:
+                warnings.simplefilter("always")
+                try:
+                    if by_advance:
+                        ex.advance(1)
+                        ex.advance(5)
+                    else:
+                        ex.simulate_until(0.6)
+                    error = None
+                except SimulationError as e:
+                    error = (e.component, e.function, e.status, e.time)
+            return error, ex.terminated_by, ex.step_count, ex.outputs["Real"].copy(), [str(x.message) for x in w]
+
+    failed = [run(0, by_advance) for by_advance in (False, True)]
+    assert failed[0][:3] == failed[1][:3] == (("clock", "fmi2DoStep", failed[0][0][2], 0.2), None, 2)
+    assert_same_bits(failed[1][3], failed[0][3])
+    asked = [run(1, by_advance) for by_advance in (False, True)]
+    assert asked[0][1:3] == asked[1][1:3] == ("clock", 2) and asked[0][0] is asked[1][0] is None
+    assert_same_bits(asked[1][3], asked[0][3])
+    assert any("clock asked to terminate the simulation in the step from t = 0.2 s" in m for m in asked[0][4])
+    assert not any("terminate" in m for m in asked[1][4])
+    with Execution(faulty(toys, 1), native=flag) as ex:
+        ex.advance(3)
+        with pytest.raises(RuntimeError, match="terminated by clock"):
+            ex.advance(1)
+
+
+def test_advance_builds_the_c_program_once_without_observers_or_tables(toys, monkeypatch):
+    """The cheap path: without observers and time tables the C loop's program is built once
+    for all advances (and runs, a Python hook in between); an observer or a table gets its
+    own program per run."""
+    from cosim import execution
+    built = []
+    real = execution._NativePlan.__init__
+    monkeypatch.setattr(execution._NativePlan, "__init__",
+                        lambda self, ex, lib, tables, k_end: built.append(len(tables)) or real(self, ex, lib, tables,
+                                                                                                 k_end))
+    with Execution(loop_system(toys), "gauss-seidel") as ex:
+        for _ in range(20):
+            ex.advance(1)
+        ex.add_manipulator(Scenario([(0.25, "free.u", 2.0)]))
+        ex.simulate_until(0.3)
+        assert built == [0] and ex.step_count == 30 and ex.get_value("free.u") == 2.0
+        ex.manipulators.clear()
+        ex.add_manipulator(TimeTable("src.u", lambda t: t))
+        ex.advance(1)
+        ex.advance(1)
+        assert built == [0, 1, 1]
+        ex.manipulators.clear()
+        ex.add_observer(TimeSeriesObserver(["sink.y"]))
+        ex.advance(1)
+        ex.advance(1)
+        assert built == [0, 1, 1, 0, 0]
