@@ -249,3 +249,52 @@ def test_an_fmu_inside_must_have_the_variables_shown(tmp_path, built_system, pla
         # the plant's FMU where the supervisor should be: the supervisor's variables are missing
         build_apvsea_system_fmu(tmp_path, folder / "APVSEA_Plant_ME.fmu", folder / "APVSEA_Plant_ME.fmu",
                                 parameters={}, interface=(plant_fmu, supervisor_fmu))
+
+
+# ------------------------------------------------------------------ host steps of several inner steps
+
+@pytest.fixture(scope="module")
+def timer_system(tmp_path_factory):
+    """A System FMU over two toy timers (``clock.t`` -> ``ramp.u``, inner step 0.1 s) and the
+    same system for our master."""
+    from pathlib import Path
+    from pythonfmu.builder import FmuBuilder
+    from cosim import System
+    from fmus.system_fmu import build_system_fmu
+    out = tmp_path_factory.mktemp("timer_system")
+    toy = Path(FmuBuilder.build_FMU(Path(__file__).parent / "toyfmus" / "toy_timer.py", dest=out))
+
+    def system(t_fail=10.0, mode=0):
+        return System(components={"clock": toy, "ramp": toy}, connections=[("clock.t", "ramp.u")],
+                      parameters={"clock": {"t_fail": t_fail, "mode": mode}, "ramp": {"t_fail": 10.0}}, step=0.1,
+                      stop_time=1.2,
+                      name="Timers")
+    return build_system_fmu(out, system()), system
+
+
+def test_host_steps_of_several_inner_steps_a_failure_and_a_terminate_request_as_our_master(timer_system):
+    """doSteps of 0.3 s = 3 inner steps (cosim.Execution.advance, the C loop where it can):
+    every row our master's every third row, bit for bit; an inner FMU that asks to terminate
+    in the step from 0.5 s (the third inner step of the doStep from 0.3 s) ends the host's run
+    with the outputs our master has at 0.5 s (fmpy labels that last row with pythonfmu's
+    fmi2LastSuccessfulTime); one that fails there fails the host's doStep."""
+    from fmpy.fmi1 import FMICallException
+    from tests.conftest import assert_same_bits
+    fmu, system = timer_system
+    order = GaussSeidel(["clock", "ramp"])
+    theirs = simulate_fmu(str(fmu), stop_time=1.2, output_interval=0.3)
+    ours = simulate_system(system(), 1.2, algorithm=order, progress=False)
+    assert len(theirs) == 5 and len(ours) == 13 and theirs["ramp.y"][-1] > 0.5
+    for name in outputs(theirs):
+        assert_same_bits(theirs[name], ours[name][::3], name)
+
+    stop = {"clock.t_fail": 0.55, "clock.mode": 1}
+    theirs = simulate_fmu(str(fmu), stop_time=1.2, output_interval=0.3, start_values=stop)
+    with pytest.warns(RuntimeWarning, match="clock asked to terminate the simulation in the step from t = 0.5 s"):
+        ours = simulate_system(system(0.55, 1), 1.2, algorithm=GaussSeidel(["clock", "ramp"]), progress=False)
+    assert len(theirs) == 3 and len(ours) == 6 and theirs["clock.n"].tolist() == [0, 3, 5]
+    for name in outputs(theirs):
+        assert_same_bits(theirs[name], ours[name][[0, 3, 5]], name)
+
+    with pytest.raises(FMICallException, match="fmi2DoStep"):
+        simulate_fmu(str(fmu), stop_time=1.2, output_interval=0.3, start_values=dict(stop, **{"clock.mode": 0}))
