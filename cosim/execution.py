@@ -328,10 +328,11 @@ class Execution:
         """The step loop: grid index ``step_count`` to ``k_end``.  ``watch``: look at the
         interrupt flag every :data:`INTERRUPT_EVERY` steps and warn of a terminate request."""
         k = self.step_count
-        for o in self.observers:
+        observers = self.observers
+        for o in observers:
             o.reserve(k_end - k)
-        hooks = self.manipulators + ([progress] if progress is not None else [])
-        wakes = [hook.start(self, k, k_end) for hook in hooks]
+        hooks = self.manipulators + [progress] if progress is not None else list(self.manipulators)
+        wakes = [hook.start(self, k, k_end) for hook in hooks] if hooks else []
         plan = self._native_plan(k_end)
         if plan is not None and plan.table_hooks:  # the time tables are set by the C loop
             hooks = [hook for i, hook in enumerate(hooks) if i not in plan.table_hooks]
@@ -340,7 +341,7 @@ class Execution:
         every = INTERRUPT_EVERY if watch else NEVER
         t0, h = self.start_time, self.step_size
         step = self.algorithm.step
-        observe = [o.observe for o in self.observers]
+        observe = [o.observe for o in observers] if observers else ()
         t = t0 + k * h
         interrupted = _interrupt.is_set if watch else bool
         _watching[0] += watch
@@ -389,7 +390,13 @@ class Execution:
 
         Without observers and time tables the program is only the algorithm's calls, fixed for
         the execution's life (the slaves' functions, instances and buffers): it is built once
-        and reused by every such run (a host's doStep of a step or a few, :meth:`advance`)."""
+        and reused by every such run (a host's doStep of a step or a few, :meth:`advance`); a
+        run without observers and manipulators takes it without looking again (``COSIM_NATIVE``
+        is read when a program is built)."""
+        plan = self._bare_plan
+        if (plan is not None and not self.observers and not self.manipulators and self.native is not False
+                and plan.algorithm is self.algorithm):
+            return plan
         if self.native is False or not hasattr(self.algorithm, "program"):
             return None
         if not all(hasattr(o, "native_records") and hasattr(o, "advance") for o in self.observers):
@@ -412,7 +419,6 @@ class Execution:
         plan = self._bare_plan
         if plan is None or plan.lib is not lib or plan.algorithm is not self.algorithm:
             plan = self._bare_plan = _NativePlan(self, lib, [], k_end)
-        plan.k_end, plan.k = k_end, self.step_count
         return plan
 
     def set_value(self, name: str, value: Value):
@@ -535,6 +541,7 @@ class _NativePlan:
         self.k_end = k_end
         self.k = execution.step_count
         self._done, self._status = c_long(), c_int()
+        self._results = byref(self._done), byref(self._status)
 
     def run(self, k: int, stop: int) -> int:
         """Steps ``k`` .. ``stop - 1`` (fewer if the time tables' block ends first); ``self.k``
@@ -555,8 +562,7 @@ class _NativePlan:
             rows = len(observers[j])
             for position, base, row_bytes in mine:
                 ops[position].dst = base + rows * row_bytes
-        failed = self.lib.cosim_run(ops, len(ops), k, stop, ex.start_time, ex.step_size, 0,
-                                    byref(self._done), byref(self._status))
+        failed = self.lib.cosim_run(ops, len(ops), k, stop, ex.start_time, ex.step_size, 0, *self._results)
         done = self._done.value
         if failed < 0:
             for o in observers:
