@@ -11,17 +11,22 @@ extraction, instantiation, the 10 000 steps of 1 ms and recording included):
 - ``libcosim_pythonfmu_pair``: a Python process running libcosim (libcosimpy, as
   ``tests/test_libcosim.py`` does: :func:`cosim.libcosim.simulate_libcosim`) on the
   pythonfmu pair for 10 s at 1 ms, a time-series observer on every output;
+- ``fmpy_system_compiled_10ms``: the first command with ``--output-interval 0.01``: 1000 host
+  doSteps of 10 inner steps each (the inner steps of one doStep are one call of the C step
+  loop: :meth:`cosim.Execution.advance`);
 - ``*_startup``: the same processes for one step of 1 ms (what is not the steps);
+- ``baseline_*`` (with ``--baseline DIR``): the two compiled-pair commands on ``DIR``'s
+  ``APVSEA_System.fmu`` (built by another commit), in the same rounds, for a before / after;
 - ``python_fmpy_imports``: ``python -c "import fmpy.cli, fmpy.simulation"``, the floor of any
   ``fmpy`` process.
 
 Wall time and CPU time (user + system, of the process and its children, from ``wait4``),
-best of N interleaved rounds (default 5), so that the machine's other load hits every row
-alike; the ratios come from the same run.  Before timing, one untimed run of each System FMU
+best of N interleaved rounds (default 5; each round in its own shuffled order, seeded by its
+number), so that the machine's other load hits every row alike; the ratios come from the same run.  Before timing, one untimed run of each System FMU
 (fmpy's API) checks that the compiled pair inside gives the pythonfmu pair's outputs bit for
 bit.
 
-Run: ``python benchmarks/bench_system_fmu.py [--repeat N] [--fmus DIR]`` (default: build
+Run: ``python benchmarks/bench_system_fmu.py [--repeat N] [--fmus DIR] [--baseline DIR]`` (default: build
 everything into a temporary folder); writes ``benchmarks/results_system_fmu.json``.  Never
 a timed test.
 """
@@ -31,6 +36,7 @@ import argparse
 import json
 import os
 import platform
+import random
 import shutil
 import subprocess
 import sys
@@ -99,15 +105,22 @@ def paths(d: Path) -> dict[str, Path]:
 
 
 def check_same_outputs(fmus: dict) -> int:
-    """Untimed: the two System FMUs' results through fmpy's API (the CLI's code path, in this
-    process) equal bit for bit, every output; returns the number of rows."""
+    """Untimed: the System FMUs' results through fmpy's API (the CLI's code path, in this
+    process) equal bit for bit, every output: the pythonfmu pair inside and the baseline's
+    build (if any) against the compiled pair inside; returns the number of rows."""
     from fmpy import simulate_fmu
-    a, b = (simulate_fmu(str(fmus[k]), stop_time=STOP, output_interval=H) for k in ("compiled", "pythonfmu"))
-    assert a.dtype.names == b.dtype.names and len(a) == len(b) == N + 1
-    for name in a.dtype.names:
-        x, y = np.asarray(a[name]), np.asarray(b[name])
-        same = np.array_equal(x.view(np.uint64), y.view(np.uint64)) if x.dtype == np.float64 else np.array_equal(x, y)
-        assert same, f"{name}: the compiled pair inside differs from the pythonfmu pair inside"
+    a = simulate_fmu(str(fmus["compiled"]), stop_time=STOP, output_interval=H)
+    assert len(a) == N + 1
+    for other in ("pythonfmu", "baseline"):
+        if other not in fmus:
+            continue
+        b = simulate_fmu(str(fmus[other]), stop_time=STOP, output_interval=H)
+        assert a.dtype.names == b.dtype.names and len(a) == len(b)
+        for name in a.dtype.names:
+            x, y = np.asarray(a[name]), np.asarray(b[name])
+            same = (np.array_equal(x.view(np.uint64), y.view(np.uint64)) if x.dtype == np.float64
+                    else np.array_equal(x, y))
+            assert same, f"{name}: the System FMU with the {other} differs from the compiled pair inside"
     return len(a)
 
 
@@ -115,6 +128,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--fmus", type=Path, default=None, help="a folder built by this benchmark before (reused)")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="a folder with an APVSEA_System.fmu built by another commit, timed in the same rounds")
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results_system_fmu.json")
     args = ap.parse_args(argv)
     fmpy = fmpy_command()
@@ -125,11 +140,15 @@ def main(argv=None):
         else:
             d = args.fmus or tmp / "fmus"
             fmus = build(d)
+        if args.baseline is not None:
+            fmus["baseline"] = args.baseline / "APVSEA_System.fmu"
+            if not fmus["baseline"].exists():
+                raise SystemExit(f"--baseline: no {fmus['baseline']}")
         rows_checked = check_same_outputs(fmus)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
 
-        def fmpy_run(kind, stop):
-            return [fmpy, "simulate", str(fmus[kind]), "--stop-time", repr(stop), "--output-interval", repr(H)]
+        def fmpy_run(kind, stop, interval=H):
+            return [fmpy, "simulate", str(fmus[kind]), "--stop-time", repr(stop), "--output-interval", repr(interval)]
 
         def libcosim_run(stop):
             return [sys.executable, "-c", LIBCOSIM, str(fmus["plant"]), str(fmus["supervisor"]), repr(stop)]
@@ -138,17 +157,23 @@ def main(argv=None):
             "fmpy_system_compiled": fmpy_run("compiled", STOP),
             "fmpy_system_pythonfmu": fmpy_run("pythonfmu", STOP),
             "libcosim_pythonfmu_pair": libcosim_run(STOP),
+            "fmpy_system_compiled_10ms": fmpy_run("compiled", STOP, 10 * H),
             "fmpy_system_compiled_startup": fmpy_run("compiled", H),
             "fmpy_system_pythonfmu_startup": fmpy_run("pythonfmu", H),
             "libcosim_pythonfmu_pair_startup": libcosim_run(H),
             "python_fmpy_imports": [sys.executable, "-c", "import fmpy.cli, fmpy.simulation"],
         }
+        if args.baseline is not None:
+            runs["baseline_fmpy_system_compiled"] = fmpy_run("baseline", STOP)
+            runs["baseline_fmpy_system_compiled_10ms"] = fmpy_run("baseline", STOP, 10 * H)
         wall = {k: float("inf") for k in runs}
         cpu = {k: float("inf") for k in runs}
         loads = []
-        for _ in range(args.repeat):
-            for name, cmd in runs.items():
-                w, c = timed(cmd, env)
+        for r in range(args.repeat):
+            order = list(runs)
+            random.Random(r).shuffle(order)    # no row always first after another's load
+            for name in order:
+                w, c = timed(runs[name], env)
                 wall[name], cpu[name] = min(wall[name], w), min(cpu[name], c)
             loads.append(os.getloadavg()[0])
     lib = "libcosim_pythonfmu_pair"
@@ -156,6 +181,12 @@ def main(argv=None):
               for k in ("fmpy_system_compiled", "fmpy_system_pythonfmu")}
     per_step = {k: {"wall": (wall[k] - wall[f"{k}_startup"]) / (N - 1), "cpu": (cpu[k] - cpu[f"{k}_startup"]) / (N - 1)}
                 for k in ("fmpy_system_compiled", "fmpy_system_pythonfmu", lib)}
+    for k in ("fmpy_system_compiled", "fmpy_system_compiled_10ms"):
+        if f"baseline_{k}" in wall:
+            ratios[f"{k} / baseline_{k}"] = {"wall": wall[k] / wall[f"baseline_{k}"], "cpu": cpu[k] / cpu[f"baseline_{k}"]}
+    per_step["fmpy_system_compiled_10ms"] = {      # per inner step; the start-up of the 1 ms command
+        x: (d["fmpy_system_compiled_10ms"] - d["fmpy_system_compiled_startup"]) / (N - 1)
+        for x, d in (("wall", wall), ("cpu", cpu))}
     result = {"command": "fmpy simulate APVSEA_System.fmu --stop-time 10 --output-interval 0.001",
               "stop_time_s": STOP, "step_s": H, "steps": N, "repeat": args.repeat,
               "load_average_1min_per_round": loads, "cpus": os.cpu_count(),
