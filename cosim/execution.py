@@ -13,6 +13,8 @@ use this rule, so a run to ``stop_time`` ends at the first grid point at or afte
 The slaves themselves (FMI calls, hot path, logs) are :mod:`cosim.slave`.  Where it can, the
 step loop runs in C (:mod:`cosim.native`: the same FMI calls in the same order, the same
 results bit for bit); ``Execution(native=False)`` or ``COSIM_NATIVE=0`` keeps it in Python.
+:meth:`Execution.simulate_until` (to a time) and :meth:`Execution.advance` (a number of steps,
+for a caller that steps often: a System FMU's doStep) run the same loop.
 """
 from __future__ import annotations
 
