@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from tests.built import built_or_skip
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -54,11 +56,8 @@ NAMES = ["APVSEA_Plant.fmu", "RFDI_Supervisor.fmu", "APVSEA_FaultSource.fmu", "A
 
 
 def _built(fmus: Path, name: str) -> Path:
-    """``fmus/name``; skipped if `apvsea build` did not write it (RFDI_Supervisor_C.fmu while
-    its generated core is incomplete, fmus/sup_c/README.md)."""
-    if not (fmus / name).exists():
-        pytest.skip(f"{name} not built")
-    return fmus / name
+    """``fmus/name``; skipped if `apvsea build` did not write it for want of a C compiler."""
+    return built_or_skip(fmus, name)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -12,6 +12,8 @@ import zipfile
 from pathlib import Path
 
 import pytest
+
+from tests.built import built_or_skip
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
@@ -28,10 +30,7 @@ PYTHONFMU = FMUS[:-2]
 
 
 def _fmu(all_fmus, name) -> Path:
-    found = [p for p in all_fmus if p.name == name]
-    if not found:
-        pytest.skip(f"{name} not built (no C compiler)")
-    return found[0]
+    return built_or_skip(all_fmus, name)
 
 
 def _root(path) -> ET.Element:

@@ -7,6 +7,8 @@ import zipfile
 
 import numpy as np
 import pytest
+
+from tests.built import built_or_skip
 from fmpy import read_model_description, simulate_fmu
 from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
@@ -174,10 +176,7 @@ def test_ssp_runs_in_libcosim_as_our_jacobi(ssp, master_jacobi):
 # ------------------------------------------------------------------ the compiled pair inside
 
 def _built(all_fmus, name):
-    found = [p for p in all_fmus if p.name == name]
-    if not found:
-        pytest.skip(f"{name} not built (no C compiler)")
-    return found[0]
+    return built_or_skip(all_fmus, name)
 
 
 @pytest.fixture(scope="module")
