@@ -27,18 +27,38 @@ STATE = [py for _, py in supervisor_translator().flat_fields()]
 """Python attribute paths of the translated supervisor struct, in Supervisor_load order."""
 
 
-def _state(sup) -> list:
-    out = []
-    for path in STATE:
-        v = sup
-        for part in path:
-            v = v[part] if isinstance(part, int) else getattr(v, part)
-        out.append(v)
-    return out
+def _state_reader(paths):
+    """A function giving, for a supervisor ``s``, the values at ``paths`` in order (an int part
+    indexes, a name part is an attribute), each shared prefix read once: the harness records
+    read the state twice per sample, and walking every path part by part took most of this
+    module's time (measured: 2.4 s -> 1.4 s of CPU per simulated second of :func:`logged_run`)."""
+    from operator import attrgetter, itemgetter
+    slot = {(): 0}                   # prefix -> index in the slots list
+    ops = []                         # (parent slot, getter), in the order the slots are filled
+    for path in paths:
+        for i in range(1, len(path) + 1):
+            prefix = tuple(path[:i])
+            if prefix not in slot:
+                part = prefix[-1]
+                ops.append((slot[prefix[:-1]], itemgetter(part) if isinstance(part, int) else attrgetter(part)))
+                slot[prefix] = len(slot)
+    leaves = itemgetter(*(slot[tuple(p)] for p in paths))
+
+    def read(s) -> list:
+        slots = [s]
+        append = slots.append
+        for parent, get in ops:
+            append(get(slots[parent]))
+        return list(leaves(slots))
+    return read
+
+
+_state = _state_reader(STATE)
+"""``_state(sup)``: the translated struct's values, in :data:`STATE` order."""
 
 
 def _hex(values) -> str:
-    return " ".join(float(v).hex() for v in values)
+    return " ".join(map(float.hex, map(float, values)))
 
 
 def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=1, stop=6.0,
