@@ -320,12 +320,13 @@ def _io_names():
 
 
 def _outputs(sup, names) -> list:
-    """The slave's outputs after a step (rfdi_supervisor_slave._fast_outputs), in ``names`` order."""
+    """Getters of the slave's outputs after a step (rfdi_supervisor_slave._fast_outputs), in
+    ``names`` order: each reads ``sup`` when called."""
     import types
 
     from rfdi_fmu.rfdi_supervisor_slave import _fast_outputs
     get = _fast_outputs(types.SimpleNamespace(_sup=sup))
-    return [float(get[n]()) for n in names]
+    return [get[n] for n in names]
 
 
 def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt=None, jacobi=False,
@@ -342,6 +343,7 @@ def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt
     sup = Supervisor(params, period)
     lines.append("I " + _hex([*(sup.params[prm.name] for prm in PARAMETERS), period, *_state(sup)]))
     y = plant.readings
+    outputs = _outputs(sup, outs)
     bad, last_tau = {}, 0.0
     for k in range(int(round(stop / period))):
         t = k * period
@@ -354,7 +356,7 @@ def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt
         tau = sup.step(*y, ref, t, tau_host)
         if until_alarm and not math.isnan(sup.first_alarm_time):
             break
-        lines.append("U " + _hex([t, *(values[n] for n in ins), *_outputs(sup, outs), *_state(sup)]))
+        lines.append("U " + _hex([t, *(values[n] for n in ins), *(float(get()) for get in outputs), *_state(sup)]))
         if host is not None:
             tau = tau_host if math.isfinite(tau_host) else 0.0
         applied, last_tau = (last_tau, tau) if jacobi else (tau, tau)
