@@ -43,7 +43,8 @@ def test_every_condition_and_master_is_sampled_within_its_bounds():
             assert s.supervisor["ref_internal"] == 1 and not s.reference
             continue
         assert s.supervisor["ref_internal"] == 0
-        ref = [profile(s.reference)(x) for x in t]
+        reference = profile(s.reference)          # a pure function of time: made once per run
+        ref = [reference(x) for x in t]
         assert s.plant["theta_o_start"] == ref[0]                 # the link starts on its reference
         assert max(map(abs, ref)) <= campaign.HELD_RANGE + 1e-12
         if s.condition in ("held", "human"):
@@ -54,7 +55,8 @@ def test_every_condition_and_master_is_sampled_within_its_bounds():
         if s.condition == "steps":
             assert len(set(ref)) > 2
         if s.condition == "human":
-            hand = [abs(profile(s.human)(x)) for x in t]
+            human = profile(s.human)
+            hand = [abs(human(x)) for x in t]
             assert 0.5 * 0.5 * tau_h_max < max(hand) <= 0.95 * tau_h_max + 1e-12   # beyond noise, within the bound
         else:
             assert not s.human
