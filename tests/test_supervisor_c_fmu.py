@@ -51,6 +51,20 @@ def sup_py(tmp_path_factory) -> Path:
     return build_supervisor(tmp_path_factory.mktemp("sup_py"))
 
 
+@pytest.fixture(scope="module")
+def pythonfmu_pair(sup_py, tmp_path_factory) -> tuple[Path, dict]:
+    """A folder with the pythonfmu pair (APVSEA_Plant.fmu, RFDI_Supervisor.fmu) and that pair's
+    run of each paper scenario through our master (name -> recorded array): the reference of
+    both bit-identity tests below, run once for the module (it is deterministic)."""
+    from apvsea.run import run
+    from apvsea.scenarios import PAPER_SCENARIOS
+    from fmus.build import build_plant
+    folder = tmp_path_factory.mktemp("pythonfmu_pair")
+    build_plant(folder)
+    shutil.copy(sup_py, folder / "RFDI_Supervisor.fmu")
+    return folder, {sc.name: run(sc, folder, progress=False) for sc in PAPER_SCENARIOS}
+
+
 def _root(path) -> ET.Element:
     with zipfile.ZipFile(path) as z:
         return ET.fromstring(z.read("modelDescription.xml"))
@@ -371,26 +385,24 @@ def test_a_plain_c_host_runs_the_compiled_pair_like_our_master(sup_c, tmp_path):
 # ------------------------------------------------------------------ the same outputs as RFDI_Supervisor.fmu
 
 @needs_step
-def test_bit_identical_to_the_pythonfmu_supervisor_over_the_paper_scenarios(sup_c, sup_py, tmp_path):
+def test_bit_identical_to_the_pythonfmu_supervisor_over_the_paper_scenarios(sup_c, pythonfmu_pair, tmp_path):
     """Each paper scenario through our master with the pythonfmu plant and either supervisor:
     every recorded signal bit-equal."""
     from apvsea.run import run
     from apvsea.scenarios import PAPER_SCENARIOS
-    from fmus.build import build_plant
-    dirs = {"py": tmp_path / "py", "c": tmp_path / "c"}
-    plant = build_plant(dirs["py"])
-    shutil.copy(sup_py, dirs["py"] / "RFDI_Supervisor.fmu")
-    dirs["c"].mkdir()
-    shutil.copy(plant, dirs["c"] / "APVSEA_Plant.fmu")
-    shutil.copy(sup_c, dirs["c"] / "RFDI_Supervisor.fmu")      # the system takes its supervisor by file name
+    py_dir, py_runs = pythonfmu_pair
+    c_dir = tmp_path / "c"
+    c_dir.mkdir()
+    shutil.copy(py_dir / "APVSEA_Plant.fmu", c_dir / "APVSEA_Plant.fmu")
+    shutil.copy(sup_c, c_dir / "RFDI_Supervisor.fmu")      # the system takes its supervisor by file name
     for sc in PAPER_SCENARIOS:
-        a, b = (run(sc, dirs[k], progress=False) for k in ("py", "c"))
+        a, b = py_runs[sc.name], run(sc, c_dir, progress=False)
         for name in a.dtype.names:
             assert_same_bits(b[name], a[name], err_msg=f"{sc.name}: {name}")
 
 
 @needs_step
-def test_the_compiled_pair_reproduces_the_pythonfmu_pair(sup_c, sup_py, tmp_path):
+def test_the_compiled_pair_reproduces_the_pythonfmu_pair(sup_c, sup_py, pythonfmu_pair, tmp_path):
     """APVSEA_Plant_ME.fmu + RFDI_Supervisor_C.fmu (`--compiled`) against the pythonfmu pair:
     every recorded signal of the paper scenarios bit-equal, and a campaign sample with one run
     per operating condition (both masters, faults and fault-free) gives the same results."""
@@ -404,8 +416,8 @@ def test_the_compiled_pair_reproduces_the_pythonfmu_pair(sup_c, sup_py, tmp_path
     build_plant_me(folder)
     shutil.copy(sup_py, folder / "RFDI_Supervisor.fmu")
     shutil.copy(sup_c, folder / "RFDI_Supervisor_C.fmu")
-    for sc in PAPER_SCENARIOS:
-        a, b = (run(sc, folder, progress=False, compiled=c) for c in (False, True))
+    for sc in PAPER_SCENARIOS:         # the pythonfmu pair's run (the same FMUs): the module's
+        a, b = pythonfmu_pair[1][sc.name], run(sc, folder, progress=False, compiled=True)
         for name in a.dtype.names:
             assert_same_bits(b[name], a[name], err_msg=f"{sc.name}: {name}")
     every = campaign.sample_runs(60, seed=11)
