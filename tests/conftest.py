@@ -32,6 +32,84 @@ def all_fmus(tmp_path_factory) -> list[Path]:
     return build_all(tmp_path_factory.mktemp("all"))
 
 
+# ------------------------------------------------- the pythonfmu pair's scenario runs, shared
+def _shared_dir(tmp_path_factory) -> Path:
+    """A folder shared by this test run's pytest-xdist workers (one run: xdist's
+    ``PYTEST_XDIST_TESTRUNUID``), else this session's own."""
+    uid = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+    base = tmp_path_factory.getbasetemp()
+    folder = base.parent / f"shared-{uid}" if uid and os.environ.get("PYTEST_XDIST_WORKER") else base / "shared"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def pair_runs(tmp_path_factory):
+    """``pair_runs(names)`` -> {name: the recorded array of ``apvsea.run.run(scenario,
+    folder, progress=False)``} for scenarios of ``apvsea.scenarios.all_scenarios()`` on the
+    pythonfmu pair (APVSEA_Plant.fmu + RFDI_Supervisor.fmu built from today's sources).
+
+    Several modules compare against these runs (test_scenarios, test_supervisor_c_fmu,
+    test_me_fmu); each run is deterministic, so it is computed once per test run, by
+    whichever worker gets to it first, and saved (``np.save``: the same bits) into a folder
+    the workers share: per scenario a lock (``flock``; a worker holding it computes the run)
+    and the ``.npy`` written aside and renamed.  A worker skips a scenario whose lock another
+    holds, computes the others, then waits for the rest."""
+    import fcntl
+
+    import numpy as np
+    folder = _shared_dir(tmp_path_factory) / "pythonfmu_pair"
+    folder.mkdir(exist_ok=True)
+    with open(folder / ".fmus.lock", "a+") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / ".built").exists():
+            from fmus.build import build_plant, build_supervisor
+            build_plant(folder)
+            build_supervisor(folder)
+            (folder / ".built").touch()
+        fcntl.flock(lock, fcntl.LOCK_UN)
+
+    def one(name: str, wait: bool):
+        """The run of ``name``: loaded, or computed under its lock; None if another worker
+        holds the lock and ``wait`` is false."""
+        done = folder / f"{name}.npy"
+        if done.exists():
+            return np.load(done)
+        with open(folder / f".{name}.lock", "a+") as lock:
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+            except BlockingIOError:
+                return None
+            try:
+                if done.exists():
+                    return np.load(done)
+                from apvsea.run import run
+                from apvsea.scenarios import all_scenarios
+                sc = next(s for s in all_scenarios() if s.name == name)
+                result = run(sc, folder, progress=False)
+                tmp = folder / f".{name}.{os.getpid()}.npy"
+                np.save(tmp, result, allow_pickle=False)
+                os.replace(tmp, done)
+                return result
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    def get(names) -> dict:
+        out, pending = {}, list(names)
+        while pending:
+            for name in list(pending):                 # what no other worker is computing
+                r = one(name, wait=False)
+                if r is not None:
+                    out[name] = r
+                    pending.remove(name)
+            if pending:                                # the rest: wait for the first of them
+                out[pending[0]] = one(pending[0], wait=True)
+                pending.pop(0)
+        return {n: out[n] for n in names}
+    get.folder = folder                                # the pair's FMUs
+    return get
+
+
 def assert_same_bits(actual, expected, err_msg: str = "") -> None:
     """Two arrays equal bit for bit: floats compared by their 64 bits (-0.0 is not 0.0, which
     ``np.testing.assert_array_equal`` would accept), other types by value."""
@@ -115,7 +193,8 @@ def cpu_seconds_after_sigint(p: subprocess.Popen, timeout: float = 120.0) -> tup
 #: Fixtures that build FMUs (several seconds each) or run co-simulations: a test using one
 #: is slow.
 FMU_FIXTURES = {"fmu_dir", "plant_fmu", "supervisor_fmu", "real_supervisor_fmu", "standin_fmu",
-                "fault_source_fmu", "system_fmu", "all_fmus", "me_fmu", "axis_fmu", "system_fmus", "runs"}
+                "fault_source_fmu", "system_fmu", "all_fmus", "me_fmu", "axis_fmu", "system_fmus", "runs",
+                "pair_runs"}
 #: Modules whose every test runs a diagnosis, a campaign, another master or a compiler.
 SLOW_MODULES = {"test_diagnose_apvsea", "test_diagnose_cost", "test_diagnose_axis", "test_diagnose_conventions", "test_campaign", "test_libcosim", "test_me_fmu",
                 "test_fmu_compliance", "test_fmu_isolation", "test_scenarios", "test_calibrate", "test_effects",

@@ -311,7 +311,7 @@ SUPERVISOR = Path(__file__).resolve().parent.parent / "rfdi_fmu" / "rfdi_supervi
 
 @pytest.mark.skipif(not SUPERVISOR.exists(), reason="rfdi_fmu/rfdi_supervisor_slave.py not written yet")
 @pytest.mark.parametrize("noise", ["off", "default"])
-def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu, fmu_dir, noise):
+def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu, fmu_dir, noise, pair_runs):
     """The coupled plant + supervisor on the paper's fault scenarios, with either plant.
     Noise off (the nominal run and the two physical faults) and default noise (every
     scenario): the same runs, the CS interface being the Python plant and both plants drawing
@@ -328,8 +328,12 @@ def test_paper_scenarios_give_the_same_decisions_with_the_compiled_plant(me_fmu,
     shutil.copy(me_fmu, dirs["c"] / "APVSEA_Plant.fmu")    # the system takes its plant by file name
     plant_params = {"pot_noise": 0.0} if noise == "off" else {}
     scenarios = [sc for sc in PAPER_SCENARIOS if noise == "default" or sc.name in ("nominal", "timing_belt", "cable")]
+    # default noise: the pythonfmu pair's runs with no parameters are tests/conftest.py's pair_runs
+    # (computed once per test run; the same FMUs, the same call)
+    shared = pair_runs([sc.name for sc in scenarios]) if not plant_params else {}
     for sc in scenarios:
-        results = [run(sc, dirs[k], None, plant_params, progress=False) for k in ("py", "c")]
+        py = shared[sc.name] if sc.name in shared else run(sc, dirs["py"], None, plant_params, progress=False)
+        results = [py, run(sc, dirs["c"], None, plant_params, progress=False)]
         for name in results[0].dtype.names:
             assert_same_bits(results[1][name], results[0][name], err_msg=f"{sc.name}: {name}")
         assert summarize(results[0], sc) == summarize(results[1], sc), sc.name

@@ -18,15 +18,9 @@ ALL = {s.name: s for s in all_scenarios()}
 
 
 @pytest.fixture(scope="session")
-def system_fmus(fmu_dir, plant_fmu):
-    from fmus.build import build_supervisor
-    build_supervisor(fmu_dir)
-    return fmu_dir
-
-
-@pytest.fixture(scope="session")
-def runs(system_fmus):
-    return {s.name: run_scenario.run(s, system_fmus, progress=False) for s in ALL.values()}
+def runs(pair_runs):
+    """Every scenario through our master on the pythonfmu pair (tests/conftest.py: pair_runs)."""
+    return pair_runs(list(ALL))
 
 
 def test_nominal_run_raises_no_alarm(runs):

@@ -52,17 +52,13 @@ def sup_py(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def pythonfmu_pair(sup_py, tmp_path_factory) -> tuple[Path, dict]:
+def pythonfmu_pair(pair_runs) -> tuple[Path, dict]:
     """A folder with the pythonfmu pair (APVSEA_Plant.fmu, RFDI_Supervisor.fmu) and that pair's
-    run of each paper scenario through our master (name -> recorded array): the reference of
-    both bit-identity tests below, run once for the module (it is deterministic)."""
-    from apvsea.run import run
+    run of each paper scenario through our master (name -> recorded array; tests/conftest.py:
+    pair_runs, computed once per test run): the reference of both bit-identity tests below."""
     from apvsea.scenarios import PAPER_SCENARIOS
-    from fmus.build import build_plant
-    folder = tmp_path_factory.mktemp("pythonfmu_pair")
-    build_plant(folder)
-    shutil.copy(sup_py, folder / "RFDI_Supervisor.fmu")
-    return folder, {sc.name: run(sc, folder, progress=False) for sc in PAPER_SCENARIOS}
+    runs = pair_runs([sc.name for sc in PAPER_SCENARIOS])
+    return pair_runs.folder, runs
 
 
 def _root(path) -> ET.Element:
