@@ -308,7 +308,8 @@ def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
     defaults = [float(v.strip("()")) for v in re.findall(r"^    (\S+),  /\* ", text.split("PARAMS_DEFAULT")[1], re.M)]
     md = read_model_description(str(build_supervisor(tmp_path)))
     theirs = [(str(v.valueReference), v.type[0], v.causality.upper(), v.name) for v in md.modelVariables]
-    assert len(rows) == 97 and rows == theirs
+    assert len(rows) == 98 and rows == theirs          # 97 + pot_delay (settings.LATE: after the outputs)
+    assert ("67", "R", "INPUT", "x") in rows and rows[-1][3] == "pot_delay"   # no value reference moved
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert [starts[p.name] for p in PARAMETERS] == defaults
 
