@@ -16,6 +16,8 @@ from plant_model.parameters import BY_NAME as PLANT_BY_NAME
 from plant_model.parameters import PARAMETERS as PLANT_PARAMETERS
 from plant_model.parameters import Parameter, ParameterError
 
+from .change_test import LAG_MAX
+
 _P = Parameter
 _R = "rfdi"
 
@@ -135,7 +137,7 @@ SHARED: tuple[Parameter, ...] = tuple(p for p in PLANT_PARAMETERS if p.group == 
     p for p in PLANT_PARAMETERS if p.group == "sensor" and p.name != "seed") + (
     replace(PLANT_BY_NAME["pot_delay"], description="delay of the potentiometer channel behind "
             "the encoders (0 = none), declared: the change test takes the encoder readings that much later "
-            "(rounded to control periods, at most 63 of them)",
+            f"(rounded to control periods, at most {LAG_MAX} of them)",
             source="the rig's filter / ADC pipeline; the measured-data workflow names it (sensor_delay)"),)
 """Plant parameters the supervisor's model uses, under the plant's names (``pot_delay``: a rig
 file naming the delay the measured-data workflow found configures both)."""

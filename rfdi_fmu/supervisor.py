@@ -121,11 +121,10 @@ class Supervisor:
         self.monitor_only = bool(p["monitor_only"])
         self._change_on = bool(p["change_test"])
         """``change_test`` = 1: the pose-referenced kinematic change test (rfdi_fmu.change_test)."""
-        lag = math.floor(p["pot_delay"] / self.period + 0.5)
-        if lag > LAG_MAX:
-            raise ValueError(f"pot_delay {p['pot_delay']} s is {lag} control periods of {self.period} s: the "
-                             f"change test aligns at most {LAG_MAX}; lower pot_delay or raise control_period")
         self.change = ChangeTest(p, self.period)
+        if self.change.lag > LAG_MAX:
+            raise ValueError(f"pot_delay {p['pot_delay']} s is {self.change.lag} control periods of {self.period} s: "
+                             f"the change test aligns at most {LAG_MAX}; lower pot_delay or raise control_period")
         self.change_alarm = 0
         """1 once the change test alarmed (reported as ARR2's alarm at that sample)."""
         self.change_time = math.nan
