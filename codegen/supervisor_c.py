@@ -39,6 +39,7 @@ import sympy as sp
 
 from rfdi_fmu import controllers
 from rfdi_fmu.change_test import LAG_MAX, ChangeTest
+from rfdi_fmu.force_test import ForceTest
 from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
 from rfdi_fmu.startup import Discretisation
@@ -53,7 +54,7 @@ from .unrolled import DECISION_SIZES, STEPPERS
 ROOT = Path(__file__).resolve().parent.parent
 TARGET = ROOT / "fmus" / "sup_c" / "rfdi_core_generated.h"
 CONTROLLER_CLASSES = (controllers.SineReference, controllers.CompressionPID, controllers.CompressionReference,
-                      ChangeTest)
+                      ChangeTest, ForceTest)
 
 _PC = Printer("c")
 
@@ -489,6 +490,13 @@ def _field_init(core: ClassTranslator) -> list[str]:
         "_change_on": ["s->_change_on = p->change_test != 0.0;"],
         "change": ["ChangeTest_init(&s->change, p, period);"],
         "change_alarm": zero, "change_time": ["s->change_time = NAN;"],
+        "_force_on": ["s->_force_on = p->force_test != 0.0;"],
+        "force": ["ForceTest_init(&s->force, p, period);",
+                  "for (i = 0; i < 9; i++) s->force.phi[i] = s->iso_.phi[i];",
+                  "for (i = 0; i < 3; i++) s->force.gp[i] = s->iso_.gp_foh[i];",
+                  "for (i = 0; i < 3; i++) s->force.gn[i] = s->iso_.gn_foh[i];",
+                  "ForceTest_prepare(&s->force);"],
+        "force_alarm": zero, "force_time": ["s->force_time = NAN;"],
     }
     missing = [f for f in core.fields if f not in init]
     if missing:

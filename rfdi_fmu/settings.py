@@ -131,6 +131,9 @@ TUNABLES: tuple[Parameter, ...] = (
     _P("change_test", "1", 1, 0, 1, "1: the pose-referenced kinematic change test runs beside the ARRs (a "
        "frozen encoder on a held link); 0: off, the supervisor as without it, bit for bit",
        "docs/rfdi.md, change test", group=_R, integer=True),
+    _P("force_test", "1", 1, 0, 1, "1: the pose-referenced torque change test on ARR1 runs beside the ARRs "
+       "(an external torque beyond the hand's swing); 0: off, the supervisor as without it, bit for bit",
+       "docs/rfdi.md, torque change test", group=_R, integer=True),
 )
 
 SHARED: tuple[Parameter, ...] = tuple(p for p in PLANT_PARAMETERS if p.group == "plant") + tuple(
@@ -141,7 +144,7 @@ SHARED: tuple[Parameter, ...] = tuple(p for p in PLANT_PARAMETERS if p.group == 
             source="the rig's filter / ADC pipeline; the measured-data workflow names it (sensor_delay)"),)
 """Plant parameters the supervisor's model uses, under the plant's names (``pot_delay``: a rig
 file naming the delay the measured-data workflow found configures both)."""
-LATE = ("pot_delay",)
+LATE = ("pot_delay", "force_test")
 """Parameters the supervisor FMUs declare after their outputs, so that adding them moved no
 earlier value reference (the order of :data:`PARAMETERS` is otherwise the FMU's)."""
 PARAMETERS: tuple[Parameter, ...] = SHARED + TUNABLES

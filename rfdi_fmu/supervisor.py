@@ -48,6 +48,7 @@ from . import _arrs
 from . import controllers as ctl
 from .change_test import LAG_MAX, ChangeTest
 from .decision import Decision
+from .force_test import ForceTest
 from .differentiator import Differentiator
 from .residuals import ARRS, CHANNELS, Residuals, slot
 from .settings import resolve
@@ -128,6 +129,19 @@ class Supervisor:
         self.change_alarm = 0
         """1 once the change test alarmed (reported as ARR2's alarm at that sample)."""
         self.change_time = math.nan
+        self._force_on = bool(p["force_test"])
+        """``force_test`` = 1: the pose-referenced torque change test on ARR1 (rfdi_fmu.force_test)."""
+        self.force = ForceTest(p, self.period)
+        iso = self.isolator        # the residual filter's first-order-hold discretisation
+        for i in range(9):
+            self.force.phi[i] = iso.phi[i]
+        for i in range(3):
+            self.force.gp[i] = iso.gp_foh[i]
+            self.force.gn[i] = iso.gn_foh[i]
+        self.force.prepare()
+        self.force_alarm = 0
+        """1 once the torque change test alarmed (reported as ARR1's alarm at that sample)."""
+        self.force_time = math.nan
         self.torque_failed = False
         self.tau_applied = 0.0
         self.k = 0
@@ -273,6 +287,8 @@ class Supervisor:
         else:
             applied = self.commands[0]
             self._residuals(th_m, th_o, xs, applied)
+        if self._force_on and self.mode == NORMAL and self.force_alarm == 0 and self.k <= self.warmup:
+            self.force.step(th_o, xs, 0)                # its filter runs from the first sample
         if self.mode == NORMAL and self.k > self.warmup:
             alarms = self._decide(self.r_values, self._thr, self._constant)
             a0, a1, a2, a3 = alarms[0] != 0, alarms[1] != 0, alarms[2] != 0, alarms[3] != 0
@@ -285,6 +301,15 @@ class Supervisor:
                     self.change_alarm = 1
                     self.change_time = now
                     self.alarm_values = (self.alarm_values[0], 1, self.alarm_values[2], self.alarm_values[3])
+                    alarm = True
+            if self._force_on and self.force_alarm == 0:
+                armed = 1 if not alarm and not self._iso_active() else 0
+                if self.force.step(th_o, xs, armed) != 0:
+                    # ARR1's relation changed beyond the hand's swing and the tolerances' share:
+                    # the isolation rejects the candidates that keep r1 (motor encoder, belt, cable)
+                    self.force_alarm = 1
+                    self.force_time = now
+                    self.alarm_values = (1, self.alarm_values[1], self.alarm_values[2], self.alarm_values[3])
                     alarm = True
             if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now

@@ -105,8 +105,9 @@ typedef struct { unsigned vr; char type; int causality; long param_offset; const
 #define VR_doubt4 95
 #define VR_cusum4 96
 #define VR_pot_delay 97
+#define VR_force_test 98
 
-#define N_VARS 98
+#define N_VARS 99
 static const VarInfo VARS[N_VARS] = {
     {0, 'R', CAUS_PARAMETER, offsetof(Params, J_m), "J_m"},
     {1, 'R', CAUS_PARAMETER, offsetof(Params, b_m), "b_m"},
@@ -206,6 +207,7 @@ static const VarInfo VARS[N_VARS] = {
     {95, 'R', CAUS_OUTPUT, -1, "doubt4"},
     {96, 'R', CAUS_OUTPUT, -1, "cusum4"},
     {97, 'R', CAUS_PARAMETER, offsetof(Params, pot_delay), "pot_delay"},
+    {98, 'I', CAUS_PARAMETER, offsetof(Params, force_test), "force_test"},
 };
 
 /* every parameter's default (rfdi_fmu.settings), in Params order */
@@ -276,5 +278,6 @@ static const Params PARAMS_DEFAULT = {
     0.5,  /* ref_frequency [Hz] */
     0.5,  /* ref_ramp [s] */
     1.0,  /* change_test [1] */
+    1.0,  /* force_test [1] */
 };
 #endif

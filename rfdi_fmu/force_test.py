@@ -1,0 +1,267 @@
+"""The pose-referenced torque change test on ARR1 (supervisor parameter ``force_test`` = 1).
+
+ARR1's band is the declared worst case of the link's torque balance at every sample in
+absolute terms: ``tau_h_max + tau_f_max`` for the hand and the joint's friction, plus every
+parameter's tolerance times its whole term (``delta_k |alpha k H x| + delta_W |W l_c H sin th|
++ ...``).  At a loaded pose that is 0.6-0.8 N m, and a push of 0.6-1.0 N m that starts while
+the hand is off the link stays inside it.  But the parameters do not change during a run: what
+the tolerances can explain of a *change* of ARR1 is only their share of the change of each
+term, and the hand's share of a change is at most its full swing ``2 (tau_h_max + tau_f_max)``.
+So this test compares block means of ARR1 (the nominal relation through the residual filter
+``H``, from the readings)
+
+    r = alpha k H[x] + alpha b sH[x] - I_o s^2H[th_o] - b_o sH[th_o] - W l_c H[sin th_o]   [N m]
+
+``BLOCK`` samples long and up to ``HORIZON`` blocks apart.  Fault-free, with the true
+coefficients ``c_p (1 + d_p)`` (``|d_p|`` within the declared tolerances, constant) and the
+hand and friction ``u``, ``|u| <= tau_h_max + tau_f_max``:
+
+    r = - sum_p d_p c_p H[g_p] - H[u] + H[e]       (e: the readings' errors)
+
+and, ARR1 being linear, the difference of two block means is bounded by
+
+    2 (tau_h_max + tau_f_max) + 2 n_r + sum_p e_p (|D m_p| + 2 n_p)
+
+* ``e_p``: the tolerance of each of ARR1's five coefficients (products exact:
+  ``(1 + delta_alpha)(1 + delta_k) - 1`` for ``alpha k``, ``(1 + delta_W)(1 + delta_l_c) - 1``
+  for ``W l_c``, ``delta_I_o``, ``delta_b_o``, ``(1 + delta_alpha)(1 + delta_b) - 1``);
+* ``D m_p``: the change of that term's block mean (``alpha k H[x]`` ...), from the readings;
+* ``n_r``, ``n_p``: the readings' error bounds through the filter (the thresholds' own: encoder
+  half a count, potentiometer ``LSB/2 + noise_sigmas pot_noise``, ``sin`` by its Lipschitz
+  bound; times the l1 norm of each term's impulse response), for ``r`` and for each ``m_p``;
+* ``H`` passes ``u`` with gain at most 1 (its impulse response is positive, sum 1), so
+  ``|H[u]|`` and its block means stay within ``tau_h_max + tau_f_max``.
+
+No noise term in standard deviations: every term is a worst case (the potentiometer's at
+``noise_sigmas`` per sample), so a fault-free plant within its declared tolerances cannot
+hit it whatever the pose, motion or hand.  A hit is ARR1's relation broken: reported as ARR1's
+alarm into the multiple-model isolation (which rejects the candidates that keep r1: motor
+encoder, timing belt, cable).  What it sees that the absolute band does not: a torque change
+beyond the hand's swing plus the tolerances' share of what changed (an external force on a
+held link from about ``2 tau_h_max`` + 0.05 N m; docs/rfdi.md, "Torque change test").
+
+The filter: ``H`` of the residuals (order 3, ``fdi_cutoff``, first-order hold), its own state
+on ``th_o``, ``x`` and ``sin th_o`` (the supervisor copies the discretisation in:
+:meth:`ForceTest.prepare` after setting ``phi``, ``gp``, ``gn``), started at rest on the first
+sample and stepped every sample; the blocks start once the supervisor's warm-up is over
+(``armed``).  The coefficients are ARR1's from the bond graph (``rfdi_fmu._arrs``; a test
+checks them against the derivation).
+
+Decision: as :mod:`rfdi_fmu.change_test` (the same policy rule on consecutive hitting block
+ends).  Sensor delay: not aligned (nor are the ARRs: docs/rfdi.md).
+Written in the subset :mod:`codegen.pyc` translates, ``__init__`` and ``prepare`` included.
+"""
+from __future__ import annotations
+
+import math
+
+BLOCK = 20
+"""Samples per block mean (20 ms at 1 kHz)."""
+HORIZON = 50
+"""Earlier blocks each block is compared with (1 s at 1 kHz)."""
+TERMS = 5
+"""ARR1's terms: alpha k H[x], alpha b sH[x], I_o s^2H[th_o], b_o sH[th_o], W l_c H[sin th_o]."""
+SPAN = 250
+"""Block means kept per term (``TERMS * HORIZON``)."""
+
+
+class ForceTest:
+    """``ForceTest(p, period)``; set ``phi`` (9), ``gp``, ``gn`` (3 each: the residual filter's
+    first-order-hold discretisation) and call :meth:`prepare`; then ``step(th_o, x, armed) -> 1``
+    at the block end where ARR1's block mean has changed beyond what the declared tolerances,
+    the hand and the sensors explain (module doc).  ``alarm`` latches the first; ``excess`` [N m]
+    is that comparison's ``|D r|`` beyond its bound; ``worst`` the largest ratio ``|D r| / bound``
+    of any comparison so far (1 = the bound)."""
+
+    def __init__(self, p: dict, period: float):
+        alpha = p["alpha"]
+        self.c_k = alpha * p["k"]
+        self.c_b = alpha * p["b"]
+        self.c_i = p["I_o"]
+        self.c_o = p["b_o"]
+        self.c_g = p["W"] * p["l_c"]
+        self.e_k = (1.0 + p["delta_alpha"]) * (1.0 + p["delta_k"]) - 1.0
+        self.e_b = (1.0 + p["delta_alpha"]) * (1.0 + p["delta_b"]) - 1.0
+        self.e_i = p["delta_I_o"]
+        self.e_o = p["delta_b_o"]
+        self.e_g = (1.0 + p["delta_W"]) * (1.0 + p["delta_l_c"]) - 1.0
+        self.hand = 2.0 * (p["tau_h_max"] + p["tau_f_max"])
+        self.eps_o = math.pi / p["enc_o_cpr"]
+        self.eps_x = p["pot_range"] / 2.0 ** p["pot_bits"] + p["noise_sigmas"] * p["pot_noise"]
+        self.samples = int(40.0 * 3 / (p["fdi_cutoff"] * period)) + 10
+        """Impulse-response samples of the l1 gains (as the thresholds' noise gains)."""
+        self.phi = [0.0] * 9
+        self.gp = [0.0] * 3
+        self.gn = [0.0] * 3
+        self.zi = [0.0] * 3
+        self.zn = [0.0] * 3
+        self.width = 0.0
+        """The constant part of the bound [N m] (:meth:`prepare`)."""
+        self.z = [0.0] * 9
+        """The filter's state, ``z[3 c + j] = s^j H u_c`` for the channels ``th_o``, ``x``, ``sin th_o``."""
+        self.u = [0.0] * 3
+        """The channels' previous samples (the first-order hold)."""
+        self.started = 0
+        self.n = 0
+        self.sr = 0.0
+        self.s = [0.0] * TERMS
+        self.r = [0.0] * HORIZON
+        self.m = [0.0] * SPAN
+        self.count = 0
+        self.head = 0
+        self.policy = p["policy"]
+        self.doubt_limit = p["doubt_limit"]
+        self.nu = p["cusum_drift"]
+        self.h = p["cusum_h"]
+        cap = p["cusum_cap"]
+        if cap <= 0.0:
+            cap = 1e300
+        self.cap = cap
+        self.run = 0.0
+        """Consecutive block ends where some comparison exceeded its bound."""
+        self.alarm = 0
+        self.excess = 0.0
+        self.worst = 0.0
+
+    def prepare(self) -> None:
+        """The bound's constant part from the filter (``phi``, ``gp``, ``gn`` set): the hand's
+        swing, twice the readings' error bound of ``r``, twice each term's times its tolerance."""
+        n_k = self._l1(self.c_k, 0.0, 0.0) * self.eps_x
+        n_b = self._l1(0.0, self.c_b, 0.0) * self.eps_x
+        n_i = self._l1(0.0, 0.0, self.c_i) * self.eps_o
+        n_o = self._l1(0.0, self.c_o, 0.0) * self.eps_o
+        n_g = self._l1(self.c_g, 0.0, 0.0) * self.eps_o
+        n_r = (self._l1(self.c_k, self.c_b, 0.0) * self.eps_x + self._l1(0.0, self.c_o, self.c_i) * self.eps_o
+               + n_g)
+        self.width = (self.hand + 2.0 * n_r + 2.0 * (self.e_k * n_k + self.e_b * n_b + self.e_i * n_i
+                                                     + self.e_o * n_o + self.e_g * n_g))
+
+    def _l1(self, c0: float, c1: float, c2: float) -> float:
+        """``sum_k |c0 h0[k] + c1 h1[k] + c2 h2[k]|`` of the filter's response ``h_j = s^j H`` to a
+        unit sample at k = 0 (first-order hold), over ``samples`` samples, left to right."""
+        for i in range(3):
+            self.zi[i] = self.gn[i]
+        total = 0.0
+        for k in range(self.samples):
+            total = total + abs(c0 * self.zi[0] + c1 * self.zi[1] + c2 * self.zi[2])
+            for i in range(3):
+                acc = self.phi[i * 3] * self.zi[0] + self.phi[i * 3 + 1] * self.zi[1] + self.phi[i * 3 + 2] * self.zi[2]
+                self.zn[i] = acc + self.gp[i] if k == 0 else acc
+            for i in range(3):
+                self.zi[i] = self.zn[i]
+        return total
+
+    def step(self, th_o: float, x: float, armed: int) -> int:
+        """One sample of the readings (link angle [rad], compression [m], as the supervisor holds
+        them): the filter steps; with ``armed`` (the supervisor's normal mode after its warm-up,
+        nothing alarmed) the sample enters the blocks.  1 at the block end that alarms, else 0."""
+        s = math.sin(th_o)
+        if self.started == 0:
+            self.started = 1
+            self.z[0] = th_o
+            self.z[3] = x
+            self.z[6] = s
+        else:
+            self._filter(0, th_o)
+            self._filter(1, x)
+            self._filter(2, s)
+        self.u[0] = th_o
+        self.u[1] = x
+        self.u[2] = s
+        if armed == 0:
+            self.n = 0
+            return 0
+        m_k = self.c_k * self.z[3]
+        m_b = self.c_b * self.z[4]
+        m_i = self.c_i * self.z[2]
+        m_o = self.c_o * self.z[1]
+        m_g = self.c_g * self.z[6]
+        r = m_k + m_b - m_i - m_o - m_g
+        if self.n == 0:
+            self.sr = r
+            self.s[0] = m_k
+            self.s[1] = m_b
+            self.s[2] = m_i
+            self.s[3] = m_o
+            self.s[4] = m_g
+        else:
+            self.sr = self.sr + r
+            self.s[0] = self.s[0] + m_k
+            self.s[1] = self.s[1] + m_b
+            self.s[2] = self.s[2] + m_i
+            self.s[3] = self.s[3] + m_o
+            self.s[4] = self.s[4] + m_g
+        self.n = self.n + 1
+        if self.n < BLOCK:
+            return 0
+        self.n = 0
+        return self._block()
+
+    def _filter(self, c: int, u: float) -> None:
+        """One step of ``H`` on channel ``c``: ``(H u, sH u, s^2H u)``, ``Phi z`` left to right."""
+        f = self.phi
+        o = 3 * c
+        z0 = self.z[o]
+        z1 = self.z[o + 1]
+        z2 = self.z[o + 2]
+        up = self.u[c]
+        self.z[o] = f[0] * z0 + f[1] * z1 + f[2] * z2 + self.gp[0] * up + self.gn[0] * u
+        self.z[o + 1] = f[3] * z0 + f[4] * z1 + f[5] * z2 + self.gp[1] * up + self.gn[1] * u
+        self.z[o + 2] = f[6] * z0 + f[7] * z1 + f[8] * z2 + self.gp[2] * up + self.gn[2] * u
+
+    def _block(self) -> int:
+        """At a block end: its means against those of the earlier blocks."""
+        rb = self.sr / BLOCK
+        b_k = self.s[0] / BLOCK
+        b_b = self.s[1] / BLOCK
+        b_i = self.s[2] / BLOCK
+        b_o = self.s[3] / BLOCK
+        b_g = self.s[4] / BLOCK
+        hit = 0
+        for i in range(self.count):
+            o = i * TERMS
+            bound = (self.width + self.e_k * abs(b_k - self.m[o]) + self.e_b * abs(b_b - self.m[o + 1])
+                     + self.e_i * abs(b_i - self.m[o + 2]) + self.e_o * abs(b_o - self.m[o + 3])
+                     + self.e_g * abs(b_g - self.m[o + 4]))
+            d = abs(rb - self.r[i])
+            ratio = d / bound
+            if ratio > self.worst:
+                self.worst = ratio
+            if d > bound:
+                if hit == 0 or d - bound > self.excess:
+                    self.excess = d - bound
+                hit = 1
+        alarm = self._decide(hit)
+        if self.count < HORIZON:
+            pos = self.count
+            self.count = self.count + 1
+        else:
+            pos = self.head
+            self.head = self.head + 1
+            if self.head >= HORIZON:
+                self.head = 0
+        self.r[pos] = rb
+        o = pos * TERMS
+        self.m[o] = b_k
+        self.m[o + 1] = b_b
+        self.m[o + 2] = b_i
+        self.m[o + 3] = b_o
+        self.m[o + 4] = b_g
+        if alarm != 0:
+            self.alarm = 1
+        return alarm
+
+    def _decide(self, hit: int) -> int:
+        """The supervisor's decision policy on this block end, as
+        :meth:`rfdi_fmu.change_test.ChangeTest._decide` (module doc there, "Decision")."""
+        if hit == 0:
+            self.run = 0.0
+            return 0
+        self.run = self.run + 1.0
+        if self.policy == 2.0:
+            return 1 if (self.run - 1.0) * BLOCK + 1.0 >= self.doubt_limit else 0
+        if self.policy == 3.0:
+            if self.cap <= self.nu:
+                return 0
+            return 1 if self.run * BLOCK * (self.cap - self.nu) >= self.h else 0
+        return 1
