@@ -103,8 +103,8 @@ class ForceTest:
         """The channels' previous samples (the first-order hold)."""
         self.started = 0
         self.n = 0
-        self.sr = 0.0
         self.s = [0.0] * TERMS
+        """Block sums of the states the terms use: ``H x``, ``sH x``, ``s^2H th_o``, ``sH th_o``, ``H sin th_o``."""
         self.r = [0.0] * HORIZON
         self.m = [0.0] * SPAN
         self.count = 0
@@ -156,67 +156,64 @@ class ForceTest:
         them): the filter steps; with ``armed`` (the supervisor's normal mode after its warm-up,
         nothing alarmed) the sample enters the blocks.  1 at the block end that alarms, else 0."""
         s = math.sin(th_o)
+        z = self.z
         if self.started == 0:
             self.started = 1
-            self.z[0] = th_o
-            self.z[3] = x
-            self.z[6] = s
+            z[0] = th_o
+            z[3] = x
+            z[6] = s
         else:
-            self._filter(0, th_o)
-            self._filter(1, x)
-            self._filter(2, s)
+            f = self.phi
+            f0, f1, f2, f3, f4, f5, f6, f7, f8 = f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7], f[8]
+            p0, p1, p2 = self.gp[0], self.gp[1], self.gp[2]
+            n0, n1, n2 = self.gn[0], self.gn[1], self.gn[2]
+            u = self.u
+            z0, z1, z2, up = z[0], z[1], z[2], u[0]
+            z[0] = f0 * z0 + f1 * z1 + f2 * z2 + p0 * up + n0 * th_o
+            z[1] = f3 * z0 + f4 * z1 + f5 * z2 + p1 * up + n1 * th_o
+            z[2] = f6 * z0 + f7 * z1 + f8 * z2 + p2 * up + n2 * th_o
+            z0, z1, z2, up = z[3], z[4], z[5], u[1]
+            z[3] = f0 * z0 + f1 * z1 + f2 * z2 + p0 * up + n0 * x
+            z[4] = f3 * z0 + f4 * z1 + f5 * z2 + p1 * up + n1 * x
+            z[5] = f6 * z0 + f7 * z1 + f8 * z2 + p2 * up + n2 * x
+            z0, z1, z2, up = z[6], z[7], z[8], u[2]
+            z[6] = f0 * z0 + f1 * z1 + f2 * z2 + p0 * up + n0 * s
+            z[7] = f3 * z0 + f4 * z1 + f5 * z2 + p1 * up + n1 * s
+            z[8] = f6 * z0 + f7 * z1 + f8 * z2 + p2 * up + n2 * s
         self.u[0] = th_o
         self.u[1] = x
         self.u[2] = s
         if armed == 0:
             self.n = 0
             return 0
-        m_k = self.c_k * self.z[3]
-        m_b = self.c_b * self.z[4]
-        m_i = self.c_i * self.z[2]
-        m_o = self.c_o * self.z[1]
-        m_g = self.c_g * self.z[6]
-        r = m_k + m_b - m_i - m_o - m_g
+        # block sums of the filter's states the terms use (the terms are linear in them)
+        sm = self.s
         if self.n == 0:
-            self.sr = r
-            self.s[0] = m_k
-            self.s[1] = m_b
-            self.s[2] = m_i
-            self.s[3] = m_o
-            self.s[4] = m_g
+            sm[0] = z[3]
+            sm[1] = z[4]
+            sm[2] = z[2]
+            sm[3] = z[1]
+            sm[4] = z[6]
         else:
-            self.sr = self.sr + r
-            self.s[0] = self.s[0] + m_k
-            self.s[1] = self.s[1] + m_b
-            self.s[2] = self.s[2] + m_i
-            self.s[3] = self.s[3] + m_o
-            self.s[4] = self.s[4] + m_g
+            sm[0] = sm[0] + z[3]
+            sm[1] = sm[1] + z[4]
+            sm[2] = sm[2] + z[2]
+            sm[3] = sm[3] + z[1]
+            sm[4] = sm[4] + z[6]
         self.n = self.n + 1
         if self.n < BLOCK:
             return 0
         self.n = 0
         return self._block()
 
-    def _filter(self, c: int, u: float) -> None:
-        """One step of ``H`` on channel ``c``: ``(H u, sH u, s^2H u)``, ``Phi z`` left to right."""
-        f = self.phi
-        o = 3 * c
-        z0 = self.z[o]
-        z1 = self.z[o + 1]
-        z2 = self.z[o + 2]
-        up = self.u[c]
-        self.z[o] = f[0] * z0 + f[1] * z1 + f[2] * z2 + self.gp[0] * up + self.gn[0] * u
-        self.z[o + 1] = f[3] * z0 + f[4] * z1 + f[5] * z2 + self.gp[1] * up + self.gn[1] * u
-        self.z[o + 2] = f[6] * z0 + f[7] * z1 + f[8] * z2 + self.gp[2] * up + self.gn[2] * u
-
     def _block(self) -> int:
         """At a block end: its means against those of the earlier blocks."""
-        rb = self.sr / BLOCK
-        b_k = self.s[0] / BLOCK
-        b_b = self.s[1] / BLOCK
-        b_i = self.s[2] / BLOCK
-        b_o = self.s[3] / BLOCK
-        b_g = self.s[4] / BLOCK
+        b_k = self.c_k * (self.s[0] / BLOCK)
+        b_b = self.c_b * (self.s[1] / BLOCK)
+        b_i = self.c_i * (self.s[2] / BLOCK)
+        b_o = self.c_o * (self.s[3] / BLOCK)
+        b_g = self.c_g * (self.s[4] / BLOCK)
+        rb = b_k + b_b - b_i - b_o - b_g
         hit = 0
         for i in range(self.count):
             o = i * TERMS

@@ -308,8 +308,9 @@ def test_c_variable_table_is_the_pythonfmu_supervisors(tmp_path):
     defaults = [float(v.strip("()")) for v in re.findall(r"^    (\S+),  /\* ", text.split("PARAMS_DEFAULT")[1], re.M)]
     md = read_model_description(str(build_supervisor(tmp_path)))
     theirs = [(str(v.valueReference), v.type[0], v.causality.upper(), v.name) for v in md.modelVariables]
-    assert len(rows) == 98 and rows == theirs          # 97 + pot_delay (settings.LATE: after the outputs)
-    assert ("67", "R", "INPUT", "x") in rows and rows[-1][3] == "pot_delay"   # no value reference moved
+    assert len(rows) == 99 and rows == theirs          # 97 + pot_delay, force_test (settings.LATE: after the outputs)
+    assert ("67", "R", "INPUT", "x") in rows and ("97", "R", "PARAMETER", "pot_delay") in rows   # no value reference moved
+    assert rows[-1] == ("98", "I", "PARAMETER", "force_test")
     starts = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
     assert [starts[p.name] for p in PARAMETERS] == defaults
 
@@ -494,6 +495,39 @@ def test_c_step_matches_python_change_test(harness, tmp_path, index, policy):
         assert sup.change_alarm == 0 and sup.mode == 0 and sup.change.worst > 0.0
     else:
         assert sup.change_alarm == 1 and sup.isolated_name() == "link_encoder" and sup.mode == 1
+    _replay_ok(harness, tmp_path, lines, int(stop / T) - 1)
+
+
+FORCE_RUNS = ((224, 3), (1056, 3), (1056, 2), ("fault-free", 3))
+"""``force_test`` = 1, (run, policy): of ``apvsea.campaign.sample_runs(2000, 1)``, external forces the
+campaign missed before the torque change test (a human moving the link, Gauss-Seidel; held,
+Gauss-Seidel), one of them under the doubt index, and the first fault-free run of
+``sample_runs(n, 101)``'s human condition (3 s: the hand's swing)."""
+
+
+@pytest.mark.parametrize("index,policy", FORCE_RUNS, ids=[f"{i}-policy{p}" for i, p in FORCE_RUNS])
+def test_c_step_matches_python_force_test(harness, tmp_path, index, policy):
+    """The torque change test (rfdi_fmu/force_test.py, translated with ``__init__`` and ``prepare``)
+    through its alarm under the policy, the isolation and the switch: every output and the state
+    bit for bit."""
+    from apvsea.campaign import sample_runs
+    from apvsea.run import profile
+    if index == "fault-free":
+        spec = sample_runs(10, 101, conditions=("human",), components=("none",))[0]
+    else:
+        spec = sample_runs(index + 1, 1)[index]
+    rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
+    fault = None if spec.fault_time is None else ("tau_ext", spec.fault_time, spec.value)
+    stop = 3.0 if fault is None else spec.fault_time + 0.6
+    lines = []
+    sup = step_run(lines, dict(spec.supervisor, force_test=1, policy=policy), fault, stop=stop,
+                   jacobi=spec.master == "jacobi", plant_params=rig, theta_o0=spec.plant.get("theta_o_start", 0.0),
+                   reference=profile(spec.reference) if spec.reference else None,
+                   human=profile(spec.human) if spec.human else None)
+    if fault is None:
+        assert sup.force_alarm == 0 and sup.mode == 0 and sup.force.worst > 0.0
+    else:
+        assert sup.force_alarm == 1 and sup.isolated_name() == "external_force" and sup.mode == 1
     _replay_ok(harness, tmp_path, lines, int(stop / T) - 1)
 
 
