@@ -68,6 +68,21 @@ LAG_MAX = 63
 """Most control periods the declared ``pot_delay`` may span."""
 LAG_LEN = 64
 """Length of the encoders' delay line (``LAG_MAX + 1``)."""
+LONG = 100
+"""Blocks the count-referenced long comparisons keep (2 s at 1 kHz; module doc, "Long comparisons")."""
+RECENT = 5
+"""Blocks of the shortest recent window of the long comparisons (100 samples); the others are
+2 and 4 times as long (``SCALES`` windows: 100, 200, 400 samples)."""
+SCALES = 3
+"""Recent windows of the long comparisons (``RECENT << i`` blocks, i < SCALES)."""
+SPAN = 4
+"""Most link counts the longest recent window may span beyond its first for the long comparisons
+to run (a link held still spans one or two; a moving link is the short comparisons' case)."""
+CELLS = 7
+"""Link counts a long comparison's tables hold (``SPAN + 3``: the recent ones and one on each side)."""
+NMIN = 20
+"""Fewest samples a cell of a long comparison must hold (``BLOCK``: the short blocks' Gaussian
+approximation of a mean, no less)."""
 TERMS = 8
 """Terms of the dither series in :func:`pot_error_bounds` (used only where ``exp(-c) < 0.5``:
 the rest is below ``exp(-0.69 * 81)`` of the first)."""
@@ -164,6 +179,41 @@ class ChangeTest:
         self.alarm = 0
         self.excess = 0.0
         self.worst = 0.0
+        # the long comparisons (module doc, "Long comparisons"): the current block's samples by
+        # link count (two cells; a third count makes the block "wide": not kept) ...
+        self.q_o = q_o
+        self.c_idx = [0.0] * 2
+        self.c_n = [0.0] * 2
+        self.c_sy = [0.0] * 2
+        self.c_sm = [0.0] * 2
+        self.c_lo = [0.0] * 2
+        self.c_hi = [0.0] * 2
+        self.c_wide = 0
+        # ... the last LONG blocks' cells (2 per block; n = 0: none) ...
+        self.l_idx = [0.0] * (2 * LONG)
+        self.l_n = [0.0] * (2 * LONG)
+        self.l_sy = [0.0] * (2 * LONG)
+        self.l_sm = [0.0] * (2 * LONG)
+        self.l_lo = [0.0] * (2 * LONG)
+        self.l_hi = [0.0] * (2 * LONG)
+        self.l_count = 0
+        self.l_head = 0
+        # ... and the tables of one block end's comparisons, by link count: all LONG blocks (t_)
+        # and the recent window (r_)
+        self.t_n = [0.0] * CELLS
+        self.t_sy = [0.0] * CELLS
+        self.t_sm = [0.0] * CELLS
+        self.t_lo = [0.0] * CELLS
+        self.t_hi = [0.0] * CELLS
+        self.r_n = [0.0] * CELLS
+        self.r_sy = [0.0] * CELLS
+        self.r_sm = [0.0] * CELLS
+        self.r_lo = [0.0] * CELLS
+        self.r_hi = [0.0] * CELLS
+        self.worst_long = 0.0
+        """The largest ratio ``|D y| / bound`` of the long comparisons alone (1 = the bound)."""
+        self.long_hits = 0
+        """Block ends where a long comparison exceeded its bound (and no short one did)."""
 
     def step(self, th_m: float, th_o: float, x: float) -> int:
         """One sample of the readings (motor angle [rad], link angle [rad], compression [m], as
@@ -231,6 +281,7 @@ class ChangeTest:
             self.lo_o = min(self.lo_o, th_o)
             self.hi_o = max(self.hi_o, th_o)
         self.n = self.n + 1
+        self._cell(th_m, th_o, y)
         if self.n < BLOCK:
             return 0
         self.n = 0
@@ -250,6 +301,10 @@ class ChangeTest:
                 if hit == 0 or d - bound > self.excess:
                     self.excess = d - bound
                 hit = 1
+        self._keep()
+        if self._long() != 0 and hit == 0:
+            hit = 1
+            self.long_hits = self.long_hits + 1
         alarm = self._decide(hit)
         if self.count < HORIZON:
             pos = self.count
@@ -266,6 +321,174 @@ class ChangeTest:
         if alarm != 0:
             self.alarm = 1
         return alarm
+
+    def _cell(self, th_m: float, th_o: float, y: float) -> None:
+        """One sample into the current block's cell of its link count (the first two counts
+        the block meets; a third makes the block wide)."""
+        v = th_o / self.q_o
+        idx = v - math.fmod(v, 1.0)                 # floor(v) as a float (exact; no int range)
+        if idx > v:
+            idx = idx - 1.0
+        s = -1
+        if self.c_n[0] == 0.0 or idx == self.c_idx[0]:
+            s = 0
+        elif self.c_n[1] == 0.0 or idx == self.c_idx[1]:
+            s = 1
+        else:
+            self.c_wide = 1
+        if s < 0:
+            return
+        if self.c_n[s] == 0.0:
+            self.c_idx[s] = idx
+            self.c_n[s] = 1.0
+            self.c_sy[s] = y
+            self.c_sm[s] = th_m
+            self.c_lo[s] = th_m
+            self.c_hi[s] = th_m
+        else:
+            self.c_n[s] = self.c_n[s] + 1.0
+            self.c_sy[s] = self.c_sy[s] + y
+            self.c_sm[s] = self.c_sm[s] + th_m
+            self.c_lo[s] = min(self.c_lo[s], th_m)
+            self.c_hi[s] = max(self.c_hi[s], th_m)
+
+    def _keep(self) -> None:
+        """The block's two cells into the ring of the last ``LONG`` blocks (a wide block's as
+        empty); the current cells emptied."""
+        pos = self.l_head
+        self.l_head = self.l_head + 1
+        if self.l_head >= LONG:
+            self.l_head = 0
+        if self.l_count < LONG:
+            self.l_count = self.l_count + 1
+        for s in range(2):
+            i = 2 * pos + s
+            self.l_idx[i] = self.c_idx[s]
+            self.l_n[i] = 0.0 if self.c_wide != 0 else self.c_n[s]
+            self.l_sy[i] = self.c_sy[s]
+            self.l_sm[i] = self.c_sm[s]
+            self.l_lo[i] = self.c_lo[s]
+            self.l_hi[i] = self.c_hi[s]
+            self.c_n[s] = 0.0
+        self.c_wide = 0
+
+    def _long(self) -> int:
+        """The long comparisons at this block end (module doc, "Long comparisons"): 1 if one
+        exceeded its bound.  The recent window of ``RECENT << i`` blocks (the newest first),
+        pooled by link count, against the older blocks of the ring pooled by link count, each
+        recent count with the older cells of the same count and the two next to it."""
+        longest = RECENT << (SCALES - 1)
+        if self.l_count <= RECENT:
+            return 0
+        n_rec = min(longest, self.l_count)
+        lo = 0.0
+        hi = 0.0
+        seen = 0
+        for a in range(n_rec):
+            pos = self.l_head - 1 - a
+            if pos < 0:
+                pos = pos + LONG
+            for s in range(2):
+                i = 2 * pos + s
+                if self.l_n[i] > 0.0:
+                    if seen == 0:
+                        lo = self.l_idx[i]
+                        hi = self.l_idx[i]
+                        seen = 1
+                    else:
+                        lo = min(lo, self.l_idx[i])
+                        hi = max(hi, self.l_idx[i])
+        if seen == 0 or hi - lo > SPAN:
+            return 0
+        base = lo - 1.0
+        for u in range(CELLS):
+            self.t_n[u] = 0.0
+            self.t_sy[u] = 0.0
+            self.t_sm[u] = 0.0
+            self.r_n[u] = 0.0
+            self.r_sy[u] = 0.0
+            self.r_sm[u] = 0.0
+        for a in range(self.l_count):
+            pos = self.l_head - 1 - a
+            if pos < 0:
+                pos = pos + LONG
+            for s in range(2):
+                i = 2 * pos + s
+                if self.l_n[i] > 0.0 and base <= self.l_idx[i] < base + CELLS:
+                    u = int(self.l_idx[i] - base)
+                    if self.t_n[u] == 0.0:
+                        self.t_n[u] = self.l_n[i]
+                        self.t_sy[u] = self.l_sy[i]
+                        self.t_sm[u] = self.l_sm[i]
+                        self.t_lo[u] = self.l_lo[i]
+                        self.t_hi[u] = self.l_hi[i]
+                    else:
+                        self.t_n[u] = self.t_n[u] + self.l_n[i]
+                        self.t_sy[u] = self.t_sy[u] + self.l_sy[i]
+                        self.t_sm[u] = self.t_sm[u] + self.l_sm[i]
+                        self.t_lo[u] = min(self.t_lo[u], self.l_lo[i])
+                        self.t_hi[u] = max(self.t_hi[u], self.l_hi[i])
+        hit = 0
+        k = RECENT
+        for a in range(n_rec):
+            pos = self.l_head - 1 - a
+            if pos < 0:
+                pos = pos + LONG
+            for s in range(2):
+                i = 2 * pos + s
+                if self.l_n[i] > 0.0:
+                    u = int(self.l_idx[i] - base)
+                    if self.r_n[u] == 0.0:
+                        self.r_n[u] = self.l_n[i]
+                        self.r_sy[u] = self.l_sy[i]
+                        self.r_sm[u] = self.l_sm[i]
+                        self.r_lo[u] = self.l_lo[i]
+                        self.r_hi[u] = self.l_hi[i]
+                    else:
+                        self.r_n[u] = self.r_n[u] + self.l_n[i]
+                        self.r_sy[u] = self.r_sy[u] + self.l_sy[i]
+                        self.r_sm[u] = self.r_sm[u] + self.l_sm[i]
+                        self.r_lo[u] = min(self.r_lo[u], self.l_lo[i])
+                        self.r_hi[u] = max(self.r_hi[u], self.l_hi[i])
+            if a + 1 == k:
+                if self._compare() != 0:
+                    hit = 1
+                k = k + k
+        return hit
+
+    def _compare(self) -> int:
+        """Every recent cell of at least ``NMIN`` samples against the older cells (the ring's
+        less the recent window's) of its link count and the two next to it, of at least
+        ``NMIN`` samples: 1 if one exceeded its bound (``width``, the noise of the two means,
+        each cell's motor spread, the pose change between them)."""
+        hit = 0
+        for u in range(CELLS):
+            na = self.r_n[u]
+            if na >= NMIN:
+                ya = self.r_sy[u] / na
+                ma = self.r_sm[u] / na
+                wa = self.gain_m * (self.r_hi[u] - self.r_lo[u])
+                for dv in range(3):
+                    v = u + dv - 1
+                    if 0 <= v < CELLS:
+                        nb = self.t_n[v] - self.r_n[v]
+                        if nb >= NMIN:
+                            yb = (self.t_sy[v] - self.r_sy[v]) / nb
+                            mb = (self.t_sm[v] - self.r_sm[v]) / nb
+                            bound = (self.width + Z * math.sqrt(self.var * (1.0 / na + 1.0 / nb)) + wa
+                                     + self.gain_m * (self.t_hi[v] - self.t_lo[v]) + self.gain_m * abs(ma - mb)
+                                     + self.gain_o * self.q_o * abs(float(dv - 1)))
+                            d = abs(ya - yb)
+                            ratio = d / bound
+                            if ratio > self.worst_long:
+                                self.worst_long = ratio
+                            if ratio > self.worst:
+                                self.worst = ratio
+                            if d > bound:
+                                if hit == 0 or d - bound > self.excess:
+                                    self.excess = d - bound
+                                hit = 1
+        return hit
 
     def _decide(self, hit: int) -> int:
         """The supervisor's decision policy on this block end (``hit``: some comparison beyond
