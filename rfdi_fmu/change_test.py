@@ -70,6 +70,8 @@ LAG_LEN = 64
 """Length of the encoders' delay line (``LAG_MAX + 1``)."""
 LONG = 100
 """Blocks the count-referenced long comparisons keep (2 s at 1 kHz; module doc, "Long comparisons")."""
+SLOTS = 200
+"""Cells of the ring of the long comparisons (two per block: ``2 LONG``)."""
 RECENT = 5
 """Blocks of the shortest recent window of the long comparisons (100 samples); the others are
 2 and 4 times as long (``SCALES`` windows: 100, 200, 400 samples)."""
@@ -190,12 +192,12 @@ class ChangeTest:
         self.c_hi = [0.0] * 2
         self.c_wide = 0
         # ... the last LONG blocks' cells (2 per block; n = 0: none) ...
-        self.l_idx = [0.0] * (2 * LONG)
-        self.l_n = [0.0] * (2 * LONG)
-        self.l_sy = [0.0] * (2 * LONG)
-        self.l_sm = [0.0] * (2 * LONG)
-        self.l_lo = [0.0] * (2 * LONG)
-        self.l_hi = [0.0] * (2 * LONG)
+        self.l_idx = [0.0] * SLOTS
+        self.l_n = [0.0] * SLOTS
+        self.l_sy = [0.0] * SLOTS
+        self.l_sm = [0.0] * SLOTS
+        self.l_lo = [0.0] * SLOTS
+        self.l_hi = [0.0] * SLOTS
         self.l_count = 0
         self.l_head = 0
         # ... and the tables of one block end's comparisons, by link count: all LONG blocks (t_)

@@ -67,7 +67,7 @@ int main(int argc, char **argv)
     if (argc != 2) { fprintf(stderr, "usage: %s LOG\n", argv[0]); return 2; }
     FILE *f = fopen(argv[1], "r");
     if (!f) { perror(argv[1]); return 2; }
-    static char buf[1 << 16];
+    static char buf[1 << 18];                 /* a record: the state (SUPERVISOR_N_STATE doubles) in hex */
     static Params prm;
     static SineReference ref;
     static CompressionPID pid;
@@ -81,7 +81,7 @@ int main(int argc, char **argv)
         line++;
         char kind = buf[0];
         cursor = buf + 1;
-        static double in[1024], want[1024], got[1024];
+        static double in[SUPERVISOR_N_STATE + 1024], want[SUPERVISOR_N_STATE + 1024], got[SUPERVISOR_N_STATE + 1024];
         switch (kind) {
         case 'P':
             read_n((double *)&prm, (int)(sizeof prm / sizeof(double)));
