@@ -17,6 +17,7 @@ from plant_model.plant import APVSEAPlant
 from rfdi_fmu.change_test import ChangeTest, pot_error_bounds
 from rfdi_fmu.settings import ParameterError, resolve
 from rfdi_fmu.supervisor import ESTOP, NORMAL, ZGC, Supervisor
+from tests.test_supervisor_c_core import harness  # noqa: F401  (the C core harness fixture)
 
 LINK = COMPONENTS.index("link_encoder") + 1
 
@@ -258,3 +259,133 @@ def test_held_sweep_with_the_change_test(case, angle):
     assert sup.isolated == COMPONENTS.index(component) + 1, (label, angle, sup.isolated_name())
     assert sup.mode == (ESTOP if component in STOP else ZGC)
     assert sup.switch_time > 2.5 and sup.candidates & bit
+
+
+# ---------------------------------------------------------------- the long comparisons (issue 12 item 5)
+def _held_stream(t: ChangeTest, p: dict, n: int, seed: int, frozen_at: int | None = None, creep: float = 0.0,
+                 edge: float = 0.02, motor_edge: bool = False) -> list[int]:
+    """A link held on the boundary between two link counts, read as the supervisor holds the
+    readings (mid-count) and through the potentiometer's ADC (white Gaussian ``pot_noise``, then
+    rounding to an LSB); exact kinematics (``x = beta th_m - alpha th_o``).  The true link angle
+    sits ``edge`` counts on either side of the boundary, 7 samples on each (so every 20-sample
+    block holds both counts).  ``frozen_at``: from that sample on, the link reading stays at the
+    lower count while the truth sits ``creep`` counts beyond the boundary (a frozen link encoder
+    whose truth has crept).  ``motor_edge``: the motor too on a count boundary, in step with the
+    link (the fault-free worst case of the two counts' width).  Returns the sample that alarmed
+    (the stream stops there, as the supervisor stops stepping the test), or []."""
+    import random
+    rng = random.Random(seed)
+    alpha, beta = p["alpha"], p["beta"]
+    q_o, q_m = 2 * math.pi / p["enc_o_cpr"], 2 * math.pi / p["enc_m_cpr"]
+    lsb = 2 * p["pot_range"] / 2 ** p["pot_bits"]
+    b_o, b_m = 1000 * q_o, 30000 * q_m           # the boundaries (0.38 rad; 23.6 rad of motor)
+    alarms, low = [], math.floor(b_o / q_o - 0.5) * q_o + 0.5 * q_o
+    for k in range(n):
+        upper = (k // 7) % 2 == 1
+        th_o = b_o + (edge if upper else -edge) * q_o
+        th_m = b_m + ((-1e-3 if upper else 1e-3) * q_m if motor_edge else 0.0)
+        if frozen_at is not None and k >= frozen_at:
+            th_o = b_o + creep * q_o
+        x = beta * th_m - alpha * th_o
+        r_o = math.floor(th_o / q_o) * q_o + 0.5 * q_o
+        if frozen_at is not None and k >= frozen_at:
+            r_o = low
+        r_m = math.floor(th_m / q_m) * q_m + 0.5 * q_m
+        r_x = round((x + rng.gauss(0.0, p["pot_noise"])) / lsb) * lsb
+        if t.step(r_m, r_o, r_x):
+            alarms.append(k)
+            break                                # the supervisor stops stepping it at its alarm
+    return alarms
+
+
+def test_long_comparisons_catch_a_frozen_count_the_blocks_cannot_see():
+    """A held link dithering between two counts, then its encoder frozen at the lower count
+    while the truth sits 0.19 count beyond the boundary: the change of ``y`` exceeds the two
+    counts' width by 1.3 um, inside the 20-sample blocks' noise term (5.3 um), and every block
+    mixes both counts.  The count-referenced long comparisons (the frozen count's recent cell
+    against the older cell of the count above) alarm, after the onset and within 0.5 s; no
+    short comparison hit (the CUSUM policy alarms at the first hit: the alarm is the long ones')."""
+    p = resolve({})
+    t = ChangeTest(p, 1e-3)
+    onset, excess_counts = 2000, 0.19
+    alarms = _held_stream(t, p, 3000, seed=5, frozen_at=onset, creep=excess_counts)
+    alpha, q_o = p["alpha"], 2 * math.pi / p["enc_o_cpr"]
+    excess = alpha * q_o * (1 - 0.02 + excess_counts) - t.width      # beyond the two counts' width
+    assert 1.0e-6 < excess < 1.6e-6 and t.noise > 3 * excess           # what the blocks cannot resolve
+    assert alarms and onset < alarms[0] < onset + 500, alarms[:3]
+    assert t.alarm == 1 and t.long_hits == 1 and t.worst_long > 1.0
+
+
+def test_long_comparisons_no_alarm_on_the_worst_fault_free_dither():
+    """The fault-free worst case of the same held link: both encoders on a count boundary, in
+    step (the two counts' cells differ by almost the whole width ``alpha q_o + beta q_m``), 30 s
+    at the default potentiometer noise: no alarm; the long comparisons' largest ratio close to
+    1 (they see it: above 0.8) but below."""
+    p = resolve({})
+    t = ChangeTest(p, 1e-3)
+    alarms = _held_stream(t, p, 30000, seed=6, edge=1e-3, motor_edge=True)
+    assert alarms == [] and t.alarm == 0
+    assert 0.8 < t.worst_long < 1.0, t.worst_long
+
+
+def test_long_comparisons_false_alarm_budget():
+    """The union bound of docs/rfdi.md ("Long comparisons"): at most SCALES (SPAN + 1) 3
+    comparisons per block end (each recent cell of >= NMIN samples against three older cells),
+    and the blocks' HORIZON, each with P(|N(0,1)| > Z): together under the 0.01 false alarms
+    per hour the observability analysis is held to at 1 kHz (with a margin of 5: still under it
+    at a 0.2 ms control period, five times as many block ends)."""
+    from apvsea.observability import FALSE_ALARM_TARGET_PER_HOUR
+    from rfdi_fmu import change_test as ct
+    assert ct.SLOTS == 2 * ct.LONG and ct.CELLS == ct.SPAN + 3 and ct.NMIN >= ct.BLOCK
+    assert ct.RECENT << (ct.SCALES - 1) < ct.LONG           # the longest recent window leaves older blocks
+    tail = math.erfc(ct.Z / math.sqrt(2.0))                 # P(|N(0,1)| > Z)
+    period = 1e-3
+    ends = 3600.0 / (ct.BLOCK * period)                     # block ends per hour
+    short = ends * ct.HORIZON * tail
+    long = ends * ct.SCALES * (ct.SPAN + 1) * 3 * tail
+    assert short + long < 0.2 * FALSE_ALARM_TARGET_PER_HOUR, (short, long)
+    assert (short + long) * period / 2e-4 < FALSE_ALARM_TARGET_PER_HOUR     # still at 5 kHz
+
+
+@pytest.mark.parametrize("index", [1688, 1742])
+def test_weakest_frozen_link_encoders_of_the_campaign_caught_and_isolated(index):
+    """Two of the five frozen link encoders the 2000-run campaign (seed 1) still missed with the
+    20-sample blocks alone (runs 1688 under Jacobi, 1742 under Gauss-Seidel: likelihood ratios
+    94 and 122 nats, the weakest): in process, the long comparisons alarm after the onset, the
+    multiple-model isolation names the link encoder (ZGC); their fault-free twins stay quiet."""
+    from apvsea.campaign import sample_runs
+    spec = sample_runs(index + 1, 1)[index]
+    assert spec.component == "link_encoder" and spec.condition == "held"
+    rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
+    angle = spec.plant["theta_o_start"]
+    sup_params = dict(spec.supervisor, change_test=1)
+    on = held_run(angle, spec.fault_time, "fault_link_encoder", int(spec.value), spec.master, sup_params=sup_params,
+                  stop_after=1.0, settle=0.02, plant_params=rig)
+    assert on.change_alarm == 1 and spec.fault_time < on.change_time < spec.fault_time + 0.5
+    assert on.change.long_hits == 1                        # the long comparisons' alarm
+    assert on.isolated == LINK and on.mode == ZGC, on.isolated_name()
+    twin = held_run(angle, spec.fault_time, "fault_link_encoder", 0, spec.master, sup_params=sup_params,
+                    stop_after=1.0, settle=0.02, plant_params=rig)
+    assert twin.mode == NORMAL and math.isnan(twin.first_alarm_time) and twin.change.worst_long < 1.0
+
+
+
+@pytest.mark.slow
+def test_c_core_matches_python_through_a_long_comparison_alarm(harness, tmp_path):
+    """Campaign run 1742 (seed 1, held, Gauss-Seidel; missed by the 20-sample blocks alone) in
+    the C core harness (tests/test_supervisor_c_core.py): the translated ChangeTest with its long
+    comparisons through their alarm, the isolation and the switch to ZGC, every output and the
+    state bit for bit."""
+    from apvsea.campaign import sample_runs
+    from apvsea.run import profile
+    from tests import test_supervisor_c_core as core
+    spec = sample_runs(1743, 1)[1742]
+    rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
+    stop = spec.fault_time + 0.35
+    lines = []
+    sup = core.step_run(lines, dict(spec.supervisor, change_test=1, policy=3),
+                        ("fault_link_encoder", spec.fault_time, spec.value), stop=stop, jacobi=False,
+                        plant_params=rig, theta_o0=spec.plant["theta_o_start"], reference=profile(spec.reference))
+    assert sup.change_alarm == 1 and sup.change.long_hits == 1 and sup.change_time > spec.fault_time
+    assert sup.isolated_name() == "link_encoder" and sup.mode == ZGC
+    core._replay_ok(harness, tmp_path, lines, int(stop / core.T) - 1)
