@@ -24,7 +24,8 @@ parameter; docs/rfdi.md, "Change test"):
 
 ``Z`` = 6.5: at one comparison per block pair (2500 per second at 1 kHz) the union bound gives
 at most 2500 * 3600 * P(|N(0,1)| > 6.5) = 7e-4 false alarms per hour, below the 0.01 per hour
-the observability analysis is held to (docs/campaign_conditions/README.md section 5).
+the observability analysis is held to (docs/campaign_conditions/README.md section 5); with the
+long comparisons below, 1.4e-3 per hour.
 
 :meth:`ChangeTest.step` once per sample (normal mode, after the warm-up, no isolation under
 way); it returns 1 at the block end where the supervisor's decision policy alarms on the test.
@@ -51,6 +52,30 @@ potentiometer's per-sample bound ``LSB/2 + noise_sigmas pot_noise``, the ARRs' o
 pose term) from both its neighbours is no healthy reading; it enters its block as the median
 of the three (one sample of delay).  A potentiometer spike (100 um) would otherwise move a
 block mean by 5 um; a change of the kinematics that persists is not touched.
+Long comparisons (count-referenced; issue 12 item 5).  On a held link the weakest frozen link
+encoders move ``y`` by only 1-3 um beyond the two counts' width, inside the blocks' noise term
+(5.3 um), and a link dithering between two counts mixes both in every block, which hides the
+one fact that pins the alignment: the samples read at the upper count have ``y`` near one end
+of the width, those at the lower count near the other.  Each block's samples are therefore
+also summed by link count (two cells per block, the first two counts it meets; a block with a
+third is not kept), the last ``LONG`` = 100 blocks (2 s) in a ring.  At each block end the
+recent window of the last 5, 10 and 20 blocks (100, 200, 400 samples), pooled by link count,
+is compared with the older blocks of the ring, pooled by link count: each recent cell of at
+least ``NMIN`` = 20 samples against the older cells of the same count and of the two next to
+it (at least ``NMIN`` samples each), when the longest window spans at most ``SPAN`` + 1 = 5
+counts (a link held still: one or two).  The bound is the blocks' own: every sample's
+``y - c(pose)`` lies in an interval of width ``alpha q_o + beta q_m`` (mid-count readings), so
+does the mean of any set of samples, whatever their counts; so two cells' means differ by at
+most ``width`` (as above) + each cell's motor spread times ``delta_beta beta`` + the change of
+the pose between them (``delta_beta beta |D mean th_m| + delta_alpha alpha |D count| q_o``) +
+``Z sqrt(var (1/n_a + 1/n_b))`` for the noise of two means of ``n_a``, ``n_b`` readings.  The
+cells are chosen by the encoder readings, which a sample's own potentiometer noise does not
+move (Doob's optional skipping: the selected errors are independent with the same bounds);
+their sizes depend on the path through the control loop and the bound treats them as given.
+False alarms: at most 3 windows x 5 cells x 3 comparisons = 45 per block end, 8.1e6 per hour
+at 1 kHz; with ``Z`` = 6.5 the union bound gives 6.5e-4 per hour, 1.4e-3 with the blocks' own
+(docs/rfdi.md, "Long comparisons").  A block end where a long comparison exceeds its bound is
+a hit like the blocks' (the decision policy as above).
 Written in the subset :mod:`codegen.pyc` translates, ``__init__`` included (the compiled
 supervisor's ``ChangeTest_init`` / ``ChangeTest_step``).
 """
@@ -94,7 +119,9 @@ class ChangeTest:
     """``ChangeTest(p, period)``: ``step(th_m, th_o, x) -> 1`` when the kinematic mismatch's
     block mean has changed beyond what the declared tolerances and sensors explain (module doc);
     ``alarm`` latches the first, ``excess`` [m] is that comparison's ``|D yb|`` beyond its bound,
-    ``worst`` the largest ratio ``|D yb| / bound`` of any comparison so far (1 = the bound)."""
+    ``worst`` the largest ratio ``|D yb| / bound`` of any comparison so far (1 = the bound; the
+    blocks' and the long comparisons'), ``worst_long`` that of the long comparisons alone,
+    ``long_hits`` the block ends where only a long comparison exceeded its bound."""
 
     def __init__(self, p: dict, period: float):
         self.alpha = p["alpha"]
