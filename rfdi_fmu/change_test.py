@@ -409,76 +409,100 @@ class ChangeTest:
         longest = RECENT << (SCALES - 1)
         if self.l_count <= RECENT:
             return 0
+        l_idx = self.l_idx
+        l_n = self.l_n
+        l_sy = self.l_sy
+        l_sm = self.l_sm
+        l_lo = self.l_lo
+        l_hi = self.l_hi
+        head = self.l_head
         n_rec = min(longest, self.l_count)
         lo = 0.0
         hi = 0.0
         seen = 0
         for a in range(n_rec):
-            pos = self.l_head - 1 - a
+            pos = head - 1 - a
             if pos < 0:
                 pos = pos + LONG
             for s in range(2):
                 i = 2 * pos + s
-                if self.l_n[i] > 0.0:
+                if l_n[i] > 0.0:
                     if seen == 0:
-                        lo = self.l_idx[i]
-                        hi = self.l_idx[i]
+                        lo = l_idx[i]
+                        hi = l_idx[i]
                         seen = 1
                     else:
-                        lo = min(lo, self.l_idx[i])
-                        hi = max(hi, self.l_idx[i])
+                        if l_idx[i] < lo:
+                            lo = l_idx[i]
+                        if l_idx[i] > hi:
+                            hi = l_idx[i]
         if seen == 0 or hi - lo > SPAN:
             return 0
         base = lo - 1.0
+        top = base + CELLS
+        t_n = self.t_n
+        t_sy = self.t_sy
+        t_sm = self.t_sm
+        t_lo = self.t_lo
+        t_hi = self.t_hi
+        r_n = self.r_n
+        r_sy = self.r_sy
+        r_sm = self.r_sm
+        r_lo = self.r_lo
+        r_hi = self.r_hi
         for u in range(CELLS):
-            self.t_n[u] = 0.0
-            self.t_sy[u] = 0.0
-            self.t_sm[u] = 0.0
-            self.r_n[u] = 0.0
-            self.r_sy[u] = 0.0
-            self.r_sm[u] = 0.0
+            t_n[u] = 0.0
+            t_sy[u] = 0.0
+            t_sm[u] = 0.0
+            r_n[u] = 0.0
+            r_sy[u] = 0.0
+            r_sm[u] = 0.0
         for a in range(self.l_count):
-            pos = self.l_head - 1 - a
+            pos = head - 1 - a
             if pos < 0:
                 pos = pos + LONG
             for s in range(2):
                 i = 2 * pos + s
-                if self.l_n[i] > 0.0 and base <= self.l_idx[i] < base + CELLS:
-                    u = int(self.l_idx[i] - base)
-                    if self.t_n[u] == 0.0:
-                        self.t_n[u] = self.l_n[i]
-                        self.t_sy[u] = self.l_sy[i]
-                        self.t_sm[u] = self.l_sm[i]
-                        self.t_lo[u] = self.l_lo[i]
-                        self.t_hi[u] = self.l_hi[i]
+                if l_n[i] > 0.0 and base <= l_idx[i] < top:
+                    u = int(l_idx[i] - base)
+                    if t_n[u] == 0.0:
+                        t_n[u] = l_n[i]
+                        t_sy[u] = l_sy[i]
+                        t_sm[u] = l_sm[i]
+                        t_lo[u] = l_lo[i]
+                        t_hi[u] = l_hi[i]
                     else:
-                        self.t_n[u] = self.t_n[u] + self.l_n[i]
-                        self.t_sy[u] = self.t_sy[u] + self.l_sy[i]
-                        self.t_sm[u] = self.t_sm[u] + self.l_sm[i]
-                        self.t_lo[u] = min(self.t_lo[u], self.l_lo[i])
-                        self.t_hi[u] = max(self.t_hi[u], self.l_hi[i])
+                        t_n[u] = t_n[u] + l_n[i]
+                        t_sy[u] = t_sy[u] + l_sy[i]
+                        t_sm[u] = t_sm[u] + l_sm[i]
+                        if l_lo[i] < t_lo[u]:
+                            t_lo[u] = l_lo[i]
+                        if l_hi[i] > t_hi[u]:
+                            t_hi[u] = l_hi[i]
         hit = 0
         k = RECENT
         for a in range(n_rec):
-            pos = self.l_head - 1 - a
+            pos = head - 1 - a
             if pos < 0:
                 pos = pos + LONG
             for s in range(2):
                 i = 2 * pos + s
-                if self.l_n[i] > 0.0:
-                    u = int(self.l_idx[i] - base)
-                    if self.r_n[u] == 0.0:
-                        self.r_n[u] = self.l_n[i]
-                        self.r_sy[u] = self.l_sy[i]
-                        self.r_sm[u] = self.l_sm[i]
-                        self.r_lo[u] = self.l_lo[i]
-                        self.r_hi[u] = self.l_hi[i]
+                if l_n[i] > 0.0:
+                    u = int(l_idx[i] - base)
+                    if r_n[u] == 0.0:
+                        r_n[u] = l_n[i]
+                        r_sy[u] = l_sy[i]
+                        r_sm[u] = l_sm[i]
+                        r_lo[u] = l_lo[i]
+                        r_hi[u] = l_hi[i]
                     else:
-                        self.r_n[u] = self.r_n[u] + self.l_n[i]
-                        self.r_sy[u] = self.r_sy[u] + self.l_sy[i]
-                        self.r_sm[u] = self.r_sm[u] + self.l_sm[i]
-                        self.r_lo[u] = min(self.r_lo[u], self.l_lo[i])
-                        self.r_hi[u] = max(self.r_hi[u], self.l_hi[i])
+                        r_n[u] = r_n[u] + l_n[i]
+                        r_sy[u] = r_sy[u] + l_sy[i]
+                        r_sm[u] = r_sm[u] + l_sm[i]
+                        if l_lo[i] < r_lo[u]:
+                            r_lo[u] = l_lo[i]
+                        if l_hi[i] > r_hi[u]:
+                            r_hi[u] = l_hi[i]
             if a + 1 == k:
                 if self._compare() != 0:
                     hit = 1
@@ -490,23 +514,37 @@ class ChangeTest:
         less the recent window's) of its link count and the two next to it, of at least
         ``NMIN`` samples: 1 if one exceeded its bound (``width``, the noise of the two means,
         each cell's motor spread, the pose change between them)."""
+        t_n = self.t_n
+        t_sy = self.t_sy
+        t_sm = self.t_sm
+        t_lo = self.t_lo
+        t_hi = self.t_hi
+        r_n = self.r_n
+        r_sy = self.r_sy
+        r_sm = self.r_sm
+        r_lo = self.r_lo
+        r_hi = self.r_hi
+        width = self.width
+        var = self.var
+        gain_m = self.gain_m
+        step_o = self.gain_o * self.q_o
         hit = 0
         for u in range(CELLS):
-            na = self.r_n[u]
+            na = r_n[u]
             if na >= NMIN:
-                ya = self.r_sy[u] / na
-                ma = self.r_sm[u] / na
-                wa = self.gain_m * (self.r_hi[u] - self.r_lo[u])
+                ya = r_sy[u] / na
+                ma = r_sm[u] / na
+                wa = gain_m * (r_hi[u] - r_lo[u])
                 for dv in range(3):
                     v = u + dv - 1
                     if 0 <= v < CELLS:
-                        nb = self.t_n[v] - self.r_n[v]
+                        nb = t_n[v] - r_n[v]
                         if nb >= NMIN:
-                            yb = (self.t_sy[v] - self.r_sy[v]) / nb
-                            mb = (self.t_sm[v] - self.r_sm[v]) / nb
-                            bound = (self.width + Z * math.sqrt(self.var * (1.0 / na + 1.0 / nb)) + wa
-                                     + self.gain_m * (self.t_hi[v] - self.t_lo[v]) + self.gain_m * abs(ma - mb)
-                                     + self.gain_o * self.q_o * abs(float(dv - 1)))
+                            yb = (t_sy[v] - r_sy[v]) / nb
+                            mb = (t_sm[v] - r_sm[v]) / nb
+                            bound = (width + Z * math.sqrt(var * (1.0 / na + 1.0 / nb)) + wa
+                                     + gain_m * (t_hi[v] - t_lo[v]) + gain_m * abs(ma - mb)
+                                     + step_o * abs(float(dv - 1)))
                             d = abs(ya - yb)
                             ratio = d / bound
                             if ratio > self.worst_long:

@@ -692,6 +692,7 @@ static void ChangeTest__keep(ChangeTest *s)
 static int ChangeTest__long(ChangeTest *s)
 {
     int l_longest;
+    int l_head;
     int l_n_rec;
     double l_lo;
     double l_hi;
@@ -701,6 +702,7 @@ static int ChangeTest__long(ChangeTest *s)
     int l_s;
     int l_i;
     double l_base;
+    double l_top;
     int l_u;
     int l_hit;
     int l_k;
@@ -708,13 +710,14 @@ static int ChangeTest__long(ChangeTest *s)
     if (((s->l_count <= 5))) {
         return 0;
     }
+    l_head = s->l_head;
     l_n_rec = py_min_i(l_longest, s->l_count);
     l_lo = 0.0;
     l_hi = 0.0;
     l_seen = 0;
     const int t1 = l_n_rec;
     for (l_a = 0; l_a < t1; l_a++) {
-        l_pos = ((s->l_head - 1) - l_a);
+        l_pos = ((l_head - 1) - l_a);
         if (((l_pos < 0))) {
             l_pos = (l_pos + 100);
         }
@@ -727,8 +730,12 @@ static int ChangeTest__long(ChangeTest *s)
                     l_hi = s->l_idx[l_i];
                     l_seen = 1;
                 } else {
-                    l_lo = py_min_d(l_lo, s->l_idx[l_i]);
-                    l_hi = py_max_d(l_hi, s->l_idx[l_i]);
+                    if (((s->l_idx[l_i] < l_lo))) {
+                        l_lo = s->l_idx[l_i];
+                    }
+                    if (((s->l_idx[l_i] > l_hi))) {
+                        l_hi = s->l_idx[l_i];
+                    }
                 }
             }
         }
@@ -737,6 +744,7 @@ static int ChangeTest__long(ChangeTest *s)
         return 0;
     }
     l_base = (l_lo - 1.0);
+    l_top = (l_base + 7);
     const int t3 = 7;
     for (l_u = 0; l_u < t3; l_u++) {
         s->t_n[l_u] = 0.0;
@@ -748,14 +756,14 @@ static int ChangeTest__long(ChangeTest *s)
     }
     const int t4 = s->l_count;
     for (l_a = 0; l_a < t4; l_a++) {
-        l_pos = ((s->l_head - 1) - l_a);
+        l_pos = ((l_head - 1) - l_a);
         if (((l_pos < 0))) {
             l_pos = (l_pos + 100);
         }
         const int t5 = 2;
         for (l_s = 0; l_s < t5; l_s++) {
             l_i = ((2 * l_pos) + l_s);
-            if ((((s->l_n[l_i] > 0.0)) && ((l_base <= s->l_idx[l_i]) && (s->l_idx[l_i] < (l_base + 7))))) {
+            if ((((s->l_n[l_i] > 0.0)) && ((l_base <= s->l_idx[l_i]) && (s->l_idx[l_i] < l_top)))) {
                 l_u = ((int)((s->l_idx[l_i] - l_base)));
                 if (((s->t_n[l_u] == 0.0))) {
                     s->t_n[l_u] = s->l_n[l_i];
@@ -767,8 +775,12 @@ static int ChangeTest__long(ChangeTest *s)
                     s->t_n[l_u] = (s->t_n[l_u] + s->l_n[l_i]);
                     s->t_sy[l_u] = (s->t_sy[l_u] + s->l_sy[l_i]);
                     s->t_sm[l_u] = (s->t_sm[l_u] + s->l_sm[l_i]);
-                    s->t_lo[l_u] = py_min_d(s->t_lo[l_u], s->l_lo[l_i]);
-                    s->t_hi[l_u] = py_max_d(s->t_hi[l_u], s->l_hi[l_i]);
+                    if (((s->l_lo[l_i] < s->t_lo[l_u]))) {
+                        s->t_lo[l_u] = s->l_lo[l_i];
+                    }
+                    if (((s->l_hi[l_i] > s->t_hi[l_u]))) {
+                        s->t_hi[l_u] = s->l_hi[l_i];
+                    }
                 }
             }
         }
@@ -777,7 +789,7 @@ static int ChangeTest__long(ChangeTest *s)
     l_k = 5;
     const int t6 = l_n_rec;
     for (l_a = 0; l_a < t6; l_a++) {
-        l_pos = ((s->l_head - 1) - l_a);
+        l_pos = ((l_head - 1) - l_a);
         if (((l_pos < 0))) {
             l_pos = (l_pos + 100);
         }
@@ -796,8 +808,12 @@ static int ChangeTest__long(ChangeTest *s)
                     s->r_n[l_u] = (s->r_n[l_u] + s->l_n[l_i]);
                     s->r_sy[l_u] = (s->r_sy[l_u] + s->l_sy[l_i]);
                     s->r_sm[l_u] = (s->r_sm[l_u] + s->l_sm[l_i]);
-                    s->r_lo[l_u] = py_min_d(s->r_lo[l_u], s->l_lo[l_i]);
-                    s->r_hi[l_u] = py_max_d(s->r_hi[l_u], s->l_hi[l_i]);
+                    if (((s->l_lo[l_i] < s->r_lo[l_u]))) {
+                        s->r_lo[l_u] = s->l_lo[l_i];
+                    }
+                    if (((s->l_hi[l_i] > s->r_hi[l_u]))) {
+                        s->r_hi[l_u] = s->l_hi[l_i];
+                    }
                 }
             }
         }
@@ -814,6 +830,10 @@ static int ChangeTest__long(ChangeTest *s)
 /* ChangeTest._compare: Every recent cell of at least ``NMIN`` samples against the older cells (the ring's */
 static int ChangeTest__compare(ChangeTest *s)
 {
+    double l_width;
+    double l_var;
+    double l_gain_m;
+    double l_step_o;
     int l_hit;
     int l_u;
     double l_na;
@@ -828,6 +848,10 @@ static int ChangeTest__compare(ChangeTest *s)
     double l_bound;
     double l_d;
     double l_ratio;
+    l_width = s->width;
+    l_var = s->var;
+    l_gain_m = s->gain_m;
+    l_step_o = (s->gain_o * s->q_o);
     l_hit = 0;
     const int t1 = 7;
     for (l_u = 0; l_u < t1; l_u++) {
@@ -835,7 +859,7 @@ static int ChangeTest__compare(ChangeTest *s)
         if (((l_na >= 20))) {
             l_ya = (s->r_sy[l_u] / l_na);
             l_ma = (s->r_sm[l_u] / l_na);
-            l_wa = (s->gain_m * (s->r_hi[l_u] - s->r_lo[l_u]));
+            l_wa = (l_gain_m * (s->r_hi[l_u] - s->r_lo[l_u]));
             const int t2 = 3;
             for (l_dv = 0; l_dv < t2; l_dv++) {
                 l_v = ((l_u + l_dv) - 1);
@@ -844,7 +868,7 @@ static int ChangeTest__compare(ChangeTest *s)
                     if (((l_nb >= 20))) {
                         l_yb = ((s->t_sy[l_v] - s->r_sy[l_v]) / l_nb);
                         l_mb = ((s->t_sm[l_v] - s->r_sm[l_v]) / l_nb);
-                        l_bound = (((((s->width + (6.5 * sqrt((s->var * ((1.0 / l_na) + (1.0 / l_nb)))))) + l_wa) + (s->gain_m * (s->t_hi[l_v] - s->t_lo[l_v]))) + (s->gain_m * fabs((l_ma - l_mb)))) + ((s->gain_o * s->q_o) * fabs(((double)((l_dv - 1))))));
+                        l_bound = (((((l_width + (6.5 * sqrt((l_var * ((1.0 / l_na) + (1.0 / l_nb)))))) + l_wa) + (l_gain_m * (s->t_hi[l_v] - s->t_lo[l_v]))) + (l_gain_m * fabs((l_ma - l_mb)))) + (l_step_o * fabs(((double)((l_dv - 1))))));
                         l_d = fabs((l_ya - l_yb));
                         l_ratio = (l_d / l_bound);
                         if (((l_ratio > s->worst_long))) {
