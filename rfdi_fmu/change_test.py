@@ -24,7 +24,8 @@ parameter; docs/rfdi.md, "Change test"):
 
 ``Z`` = 6.5: at one comparison per block pair (2500 per second at 1 kHz) the union bound gives
 at most 2500 * 3600 * P(|N(0,1)| > 6.5) = 7e-4 false alarms per hour, below the 0.01 per hour
-the observability analysis is held to (docs/campaign_conditions/README.md section 5).
+the observability analysis is held to (docs/campaign_conditions/README.md section 5); with the
+long comparisons below, 1.4e-3 per hour.
 
 :meth:`ChangeTest.step` once per sample (normal mode, after the warm-up, no isolation under
 way); it returns 1 at the block end where the supervisor's decision policy alarms on the test.
@@ -51,6 +52,30 @@ potentiometer's per-sample bound ``LSB/2 + noise_sigmas pot_noise``, the ARRs' o
 pose term) from both its neighbours is no healthy reading; it enters its block as the median
 of the three (one sample of delay).  A potentiometer spike (100 um) would otherwise move a
 block mean by 5 um; a change of the kinematics that persists is not touched.
+Long comparisons (count-referenced; issue 12 item 5).  On a held link the weakest frozen link
+encoders move ``y`` by only 1-3 um beyond the two counts' width, inside the blocks' noise term
+(5.3 um), and a link dithering between two counts mixes both in every block, which hides the
+one fact that pins the alignment: the samples read at the upper count have ``y`` near one end
+of the width, those at the lower count near the other.  Each block's samples are therefore
+also summed by link count (two cells per block, the first two counts it meets; a block with a
+third is not kept), the last ``LONG`` = 100 blocks (2 s) in a ring.  At each block end the
+recent window of the last 5, 10 and 20 blocks (100, 200, 400 samples), pooled by link count,
+is compared with the older blocks of the ring, pooled by link count: each recent cell of at
+least ``NMIN`` = 20 samples against the older cells of the same count and of the two next to
+it (at least ``NMIN`` samples each), when the longest window spans at most ``SPAN`` + 1 = 5
+counts (a link held still: one or two).  The bound is the blocks' own: every sample's
+``y - c(pose)`` lies in an interval of width ``alpha q_o + beta q_m`` (mid-count readings), so
+does the mean of any set of samples, whatever their counts; so two cells' means differ by at
+most ``width`` (as above) + each cell's motor spread times ``delta_beta beta`` + the change of
+the pose between them (``delta_beta beta |D mean th_m| + delta_alpha alpha |D count| q_o``) +
+``Z sqrt(var (1/n_a + 1/n_b))`` for the noise of two means of ``n_a``, ``n_b`` readings.  The
+cells are chosen by the encoder readings, which a sample's own potentiometer noise does not
+move (Doob's optional skipping: the selected errors are independent with the same bounds);
+their sizes depend on the path through the control loop and the bound treats them as given.
+False alarms: at most 3 windows x 5 cells x 3 comparisons = 45 per block end, 8.1e6 per hour
+at 1 kHz; with ``Z`` = 6.5 the union bound gives 6.5e-4 per hour, 1.4e-3 with the blocks' own
+(docs/rfdi.md, "Long comparisons").  A block end where a long comparison exceeds its bound is
+a hit like the blocks' (the decision policy as above).
 Written in the subset :mod:`codegen.pyc` translates, ``__init__`` included (the compiled
 supervisor's ``ChangeTest_init`` / ``ChangeTest_step``).
 """
@@ -68,6 +93,23 @@ LAG_MAX = 63
 """Most control periods the declared ``pot_delay`` may span."""
 LAG_LEN = 64
 """Length of the encoders' delay line (``LAG_MAX + 1``)."""
+LONG = 100
+"""Blocks the count-referenced long comparisons keep (2 s at 1 kHz; module doc, "Long comparisons")."""
+SLOTS = 200
+"""Cells of the ring of the long comparisons (two per block: ``2 LONG``)."""
+RECENT = 5
+"""Blocks of the shortest recent window of the long comparisons (100 samples); the others are
+2 and 4 times as long (``SCALES`` windows: 100, 200, 400 samples)."""
+SCALES = 3
+"""Recent windows of the long comparisons (``RECENT << i`` blocks, i < SCALES)."""
+SPAN = 4
+"""Most link counts the longest recent window may span beyond its first for the long comparisons
+to run (a link held still spans one or two; a moving link is the short comparisons' case)."""
+CELLS = 7
+"""Link counts a long comparison's tables hold (``SPAN + 3``: the recent ones and one on each side)."""
+NMIN = 20
+"""Fewest samples a cell of a long comparison must hold (``BLOCK``: the short blocks' Gaussian
+approximation of a mean, no less)."""
 TERMS = 8
 """Terms of the dither series in :func:`pot_error_bounds` (used only where ``exp(-c) < 0.5``:
 the rest is below ``exp(-0.69 * 81)`` of the first)."""
@@ -77,7 +119,9 @@ class ChangeTest:
     """``ChangeTest(p, period)``: ``step(th_m, th_o, x) -> 1`` when the kinematic mismatch's
     block mean has changed beyond what the declared tolerances and sensors explain (module doc);
     ``alarm`` latches the first, ``excess`` [m] is that comparison's ``|D yb|`` beyond its bound,
-    ``worst`` the largest ratio ``|D yb| / bound`` of any comparison so far (1 = the bound)."""
+    ``worst`` the largest ratio ``|D yb| / bound`` of any comparison so far (1 = the bound; the
+    blocks' and the long comparisons'), ``worst_long`` that of the long comparisons alone,
+    ``long_hits`` the block ends where only a long comparison exceeded its bound."""
 
     def __init__(self, p: dict, period: float):
         self.alpha = p["alpha"]
@@ -164,6 +208,41 @@ class ChangeTest:
         self.alarm = 0
         self.excess = 0.0
         self.worst = 0.0
+        # the long comparisons (module doc, "Long comparisons"): the current block's samples by
+        # link count (two cells; a third count makes the block "wide": not kept) ...
+        self.q_o = q_o
+        self.c_idx = [0.0] * 2
+        self.c_n = [0.0] * 2
+        self.c_sy = [0.0] * 2
+        self.c_sm = [0.0] * 2
+        self.c_lo = [0.0] * 2
+        self.c_hi = [0.0] * 2
+        self.c_wide = 0
+        # ... the last LONG blocks' cells (2 per block; n = 0: none) ...
+        self.l_idx = [0.0] * SLOTS
+        self.l_n = [0.0] * SLOTS
+        self.l_sy = [0.0] * SLOTS
+        self.l_sm = [0.0] * SLOTS
+        self.l_lo = [0.0] * SLOTS
+        self.l_hi = [0.0] * SLOTS
+        self.l_count = 0
+        self.l_head = 0
+        # ... and the tables of one block end's comparisons, by link count: all LONG blocks (t_)
+        # and the recent window (r_)
+        self.t_n = [0.0] * CELLS
+        self.t_sy = [0.0] * CELLS
+        self.t_sm = [0.0] * CELLS
+        self.t_lo = [0.0] * CELLS
+        self.t_hi = [0.0] * CELLS
+        self.r_n = [0.0] * CELLS
+        self.r_sy = [0.0] * CELLS
+        self.r_sm = [0.0] * CELLS
+        self.r_lo = [0.0] * CELLS
+        self.r_hi = [0.0] * CELLS
+        self.worst_long = 0.0
+        """The largest ratio ``|D y| / bound`` of the long comparisons alone (1 = the bound)."""
+        self.long_hits = 0
+        """Block ends where a long comparison exceeded its bound (and no short one did)."""
 
     def step(self, th_m: float, th_o: float, x: float) -> int:
         """One sample of the readings (motor angle [rad], link angle [rad], compression [m], as
@@ -231,6 +310,7 @@ class ChangeTest:
             self.lo_o = min(self.lo_o, th_o)
             self.hi_o = max(self.hi_o, th_o)
         self.n = self.n + 1
+        self._cell(th_m, th_o, y)
         if self.n < BLOCK:
             return 0
         self.n = 0
@@ -250,6 +330,10 @@ class ChangeTest:
                 if hit == 0 or d - bound > self.excess:
                     self.excess = d - bound
                 hit = 1
+        self._keep()
+        if self._long() != 0 and hit == 0:
+            hit = 1
+            self.long_hits = self.long_hits + 1
         alarm = self._decide(hit)
         if self.count < HORIZON:
             pos = self.count
@@ -266,6 +350,212 @@ class ChangeTest:
         if alarm != 0:
             self.alarm = 1
         return alarm
+
+    def _cell(self, th_m: float, th_o: float, y: float) -> None:
+        """One sample into the current block's cell of its link count (the first two counts
+        the block meets; a third makes the block wide)."""
+        v = th_o / self.q_o
+        idx = v - math.fmod(v, 1.0)                 # floor(v) as a float (exact; no int range)
+        if idx > v:
+            idx = idx - 1.0
+        s = -1
+        if self.c_n[0] == 0.0 or idx == self.c_idx[0]:
+            s = 0
+        elif self.c_n[1] == 0.0 or idx == self.c_idx[1]:
+            s = 1
+        else:
+            self.c_wide = 1
+        if s < 0:
+            return
+        if self.c_n[s] == 0.0:
+            self.c_idx[s] = idx
+            self.c_n[s] = 1.0
+            self.c_sy[s] = y
+            self.c_sm[s] = th_m
+            self.c_lo[s] = th_m
+            self.c_hi[s] = th_m
+        else:
+            self.c_n[s] = self.c_n[s] + 1.0
+            self.c_sy[s] = self.c_sy[s] + y
+            self.c_sm[s] = self.c_sm[s] + th_m
+            self.c_lo[s] = min(self.c_lo[s], th_m)
+            self.c_hi[s] = max(self.c_hi[s], th_m)
+
+    def _keep(self) -> None:
+        """The block's two cells into the ring of the last ``LONG`` blocks (a wide block's as
+        empty); the current cells emptied."""
+        pos = self.l_head
+        self.l_head = self.l_head + 1
+        if self.l_head >= LONG:
+            self.l_head = 0
+        if self.l_count < LONG:
+            self.l_count = self.l_count + 1
+        for s in range(2):
+            i = 2 * pos + s
+            self.l_idx[i] = self.c_idx[s]
+            self.l_n[i] = 0.0 if self.c_wide != 0 else self.c_n[s]
+            self.l_sy[i] = self.c_sy[s]
+            self.l_sm[i] = self.c_sm[s]
+            self.l_lo[i] = self.c_lo[s]
+            self.l_hi[i] = self.c_hi[s]
+            self.c_n[s] = 0.0
+        self.c_wide = 0
+
+    def _long(self) -> int:
+        """The long comparisons at this block end (module doc, "Long comparisons"): 1 if one
+        exceeded its bound.  The recent window of ``RECENT << i`` blocks (the newest first),
+        pooled by link count, against the older blocks of the ring pooled by link count, each
+        recent count with the older cells of the same count and the two next to it."""
+        longest = RECENT << (SCALES - 1)
+        if self.l_count <= RECENT:
+            return 0
+        l_idx = self.l_idx
+        l_n = self.l_n
+        l_sy = self.l_sy
+        l_sm = self.l_sm
+        l_lo = self.l_lo
+        l_hi = self.l_hi
+        head = self.l_head
+        n_rec = min(longest, self.l_count)
+        lo = 0.0
+        hi = 0.0
+        seen = 0
+        for a in range(n_rec):
+            pos = head - 1 - a
+            if pos < 0:
+                pos = pos + LONG
+            for s in range(2):
+                i = 2 * pos + s
+                if l_n[i] > 0.0:
+                    if seen == 0:
+                        lo = l_idx[i]
+                        hi = l_idx[i]
+                        seen = 1
+                    else:
+                        if l_idx[i] < lo:
+                            lo = l_idx[i]
+                        if l_idx[i] > hi:
+                            hi = l_idx[i]
+        if seen == 0 or hi - lo > SPAN:
+            return 0
+        base = lo - 1.0
+        top = base + CELLS
+        t_n = self.t_n
+        t_sy = self.t_sy
+        t_sm = self.t_sm
+        t_lo = self.t_lo
+        t_hi = self.t_hi
+        r_n = self.r_n
+        r_sy = self.r_sy
+        r_sm = self.r_sm
+        r_lo = self.r_lo
+        r_hi = self.r_hi
+        for u in range(CELLS):
+            t_n[u] = 0.0
+            t_sy[u] = 0.0
+            t_sm[u] = 0.0
+            r_n[u] = 0.0
+            r_sy[u] = 0.0
+            r_sm[u] = 0.0
+        for a in range(self.l_count):
+            pos = head - 1 - a
+            if pos < 0:
+                pos = pos + LONG
+            for s in range(2):
+                i = 2 * pos + s
+                if l_n[i] > 0.0 and base <= l_idx[i] < top:
+                    u = int(l_idx[i] - base)
+                    if t_n[u] == 0.0:
+                        t_n[u] = l_n[i]
+                        t_sy[u] = l_sy[i]
+                        t_sm[u] = l_sm[i]
+                        t_lo[u] = l_lo[i]
+                        t_hi[u] = l_hi[i]
+                    else:
+                        t_n[u] = t_n[u] + l_n[i]
+                        t_sy[u] = t_sy[u] + l_sy[i]
+                        t_sm[u] = t_sm[u] + l_sm[i]
+                        if l_lo[i] < t_lo[u]:
+                            t_lo[u] = l_lo[i]
+                        if l_hi[i] > t_hi[u]:
+                            t_hi[u] = l_hi[i]
+        hit = 0
+        k = RECENT
+        for a in range(n_rec):
+            pos = head - 1 - a
+            if pos < 0:
+                pos = pos + LONG
+            for s in range(2):
+                i = 2 * pos + s
+                if l_n[i] > 0.0:
+                    u = int(l_idx[i] - base)
+                    if r_n[u] == 0.0:
+                        r_n[u] = l_n[i]
+                        r_sy[u] = l_sy[i]
+                        r_sm[u] = l_sm[i]
+                        r_lo[u] = l_lo[i]
+                        r_hi[u] = l_hi[i]
+                    else:
+                        r_n[u] = r_n[u] + l_n[i]
+                        r_sy[u] = r_sy[u] + l_sy[i]
+                        r_sm[u] = r_sm[u] + l_sm[i]
+                        if l_lo[i] < r_lo[u]:
+                            r_lo[u] = l_lo[i]
+                        if l_hi[i] > r_hi[u]:
+                            r_hi[u] = l_hi[i]
+            if a + 1 == k:
+                if self._compare() != 0:
+                    hit = 1
+                k = k + k
+        return hit
+
+    def _compare(self) -> int:
+        """Every recent cell of at least ``NMIN`` samples against the older cells (the ring's
+        less the recent window's) of its link count and the two next to it, of at least
+        ``NMIN`` samples: 1 if one exceeded its bound (``width``, the noise of the two means,
+        each cell's motor spread, the pose change between them)."""
+        t_n = self.t_n
+        t_sy = self.t_sy
+        t_sm = self.t_sm
+        t_lo = self.t_lo
+        t_hi = self.t_hi
+        r_n = self.r_n
+        r_sy = self.r_sy
+        r_sm = self.r_sm
+        r_lo = self.r_lo
+        r_hi = self.r_hi
+        width = self.width
+        var = self.var
+        gain_m = self.gain_m
+        step_o = self.gain_o * self.q_o
+        hit = 0
+        for u in range(CELLS):
+            na = r_n[u]
+            if na >= NMIN:
+                ya = r_sy[u] / na
+                ma = r_sm[u] / na
+                wa = gain_m * (r_hi[u] - r_lo[u])
+                for dv in range(3):
+                    v = u + dv - 1
+                    if 0 <= v < CELLS:
+                        nb = t_n[v] - r_n[v]
+                        if nb >= NMIN:
+                            yb = (t_sy[v] - r_sy[v]) / nb
+                            mb = (t_sm[v] - r_sm[v]) / nb
+                            bound = (width + Z * math.sqrt(var * (1.0 / na + 1.0 / nb)) + wa
+                                     + gain_m * (t_hi[v] - t_lo[v]) + gain_m * abs(ma - mb)
+                                     + step_o * abs(float(dv - 1)))
+                            d = abs(ya - yb)
+                            ratio = d / bound
+                            if ratio > self.worst_long:
+                                self.worst_long = ratio
+                            if ratio > self.worst:
+                                self.worst = ratio
+                            if d > bound:
+                                if hit == 0 or d - bound > self.excess:
+                                    self.excess = d - bound
+                                hit = 1
+        return hit
 
     def _decide(self, hit: int) -> int:
         """The supervisor's decision policy on this block end (``hit``: some comparison beyond
