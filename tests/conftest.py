@@ -27,9 +27,31 @@ def plant_fmu(fmu_dir) -> Path:
 
 @pytest.fixture(scope="session")
 def all_fmus(tmp_path_factory) -> list[Path]:
-    """Every artefact `apvsea build` writes, built once per session into a folder of its own."""
-    from apvsea.build import build_all
-    return build_all(tmp_path_factory.mktemp("all"))
+    """Every artefact `apvsea build` writes (the paths ``build_all`` returned), built once per
+    test run into a folder of its own that the pytest-xdist workers share (:func:`_shared_dir`):
+    the first worker to get here builds it under a lock (``flock``; its warnings, e.g. a
+    compiled FMU skipped, are that worker's) and records the list, the others take that list
+    (was one ``build_all`` per worker: about 12 s of CPU each).  Nothing writes into the folder
+    afterwards: the tests read the FMUs or copy them; a command given the folder finds them
+    fresh and builds nothing."""
+    import fcntl
+    import json
+    folder = _shared_dir(tmp_path_factory) / "all"
+    folder.mkdir(exist_ok=True)
+    listing = folder / ".all_fmus.json"
+    with open(folder / ".all_fmus.lock", "a+") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if not listing.exists():
+                from apvsea.build import build_all
+                names = [str(Path(p).relative_to(folder)) for p in build_all(folder)]
+                tmp = folder / f".all_fmus.{os.getpid()}.json"
+                tmp.write_text(json.dumps(names))
+                os.replace(tmp, listing)
+            names = json.loads(listing.read_text())
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+    return [folder / n for n in names]
 
 
 # ------------------------------------------------- the pythonfmu pair's scenario runs, shared
