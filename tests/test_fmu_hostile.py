@@ -26,11 +26,10 @@ H = 1e-3
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    from apvsea.build import build_all
-    d = tmp_path_factory.mktemp("fmus")
-    build_all(d)
-    return d
+def fmus(all_fmus):
+    """The folder of every artefact `apvsea build` writes (the session's ``all_fmus``, read only
+    here: the hosts load the FMUs; was a build_all of this module's own, ~12 s of CPU)."""
+    return all_fmus[0].parent
 
 
 def _run(fmu: Path, sequences) -> list:
