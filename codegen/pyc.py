@@ -47,6 +47,7 @@ Locals are prefixed ``l_`` (so a local ``sin`` does not hide libm's).  Floats ar
 from __future__ import annotations
 
 import ast
+import re
 import inspect
 import math
 import textwrap
@@ -896,11 +897,35 @@ class ClassTranslator:
                 if isinstance(t, tuple) and t[0] == "struct":
                     t = t[1].field(part)
             types.append(t if isinstance(t, str) else t[1])
-        load = [f"    s->{c} = {'(int)' if t == 'int' else ''}v[{i}];" for i, ((c, _), t) in enumerate(zip(flat, types))]
-        store = [f"    v[{i}] = (double)s->{c};" for i, (c, _) in enumerate(flat)]
+        # runs of consecutive elements of one array as loops (a state of ~1800 doubles as straight-line
+        # code took gcc -O2 20 s): (first flat index, C base, first element, count, type)
+        runs = []
+        for i, ((c, _), t) in enumerate(zip(flat, types)):
+            m = re.fullmatch(r"(.*)\[(\d+)\]", c)
+            base, k = (m.group(1), int(m.group(2))) if m else (c, None)
+            last = runs[-1] if runs else None
+            if (k is not None and last is not None and last[2] is not None and last[1] == base and last[4] == t
+                    and last[2] + last[3] == k and last[0] + last[3] == i):
+                runs[-1] = (last[0], base, last[2], last[3] + 1, t)
+            else:
+                runs.append((i, base, k, 1, t))
+        load, store = [], []
+        for i, base, k, n, t in runs:
+            cast = "(int)" if t == "int" else ""
+            if k is None or n == 1:
+                c = base if k is None else f"{base}[{k}]"
+                load.append(f"    s->{c} = {cast}v[{i}];")
+                store.append(f"    v[{i}] = (double)s->{c};")
+            else:
+                load.append(f"    for (j = 0; j < {n}; j++) s->{base}[{k} + j] = {cast}v[{i} + j];")
+                store.append(f"    for (j = 0; j < {n}; j++) v[{i} + j] = (double)s->{base}[{k} + j];")
+        decl = ["    int j;"] if any(k is not None and n > 1 for _, _, k, n, _ in runs) else []
+        unused = ["    (void)j;"] if decl else []
         return "\n".join([f"#define {self.name.upper()}_N_STATE {len(flat)}",
-                          f"static void {self.name}_load({self.name} *s, const double *v)", "{", *load, "}", "",
-                          f"static void {self.name}_store(const {self.name} *s, double *v)", "{", *store, "}"])
+                          f"static void {self.name}_load({self.name} *s, const double *v)", "{", *decl, *load,
+                          *unused, "}", "",
+                          f"static void {self.name}_store(const {self.name} *s, double *v)", "{", *decl, *store,
+                          *unused, "}"])
 
 
 PRELUDE = """\

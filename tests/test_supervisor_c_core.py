@@ -4,7 +4,10 @@ for bit the Python supervisor's: the Python supervisor runs the paper's scenario
 rate filter and controllers is logged with its result, and a C harness compiled with
 ``-O2 -ffp-contract=off`` replays the log and compares every double by its bits."""
 import math
+import os
+import struct
 import subprocess
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +64,31 @@ def _hex(values) -> str:
     return " ".join(map(float.hex, map(float, values)))
 
 
+FULL_STATE = os.environ.get("APVSEA_HARNESS_FULL") == "1"
+"""Step records with the whole state in hex (``U``, naming the differing field on a mismatch)
+instead of its CRC-32 (``V``: the same bits compared, about SUPERVISOR_N_STATE times less text)."""
+
+
+class _Delta:
+    """The state before of the c / q / a harness records: the values changed since the previous
+    such record (bit for bit: ``-0.0`` and NaN payloads count), as ``n index value ...``."""
+
+    def __init__(self):
+        self.prev = None
+
+    def __call__(self, values) -> str:
+        a = np.array(values, dtype=float)
+        bits = a.view(np.int64)
+        idx = range(len(a)) if self.prev is None else np.flatnonzero(bits != self.prev).tolist()
+        self.prev = bits.copy()
+        return " ".join([str(len(idx)), *(f"{i} {float.hex(float(a[i]))}" for i in idx)])
+
+
+def _crc(values) -> int:
+    """zlib's CRC-32 of the values as doubles in the host's byte order (the bytes the C harness hashes)."""
+    return zlib.crc32(struct.pack(f"={len(values)}d", *values))
+
+
 def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=1, stop=6.0,
                host=None, corrupt=None) -> Supervisor:
     """Closed loop of the Python plant and supervisor; every per-sample call of the supervisor's
@@ -108,10 +136,18 @@ def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=
     sup.reference = LoggedReference()
     control = sup._control
 
+    delta = _Delta()
+
+    def record(kind, before, args, result):
+        if FULL_STATE:
+            lines.append(f"{kind} " + _hex([*before, *args, result, *_state(sup)]))
+        else:
+            lines.append(f"{kind.lower()} {delta(before)} " + _hex([*args, result]) + f" {_crc(_state(sup))}")
+
     def control_(th_m, th_o, xs, ref, rates):
         before = _state(sup)
         tau = control(th_m, th_o, xs, ref, rates)
-        lines.append("C " + _hex([*before, th_m, th_o, xs, ref, *rates, tau, *_state(sup)]))
+        record("C", before, [th_m, th_o, xs, ref, *rates], tau)
         return tau
 
     sup._control = control_
@@ -120,7 +156,7 @@ def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=
     def applied_(tau_applied):
         before = _state(sup)
         v = applied(tau_applied)
-        lines.append("A " + _hex([*before, tau_applied, v, *_state(sup)]))
+        record("A", before, [tau_applied], v)
         return v
 
     sup._applied = applied_
@@ -129,7 +165,7 @@ def logged_run(lines: list, params: dict, fault_input=None, t_fault=None, value=
     def readings_(values):
         before = _state(sup)
         first = readings(values)
-        lines.append("Q " + _hex([*before, *values, first, *_state(sup)]))
+        record("Q", before, list(values), first)
         return first
 
     sup._readings = readings_
@@ -213,7 +249,7 @@ def test_c_core_matches_python_bad_readings(harness, tmp_path):
     plant_readings = {1000: (1, math.nan), 1500: (2, 1.0)}
     sup = logged_run(lines, {}, stop=2.0, corrupt=plant_readings)
     assert sup.failed[1] and sup.failed[2] and sup.mode == 2
-    assert sum(line.startswith("Q") for line in lines) == 2000
+    assert sum(line[0] in "Qq" for line in lines) == 2000
     r = _replay(harness, tmp_path, lines)
     assert r.returncode == 0, r.stdout + r.stderr
 
@@ -223,7 +259,7 @@ def test_c_core_matches_python_monitor_mode(harness, tmp_path):
     lines = []
     sup = logged_run(lines, {"monitor_only": 1}, stop=2.0,
                      host=lambda t, tau: math.nan if abs(t - 1.5) < 1e-9 else tau)
-    assert sup.torque_failed and sum(line.startswith("A") for line in lines) == 2000
+    assert sup.torque_failed and sum(line[0] in "Aa" for line in lines) == 2000
     r = _replay(harness, tmp_path, lines)
     assert r.returncode == 0, r.stdout + r.stderr
 
@@ -358,7 +394,11 @@ def step_run(lines: list, params: dict, fault=None, stop=2.0, host=None, corrupt
         tau = sup.step(*y, ref, t, tau_host)
         if until_alarm and not math.isnan(sup.first_alarm_time):
             break
-        lines.append("U " + _hex([t, *(values[n] for n in ins), *(float(get()) for get in outputs), *_state(sup)]))
+        if FULL_STATE:
+            lines.append("U " + _hex([t, *(values[n] for n in ins), *(float(get()) for get in outputs), *_state(sup)]))
+        else:
+            lines.append("V " + _hex([t, *(values[n] for n in ins), *(float(get()) for get in outputs)]) + " "
+                         + str(_crc(_state(sup))))
         if host is not None:
             tau = tau_host if math.isfinite(tau_host) else 0.0
         applied, last_tau = (last_tau, tau) if jacobi else (tau, tau)
@@ -377,6 +417,27 @@ def _replay_ok(harness, tmp_path, lines, n_min):
     r = _replay(harness, tmp_path, lines)
     assert r.returncode == 0, r.stdout + r.stderr
     assert int(r.stdout.split()[1]) >= n_min, r.stdout
+
+
+def test_the_state_crc_catches_a_one_bit_difference(harness, tmp_path):
+    """The state checks by CRC are not vacuous: one step's (one _control call's) CRC off by one fails
+    the replay, naming the line; the untouched logs pass."""
+    lines = []
+    step_run(lines, {}, stop=0.3)
+    assert _replay(harness, tmp_path, lines).returncode == 0
+    k = next(i for i, line in enumerate(lines) if line.startswith("V ")) + 100
+    head, crc = lines[k].rsplit(" ", 1)
+    lines[k] = f"{head} {(int(crc) + 1) % 2**32}"
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 1 and f"line {k + 1} step state: CRC" in r.stderr, r.stderr
+    lines = []
+    logged_run(lines, {}, stop=0.3)
+    assert _replay(harness, tmp_path, lines).returncode == 0
+    k = [i for i, line in enumerate(lines) if line.startswith("c ")][200]
+    head, crc = lines[k].rsplit(" ", 1)
+    lines[k] = f"{head} {(int(crc) + 1) % 2**32}"
+    r = _replay(harness, tmp_path, lines)
+    assert r.returncode == 1 and f"line {k + 1} control state: CRC" in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("policy", [0, 1, 2, 3], ids=["constant", "adaptive", "doubt", "cusum"])
@@ -428,9 +489,9 @@ def test_harness_detects_a_flipped_bit_in_a_step(harness, tmp_path):
     """The whole-step comparison can fail: one ulp off in one expected tau_m is reported."""
     lines = []
     step_run(lines, {}, stop=0.3)
-    i = next(k for k, line in enumerate(lines) if line.startswith("U") and k > 250)
+    i = next(k for k, line in enumerate(lines) if line[0] in "UV" and k > 250)
     fields = lines[i].split()
-    j = 1 + 1 + len(_io_names()[0])            # "U", t, the inputs: then tau_m
+    j = 1 + 1 + len(_io_names()[0])            # "U"/"V", t, the inputs: then tau_m
     fields[j] = float.hex(math.nextafter(float.fromhex(fields[j]), math.inf))
     lines[i] = " ".join(fields)
     r = _replay(harness, tmp_path, lines)

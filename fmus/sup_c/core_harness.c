@@ -22,7 +22,14 @@
  *   I <every parameter> <period> <expected state>                     -> Supervisor_init (then U records)
  *   U <t> <inputs SUP_N_INPUTS> <expected outputs SUP_N_OUTPUTS> <expected state after>
  *                                                                     -> Supervisor_step, Supervisor_outputs
+ *   V <t> <inputs SUP_N_INPUTS> <expected outputs SUP_N_OUTPUTS> <CRC-32 of the expected state after>
+ *                    as U, the state compared by the CRC-32 (zlib's) of its doubles' bytes (a
+ *                    state of SUPERVISOR_N_STATE doubles per step in hex dominated the replay)
  *   A <state before> <tau_applied> <expected result> <expected state after> -> Supervisor__applied
+ *   c, q, a: C, Q, A with the state before as a change of the previous c/q/a record's (<n> then n
+ *            pairs <index> <value>; the first such record lists every value) and the state after
+ *            as its CRC-32 (see V): two states of SUPERVISOR_N_STATE doubles per call in hex
+ *            dominated the replay
  * Prints "records N mismatches M" and the first few mismatches; exit status 1 on any mismatch.
  */
 #include <stdio.h>
@@ -49,6 +56,24 @@ static void read_n(double *out, int n) { for (int i = 0; i < n; i++) out[i] = ne
 
 static long records, mismatches;
 
+/* zlib's CRC-32 (reflected, polynomial 0xEDB88320) of n bytes: Python's zlib.crc32 */
+static unsigned long crc32_of(const unsigned char *p, size_t n)
+{
+    static unsigned long table[256];
+    static int ready = 0;
+    if (!ready) {
+        for (unsigned long i = 0; i < 256; i++) {
+            unsigned long c = i;
+            for (int k = 0; k < 8; k++) c = c & 1 ? 0xEDB88320UL ^ (c >> 1) : c >> 1;
+            table[i] = c;
+        }
+        ready = 1;
+    }
+    unsigned long c = 0xFFFFFFFFUL;
+    for (size_t i = 0; i < n; i++) c = table[(c ^ p[i]) & 0xFF] ^ (c >> 8);
+    return c ^ 0xFFFFFFFFUL;
+}
+
 static void check(const char *what, long line, const double *got, const double *want, int n)
 {
     records++;
@@ -59,6 +84,34 @@ static void check(const char *what, long line, const double *got, const double *
             mismatches++;
             return;
         }
+    }
+}
+
+static double cur[SUPERVISOR_N_STATE];       /* the state before of the c / q / a records */
+
+static void read_delta(long line)
+{
+    const int n = (int)next();
+    for (int k = 0; k < n; k++) {
+        const int i = (int)next();
+        const double v = next();
+        if (i < 0 || i >= SUPERVISOR_N_STATE) { fprintf(stderr, "line %ld: state index %d\n", line, i); exit(2); }
+        cur[i] = v;
+    }
+}
+
+static void check_crc(const char *what, long line, const double *state)
+{
+    char *end;
+    const unsigned long want = strtoul(cursor, &end, 10);
+    if (end == cursor) { fprintf(stderr, "line %ld: no state CRC\n", line); exit(2); }
+    cursor = end;
+    const unsigned long mine = crc32_of((const unsigned char *)state, SUPERVISOR_N_STATE * sizeof(double));
+    if (mine != want) {
+        if (mismatches < 10)
+            fprintf(stderr, "line %ld %s state: CRC C %lu, Python %lu (rerun with APVSEA_HARNESS_FULL=1 for the "
+                    "differing field)\n", line, what, mine, want);
+        mismatches++;
     }
 }
 
@@ -212,6 +265,28 @@ int main(int argc, char **argv)
             Supervisor_store(&full, got + SUP_N_OUTPUTS);
             check("step", line, got, want, SUP_N_OUTPUTS + SUPERVISOR_N_STATE);
             break;
+        case 'V':
+            read_n(in, 1 + SUP_N_INPUTS); read_n(want, SUP_N_OUTPUTS);
+            Supervisor_step(&full, in[0], in + 1);
+            Supervisor_outputs(&full, got);
+            check("step", line, got, want, SUP_N_OUTPUTS);
+            Supervisor_store(&full, got + SUP_N_OUTPUTS);
+            check_crc("step", line, got + SUP_N_OUTPUTS);
+            break;
+        case 'c': case 'q': case 'a': {
+            static Supervisor part;
+            const int m = kind == 'c' ? 8 : kind == 'q' ? 3 : 1;
+            read_delta(line);
+            read_n(in, m); read_n(want, 1);
+            Supervisor_load(&part, cur);
+            if (kind == 'c') got[0] = Supervisor__control(&part, in[0], in[1], in[2], in[3], in + 4);
+            else if (kind == 'q') got[0] = Supervisor__readings(&part, in);
+            else got[0] = Supervisor__applied(&part, in[0]);
+            check(kind == 'c' ? "control" : kind == 'q' ? "readings" : "applied", line, got, want, 1);
+            Supervisor_store(&part, got + 1);
+            check_crc(kind == 'c' ? "control" : kind == 'q' ? "readings" : "applied", line, got + 1);
+            break;
+        }
         case 'A': {
             static Supervisor sup;
             const int n = SUPERVISOR_N_STATE;
