@@ -1,6 +1,7 @@
 """Fault campaigns: sampling, determinism across workers and Dask, metrics (issue 5)."""
 import json
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -197,10 +198,16 @@ def test_a_frozen_reading_within_a_count_but_off_its_count_is_a_miss(fmus):
     """The resolution rule alone would call this one latent (the frozen reading stays within
     0.9 count of the true angle), but the true angle falls below the count the reading
     stands for, which no healthy encoder gives, and the potentiometer path sees it: a miss an
-    ideal detector could see (issue 12: physics over the resolution rule)."""
+    ideal detector could see (issue 12: physics over the resolution rule).  The change test's
+    long comparisons (rfdi_fmu.change_test, since 2026-12-16) catch it: with them it is
+    detected and isolated right; the miss, and its class, is the supervisor's without the
+    change test."""
     spec = campaign.sample_runs(1, seed=5)[0]
     assert (spec.component, spec.value, spec.condition) == ("link_encoder", 1, "held")
-    r = campaign.run_one(spec, str(fmus), ("cusum",))
+    caught = campaign.run_one(spec, str(fmus), ("cusum",))["policies"]["cusum"]
+    assert caught["detected_at"] is not None and caught["detected_at"] > spec.fault_time
+    assert caught["isolated"] == "link_encoder" and caught["mode"] == "zgc"
+    r = campaign.run_one(replace(spec, supervisor=dict(spec.supervisor, change_test=0)), str(fmus), ("cusum",))
     s = r["policies"]["cusum"]
     assert s["detected_at"] is None
     assert s["trace"]["latent"] and s["trace"]["counts"]["theta_o"] <= 1.0
