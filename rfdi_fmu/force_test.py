@@ -95,8 +95,20 @@ class ForceTest:
         self.gn = [0.0] * 3
         self.zi = [0.0] * 3
         self.zn = [0.0] * 3
+        self.e = [0.0] * TERMS
+        self.e[0] = self.e_k
+        self.e[1] = self.e_b
+        self.e[2] = self.e_i
+        self.e[3] = self.e_o
+        self.e[4] = self.e_g
+        """The terms' tolerances in ARR1's order (``alpha k``, ``alpha b``, ``I_o``, ``b_o``, ``W l_c``)."""
         self.width = 0.0
-        """The constant part of the bound [N m] (:meth:`prepare`)."""
+        """The constant part of the change bound [N m] (:meth:`prepare`): twice :attr:`half`."""
+        self.half = 0.0
+        """[N m] what ARR1's block mean may be off zero at the true coefficients: the hand and
+        friction, the readings' error of ``r`` and each term's times its tolerance (:meth:`prepare`)."""
+        self.bj = [0.0] * TERMS
+        """The current block's term means [N m]."""
         self.z = [0.0] * 9
         """The filter's state, ``z[3 c + j] = s^j H u_c`` for the channels ``th_o``, ``x``, ``sin th_o``."""
         self.u = [0.0] * 3
@@ -135,6 +147,7 @@ class ForceTest:
                + n_g)
         self.width = (self.hand + 2.0 * n_r + 2.0 * (self.e_k * n_k + self.e_b * n_b + self.e_i * n_i
                                                      + self.e_o * n_o + self.e_g * n_g))
+        self.half = 0.5 * self.width
 
     def _l1(self, c0: float, c1: float, c2: float) -> float:
         """``sum_k |c0 h0[k] + c1 h1[k] + c2 h2[k]|`` of the filter's response ``h_j = s^j H`` to a
@@ -207,27 +220,50 @@ class ForceTest:
         return self._block()
 
     def _block(self) -> int:
-        """At a block end: its means against those of the earlier blocks."""
-        b_k = self.c_k * (self.s[0] / BLOCK)
-        b_b = self.c_b * (self.s[1] / BLOCK)
-        b_i = self.c_i * (self.s[2] / BLOCK)
-        b_o = self.c_o * (self.s[3] / BLOCK)
-        b_g = self.c_g * (self.s[4] / BLOCK)
-        rb = b_k + b_b - b_i - b_o - b_g
+        """At a block end: its means alone, and with those of each earlier block (module doc,
+        "Set membership")."""
+        bj = self.bj
+        bj[0] = self.c_k * (self.s[0] / BLOCK)
+        bj[1] = self.c_b * (self.s[1] / BLOCK)
+        bj[2] = self.c_i * (self.s[2] / BLOCK)
+        bj[3] = self.c_o * (self.s[3] / BLOCK)
+        bj[4] = self.c_g * (self.s[4] / BLOCK)
+        rb = bj[0] + bj[1] - bj[2] - bj[3] - bj[4]
+        e = self.e
+        half = self.half
         hit = 0
+        # the block alone: |rb| within the half width and every term's tolerance
+        lim = half
+        for q in range(TERMS):
+            lim = lim + e[q] * abs(bj[q])
+        d = abs(rb)
+        if d > lim:
+            hit = 1
+            self.excess = d - lim
+        if lim > 0.0 and d / lim > self.worst:
+            self.worst = d / lim
+        # each earlier block with this one: the two slabs and the tolerance box, separated along
+        # the normal of one term's generator (the term's tolerance eliminated)
         for i in range(self.count):
             o = i * TERMS
-            bound = (self.width + self.e_k * abs(b_k - self.m[o]) + self.e_b * abs(b_b - self.m[o + 1])
-                     + self.e_i * abs(b_i - self.m[o + 2]) + self.e_o * abs(b_o - self.m[o + 3])
-                     + self.e_g * abs(b_g - self.m[o + 4]))
-            d = abs(rb - self.r[i])
-            ratio = d / bound
-            if ratio > self.worst:
-                self.worst = ratio
-            if d > bound:
-                if hit == 0 or d - bound > self.excess:
-                    self.excess = d - bound
-                hit = 1
+            ri = self.r[i]
+            for q in range(TERMS):
+                aj = bj[q]
+                ai = self.m[o + q]
+                d = abs(aj * ri - ai * rb)
+                lim = (abs(aj) + abs(ai)) * half
+                for u in range(TERMS):
+                    if u != q:
+                        lim = lim + e[u] * abs(aj * self.m[o + u] - ai * bj[u])
+                if lim > 0.0:
+                    ratio = d / lim
+                    if ratio > self.worst:
+                        self.worst = ratio
+                    if d > lim:
+                        excess = (d - lim) / (abs(aj) + abs(ai))
+                        if hit == 0 or excess > self.excess:
+                            self.excess = excess
+                        hit = 1
         alarm = self._decide(hit)
         if self.count < HORIZON:
             pos = self.count
@@ -239,11 +275,8 @@ class ForceTest:
                 self.head = 0
         self.r[pos] = rb
         o = pos * TERMS
-        self.m[o] = b_k
-        self.m[o + 1] = b_b
-        self.m[o + 2] = b_i
-        self.m[o + 3] = b_o
-        self.m[o + 4] = b_g
+        for q in range(TERMS):
+            self.m[o + q] = bj[q]
         if alarm != 0:
             self.alarm = 1
         return alarm

@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from apvsea.campaign import sample_runs
+from apvsea.campaign import POST_FAULT, sample_runs
 from apvsea.held import held_run
 from apvsea.run import profile
 from common.names import COMPONENTS
@@ -69,25 +69,107 @@ def test_its_filter_is_the_residual_filter():
     assert worst < 1e-9, worst
 
 
+def _fed(p, before, after, angle=0.7, steps=3000, at=1500):
+    """The test fed directly: a held link at ``angle``, the compression at the nominal
+    equilibrium plus ``before`` / ``after`` N m of spring torque (ARR1's block mean ``before``,
+    then ``after`` from sample ``at``).  (first alarming sample or None, largest ratio)."""
+    sup = Supervisor(p)
+    f = sup.force
+    x0 = f.c_g * math.sin(angle) / f.c_k
+    first = None
+    for k in range(steps):
+        level = before if k < at else after
+        if f.step(angle, x0 + level / f.c_k, 1 if k >= 200 else 0) and first is None:
+            first = k
+    return first, f.worst
+
+
 def test_a_step_of_arr1_beyond_the_hands_swing_alarms_and_within_it_does_not():
     """Fed directly (a held link, the compression stepping so that ARR1 steps by ``alpha k dx``):
-    0.62 N m, within the hand's swing 2 tau_h_max = 0.6 plus the sensors' and the tolerances'
-    share, never alarms; 0.9 N m alarms at a block end after the step."""
+    from +0.31 to -0.31 N m (a hand from one bound to the other: each level within the hand and
+    the sensors, the step within their swing) never alarms, and comes close; 0 to 0.9 N m alarms
+    at a block end after the step; 0 to 0.6 N m too, though the change alone is within the hand's
+    swing: at ARR1 = 0 before it the hand was not at its far bound (the tolerances' share of the
+    level, `e_k`, `e_g` times the 1.42 N m the spring and gravity carry here, is 0.13 N m, not 0.3)."""
     p = resolve({"policy": CUSUM})
-    ck = p["alpha"] * p["k"]
-    results = {}
-    for torque in (0.62, 0.9):
-        sup = Supervisor(p)
-        f = sup.force
-        first = None
-        for k in range(3000):
-            x = 1e-3 + (torque / ck if k >= 1500 else 0.0)
-            if f.step(0.7, x, 1 if k >= 200 else 0) and first is None:
-                first = k
-        results[torque] = (first, f.worst)
-    assert results[0.62][0] is None and 0.85 < results[0.62][1] < 1.0, results
-    first, worst = results[0.9]
-    assert first is not None and 1500 < first <= 1500 + 5 * BLOCK and worst > 1.2, results
+    first, worst = _fed(p, 0.31, -0.31)
+    assert first is None and 0.85 < worst < 1.0, (first, worst)
+    first, worst = _fed(p, -0.31, 0.31)
+    assert first is None and 0.85 < worst < 1.0, (first, worst)
+    first, worst = _fed(p, 0.0, 0.9)
+    assert first is not None and 1500 < first <= 1500 + 5 * BLOCK and worst > 1.2, (first, worst)
+    first, worst = _fed(p, 0.0, 0.6)
+    assert first is not None and 1500 < first <= 1500 + 5 * BLOCK, (first, worst)
+    first, worst = _fed(p, 0.0, 0.0)
+    assert first is None and worst < 0.1, (first, worst)
+
+
+def _pair_feasible(f, m_i, m_j):
+    """Is there a coefficient error within the tolerance box that puts both blocks' ARR1 within
+    the half width?  The linear programme (scipy's HiGHS): min t subject to
+    ``|rb + sum_p sigma_p d_p m_p| <= half + t`` for both blocks, ``|d_p| <= e_p``; t*."""
+    from scipy.optimize import linprog
+    sig = [1.0, 1.0, -1.0, -1.0, -1.0]
+    rows, rhs = [], []
+    for m in (m_i, m_j):
+        rb = sum(sg * v for sg, v in zip(sig, m))
+        a = [sg * v for sg, v in zip(sig, m)]
+        rows.append(a + [-1.0])
+        rhs.append(f.half - rb)
+        rows.append([-v for v in a] + [-1.0])
+        rhs.append(f.half + rb)
+    res = linprog([0.0] * 5 + [1.0], A_ub=rows, b_ub=rhs, bounds=[(-e, e) for e in f.e] + [(None, None)],
+                  method="highs")
+    assert res.status == 0, res.message
+    return res.fun
+
+
+def _balanced(m, d, u):
+    """Terms ``m`` [N m] with the gravity term set so that ARR1 at the coefficients ``1 + d`` is
+    ``-u``: a block a plant with that error and a disturbance ``u`` gives."""
+    sig = (1.0, 1.0, -1.0, -1.0, -1.0)
+    rest = sum(sig[q] * (1.0 + d[q]) * m[q] for q in range(4))
+    out = [float(v) for v in m]
+    out[4] = float((u + rest) / (1.0 + d[4]))
+    return out
+
+
+def test_the_pair_comparison_is_exact_against_a_linear_programme():
+    """The block comparison alarms exactly when no coefficient error within the declared box
+    explains both blocks (module doc, "Set membership"): 400 random pairs of blocks (terms of a
+    loaded pose and of motion, a plant with a coefficient error in the box and a disturbance up
+    to 3 times the half width), against scipy's LP; both outcomes occur often, and the cases
+    within 1e-9 N m of the boundary are left out."""
+    import numpy as np
+    g = np.random.default_rng(12)
+    p = resolve({})
+    scale = np.array([3.0, 0.3, 0.3, 0.1, 3.0])
+    ref = Supervisor(p).force               # the discretisation of the residual filter
+    counts = {True: 0, False: 0}
+    for case in range(400):
+        d = g.uniform(-1, 1, 5) * np.array(ref.e)                     # a coefficient error in the box
+        m_i, m_j = (_balanced(g.uniform(-1, 1, 5) * scale, d, g.uniform(-3.0, 3.0) * ref.half) for _ in range(2))
+        f = ForceTest(p, 1e-3)
+        f.phi, f.gp, f.gn = list(ref.phi), list(ref.gp), list(ref.gn)
+        f.prepare()
+        assert f.half == ref.half
+        t = _pair_feasible(f, m_i, m_j)
+        f.count = 1
+        f.r[0] = m_i[0] + m_i[1] - m_i[2] - m_i[3] - m_i[4]
+        for q in range(5):
+            f.m[q] = m_i[q]
+        c = (f.c_k, f.c_b, f.c_i, f.c_o, f.c_g)
+        for q in range(5):
+            f.s[q] = m_j[q] / c[q] * BLOCK
+        f._block()
+        # the earlier block alone was checked at its own end: count it in as the LP does
+        lone = abs(f.r[0]) > f.half + sum(e * abs(v) for e, v in zip(f.e, m_i))
+        if abs(t) < 1e-9:
+            continue
+        hit = f.worst > 1.0 or lone
+        assert hit == (t > 0.0), (case, t, f.worst, lone)
+        counts[t > 0.0] += 1
+    assert counts[True] > 80 and counts[False] > 80, counts
 
 
 def _hand_loop(angle, reference, hand, rig, seconds=3.0, jacobi=True):
@@ -138,14 +220,14 @@ def test_a_push_inside_the_absolute_band_caught_and_isolated(algorithm, angle, t
     assert on.isolated == EXT and on.mode == ZGC and on.candidates == 1 << (EXT - 1), on.isolated_name()
 
 
-def _campaign_run(spec, force_test):
+def _campaign_run(spec, force_test, after=0.6):
     rig = {k: v for k, v in spec.plant.items() if k != "theta_o_start"}
     plant = APVSEAPlant(rig, theta_o0=spec.plant.get("theta_o_start", 0.0))
     sup = Supervisor(dict(spec.supervisor, policy=CUSUM, force_test=force_test))
     ref = profile(spec.reference) if spec.reference else (lambda t: 0.0)
     hand = profile(spec.human) if spec.human else (lambda t: 0.0)
     y, tau_prev = plant.readings, 0.0
-    for k in range(int(round((spec.fault_time + 0.6) / 1e-3))):
+    for k in range(int(round((spec.fault_time + after) / 1e-3))):
         t = k * 1e-3
         tau = sup.step(*y, ref(t), t=t)
         ext = spec.value if t >= spec.fault_time - 1e-9 else 0.0
@@ -154,17 +236,22 @@ def _campaign_run(spec, force_test):
     return sup
 
 
-@pytest.mark.parametrize("index", [224, 1056])
-def test_the_campaigns_missed_forces_caught(index):
-    """Runs 224 (a human moving the link, 0.83 N m) and 1056 (held, 1.03 N m) of the 2000-run
-    campaign (seed 1; docs/campaign_conditions/README.md section 5: observable misses), in process:
-    missed without the test, isolated as the external force with it."""
+@pytest.mark.parametrize("index,within", [(224, 0.2), (1056, 0.2), (599, POST_FAULT), (678, POST_FAULT),
+                                          (803, POST_FAULT)])
+def test_the_campaigns_missed_forces_caught(index, within):
+    """Runs 224 (a human moving the link, 0.83 N m), 1056 (held, 1.03 N m), 599 (held, 0.65 N m),
+    678 and 803 (slow sines, 0.65 and 0.68 N m) of the 2000-run campaign (seed 1;
+    docs/campaign_conditions/README.md section 5: observable misses), in process: missed without
+    the test, isolated as the external force with it, the first two within 0.2 s (by their
+    change), the last three within the campaign's second after the onset (by the set membership
+    of two blocks; in process at +666, +801 and +138 ms: barely beyond the declared uncertainty,
+    so late)."""
     spec = sample_runs(index + 1, 1)[index]
     assert spec.component == "external_force"
-    off = _campaign_run(spec, 0)
+    off = _campaign_run(spec, 0, POST_FAULT)
     assert math.isnan(off.first_alarm_time) and off.mode == NORMAL
-    on = _campaign_run(spec, 1)
-    assert on.force_alarm == 1 and spec.fault_time < on.force_time < spec.fault_time + 0.2
+    on = _campaign_run(spec, 1, POST_FAULT)
+    assert on.force_alarm == 1 and spec.fault_time < on.force_time < spec.fault_time + within
     assert on.isolated == EXT and on.mode == ZGC
 
 
@@ -179,8 +266,9 @@ def test_the_test_answers_to_the_decision_policy():
         sup = Supervisor(dict(extra, policy=POLICIES.index(pol)))
         f = sup.force
         firsts[name] = None
+        x0 = f.c_g * math.sin(0.7) / f.c_k
         for k in range(3000):
-            x = 1e-3 + (0.9 / ck if k >= 1500 else 0.0)
+            x = x0 + (0.9 / ck if k >= 1500 else 0.0)
             if f.step(0.7, x, 1 if k >= 200 else 0) and firsts[name] is None:
                 firsts[name] = k
         assert f.worst > 1.2

@@ -932,7 +932,10 @@ typedef struct {  /* rfdi_fmu.force_test.ForceTest */
     double gn[3];
     double zi[3];
     double zn[3];
+    double e[5];
     double width;
+    double half;
+    double bj[5];
     double z[9];
     double u[3];
     int started;
@@ -986,7 +989,15 @@ static void ForceTest_init(ForceTest *s, const Params *p, double a_period)
     for (l__i = 0; l__i < 3; l__i++) s->gn[l__i] = 0.0;
     for (l__i = 0; l__i < 3; l__i++) s->zi[l__i] = 0.0;
     for (l__i = 0; l__i < 3; l__i++) s->zn[l__i] = 0.0;
+    for (l__i = 0; l__i < 5; l__i++) s->e[l__i] = 0.0;
+    s->e[0] = s->e_k;
+    s->e[1] = s->e_b;
+    s->e[2] = s->e_i;
+    s->e[3] = s->e_o;
+    s->e[4] = s->e_g;
     s->width = 0.0;
+    s->half = 0.0;
+    for (l__i = 0; l__i < 5; l__i++) s->bj[l__i] = 0.0;
     for (l__i = 0; l__i < 9; l__i++) s->z[l__i] = 0.0;
     for (l__i = 0; l__i < 3; l__i++) s->u[l__i] = 0.0;
     s->started = 0;
@@ -1027,6 +1038,7 @@ static void ForceTest_prepare(ForceTest *s)
     l_n_g = (ForceTest__l1(s, s->c_g, 0.0, 0.0) * s->eps_o);
     l_n_r = (((ForceTest__l1(s, s->c_k, s->c_b, 0.0) * s->eps_x) + (ForceTest__l1(s, 0.0, s->c_o, s->c_i) * s->eps_o)) + l_n_g);
     s->width = ((s->hand + (2.0 * l_n_r)) + (2.0 * (((((s->e_k * l_n_k) + (s->e_b * l_n_b)) + (s->e_i * l_n_i)) + (s->e_o * l_n_o)) + (s->e_g * l_n_g))));
+    s->half = (0.5 * s->width);
 }
 
 /* ForceTest._l1: ``sum_k |c0 h0[k] + c1 h1[k] + c2 h2[k]|`` of the filter's response ``h_j = s^j H`` to a */
@@ -1179,44 +1191,75 @@ static int ForceTest_step(ForceTest *s, double a_th_o, double a_x, int a_armed)
     return ForceTest__block(s);
 }
 
-/* ForceTest._block: At a block end: its means against those of the earlier blocks. */
+/* ForceTest._block: At a block end: its means alone, and with those of each earlier block (module doc, */
 static int ForceTest__block(ForceTest *s)
 {
-    double l_b_k;
-    double l_b_b;
-    double l_b_i;
-    double l_b_o;
-    double l_b_g;
     double l_rb;
+    double l_half;
     int l_hit;
+    double l_lim;
+    int l_q;
+    double l_d;
     int l_i;
     int l_o;
-    double l_bound;
-    double l_d;
+    double l_ri;
+    double l_aj;
+    double l_ai;
+    int l_u;
     double l_ratio;
+    double l_excess;
     int l_alarm;
     int l_pos;
-    l_b_k = (s->c_k * (s->s[0] / (double)(20)));
-    l_b_b = (s->c_b * (s->s[1] / (double)(20)));
-    l_b_i = (s->c_i * (s->s[2] / (double)(20)));
-    l_b_o = (s->c_o * (s->s[3] / (double)(20)));
-    l_b_g = (s->c_g * (s->s[4] / (double)(20)));
-    l_rb = ((((l_b_k + l_b_b) - l_b_i) - l_b_o) - l_b_g);
+    s->bj[0] = (s->c_k * (s->s[0] / (double)(20)));
+    s->bj[1] = (s->c_b * (s->s[1] / (double)(20)));
+    s->bj[2] = (s->c_i * (s->s[2] / (double)(20)));
+    s->bj[3] = (s->c_o * (s->s[3] / (double)(20)));
+    s->bj[4] = (s->c_g * (s->s[4] / (double)(20)));
+    l_rb = ((((s->bj[0] + s->bj[1]) - s->bj[2]) - s->bj[3]) - s->bj[4]);
+    l_half = s->half;
     l_hit = 0;
-    const int t1 = s->count;
-    for (l_i = 0; l_i < t1; l_i++) {
+    l_lim = l_half;
+    const int t1 = 5;
+    for (l_q = 0; l_q < t1; l_q++) {
+        l_lim = (l_lim + (s->e[l_q] * fabs(s->bj[l_q])));
+    }
+    l_d = fabs(l_rb);
+    if (((l_d > l_lim))) {
+        l_hit = 1;
+        s->excess = (l_d - l_lim);
+    }
+    if ((((l_lim > 0.0)) && (((l_d / l_lim) > s->worst)))) {
+        s->worst = (l_d / l_lim);
+    }
+    const int t2 = s->count;
+    for (l_i = 0; l_i < t2; l_i++) {
         l_o = (l_i * 5);
-        l_bound = (((((s->width + (s->e_k * fabs((l_b_k - s->m[l_o])))) + (s->e_b * fabs((l_b_b - s->m[(l_o + 1)])))) + (s->e_i * fabs((l_b_i - s->m[(l_o + 2)])))) + (s->e_o * fabs((l_b_o - s->m[(l_o + 3)])))) + (s->e_g * fabs((l_b_g - s->m[(l_o + 4)]))));
-        l_d = fabs((l_rb - s->r[l_i]));
-        l_ratio = (l_d / l_bound);
-        if (((l_ratio > s->worst))) {
-            s->worst = l_ratio;
-        }
-        if (((l_d > l_bound))) {
-            if ((((l_hit == 0)) || (((l_d - l_bound) > s->excess)))) {
-                s->excess = (l_d - l_bound);
+        l_ri = s->r[l_i];
+        const int t3 = 5;
+        for (l_q = 0; l_q < t3; l_q++) {
+            l_aj = s->bj[l_q];
+            l_ai = s->m[(l_o + l_q)];
+            l_d = fabs(((l_aj * l_ri) - (l_ai * l_rb)));
+            l_lim = ((fabs(l_aj) + fabs(l_ai)) * l_half);
+            const int t4 = 5;
+            for (l_u = 0; l_u < t4; l_u++) {
+                if (((l_u != l_q))) {
+                    l_lim = (l_lim + (s->e[l_u] * fabs(((l_aj * s->m[(l_o + l_u)]) - (l_ai * s->bj[l_u])))));
+                }
             }
-            l_hit = 1;
+            if (((l_lim > 0.0))) {
+                l_ratio = (l_d / l_lim);
+                if (((l_ratio > s->worst))) {
+                    s->worst = l_ratio;
+                }
+                if (((l_d > l_lim))) {
+                    l_excess = ((l_d - l_lim) / (fabs(l_aj) + fabs(l_ai)));
+                    if ((((l_hit == 0)) || ((l_excess > s->excess)))) {
+                        s->excess = l_excess;
+                    }
+                    l_hit = 1;
+                }
+            }
         }
     }
     l_alarm = ForceTest__decide(s, l_hit);
@@ -1232,11 +1275,10 @@ static int ForceTest__block(ForceTest *s)
     }
     s->r[l_pos] = l_rb;
     l_o = (l_pos * 5);
-    s->m[l_o] = l_b_k;
-    s->m[(l_o + 1)] = l_b_b;
-    s->m[(l_o + 2)] = l_b_i;
-    s->m[(l_o + 3)] = l_b_o;
-    s->m[(l_o + 4)] = l_b_g;
+    const int t5 = 5;
+    for (l_q = 0; l_q < t5; l_q++) {
+        s->m[(l_o + l_q)] = s->bj[l_q];
+    }
     if (((l_alarm != 0))) {
         s->alarm = 1;
     }
@@ -3152,7 +3194,7 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     return l_tau;
 }
 
-#define SUPERVISOR_N_STATE 2155
+#define SUPERVISOR_N_STATE 2166
 static void Supervisor_load(Supervisor *s, const double *v)
 {
     int j;
@@ -3241,107 +3283,110 @@ static void Supervisor_load(Supervisor *s, const double *v)
     for (j = 0; j < 3; j++) s->force.gn[0 + j] = v[145 + j];
     for (j = 0; j < 3; j++) s->force.zi[0 + j] = v[148 + j];
     for (j = 0; j < 3; j++) s->force.zn[0 + j] = v[151 + j];
-    s->force.width = v[154];
-    for (j = 0; j < 9; j++) s->force.z[0 + j] = v[155 + j];
-    for (j = 0; j < 3; j++) s->force.u[0 + j] = v[164 + j];
-    s->force.started = (int)v[167];
-    s->force.n = (int)v[168];
-    for (j = 0; j < 5; j++) s->force.s[0 + j] = v[169 + j];
-    for (j = 0; j < 50; j++) s->force.r[0 + j] = v[174 + j];
-    for (j = 0; j < 250; j++) s->force.m[0 + j] = v[224 + j];
-    s->force.count = (int)v[474];
-    s->force.head = (int)v[475];
-    s->force.policy = v[476];
-    s->force.doubt_limit = v[477];
-    s->force.nu = v[478];
-    s->force.h = v[479];
-    s->force.cap = v[480];
-    s->force.run = v[481];
-    s->force.alarm = (int)v[482];
-    s->force.excess = v[483];
-    s->force.worst = v[484];
-    for (j = 0; j < 4; j++) s->_constant[0 + j] = v[485 + j];
-    for (j = 0; j < 4; j++) s->alarm_values[0 + j] = (int)v[489 + j];
-    s->_change_on = (int)v[493];
-    s->change_alarm = (int)v[494];
-    s->change.alpha = v[495];
-    s->change.beta = v[496];
-    s->change.var = v[497];
-    s->change.bias = v[498];
-    s->change.gain_m = v[499];
-    s->change.gain_o = v[500];
-    s->change.width = v[501];
-    s->change.noise = v[502];
-    s->change.jump = v[503];
-    s->change.lag = (int)v[504];
-    for (j = 0; j < 64; j++) s->change.lag_m[0 + j] = v[505 + j];
-    for (j = 0; j < 64; j++) s->change.lag_o[0 + j] = v[569 + j];
-    s->change.late_m = v[633];
-    s->change.late_o = v[634];
-    s->change.lag_n = (int)v[635];
-    s->change.lag_head = (int)v[636];
-    s->change.started = (int)v[637];
-    s->change.y0 = v[638];
-    s->change.y1 = v[639];
-    s->change.m1 = v[640];
-    s->change.o1 = v[641];
-    s->change.outliers = (int)v[642];
-    s->change.n = (int)v[643];
-    s->change.sy = v[644];
-    s->change.sm = v[645];
-    s->change.so = v[646];
-    s->change.lo_m = v[647];
-    s->change.hi_m = v[648];
-    s->change.lo_o = v[649];
-    s->change.hi_o = v[650];
-    for (j = 0; j < 50; j++) s->change.y[0 + j] = v[651 + j];
-    for (j = 0; j < 50; j++) s->change.m[0 + j] = v[701 + j];
-    for (j = 0; j < 50; j++) s->change.o[0 + j] = v[751 + j];
-    for (j = 0; j < 50; j++) s->change.w[0 + j] = v[801 + j];
-    s->change.count = (int)v[851];
-    s->change.head = (int)v[852];
-    s->change.policy = v[853];
-    s->change.doubt_limit = v[854];
-    s->change.nu = v[855];
-    s->change.h = v[856];
-    s->change.cap = v[857];
-    s->change.run = v[858];
-    s->change.alarm = (int)v[859];
-    s->change.excess = v[860];
-    s->change.worst = v[861];
-    s->change.q_o = v[862];
-    for (j = 0; j < 2; j++) s->change.c_idx[0 + j] = v[863 + j];
-    for (j = 0; j < 2; j++) s->change.c_n[0 + j] = v[865 + j];
-    for (j = 0; j < 2; j++) s->change.c_sy[0 + j] = v[867 + j];
-    for (j = 0; j < 2; j++) s->change.c_sm[0 + j] = v[869 + j];
-    for (j = 0; j < 2; j++) s->change.c_lo[0 + j] = v[871 + j];
-    for (j = 0; j < 2; j++) s->change.c_hi[0 + j] = v[873 + j];
-    s->change.c_wide = (int)v[875];
-    for (j = 0; j < 200; j++) s->change.l_idx[0 + j] = v[876 + j];
-    for (j = 0; j < 200; j++) s->change.l_n[0 + j] = v[1076 + j];
-    for (j = 0; j < 200; j++) s->change.l_sy[0 + j] = v[1276 + j];
-    for (j = 0; j < 200; j++) s->change.l_sm[0 + j] = v[1476 + j];
-    for (j = 0; j < 200; j++) s->change.l_lo[0 + j] = v[1676 + j];
-    for (j = 0; j < 200; j++) s->change.l_hi[0 + j] = v[1876 + j];
-    s->change.l_count = (int)v[2076];
-    s->change.l_head = (int)v[2077];
-    for (j = 0; j < 7; j++) s->change.t_n[0 + j] = v[2078 + j];
-    for (j = 0; j < 7; j++) s->change.t_sy[0 + j] = v[2085 + j];
-    for (j = 0; j < 7; j++) s->change.t_sm[0 + j] = v[2092 + j];
-    for (j = 0; j < 7; j++) s->change.t_lo[0 + j] = v[2099 + j];
-    for (j = 0; j < 7; j++) s->change.t_hi[0 + j] = v[2106 + j];
-    for (j = 0; j < 7; j++) s->change.r_n[0 + j] = v[2113 + j];
-    for (j = 0; j < 7; j++) s->change.r_sy[0 + j] = v[2120 + j];
-    for (j = 0; j < 7; j++) s->change.r_sm[0 + j] = v[2127 + j];
-    for (j = 0; j < 7; j++) s->change.r_lo[0 + j] = v[2134 + j];
-    for (j = 0; j < 7; j++) s->change.r_hi[0 + j] = v[2141 + j];
-    s->change.worst_long = v[2148];
-    s->change.long_hits = (int)v[2149];
-    s->change_time = v[2150];
-    s->force_time = v[2151];
-    s->tau = v[2152];
-    s->monitor_only = (int)v[2153];
-    s->n_commands = (int)v[2154];
+    for (j = 0; j < 5; j++) s->force.e[0 + j] = v[154 + j];
+    s->force.width = v[159];
+    s->force.half = v[160];
+    for (j = 0; j < 5; j++) s->force.bj[0 + j] = v[161 + j];
+    for (j = 0; j < 9; j++) s->force.z[0 + j] = v[166 + j];
+    for (j = 0; j < 3; j++) s->force.u[0 + j] = v[175 + j];
+    s->force.started = (int)v[178];
+    s->force.n = (int)v[179];
+    for (j = 0; j < 5; j++) s->force.s[0 + j] = v[180 + j];
+    for (j = 0; j < 50; j++) s->force.r[0 + j] = v[185 + j];
+    for (j = 0; j < 250; j++) s->force.m[0 + j] = v[235 + j];
+    s->force.count = (int)v[485];
+    s->force.head = (int)v[486];
+    s->force.policy = v[487];
+    s->force.doubt_limit = v[488];
+    s->force.nu = v[489];
+    s->force.h = v[490];
+    s->force.cap = v[491];
+    s->force.run = v[492];
+    s->force.alarm = (int)v[493];
+    s->force.excess = v[494];
+    s->force.worst = v[495];
+    for (j = 0; j < 4; j++) s->_constant[0 + j] = v[496 + j];
+    for (j = 0; j < 4; j++) s->alarm_values[0 + j] = (int)v[500 + j];
+    s->_change_on = (int)v[504];
+    s->change_alarm = (int)v[505];
+    s->change.alpha = v[506];
+    s->change.beta = v[507];
+    s->change.var = v[508];
+    s->change.bias = v[509];
+    s->change.gain_m = v[510];
+    s->change.gain_o = v[511];
+    s->change.width = v[512];
+    s->change.noise = v[513];
+    s->change.jump = v[514];
+    s->change.lag = (int)v[515];
+    for (j = 0; j < 64; j++) s->change.lag_m[0 + j] = v[516 + j];
+    for (j = 0; j < 64; j++) s->change.lag_o[0 + j] = v[580 + j];
+    s->change.late_m = v[644];
+    s->change.late_o = v[645];
+    s->change.lag_n = (int)v[646];
+    s->change.lag_head = (int)v[647];
+    s->change.started = (int)v[648];
+    s->change.y0 = v[649];
+    s->change.y1 = v[650];
+    s->change.m1 = v[651];
+    s->change.o1 = v[652];
+    s->change.outliers = (int)v[653];
+    s->change.n = (int)v[654];
+    s->change.sy = v[655];
+    s->change.sm = v[656];
+    s->change.so = v[657];
+    s->change.lo_m = v[658];
+    s->change.hi_m = v[659];
+    s->change.lo_o = v[660];
+    s->change.hi_o = v[661];
+    for (j = 0; j < 50; j++) s->change.y[0 + j] = v[662 + j];
+    for (j = 0; j < 50; j++) s->change.m[0 + j] = v[712 + j];
+    for (j = 0; j < 50; j++) s->change.o[0 + j] = v[762 + j];
+    for (j = 0; j < 50; j++) s->change.w[0 + j] = v[812 + j];
+    s->change.count = (int)v[862];
+    s->change.head = (int)v[863];
+    s->change.policy = v[864];
+    s->change.doubt_limit = v[865];
+    s->change.nu = v[866];
+    s->change.h = v[867];
+    s->change.cap = v[868];
+    s->change.run = v[869];
+    s->change.alarm = (int)v[870];
+    s->change.excess = v[871];
+    s->change.worst = v[872];
+    s->change.q_o = v[873];
+    for (j = 0; j < 2; j++) s->change.c_idx[0 + j] = v[874 + j];
+    for (j = 0; j < 2; j++) s->change.c_n[0 + j] = v[876 + j];
+    for (j = 0; j < 2; j++) s->change.c_sy[0 + j] = v[878 + j];
+    for (j = 0; j < 2; j++) s->change.c_sm[0 + j] = v[880 + j];
+    for (j = 0; j < 2; j++) s->change.c_lo[0 + j] = v[882 + j];
+    for (j = 0; j < 2; j++) s->change.c_hi[0 + j] = v[884 + j];
+    s->change.c_wide = (int)v[886];
+    for (j = 0; j < 200; j++) s->change.l_idx[0 + j] = v[887 + j];
+    for (j = 0; j < 200; j++) s->change.l_n[0 + j] = v[1087 + j];
+    for (j = 0; j < 200; j++) s->change.l_sy[0 + j] = v[1287 + j];
+    for (j = 0; j < 200; j++) s->change.l_sm[0 + j] = v[1487 + j];
+    for (j = 0; j < 200; j++) s->change.l_lo[0 + j] = v[1687 + j];
+    for (j = 0; j < 200; j++) s->change.l_hi[0 + j] = v[1887 + j];
+    s->change.l_count = (int)v[2087];
+    s->change.l_head = (int)v[2088];
+    for (j = 0; j < 7; j++) s->change.t_n[0 + j] = v[2089 + j];
+    for (j = 0; j < 7; j++) s->change.t_sy[0 + j] = v[2096 + j];
+    for (j = 0; j < 7; j++) s->change.t_sm[0 + j] = v[2103 + j];
+    for (j = 0; j < 7; j++) s->change.t_lo[0 + j] = v[2110 + j];
+    for (j = 0; j < 7; j++) s->change.t_hi[0 + j] = v[2117 + j];
+    for (j = 0; j < 7; j++) s->change.r_n[0 + j] = v[2124 + j];
+    for (j = 0; j < 7; j++) s->change.r_sy[0 + j] = v[2131 + j];
+    for (j = 0; j < 7; j++) s->change.r_sm[0 + j] = v[2138 + j];
+    for (j = 0; j < 7; j++) s->change.r_lo[0 + j] = v[2145 + j];
+    for (j = 0; j < 7; j++) s->change.r_hi[0 + j] = v[2152 + j];
+    s->change.worst_long = v[2159];
+    s->change.long_hits = (int)v[2160];
+    s->change_time = v[2161];
+    s->force_time = v[2162];
+    s->tau = v[2163];
+    s->monitor_only = (int)v[2164];
+    s->n_commands = (int)v[2165];
     (void)j;
 }
 
@@ -3433,107 +3478,110 @@ static void Supervisor_store(const Supervisor *s, double *v)
     for (j = 0; j < 3; j++) v[145 + j] = (double)s->force.gn[0 + j];
     for (j = 0; j < 3; j++) v[148 + j] = (double)s->force.zi[0 + j];
     for (j = 0; j < 3; j++) v[151 + j] = (double)s->force.zn[0 + j];
-    v[154] = (double)s->force.width;
-    for (j = 0; j < 9; j++) v[155 + j] = (double)s->force.z[0 + j];
-    for (j = 0; j < 3; j++) v[164 + j] = (double)s->force.u[0 + j];
-    v[167] = (double)s->force.started;
-    v[168] = (double)s->force.n;
-    for (j = 0; j < 5; j++) v[169 + j] = (double)s->force.s[0 + j];
-    for (j = 0; j < 50; j++) v[174 + j] = (double)s->force.r[0 + j];
-    for (j = 0; j < 250; j++) v[224 + j] = (double)s->force.m[0 + j];
-    v[474] = (double)s->force.count;
-    v[475] = (double)s->force.head;
-    v[476] = (double)s->force.policy;
-    v[477] = (double)s->force.doubt_limit;
-    v[478] = (double)s->force.nu;
-    v[479] = (double)s->force.h;
-    v[480] = (double)s->force.cap;
-    v[481] = (double)s->force.run;
-    v[482] = (double)s->force.alarm;
-    v[483] = (double)s->force.excess;
-    v[484] = (double)s->force.worst;
-    for (j = 0; j < 4; j++) v[485 + j] = (double)s->_constant[0 + j];
-    for (j = 0; j < 4; j++) v[489 + j] = (double)s->alarm_values[0 + j];
-    v[493] = (double)s->_change_on;
-    v[494] = (double)s->change_alarm;
-    v[495] = (double)s->change.alpha;
-    v[496] = (double)s->change.beta;
-    v[497] = (double)s->change.var;
-    v[498] = (double)s->change.bias;
-    v[499] = (double)s->change.gain_m;
-    v[500] = (double)s->change.gain_o;
-    v[501] = (double)s->change.width;
-    v[502] = (double)s->change.noise;
-    v[503] = (double)s->change.jump;
-    v[504] = (double)s->change.lag;
-    for (j = 0; j < 64; j++) v[505 + j] = (double)s->change.lag_m[0 + j];
-    for (j = 0; j < 64; j++) v[569 + j] = (double)s->change.lag_o[0 + j];
-    v[633] = (double)s->change.late_m;
-    v[634] = (double)s->change.late_o;
-    v[635] = (double)s->change.lag_n;
-    v[636] = (double)s->change.lag_head;
-    v[637] = (double)s->change.started;
-    v[638] = (double)s->change.y0;
-    v[639] = (double)s->change.y1;
-    v[640] = (double)s->change.m1;
-    v[641] = (double)s->change.o1;
-    v[642] = (double)s->change.outliers;
-    v[643] = (double)s->change.n;
-    v[644] = (double)s->change.sy;
-    v[645] = (double)s->change.sm;
-    v[646] = (double)s->change.so;
-    v[647] = (double)s->change.lo_m;
-    v[648] = (double)s->change.hi_m;
-    v[649] = (double)s->change.lo_o;
-    v[650] = (double)s->change.hi_o;
-    for (j = 0; j < 50; j++) v[651 + j] = (double)s->change.y[0 + j];
-    for (j = 0; j < 50; j++) v[701 + j] = (double)s->change.m[0 + j];
-    for (j = 0; j < 50; j++) v[751 + j] = (double)s->change.o[0 + j];
-    for (j = 0; j < 50; j++) v[801 + j] = (double)s->change.w[0 + j];
-    v[851] = (double)s->change.count;
-    v[852] = (double)s->change.head;
-    v[853] = (double)s->change.policy;
-    v[854] = (double)s->change.doubt_limit;
-    v[855] = (double)s->change.nu;
-    v[856] = (double)s->change.h;
-    v[857] = (double)s->change.cap;
-    v[858] = (double)s->change.run;
-    v[859] = (double)s->change.alarm;
-    v[860] = (double)s->change.excess;
-    v[861] = (double)s->change.worst;
-    v[862] = (double)s->change.q_o;
-    for (j = 0; j < 2; j++) v[863 + j] = (double)s->change.c_idx[0 + j];
-    for (j = 0; j < 2; j++) v[865 + j] = (double)s->change.c_n[0 + j];
-    for (j = 0; j < 2; j++) v[867 + j] = (double)s->change.c_sy[0 + j];
-    for (j = 0; j < 2; j++) v[869 + j] = (double)s->change.c_sm[0 + j];
-    for (j = 0; j < 2; j++) v[871 + j] = (double)s->change.c_lo[0 + j];
-    for (j = 0; j < 2; j++) v[873 + j] = (double)s->change.c_hi[0 + j];
-    v[875] = (double)s->change.c_wide;
-    for (j = 0; j < 200; j++) v[876 + j] = (double)s->change.l_idx[0 + j];
-    for (j = 0; j < 200; j++) v[1076 + j] = (double)s->change.l_n[0 + j];
-    for (j = 0; j < 200; j++) v[1276 + j] = (double)s->change.l_sy[0 + j];
-    for (j = 0; j < 200; j++) v[1476 + j] = (double)s->change.l_sm[0 + j];
-    for (j = 0; j < 200; j++) v[1676 + j] = (double)s->change.l_lo[0 + j];
-    for (j = 0; j < 200; j++) v[1876 + j] = (double)s->change.l_hi[0 + j];
-    v[2076] = (double)s->change.l_count;
-    v[2077] = (double)s->change.l_head;
-    for (j = 0; j < 7; j++) v[2078 + j] = (double)s->change.t_n[0 + j];
-    for (j = 0; j < 7; j++) v[2085 + j] = (double)s->change.t_sy[0 + j];
-    for (j = 0; j < 7; j++) v[2092 + j] = (double)s->change.t_sm[0 + j];
-    for (j = 0; j < 7; j++) v[2099 + j] = (double)s->change.t_lo[0 + j];
-    for (j = 0; j < 7; j++) v[2106 + j] = (double)s->change.t_hi[0 + j];
-    for (j = 0; j < 7; j++) v[2113 + j] = (double)s->change.r_n[0 + j];
-    for (j = 0; j < 7; j++) v[2120 + j] = (double)s->change.r_sy[0 + j];
-    for (j = 0; j < 7; j++) v[2127 + j] = (double)s->change.r_sm[0 + j];
-    for (j = 0; j < 7; j++) v[2134 + j] = (double)s->change.r_lo[0 + j];
-    for (j = 0; j < 7; j++) v[2141 + j] = (double)s->change.r_hi[0 + j];
-    v[2148] = (double)s->change.worst_long;
-    v[2149] = (double)s->change.long_hits;
-    v[2150] = (double)s->change_time;
-    v[2151] = (double)s->force_time;
-    v[2152] = (double)s->tau;
-    v[2153] = (double)s->monitor_only;
-    v[2154] = (double)s->n_commands;
+    for (j = 0; j < 5; j++) v[154 + j] = (double)s->force.e[0 + j];
+    v[159] = (double)s->force.width;
+    v[160] = (double)s->force.half;
+    for (j = 0; j < 5; j++) v[161 + j] = (double)s->force.bj[0 + j];
+    for (j = 0; j < 9; j++) v[166 + j] = (double)s->force.z[0 + j];
+    for (j = 0; j < 3; j++) v[175 + j] = (double)s->force.u[0 + j];
+    v[178] = (double)s->force.started;
+    v[179] = (double)s->force.n;
+    for (j = 0; j < 5; j++) v[180 + j] = (double)s->force.s[0 + j];
+    for (j = 0; j < 50; j++) v[185 + j] = (double)s->force.r[0 + j];
+    for (j = 0; j < 250; j++) v[235 + j] = (double)s->force.m[0 + j];
+    v[485] = (double)s->force.count;
+    v[486] = (double)s->force.head;
+    v[487] = (double)s->force.policy;
+    v[488] = (double)s->force.doubt_limit;
+    v[489] = (double)s->force.nu;
+    v[490] = (double)s->force.h;
+    v[491] = (double)s->force.cap;
+    v[492] = (double)s->force.run;
+    v[493] = (double)s->force.alarm;
+    v[494] = (double)s->force.excess;
+    v[495] = (double)s->force.worst;
+    for (j = 0; j < 4; j++) v[496 + j] = (double)s->_constant[0 + j];
+    for (j = 0; j < 4; j++) v[500 + j] = (double)s->alarm_values[0 + j];
+    v[504] = (double)s->_change_on;
+    v[505] = (double)s->change_alarm;
+    v[506] = (double)s->change.alpha;
+    v[507] = (double)s->change.beta;
+    v[508] = (double)s->change.var;
+    v[509] = (double)s->change.bias;
+    v[510] = (double)s->change.gain_m;
+    v[511] = (double)s->change.gain_o;
+    v[512] = (double)s->change.width;
+    v[513] = (double)s->change.noise;
+    v[514] = (double)s->change.jump;
+    v[515] = (double)s->change.lag;
+    for (j = 0; j < 64; j++) v[516 + j] = (double)s->change.lag_m[0 + j];
+    for (j = 0; j < 64; j++) v[580 + j] = (double)s->change.lag_o[0 + j];
+    v[644] = (double)s->change.late_m;
+    v[645] = (double)s->change.late_o;
+    v[646] = (double)s->change.lag_n;
+    v[647] = (double)s->change.lag_head;
+    v[648] = (double)s->change.started;
+    v[649] = (double)s->change.y0;
+    v[650] = (double)s->change.y1;
+    v[651] = (double)s->change.m1;
+    v[652] = (double)s->change.o1;
+    v[653] = (double)s->change.outliers;
+    v[654] = (double)s->change.n;
+    v[655] = (double)s->change.sy;
+    v[656] = (double)s->change.sm;
+    v[657] = (double)s->change.so;
+    v[658] = (double)s->change.lo_m;
+    v[659] = (double)s->change.hi_m;
+    v[660] = (double)s->change.lo_o;
+    v[661] = (double)s->change.hi_o;
+    for (j = 0; j < 50; j++) v[662 + j] = (double)s->change.y[0 + j];
+    for (j = 0; j < 50; j++) v[712 + j] = (double)s->change.m[0 + j];
+    for (j = 0; j < 50; j++) v[762 + j] = (double)s->change.o[0 + j];
+    for (j = 0; j < 50; j++) v[812 + j] = (double)s->change.w[0 + j];
+    v[862] = (double)s->change.count;
+    v[863] = (double)s->change.head;
+    v[864] = (double)s->change.policy;
+    v[865] = (double)s->change.doubt_limit;
+    v[866] = (double)s->change.nu;
+    v[867] = (double)s->change.h;
+    v[868] = (double)s->change.cap;
+    v[869] = (double)s->change.run;
+    v[870] = (double)s->change.alarm;
+    v[871] = (double)s->change.excess;
+    v[872] = (double)s->change.worst;
+    v[873] = (double)s->change.q_o;
+    for (j = 0; j < 2; j++) v[874 + j] = (double)s->change.c_idx[0 + j];
+    for (j = 0; j < 2; j++) v[876 + j] = (double)s->change.c_n[0 + j];
+    for (j = 0; j < 2; j++) v[878 + j] = (double)s->change.c_sy[0 + j];
+    for (j = 0; j < 2; j++) v[880 + j] = (double)s->change.c_sm[0 + j];
+    for (j = 0; j < 2; j++) v[882 + j] = (double)s->change.c_lo[0 + j];
+    for (j = 0; j < 2; j++) v[884 + j] = (double)s->change.c_hi[0 + j];
+    v[886] = (double)s->change.c_wide;
+    for (j = 0; j < 200; j++) v[887 + j] = (double)s->change.l_idx[0 + j];
+    for (j = 0; j < 200; j++) v[1087 + j] = (double)s->change.l_n[0 + j];
+    for (j = 0; j < 200; j++) v[1287 + j] = (double)s->change.l_sy[0 + j];
+    for (j = 0; j < 200; j++) v[1487 + j] = (double)s->change.l_sm[0 + j];
+    for (j = 0; j < 200; j++) v[1687 + j] = (double)s->change.l_lo[0 + j];
+    for (j = 0; j < 200; j++) v[1887 + j] = (double)s->change.l_hi[0 + j];
+    v[2087] = (double)s->change.l_count;
+    v[2088] = (double)s->change.l_head;
+    for (j = 0; j < 7; j++) v[2089 + j] = (double)s->change.t_n[0 + j];
+    for (j = 0; j < 7; j++) v[2096 + j] = (double)s->change.t_sy[0 + j];
+    for (j = 0; j < 7; j++) v[2103 + j] = (double)s->change.t_sm[0 + j];
+    for (j = 0; j < 7; j++) v[2110 + j] = (double)s->change.t_lo[0 + j];
+    for (j = 0; j < 7; j++) v[2117 + j] = (double)s->change.t_hi[0 + j];
+    for (j = 0; j < 7; j++) v[2124 + j] = (double)s->change.r_n[0 + j];
+    for (j = 0; j < 7; j++) v[2131 + j] = (double)s->change.r_sy[0 + j];
+    for (j = 0; j < 7; j++) v[2138 + j] = (double)s->change.r_sm[0 + j];
+    for (j = 0; j < 7; j++) v[2145 + j] = (double)s->change.r_lo[0 + j];
+    for (j = 0; j < 7; j++) v[2152 + j] = (double)s->change.r_hi[0 + j];
+    v[2159] = (double)s->change.worst_long;
+    v[2160] = (double)s->change.long_hits;
+    v[2161] = (double)s->change_time;
+    v[2162] = (double)s->force_time;
+    v[2163] = (double)s->tau;
+    v[2164] = (double)s->monitor_only;
+    v[2165] = (double)s->n_commands;
     (void)j;
 }
 
