@@ -9,7 +9,8 @@
 * ``--fault-free N``: N fault-free runs of the held, human, steps, sine_slow and sine_fast
   conditions (seed ``--seed``, not the soak), ``change_test`` = 1: alarms, hours, the 95 %
   Poisson upper bound on the false-alarm rate, the largest ratio of a block-mean change to its
-  bound over all runs (``ChangeTest.worst``; 1 = alarm).
+  bound over all runs (``ChangeTest.worst``; 1 = alarm), and the torque change test's
+  (``ForceTest.worst``, ``force_worst``).
 * ``--faults N``: N faulty runs of every fault mode (seed ``--seed``), both settings: the change
   test must not turn a right decision wrong.
 
@@ -75,7 +76,8 @@ def simulate(spec, change_test: int, fault: bool = True, period: float = 1e-3) -
             "switch_at": None if math.isnan(sup.switch_time) else sup.switch_time,
             "isolated": isolated_label(sup.isolated), "mode": sup.mode_name(), "candidates": sup.candidates,
             "change_at": None if math.isnan(sup.change_time) else sup.change_time,
-            "change_worst": sup.change.worst, "hours": n * period / 3600.0, "normal": sup.mode == NORMAL}
+            "change_worst": sup.change.worst, "force_worst": sup.force.worst, "hours": n * period / 3600.0,
+            "normal": sup.mode == NORMAL}
 
 
 def poisson_upper(k: int, conf: float = 0.95) -> float:
@@ -127,15 +129,17 @@ def _d(r, s) -> str:
 def fault_free(n: int, seed: int, duration: float | None = None, conditions=FREE_CONDITIONS,
                progress: bool = False) -> dict:
     specs = campaign.sample_runs(n, seed, conditions=conditions, components=("none",), duration=duration)
-    alarms, hours, worst, t0, per = 0, 0.0, 0.0, time.time(), {}
+    alarms, hours, worst, force, t0, per = 0, 0.0, 0.0, 0.0, time.time(), {}
     for s in specs:
         r = simulate(s, 1)
         hours += r["hours"]
         worst = max(worst, r["change_worst"])
-        c = per.setdefault(s.condition, {"runs": 0, "alarms": 0, "hours": 0.0, "worst": 0.0})
+        force = max(force, r["force_worst"])
+        c = per.setdefault(s.condition, {"runs": 0, "alarms": 0, "hours": 0.0, "worst": 0.0, "force_worst": 0.0})
         c["runs"] += 1
         c["hours"] += r["hours"]
         c["worst"] = max(c["worst"], r["change_worst"])
+        c["force_worst"] = max(c["force_worst"], r["force_worst"])
         if progress:
             print(f"fault-free run {s.index} ({s.condition}, {s.master}, {r['hours'] * 3600:.0f} s): "
                   f"{'ALARM' if r['alarm_at'] is not None else 'quiet'}, worst {r['change_worst']:.3f}; "
@@ -147,7 +151,7 @@ def fault_free(n: int, seed: int, duration: float | None = None, conditions=FREE
                   f"(change test {r['change_at']}) -> {r['isolated']}", flush=True)
     out = {"runs": n, "seed": seed, "conditions": conditions, "duration": duration, "alarms": alarms, "hours": hours,
            "rate_per_h": alarms / hours, "rate_95_upper_per_h": poisson_upper(alarms) / hours,
-           "worst_ratio": worst, "per_condition": per, "seconds": time.time() - t0}
+           "worst_ratio": worst, "force_worst_ratio": force, "per_condition": per, "seconds": time.time() - t0}
     print(json.dumps(out, indent=1), flush=True)
     return out
 

@@ -32,6 +32,29 @@ and, ARR1 being linear, the difference of two block means is bounded by
 * ``H`` passes ``u`` with gain at most 1 (its impulse response is positive, sum 1), so
   ``|H[u]|`` and its block means stay within ``tau_h_max + tau_f_max``.
 
+Set membership (since 2026-12-22).  The change bound above uses the blocks' *change* only;
+but a block's level says something too: the same derivation for one block gives
+``|rb_j + sum_p sigma_p d_p m_p,j| <= half`` (``half = width / 2``: the hand and friction, the
+readings' error of ``r``, each term's error times its tolerance; ``sigma`` the terms' signs in
+``r``), one slab in the space of the coefficient errors ``d``, which lie in the box
+``|d_p| <= e_p`` and are the same for every block.  Fault-free, the slabs of all blocks and the
+box share a point (the true ``d``).  The test asks that of each block alone and of each pair
+(the new block with each of the ``HORIZON`` before it), exactly: the pair's two slabs meet in
+the box if and only if the rectangle of the two allowed levels meets the zonotope ``{(A_i d,
+A_j d): |d_p| <= e_p}`` (``A = sigma m``), two convex polygons, so they are apart if and only if
+one of their edge normals separates them (separating axis theorem): the rectangle's, which is
+the block alone, and each generator's ``(A_j,p, -A_i,p)``, which eliminates the term ``p``:
+
+    |m_j,p rb_i - m_i,p rb_j| > (|m_j,p| + |m_i,p|) half + sum_(u != p) e_u |m_j,p m_i,u - m_i,p m_j,u|
+
+(the change bound is the axis ``(1, -1)``, implied by these).  On a held link with a push ``F``
+the spring takes, eliminating the spring's term leaves gravity's, whose level before the push
+pins how far the hand could have been from its bound: at the nominal coefficients, from rest,
+``F (1 - e_k) > half + (e_k + e_g) T`` alarms (``T`` the torque the spring and gravity carry):
+0.48 N m at 0.7 rad on our rig (T = 1.42 N m), where the change bound needs ``2 half + e_k F``
+= 0.68 N m (a test checks the threshold to 3 %).  A test checks the comparison against a linear programme on random
+pairs.
+
 No noise term in standard deviations: every term is a worst case (the potentiometer's at
 ``noise_sigmas`` per sample), so a fault-free plant within its declared tolerances cannot
 hit it whatever the pose, motion or hand.  A hit is ARR1's relation broken: reported as ARR1's
@@ -68,10 +91,11 @@ SPAN = 250
 class ForceTest:
     """``ForceTest(p, period)``; set ``phi`` (9), ``gp``, ``gn`` (3 each: the residual filter's
     first-order-hold discretisation) and call :meth:`prepare`; then ``step(th_o, x, armed) -> 1``
-    at the block end where ARR1's block mean has changed beyond what the declared tolerances,
-    the hand and the sensors explain (module doc).  ``alarm`` latches the first; ``excess`` [N m]
-    is that comparison's ``|D r|`` beyond its bound; ``worst`` the largest ratio ``|D r| / bound``
-    of any comparison so far (1 = the bound)."""
+    at the block end where no coefficient error within the declared tolerances, with the hand
+    and the sensors, explains its ARR1 block mean, alone or with an earlier one (module doc).
+    ``alarm`` latches the first; ``excess`` [N m] is that comparison's excess over its bound
+    (on the scale of one block's level); ``worst`` the largest ratio of a comparison to its
+    bound so far (1 = the bound)."""
 
     def __init__(self, p: dict, period: float):
         alpha = p["alpha"]
@@ -244,26 +268,34 @@ class ForceTest:
             self.worst = d / lim
         # each earlier block with this one: the two slabs and the tolerance box, separated along
         # the normal of one term's generator (the term's tolerance eliminated)
+        j0, j1, j2, j3, j4 = bj[0], bj[1], bj[2], bj[3], bj[4]
+        e0, e1, e2, e3, e4 = e[0], e[1], e[2], e[3], e[4]
+        m = self.m
         for i in range(self.count):
             o = i * TERMS
             ri = self.r[i]
-            for q in range(TERMS):
-                aj = bj[q]
-                ai = self.m[o + q]
-                d = abs(aj * ri - ai * rb)
-                lim = (abs(aj) + abs(ai)) * half
-                for u in range(TERMS):
-                    if u != q:
-                        lim = lim + e[u] * abs(aj * self.m[o + u] - ai * bj[u])
-                if lim > 0.0:
-                    ratio = d / lim
-                    if ratio > self.worst:
-                        self.worst = ratio
-                    if d > lim:
-                        excess = (d - lim) / (abs(aj) + abs(ai))
-                        if hit == 0 or excess > self.excess:
-                            self.excess = excess
-                        hit = 1
+            i0, i1, i2, i3, i4 = m[o], m[o + 1], m[o + 2], m[o + 3], m[o + 4]
+            # |m_j,q m_i,u - m_i,q m_j,u|: the pair's 2 x 2 minors (symmetric in q, u)
+            a01 = abs(j0 * i1 - i0 * j1)
+            a02 = abs(j0 * i2 - i0 * j2)
+            a03 = abs(j0 * i3 - i0 * j3)
+            a04 = abs(j0 * i4 - i0 * j4)
+            a12 = abs(j1 * i2 - i1 * j2)
+            a13 = abs(j1 * i3 - i1 * j3)
+            a14 = abs(j1 * i4 - i1 * j4)
+            a23 = abs(j2 * i3 - i2 * j3)
+            a24 = abs(j2 * i4 - i2 * j4)
+            a34 = abs(j3 * i4 - i3 * j4)
+            hit = self._axis(hit, abs(j0 * ri - i0 * rb), abs(j0) + abs(i0),
+                             (abs(j0) + abs(i0)) * half + e1 * a01 + e2 * a02 + e3 * a03 + e4 * a04)
+            hit = self._axis(hit, abs(j1 * ri - i1 * rb), abs(j1) + abs(i1),
+                             (abs(j1) + abs(i1)) * half + e0 * a01 + e2 * a12 + e3 * a13 + e4 * a14)
+            hit = self._axis(hit, abs(j2 * ri - i2 * rb), abs(j2) + abs(i2),
+                             (abs(j2) + abs(i2)) * half + e0 * a02 + e1 * a12 + e3 * a23 + e4 * a24)
+            hit = self._axis(hit, abs(j3 * ri - i3 * rb), abs(j3) + abs(i3),
+                             (abs(j3) + abs(i3)) * half + e0 * a03 + e1 * a13 + e2 * a23 + e4 * a34)
+            hit = self._axis(hit, abs(j4 * ri - i4 * rb), abs(j4) + abs(i4),
+                             (abs(j4) + abs(i4)) * half + e0 * a04 + e1 * a14 + e2 * a24 + e3 * a34)
         alarm = self._decide(hit)
         if self.count < HORIZON:
             pos = self.count
@@ -280,6 +312,21 @@ class ForceTest:
         if alarm != 0:
             self.alarm = 1
         return alarm
+
+    def _axis(self, hit: int, d: float, scale: float, lim: float) -> int:
+        """One separating axis of a pair: the projected distance ``d`` against its bound ``lim``
+        (``scale``: the axis's weight of one block's level).  Updates ``worst`` and ``excess``;
+        returns ``hit`` or 1 if the axis separates."""
+        if lim > 0.0:
+            ratio = d / lim
+            if ratio > self.worst:
+                self.worst = ratio
+            if d > lim:
+                excess = (d - lim) / scale
+                if hit == 0 or excess > self.excess:
+                    self.excess = excess
+                return 1
+        return hit
 
     def _decide(self, hit: int) -> int:
         """The supervisor's decision policy on this block end, as

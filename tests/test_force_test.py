@@ -104,6 +104,22 @@ def test_a_step_of_arr1_beyond_the_hands_swing_alarms_and_within_it_does_not():
     assert first is None and worst < 0.1, (first, worst)
 
 
+def test_a_push_from_rest_alarms_from_the_threshold_the_level_pins():
+    """Fed directly (a held link at 0.7 rad, ARR1 at 0 before: the nominal coefficients, no hand),
+    the two-block set membership puts the threshold of a push ``F`` the spring takes at
+    ``F (1 - e_k) = half + (e_k + e_g) T`` (``T``: the spring's and gravity's torque; module doc):
+    3 % below it no alarm, 3 % above it an alarm, both close to the bound."""
+    p = resolve({"policy": CUSUM})
+    f = Supervisor(p).force
+    e_k, e_g = f.e[0], f.e[4]
+    threshold = (f.half + (e_k + e_g) * f.c_g * math.sin(0.7)) / (1.0 - e_k)
+    assert 0.45 < threshold < 0.5                         # below the change bound's 2 half + e_k F
+    first, worst = _fed(p, 0.0, 0.97 * threshold)
+    assert first is None and 0.95 < worst < 1.0, (first, worst)
+    first, worst = _fed(p, 0.0, 1.03 * threshold)
+    assert first is not None and 1.0 < worst < 1.05, (first, worst)
+
+
 def _pair_feasible(f, m_i, m_j):
     """Is there a coefficient error within the tolerance box that puts both blocks' ARR1 within
     the half width?  The linear programme (scipy's HiGHS): min t subject to

@@ -961,6 +961,7 @@ static void ForceTest_prepare(ForceTest *s);
 static double ForceTest__l1(ForceTest *s, double a_c0, double a_c1, double a_c2);
 static int ForceTest_step(ForceTest *s, double a_th_o, double a_x, int a_armed);
 static int ForceTest__block(ForceTest *s);
+static int ForceTest__axis(ForceTest *s, int a_hit, double a_d, double a_scale, double a_lim);
 static int ForceTest__decide(ForceTest *s, int a_hit);
 
 /* ForceTest.__init__ */
@@ -1200,14 +1201,34 @@ static int ForceTest__block(ForceTest *s)
     double l_lim;
     int l_q;
     double l_d;
+    double l_j0;
+    double l_j1;
+    double l_j2;
+    double l_j3;
+    double l_j4;
+    double l_e0;
+    double l_e1;
+    double l_e2;
+    double l_e3;
+    double l_e4;
     int l_i;
     int l_o;
     double l_ri;
-    double l_aj;
-    double l_ai;
-    int l_u;
-    double l_ratio;
-    double l_excess;
+    double l_i0;
+    double l_i1;
+    double l_i2;
+    double l_i3;
+    double l_i4;
+    double l_a01;
+    double l_a02;
+    double l_a03;
+    double l_a04;
+    double l_a12;
+    double l_a13;
+    double l_a14;
+    double l_a23;
+    double l_a24;
+    double l_a34;
     int l_alarm;
     int l_pos;
     s->bj[0] = (s->c_k * (s->s[0] / (double)(20)));
@@ -1231,36 +1252,55 @@ static int ForceTest__block(ForceTest *s)
     if ((((l_lim > 0.0)) && (((l_d / l_lim) > s->worst)))) {
         s->worst = (l_d / l_lim);
     }
-    const int t2 = s->count;
-    for (l_i = 0; l_i < t2; l_i++) {
+    const double t2 = s->bj[0];
+    const double t3 = s->bj[1];
+    const double t4 = s->bj[2];
+    const double t5 = s->bj[3];
+    const double t6 = s->bj[4];
+    l_j0 = t2;
+    l_j1 = t3;
+    l_j2 = t4;
+    l_j3 = t5;
+    l_j4 = t6;
+    const double t7 = s->e[0];
+    const double t8 = s->e[1];
+    const double t9 = s->e[2];
+    const double t10 = s->e[3];
+    const double t11 = s->e[4];
+    l_e0 = t7;
+    l_e1 = t8;
+    l_e2 = t9;
+    l_e3 = t10;
+    l_e4 = t11;
+    const int t12 = s->count;
+    for (l_i = 0; l_i < t12; l_i++) {
         l_o = (l_i * 5);
         l_ri = s->r[l_i];
-        const int t3 = 5;
-        for (l_q = 0; l_q < t3; l_q++) {
-            l_aj = s->bj[l_q];
-            l_ai = s->m[(l_o + l_q)];
-            l_d = fabs(((l_aj * l_ri) - (l_ai * l_rb)));
-            l_lim = ((fabs(l_aj) + fabs(l_ai)) * l_half);
-            const int t4 = 5;
-            for (l_u = 0; l_u < t4; l_u++) {
-                if (((l_u != l_q))) {
-                    l_lim = (l_lim + (s->e[l_u] * fabs(((l_aj * s->m[(l_o + l_u)]) - (l_ai * s->bj[l_u])))));
-                }
-            }
-            if (((l_lim > 0.0))) {
-                l_ratio = (l_d / l_lim);
-                if (((l_ratio > s->worst))) {
-                    s->worst = l_ratio;
-                }
-                if (((l_d > l_lim))) {
-                    l_excess = ((l_d - l_lim) / (fabs(l_aj) + fabs(l_ai)));
-                    if ((((l_hit == 0)) || ((l_excess > s->excess)))) {
-                        s->excess = l_excess;
-                    }
-                    l_hit = 1;
-                }
-            }
-        }
+        const double t13 = s->m[l_o];
+        const double t14 = s->m[(l_o + 1)];
+        const double t15 = s->m[(l_o + 2)];
+        const double t16 = s->m[(l_o + 3)];
+        const double t17 = s->m[(l_o + 4)];
+        l_i0 = t13;
+        l_i1 = t14;
+        l_i2 = t15;
+        l_i3 = t16;
+        l_i4 = t17;
+        l_a01 = fabs(((l_j0 * l_i1) - (l_i0 * l_j1)));
+        l_a02 = fabs(((l_j0 * l_i2) - (l_i0 * l_j2)));
+        l_a03 = fabs(((l_j0 * l_i3) - (l_i0 * l_j3)));
+        l_a04 = fabs(((l_j0 * l_i4) - (l_i0 * l_j4)));
+        l_a12 = fabs(((l_j1 * l_i2) - (l_i1 * l_j2)));
+        l_a13 = fabs(((l_j1 * l_i3) - (l_i1 * l_j3)));
+        l_a14 = fabs(((l_j1 * l_i4) - (l_i1 * l_j4)));
+        l_a23 = fabs(((l_j2 * l_i3) - (l_i2 * l_j3)));
+        l_a24 = fabs(((l_j2 * l_i4) - (l_i2 * l_j4)));
+        l_a34 = fabs(((l_j3 * l_i4) - (l_i3 * l_j4)));
+        l_hit = ForceTest__axis(s, l_hit, fabs(((l_j0 * l_ri) - (l_i0 * l_rb))), (fabs(l_j0) + fabs(l_i0)), ((((((fabs(l_j0) + fabs(l_i0)) * l_half) + (l_e1 * l_a01)) + (l_e2 * l_a02)) + (l_e3 * l_a03)) + (l_e4 * l_a04)));
+        l_hit = ForceTest__axis(s, l_hit, fabs(((l_j1 * l_ri) - (l_i1 * l_rb))), (fabs(l_j1) + fabs(l_i1)), ((((((fabs(l_j1) + fabs(l_i1)) * l_half) + (l_e0 * l_a01)) + (l_e2 * l_a12)) + (l_e3 * l_a13)) + (l_e4 * l_a14)));
+        l_hit = ForceTest__axis(s, l_hit, fabs(((l_j2 * l_ri) - (l_i2 * l_rb))), (fabs(l_j2) + fabs(l_i2)), ((((((fabs(l_j2) + fabs(l_i2)) * l_half) + (l_e0 * l_a02)) + (l_e1 * l_a12)) + (l_e3 * l_a23)) + (l_e4 * l_a24)));
+        l_hit = ForceTest__axis(s, l_hit, fabs(((l_j3 * l_ri) - (l_i3 * l_rb))), (fabs(l_j3) + fabs(l_i3)), ((((((fabs(l_j3) + fabs(l_i3)) * l_half) + (l_e0 * l_a03)) + (l_e1 * l_a13)) + (l_e2 * l_a23)) + (l_e4 * l_a34)));
+        l_hit = ForceTest__axis(s, l_hit, fabs(((l_j4 * l_ri) - (l_i4 * l_rb))), (fabs(l_j4) + fabs(l_i4)), ((((((fabs(l_j4) + fabs(l_i4)) * l_half) + (l_e0 * l_a04)) + (l_e1 * l_a14)) + (l_e2 * l_a24)) + (l_e3 * l_a34)));
     }
     l_alarm = ForceTest__decide(s, l_hit);
     if (((s->count < 50))) {
@@ -1275,14 +1315,35 @@ static int ForceTest__block(ForceTest *s)
     }
     s->r[l_pos] = l_rb;
     l_o = (l_pos * 5);
-    const int t5 = 5;
-    for (l_q = 0; l_q < t5; l_q++) {
+    const int t18 = 5;
+    for (l_q = 0; l_q < t18; l_q++) {
         s->m[(l_o + l_q)] = s->bj[l_q];
     }
     if (((l_alarm != 0))) {
         s->alarm = 1;
     }
     return l_alarm;
+}
+
+/* ForceTest._axis: One separating axis of a pair: the projected distance ``d`` against its bound ``lim`` */
+static int ForceTest__axis(ForceTest *s, int a_hit, double a_d, double a_scale, double a_lim)
+{
+    double l_ratio;
+    double l_excess;
+    if (((a_lim > 0.0))) {
+        l_ratio = (a_d / a_lim);
+        if (((l_ratio > s->worst))) {
+            s->worst = l_ratio;
+        }
+        if (((a_d > a_lim))) {
+            l_excess = ((a_d - a_lim) / a_scale);
+            if ((((a_hit == 0)) || ((l_excess > s->excess)))) {
+                s->excess = l_excess;
+            }
+            return 1;
+        }
+    }
+    return a_hit;
 }
 
 /* ForceTest._decide: The supervisor's decision policy on this block end, as */
