@@ -39,7 +39,7 @@ readings' error of ``r``, each term's error times its tolerance; ``sigma`` the t
 ``r``), one slab in the space of the coefficient errors ``d``, which lie in the box
 ``|d_p| <= e_p`` and are the same for every block.  Fault-free, the slabs of all blocks and the
 box share a point (the true ``d``).  The test asks that of each block alone and of each pair
-(the new block with each of the ``HORIZON`` before it), exactly: the pair's two slabs meet in
+(the new block with each of the ``HORIZON`` before it: 5 s), exactly: the pair's two slabs meet in
 the box if and only if the rectangle of the two allowed levels meets the zonotope ``{(A_i d,
 A_j d): |d_p| <= e_p}`` (``A = sigma m``), two convex polygons, so they are apart if and only if
 one of their edge normals separates them (separating axis theorem): the rectangle's, which is
@@ -80,11 +80,14 @@ import math
 
 BLOCK = 20
 """Samples per block mean (20 ms at 1 kHz)."""
-HORIZON = 50
-"""Earlier blocks each block is compared with (1 s at 1 kHz)."""
+HORIZON = 250
+"""Earlier blocks each block is compared with (5 s at 1 kHz).  The coefficients are the same
+over the whole run, so any earlier block would do: the memory is what the cost allows (the
+Python step 46.7 us over a 10 s run against 29.3 with 50 blocks; docs/rfdi.md).  The 2000-run
+campaign's run 104 needs a block 4.3 s before the push."""
 TERMS = 5
 """ARR1's terms: alpha k H[x], alpha b sH[x], I_o s^2H[th_o], b_o sH[th_o], W l_c H[sin th_o]."""
-SPAN = 250
+SPAN = 1250
 """Block means kept per term (``TERMS * HORIZON``)."""
 
 

@@ -253,15 +253,15 @@ def _campaign_run(spec, force_test, after=0.6):
 
 
 @pytest.mark.parametrize("index,within", [(224, 0.2), (1056, 0.2), (599, POST_FAULT), (678, POST_FAULT),
-                                          (803, POST_FAULT)])
+                                          (803, POST_FAULT), (104, POST_FAULT)])
 def test_the_campaigns_missed_forces_caught(index, within):
     """Runs 224 (a human moving the link, 0.83 N m), 1056 (held, 1.03 N m), 599 (held, 0.65 N m),
-    678 and 803 (slow sines, 0.65 and 0.68 N m) of the 2000-run campaign (seed 1;
-    docs/campaign_conditions/README.md section 5: observable misses), in process: missed without
-    the test, isolated as the external force with it, the first two within 0.2 s (by their
-    change), the last three within the campaign's second after the onset (by the set membership
-    of two blocks; in process at +666, +801 and +138 ms: barely beyond the declared uncertainty,
-    so late)."""
+    678 and 803 (slow sines, 0.65 and 0.68 N m) and 104 (beside a human, Jacobi, 0.60 N m) of the
+    2000-run campaign (seed 1; docs/campaign_conditions/README.md section 5: observable misses), in
+    process: missed without the test, isolated as the external force with it, the first two
+    within 0.2 s (by their change), the last four within the campaign's second after the onset
+    (by the set membership of two blocks, 104 with a block 4.3 s before the push: barely beyond
+    the declared uncertainty, so late)."""
     spec = sample_runs(index + 1, 1)[index]
     assert spec.component == "external_force"
     off = _campaign_run(spec, 0, POST_FAULT)
