@@ -43,7 +43,7 @@ from rfdi_fmu.force_test import ForceTest
 from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
 from rfdi_fmu.startup import Discretisation
-from rfdi_fmu.isolation import LOOKBACK_MAX, R1, R4, MultipleModel
+from rfdi_fmu.isolation import STILL_NEVER, STILL_PROBABILITY, LOOKBACK_MAX, R1, R4, MultipleModel
 from rfdi_fmu.supervisor import ARRS as _A, TAU, Supervisor
 
 from . import arrs
@@ -536,8 +536,10 @@ def _iso_init(iso: ClassTranslator) -> list[str]:
         "c_s1": coefs("c_s1", R1, "sin_theta_o"), "c_x1": coefs("c_x1", R1, "x"), "c_x4": coefs("c_x4", R4, "x"),
         "c_t4": coefs("c_t4", R4, "tau_cmd"),
         "eps_x": [f"{m}eps_x = 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 2 + p->noise_sigmas * p->pot_noise;"],
-        "pot_noisy": [f"{m}pot_noisy = p->pot_noise >= 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 4;"],
+        "pot_noisy": [f"{m}pot_noisy = pot_stay < 1.0;"],
         "frozen_samples": [f"{m}frozen_samples = (int)p->frozen_samples;"],
+        "still_samples": [f"{m}still_samples = py_max_i((int)p->frozen_samples, pot_still);"],
+        "x_rail": [f"{m}x_rail = p->pot_range;"],
         "extra": [f"for (i = 0; i < 4; i++) {m}extra[i] = extra[i];"],
         "relax": [f"{m}relax = p->k > 0 ? py_max_i(1, py_round(5.0 * p->b / p->k / period)) + 2 : 2;"],
         "phi": [f"for (i = 0; i < 9; i++) {m}phi[i] = d.phi[i];"],
@@ -566,8 +568,8 @@ def interface(core: ClassTranslator, iso: ClassTranslator) -> list[str]:
             "static int Supervisor_init(Supervisor *s, const Params *p, double period)",
             "{",
             "    Discretisation d, zoh;",
-            "    int i, j, lookback;",
-            "    double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4];",
+            "    int i, j, lookback, pot_still;",
+            "    double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4], pot_stay;",
             "    if (!(period > 0.0)) return SUP_ERR_PERIOD;",
             "    if (!((int)p->policy >= 0 && (int)p->policy < 4)) return SUP_ERR_POLICY;",
             "    lookback = py_round(10.0 / p->fdi_cutoff / period) + 40;",
@@ -584,6 +586,14 @@ def interface(core: ClassTranslator, iso: ClassTranslator) -> list[str]:
             "        gn[i][4] = zoh.g_now[i];",
             "    }",
             "    Supervisor_constants(p, period, floor_, extra);",
+            "    /* MultipleModel: a healthy noisy potentiometer reading still (isolation.STILL_PROBABILITY) */",
+            "    pot_stay = p->pot_noise > 0.0 ? erf(2.0 * p->pot_range / (double)(1 << (int)p->pot_bits)"
+            " / (2.0 * sqrt(2.0) * p->pot_noise)) : 1.0;",
+            f"    pot_still = {STILL_NEVER};",
+            "    if (pot_stay < 1.0) {",
+            f"        double n = ceil(log({STILL_PROBABILITY!r}) / log(pot_stay));",
+            f"        pot_still = n < {STILL_NEVER}.0 ? (int)n : {STILL_NEVER};",
+            "    }",
             "    /* the isolator (MultipleModel.__init__; d: the foh discretisation, zoh: the zoh one) */",
             "    {",
             *[f"        const double {v} = p->{v};" for v in arrs.fused_model()[0]],

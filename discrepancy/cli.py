@@ -4,7 +4,9 @@
 Before any fit, the options and the log are checked (:mod:`discrepancy.checks`) and so are
 the channels' signs, units and offsets (:mod:`discrepancy.conventions`): a plain convention
 error ends with one line per channel naming the ``--map`` fix (exit 2), or with
-``--fix-conventions`` the fix is applied and reported.
+``--fix-conventions`` the fix is applied and reported; an isolated one-sample glitch of a
+measured position likewise ends it naming the line, or with ``--despike`` is replaced by its
+neighbours' trend and reported.
 
 ``main(["diagnose", ...])`` runs it stand-alone; a host CLI (``apvsea diagnose``) can instead
 call :func:`add_arguments` on its own sub-parser and :func:`run` with the parsed namespace.
@@ -40,6 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fix-conventions", action="store_true",
                    help="apply the sign, unit and offset fixes the conventions check finds "
                         "(reported) instead of stopping")
+    p.add_argument("--despike", action="store_true",
+                   help="replace isolated one-sample glitches of a measured position by their neighbours' "
+                        "trend (reported) instead of stopping")
     p.add_argument("--window", type=float, default=WINDOW_S, metavar="SECONDS",
                    help=f"replay window [s] (default {WINDOW_S})")
     p.add_argument("--no-fmu", action="store_true",
@@ -52,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if not math.isfinite(args.window) or args.window <= 0:
             raise DataError(f"--window {args.window:g}: the replay window must be a finite number of seconds > 0")
+        check_out(args.out)
         rename = parse_map(args.map)
         log = read_log(args.data, args.model, rename)
         validation = read_log(args.validation, args.model, rename) if args.validation else None
@@ -60,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             nominal, rig = (load_axis(args.params) if args.params else Axis.from_dict()), {}
         log, validation, fixed = prepare(log, validation, args.model, nominal.params, args.window,
-                                         args.fix_conventions)
+                                         args.fix_conventions, getattr(args, "despike", False))
         if args.model == "apvsea":
             diag = diagnose_apvsea(log, nominal, validation, args.window, rig=rig, confirm=not args.no_fmu)
         else:
@@ -85,10 +91,36 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def prepare(log, validation, model: str, params: dict, window_s: float, fix: bool):
+def check_out(out: str) -> None:
+    """Refuse, before any computation, an output directory that cannot be made or written."""
+    import os
+    from pathlib import Path
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise DataError(f"--out {out}: exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DataError(f"--out {out}: cannot create the directory ({exc.strerror or exc})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise DataError(f"--out {out}: the directory is not writable")
+
+
+def prepare(log, validation, model: str, params: dict, window_s: float, fix: bool, repair: bool = False):
     """The logs checked (:mod:`discrepancy.checks`) and their conventions checked, fixed if
-    ``fix`` (else refused); returns them and the report's ``conventions`` entry."""
+    ``fix`` (else refused); glitches refused, or replaced if ``repair``; returns them and the
+    report's ``conventions`` entry."""
     logs = {"data": log, "validation": validation}
+    despiked: dict[str, list] = {}
+    for key, lg in logs.items():        # a glitch first: it would spoil every later check
+        if lg is not None:
+            g = checks.find_glitches(lg, model)
+            if g and not repair:
+                checks.refuse_glitches(lg, g)
+            if g:
+                despiked[lg.path] = [{k: v for k, v in x.items() if k != "row"} for x in g]
+                logs[key] = checks.despike(lg, g)
+    log, validation = logs["data"], logs["validation"]
     found: dict[str, list] = {}
     for key, lg in logs.items():        # units first: a log in degrees is refused as such, however short
         if lg is not None:
@@ -108,7 +140,7 @@ def prepare(log, validation, model: str, params: dict, window_s: float, fix: boo
         found[key] += more
         fixed_logs[key] = conventions.fix(lg, more)
     report = {"checked": conventions.CHECKS[model], "fix_conventions": fix,
-              "maps": dict(log.maps),
+              "maps": dict(log.maps), "despike": repair, "despiked": despiked,
               "applied": {logs[k].path: [f.to_json() for f in v] for k, v in found.items() if v}}
     return fixed_logs["data"], fixed_logs["validation"], report
 

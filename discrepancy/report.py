@@ -207,6 +207,11 @@ def _conventions(r: dict) -> list[str]:
                 lines.append(f"- **fixed** in {path} (--fix-conventions): `{f['fix']}` ({f['reason']})")
         if not c["applied"]:
             lines.append("No sign, unit or offset error found.")
+        for path, found in c.get("despiked", {}).items():
+            for g in found:
+                lines.append(f"- **despiked** in {path} (--despike): column `{g['channel']}`, line {g['line']} "
+                             f"(t = {g['time']:g} s): {_fmt(g['value'])} replaced by its neighbours' trend "
+                             f"{_fmt(g['trend'])}")
         lines.append("")
     nf = r.get("noise_floor")
     if nf:

@@ -55,6 +55,19 @@ LOOKBACK_MAX = 1024
 fit (fdi_cutoff >= 10.2 rad/s at 1 ms; the default 62.8 rad/s needs 199)."""
 ROW = 19
 """A buffer row: th_m, th_o, x, tau, r[4], thr[4], cusum[4], unchanged[3]."""
+STILL_PROBABILITY = 1e-6
+"""A broken timing belt is rejected when the potentiometer has read bit-identical for so long that
+a healthy one would do so with at most this probability: with Gaussian noise ``pot_noise`` before
+an ADC that rounds to steps of ``LSB``, a reading whose truth is still at the middle of a step
+stays on it with probability ``P = erf(LSB / (2 sqrt(2) pot_noise))`` per sample (the most:
+anywhere else in the step, or moving, it changes sooner), so ``ceil(ln 1e-6 / ln P)`` samples
+(our rig, 2 um on 4.88 um steps: 55; 10 um on 39 um steps: 265).  It was ``frozen_samples`` (25)
+whenever ``pot_noise >= LSB / 4``: at ``LSB / 4`` a healthy reading stays 25 samples with
+probability 0.31, and a broken belt became a frozen potentiometer under ZGC (an outside probe,
+2026-12-22: 28 of 300 belt faults on a rig with a 10-bit potentiometer).  Not at a rail: a
+reading at the end of the range stays there healthy."""
+STILL_NEVER = 1 << 30
+"""``still_samples`` when the noise never moves the reading (no noise)."""
 CHANNELS_MAX = 4 + GRID_N
 """The replay filter's channels: 4 substitutions (foh) + one cable torque per onset (zoh)."""
 
@@ -101,9 +114,16 @@ class MultipleModel:
         lsb = 2.0 * p["pot_range"] / (1 << int(p["pot_bits"]))
         eps_x = lsb / 2 + p["noise_sigmas"] * p["pot_noise"]
         self.eps_x = eps_x
-        self.pot_noisy = p["pot_noise"] >= lsb / 4
-        """A healthy potentiometer changes its reading within ``frozen_samples`` samples."""
+        sigma = p["pot_noise"]
+        stay = math.erf(lsb / (2.0 * math.sqrt(2.0) * sigma)) if sigma > 0.0 else 1.0
+        self.pot_noisy = stay < 1.0
+        """The potentiometer's noise moves a healthy reading (module doc of :data:`STILL_PROBABILITY`)."""
         self.frozen_samples = int(p["frozen_samples"])
+        still = math.ceil(math.log(STILL_PROBABILITY) / math.log(stay)) if stay < 1.0 else STILL_NEVER
+        self.still_samples = max(self.frozen_samples, min(still, STILL_NEVER))
+        """Samples a healthy, noisy potentiometer reads bit-identical for with probability at most
+        :data:`STILL_PROBABILITY` (and at least ``frozen_samples``)."""
+        self.x_rail = p["pot_range"]
         wc = p["fdi_cutoff"]
         l1 = lambda cs: l1_gain(n, wc, period, True, cs[0], cs[1], cs[2])  # noqa: E731
         e_m = (eps_x + self.alpha * eps_o) / self.beta
@@ -376,8 +396,9 @@ class MultipleModel:
                 rej[LE] = True
             if unchanged[2] < n_since:
                 rej[POT] = True
-            if self.pot_noisy and unchanged[2] >= self.frozen_samples and unchanged[2] >= n_since:
-                rej[BELT] = True                    # a healthy, noisy potentiometer never reads still
+            if (self.pot_noisy and unchanged[2] >= self.still_samples and unchanged[2] >= n_since
+                    and -self.x_rail < x < self.x_rail):
+                rej[BELT] = True                    # a healthy, noisy potentiometer does not read still
 
     def update(self, th_m, th_o, x, tau, r, thr, cusum, unchanged, alarms) -> int:
         """One sample after the first alarm: 0 while undecided, else the component code

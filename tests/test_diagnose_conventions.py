@@ -249,3 +249,62 @@ def test_broadband_torque_does_not_fool_the_apvsea_noise_floors():
     q = 2 * math.pi / d["enc_m_cpr"] / math.sqrt(12.0)
     assert method == "spectrum_floor" and value == pytest.approx(q, rel=0.25)
     assert both["savitzky_golay"] > 5 * q
+
+
+@pytest.mark.parametrize("row,size", [(700, 1e-3), (2500, -3e-4)])
+def test_a_one_sample_glitch_is_refused_naming_its_line_and_despike_repairs_it(tmp_path, capsys, row, size):
+    """One sample of the position off its trend (a rig log's glitch): refused naming the column,
+    the file line and the time (exit 2, before any fit); with --despike it is replaced by its
+    neighbours' trend, reported, and the diagnosis is the clean log's (verdict, causes)."""
+    true = Axis.from_dict({"m": 5.0, "c": 20.0})
+    log = closed_loop_log(true, 4.0, DT, 4, 0.1, 2e-6, 1e-6)
+    save_axis(true, tmp_path / "rig.json")
+    clean = {"time": log["time"], "u": log["u"], "y": log["y"]}
+    y = np.array(log["y"], copy=True)
+    y[row] += size
+    args = lambda name, out: ["diagnose", str(tmp_path / name), "--model", "axis", "--params",  # noqa: E731
+                              str(tmp_path / "rig.json"), "--out", str(tmp_path / out), "--no-fmu", "--window", "0.2"]
+    write_log(tmp_path / "clean.csv", clean)
+    write_log(tmp_path / "glitch.csv", {**clean, "y": y})
+    assert main(args("clean.csv", "clean_out")) == 0
+    capsys.readouterr()
+    assert main(args("glitch.csv", "refused")) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "column 'y'" in err and f"line {row + 2}" in err and "--despike" in err
+    assert not (tmp_path / "refused" / "report.json").exists()
+    assert main(args("glitch.csv", "repaired") + ["--despike"]) == 0
+    rep = json.loads((tmp_path / "repaired" / "report.json").read_text())
+    ref = json.loads((tmp_path / "clean_out" / "report.json").read_text())
+    found = rep["conventions"]["despiked"][str(tmp_path / "glitch.csv")]
+    assert [(g["channel"], g["line"]) for g in found] == [("y", row + 2)]
+    assert abs(found[0]["trend"] - log["y"][row]) < 1e-5
+    assert "despiked" in (tmp_path / "repaired" / "report.md").read_text()
+    assert rep["verdict"] == ref["verdict"] and [c["effect"] for c in rep["causes"]] == [c["effect"] for c in ref["causes"]]
+
+
+def test_a_glitch_in_the_potentiometer_is_refused_and_sharp_motion_is_not(tmp_path, capsys, apvsea_log):
+    """APVSEA: a 0.5 mm one-sample glitch of x is refused naming 'x'; the glitch check passes the
+    clean closed-loop log, and a two-sample shift (a step that stays) is no glitch."""
+    from discrepancy import checks
+    from discrepancy.data import Log
+    cols = {k: np.asarray(v, dtype=float) for k, v in apvsea_log.items()}
+    assert checks.find_glitches(Log("clean", cols, DT), "apvsea") == []
+    stepped = np.array(cols["theta_o"], copy=True)
+    stepped[3000:] += 0.05                                      # a jump that stays: not a glitch
+    assert checks.find_glitches(Log("step", {**cols, "theta_o": stepped}, DT), "apvsea") == []
+    x = np.array(cols["x"], copy=True)
+    x[4000] += 5e-4
+    rc = _run(tmp_path, {**cols, "x": x})
+    err = capsys.readouterr().err
+    assert rc == 2 and "column 'x'" in err and "line 4002" in err and "Traceback" not in err
+
+
+def test_an_output_path_that_is_a_file_is_refused_before_any_fit(tmp_path, capsys):
+    true = Axis.from_dict({"m": 5.0, "c": 20.0})
+    log = closed_loop_log(true, 4.0, DT, 4, 0.1, 2e-6, 1e-6)
+    write_log(tmp_path / "log.csv", {"time": log["time"], "u": log["u"], "y": log["y"]})
+    (tmp_path / "taken").write_text("not a directory")
+    rc = main(["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--out", str(tmp_path / "taken"), "--no-fmu"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--out" in err and "not a directory" in err and "verdict" not in capsys.readouterr().out
+    assert (tmp_path / "taken").read_text() == "not a directory"

@@ -2174,7 +2174,8 @@ typedef struct {  /* rfdi_fmu.isolation.MultipleModel */
     double score[6];
     double h;
     int pot_noisy;
-    int frozen_samples;
+    int still_samples;
+    double x_rail;
     int stop[6];
     int min_wait;
     int max_wait;
@@ -2640,7 +2641,7 @@ static void MultipleModel__advance(MultipleModel *s, double a_th_m, double a_th_
         if (((a_unchanged[2] < l_n_since))) {
             s->rejected[2] = 1;
         }
-        if ((s->pot_noisy && ((a_unchanged[2] >= s->frozen_samples)) && ((a_unchanged[2] >= l_n_since)))) {
+        if ((s->pot_noisy && ((a_unchanged[2] >= s->still_samples)) && ((a_unchanged[2] >= l_n_since)) && (((-s->x_rail) < a_x) && (a_x < s->x_rail)))) {
             s->rejected[3] = 1;
         }
     }
@@ -3849,8 +3850,8 @@ enum { SUP_OK = 0, SUP_ERR_PERIOD = 1, SUP_ERR_POLICY = 2, SUP_ERR_LOOKBACK = 3,
 static int Supervisor_init(Supervisor *s, const Params *p, double period)
 {
     Discretisation d, zoh;
-    int i, j, lookback;
-    double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4];
+    int i, j, lookback, pot_still;
+    double phi[3][3], gp[3][5], gn[3][5], floor_[4], extra[4], pot_stay;
     if (!(period > 0.0)) return SUP_ERR_PERIOD;
     if (!((int)p->policy >= 0 && (int)p->policy < 4)) return SUP_ERR_POLICY;
     lookback = py_round(10.0 / p->fdi_cutoff / period) + 40;
@@ -3867,6 +3868,13 @@ static int Supervisor_init(Supervisor *s, const Params *p, double period)
         gn[i][4] = zoh.g_now[i];
     }
     Supervisor_constants(p, period, floor_, extra);
+    /* MultipleModel: a healthy noisy potentiometer reading still (isolation.STILL_PROBABILITY) */
+    pot_stay = p->pot_noise > 0.0 ? erf(2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / (2.0 * sqrt(2.0) * p->pot_noise)) : 1.0;
+    pot_still = 1073741824;
+    if (pot_stay < 1.0) {
+        double n = ceil(log(1e-06) / log(pot_stay));
+        pot_still = n < 1073741824.0 ? (int)n : 1073741824;
+    }
     /* the isolator (MultipleModel.__init__; d: the foh discretisation, zoh: the zoh one) */
     {
         const double J_m = p->J_m;
@@ -3911,8 +3919,9 @@ static int Supervisor_init(Supervisor *s, const Params *p, double period)
         s->iso_.relax = p->k > 0 ? py_max_i(1, py_round(5.0 * p->b / p->k / period)) + 2 : 2;
         s->iso_.eps_x = 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 2 + p->noise_sigmas * p->pot_noise;
         s->iso_.h = p->cusum_h;
-        s->iso_.pot_noisy = p->pot_noise >= 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 4;
-        s->iso_.frozen_samples = (int)p->frozen_samples;
+        s->iso_.pot_noisy = pot_stay < 1.0;
+        s->iso_.still_samples = py_max_i((int)p->frozen_samples, pot_still);
+        s->iso_.x_rail = p->pot_range;
         s->iso_.stop[0] = 0;
         s->iso_.stop[1] = 0;
         s->iso_.stop[2] = 0;
