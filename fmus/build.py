@@ -27,9 +27,17 @@ SOURCES = {
 """FMU file -> (slave script, packages bundled with it)."""
 
 
+FIXED_STEP = {"RFDI_Supervisor.fmu"}
+"""FMUs that step only at their period (``canHandleVariableCommunicationStepSize = false``: a
+master keeps the step fixed, e.g. fmpy does not cut it at an input event)."""
+
+
 def _build(name: str, dest: Path) -> Path:
     script, packages = SOURCES[name]
-    return build_fmu(script, packages, Path(dest), **STATE_OPTIONS)
+    options = dict(STATE_OPTIONS)
+    if name in FIXED_STEP:
+        options["canHandleVariableCommunicationStepSize"] = False
+    return build_fmu(script, packages, Path(dest), **options)
 
 
 def build_plant(dest: Path = FMU_DIR) -> Path:

@@ -60,7 +60,8 @@ CFLAGS = ("-O2", "-ffp-contract=off", "-fPIC", "-shared", "-std=c99", "-D_DEFAUL
           "-Wall", "-Wno-unused-function")
 BUILDER = "codegen/supervisor_c.py"
 CO_SIMULATION = {"modelIdentifier": MODEL_IDENTIFIER, "needsExecutionTool": "false",
-                 "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"}
+                 "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
+                 "canHandleVariableCommunicationStepSize": "false"}
 """Attributes of <CoSimulation> that differ from the pythonfmu slave's description."""
 
 

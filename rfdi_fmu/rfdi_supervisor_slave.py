@@ -86,7 +86,9 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         period = next(p.default for p in PARAMETERS if p.name == "control_period")
-        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=6.0, step_size=period)
+        # stop = 1000 periods: without a step option fmpy doubles the DefaultExperiment's stepSize
+        # until a run has at most 1000 steps, so a bare `fmpy simulate` steps at the period
+        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1000 * period, step_size=period)
         self._sup = None
         self._register_parameters([p for p in PARAMETERS if p.name not in LATE], self._param_setter)
         for name, desc in INPUTS:

@@ -480,3 +480,10 @@ def test_libcosim_runs_the_compiled_pair_as_our_master_runs_the_pythonfmu_pair(s
         assert_same_bits(theirs[var], ours[var], var)
     from common.names import COMPONENTS
     assert theirs["supervisor.isolated"][-1] == 1 + list(COMPONENTS).index(name)
+
+
+def test_fmpy_simulate_steps_the_compiled_supervisor_at_its_period(sup_c):
+    """As the pythonfmu supervisor (tests/test_supervisor_held.py): a bare ``fmpy simulate``
+    steps at the period, and the description says no other step is taken."""
+    from tests.test_supervisor_held import assert_fmpy_steps_at_the_period
+    assert_fmpy_steps_at_the_period(sup_c)

@@ -138,9 +138,22 @@ def test_other_communication_step_refused(real_supervisor_fmu):  # noqa: F811
 
 
 def test_default_experiment_step_is_the_control_period(real_supervisor_fmu):  # noqa: F811
-    from fmpy import read_model_description
-    md = read_model_description(str(real_supervisor_fmu))
-    assert md.defaultExperiment.stepSize == "0.001" or float(md.defaultExperiment.stepSize) == 1e-3
+    assert_fmpy_steps_at_the_period(real_supervisor_fmu)
+
+
+def assert_fmpy_steps_at_the_period(fmu):
+    """``fmpy simulate`` with no step option steps a supervisor FMU at its period: the
+    DefaultExperiment's stepSize is the period and its run 1000 periods (fmpy doubles the step
+    until a run has at most 1000; a 6 s run gave 8 ms, refused), and the FMU declares that it
+    cannot take other steps (fmpy then does not cut a step at an input event)."""
+    from fmpy import read_model_description, simulate_fmu
+    md = read_model_description(str(fmu))
+    assert float(md.defaultExperiment.stepSize) == 1e-3
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    result = simulate_fmu(str(fmu), output=["mode", "tau_m"])
+    dt = np.diff(result["time"])
+    assert result["time"][-1] == pytest.approx(float(md.defaultExperiment.stopTime))
+    assert np.allclose(dt, 1e-3) and len(result) == 1001
 
 
 def test_monitor_only_outside_0_1_refused():
