@@ -43,7 +43,7 @@ from rfdi_fmu.force_test import ForceTest
 from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
 from rfdi_fmu.startup import Discretisation
-from rfdi_fmu.isolation import STILL_NEVER, STILL_PROBABILITY, LOOKBACK_MAX, R1, R4, MultipleModel
+from rfdi_fmu.isolation import GRID_FIRST_S, GRID_STEP_S, STILL_NEVER, STILL_PROBABILITY, LOOKBACK_MAX, R1, R4, MultipleModel
 from rfdi_fmu.supervisor import ARRS as _A, TAU, Supervisor
 
 from . import arrs
@@ -540,6 +540,8 @@ def _iso_init(iso: ClassTranslator) -> list[str]:
         "frozen_samples": [f"{m}frozen_samples = (int)p->frozen_samples;"],
         "still_samples": [f"{m}still_samples = py_max_i((int)p->frozen_samples, pot_still);"],
         "x_rail": [f"{m}x_rail = p->pot_range;"],
+        "grid_first": [f"{m}grid_first = py_round({GRID_FIRST_S!r} / period);"],
+        "grid_step": [f"{m}grid_step = py_max_i(1, py_round({GRID_STEP_S!r} / period));"],
         "extra": [f"for (i = 0; i < 4; i++) {m}extra[i] = extra[i];"],
         "relax": [f"{m}relax = p->k > 0 ? py_max_i(1, py_round(5.0 * p->b / p->k / period)) + 2 : 2;"],
         "phi": [f"for (i = 0; i < 9; i++) {m}phi[i] = d.phi[i];"],

@@ -46,9 +46,19 @@ from .startup import Discretisation
 ME, LE, POT, BELT, CABLE, EXT = range(6)
 N_CANDIDATES = 6
 R1, R2, R4 = 0, 1, 3
-GRID_FIRST, GRID_STEP, GRID_N = -24, 2, 16
+GRID_FIRST_S, GRID_STEP_S, GRID_N = -0.024, 0.002, 16
+"""Cable onset candidates around the CUSUM's change-time estimate: ``GRID_N`` of them, from
+``GRID_FIRST_S`` [s] on, ``GRID_STEP_S`` [s] apart, in samples of the control period (at 1 ms
+-24, -22, ..., +6 samples).  In samples until 2026-12-22, so at 0.25 ms they spanned 7.5 ms
+instead of 30 and every cable break was isolated ``unmatched`` (an outside probe)."""
+GRID_FIRST, GRID_STEP = -24, 2
 ONSET_GRID = tuple(range(GRID_FIRST, GRID_FIRST + GRID_STEP * GRID_N, GRID_STEP))
-"""Cable onset candidates [samples] around the CUSUM's change-time estimate."""
+"""The candidates [samples] at 1 ms."""
+
+
+def grid_samples(period: float) -> tuple[int, int]:
+    """(first, step) of the cable onset grid [samples] at ``period`` [s]."""
+    return round(GRID_FIRST_S / period), max(1, round(GRID_STEP_S / period))
 SENSOR_OF = {ME: 0, LE: 1, POT: 2}
 LOOKBACK_MAX = 1024
 """Most samples the replay buffer holds: ``lookback = round(10 / (fdi_cutoff period)) + 40`` must
@@ -141,6 +151,8 @@ class MultipleModel:
         self.buf = [0.0] * (LOOKBACK_MAX * ROW)
         self.buf_head = 0
         self.buf_n = 0
+        self.grid_first, self.grid_step = grid_samples(period)
+        """The cable onset grid in samples (:func:`grid_samples`)."""
         self.grid = [0] * GRID_N
         self.n_grid = 0
         self.g_cable = [0.0] * GRID_N
@@ -239,7 +251,7 @@ class MultipleModel:
             self.alarmed[i] = alarms[i] != 0
         self.n_grid = 0
         for m in range(GRID_N):
-            t0 = onset + GRID_FIRST + GRID_STEP * m
+            t0 = onset + self.grid_first + self.grid_step * m
             if 0 < t0 <= now:
                 self.grid[self.n_grid] = t0
                 self.n_grid += 1

@@ -129,3 +129,23 @@ def test_zgc_holds_the_weightless_link(bad):
         plant.brake = stop.brake
         y = plant.step(T, tau)
     assert stop.brake == 1 and abs(plant.X[2] - 0.6) < 0.05
+
+
+@pytest.mark.parametrize("period", [2.5e-4, 5e-4, 2e-3])
+def test_a_broken_cable_is_isolated_at_other_control_periods(period):
+    """The cable's onset candidates are spaced in time, not samples (rfdi_fmu/isolation.py
+    GRID_FIRST_S): at 0.25 ms the grid of 16 samples spanned 7.5 ms and every cable break was
+    isolated ``unmatched`` (an outside probe, 2026-12-22).  The paper's cable break (3.2 s, a sine)
+    with the supervisor and plant at ``period`` [s]: isolated as the cable, the stop."""
+    plant = APVSEAPlant({}, theta_o0=0.0)
+    sup = Supervisor({"control_period": period})
+    y = plant.readings
+    for k in range(int(round(3.6 / period))):
+        t = k * period
+        tau = sup.step(*y, AMPLITUDE * math.sin(2 * math.pi * FREQUENCY * t))
+        if t >= 3.2 - 1e-9:
+            plant.fault_cable = 1
+        plant.brake = sup.brake
+        y = plant.step(period, tau, 0.0, 0.0)
+    assert sup.isolated == COMPONENTS.index("cable") + 1 and sup.mode == ESTOP, sup.isolated_name()
+    assert 3.2 < sup.first_alarm_time < 3.3

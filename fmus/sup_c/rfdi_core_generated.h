@@ -2140,6 +2140,8 @@ typedef struct {  /* rfdi_fmu.isolation.MultipleModel */
     int elapsed;
     int alarmed[4];
     int n_grid;
+    int grid_first;
+    int grid_step;
     int grid[16];
     int f_started;
     double g[5];
@@ -2328,7 +2330,7 @@ static void MultipleModel_start(MultipleModel *s, const int *a_alarms)
     s->n_grid = 0;
     const int t3 = 16;
     for (l_m = 0; l_m < t3; l_m++) {
-        l_t0 = ((l_onset + -24) + (2 * l_m));
+        l_t0 = ((l_onset + s->grid_first) + (s->grid_step * l_m));
         if (((0 < l_t0) && (l_t0 <= l_now))) {
             s->grid[s->n_grid] = l_t0;
             s->n_grid = (s->n_grid + 1);
@@ -3889,6 +3891,8 @@ static int Supervisor_init(Supervisor *s, const Params *p, double period)
         const double l_c = p->l_c;
         s->iso_.lookback = lookback;
         s->iso_.elapsed = -1;
+        s->iso_.grid_first = py_round(-0.024 / period);
+        s->iso_.grid_step = py_max_i(1, py_round(0.002 / period));
         s->iso_.k = -1;
         s->iso_.beta = p->beta;
         s->iso_.alpha = p->alpha;
