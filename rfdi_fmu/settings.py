@@ -48,8 +48,9 @@ TUNABLES: tuple[Parameter, ...] = (
     _P("tau_f_max", "N m", 0.0, 0.0, 100.0, "bound on the link joint's friction that the model lacks "
        "(Coulomb: bearings, seals), added to ARR1's band like tau_h_max", "0 = the model's viscous b_o "
        "only; a rig's measured breakaway torque (figure 14: 0.1 N m)", group=_R),
-    _P("x_max", "m", 4.0e-3, 0.0, 1.0, "largest spring compression in fault-free use (ARR3 band x_max/beta)",
-       "gravity (2.9 mm at 90 deg) + tau_h_max (0.4 mm) + dynamics", group=_R, low_open=True),
+    _P("x_max", "m", 0.0, 0.0, 1.0, "largest spring compression in fault-free use (ARR3 band x_max/beta); "
+       "0 = from the rig: 4 mm times (W l_c + tau_h_max + tau_f_max) / (alpha k) over the default rig's",
+       "our rig: gravity (2.9 mm at 90 deg) + tau_h_max (0.4 mm) + dynamics = 4 mm (x_max_auto)", group=_R),
     _P("noise_sigmas", "1", 5.0, 0.0, 20.0, "potentiometer noise bound in standard deviations",
        "5 sigma per sample", group=_R),
     # --- constant thresholds (policy 0) ---
@@ -151,16 +152,40 @@ PARAMETERS: tuple[Parameter, ...] = SHARED + TUNABLES
 BY_NAME = {p.name: p for p in PARAMETERS}
 
 
+X_MAX_REF = 4.0e-3
+"""[m] ``x_max`` on the default rig: its gravity compression at 90 deg (2.9 mm), the hand's
+``tau_h_max`` (0.4 mm) and a margin for the dynamics."""
+
+
+def _static_compression(p: Mapping[str, float]) -> float:
+    """[m] what gravity at 90 deg, the hand and the joint's friction bound compress the spring."""
+    return (p["W"] * p["l_c"] + p["tau_h_max"] + p["tau_f_max"]) / (p["alpha"] * p["k"])
+
+
+def x_max_auto(p: Mapping[str, float]) -> float:
+    """``x_max`` = 0 resolved [m]: :data:`X_MAX_REF` scaled by the rig's static compression over the
+    default rig's (exactly 4 mm on the default rig).  Until 2026-12-22 4 mm on every rig, so a
+    softer spring's healthy compression (4.5 mm held at 1.3 rad with a hand) alarmed ARR3 and
+    was isolated as an external force (an outside probe).  A host controller (monitor mode) that
+    compresses the spring more in its own motion must declare its ``x_max``."""
+    ref = {q.name: q.default for q in PARAMETERS}
+    return X_MAX_REF * (_static_compression(p) / _static_compression(ref))
+
+
 def resolve(values: Mapping[str, float] | None = None) -> dict:
     """Defaults overridden by ``values`` (checked); plant names the supervisor does not use
-    (effects, numerics, seed) are accepted and ignored, so a rig file configures both."""
+    (effects, numerics, seed) are accepted and ignored, so a rig file configures both.
+    ``x_max`` = 0 (the default) is resolved from the rig (:func:`x_max_auto`)."""
     out = {p.name: p.default for p in PARAMETERS}
     for name, value in (values or {}).items():
         if name in BY_NAME:
             out[name] = BY_NAME[name].check(value)
         elif name not in PLANT_BY_NAME:
             raise ParameterError(f"unknown supervisor parameter {name!r}; known: {', '.join(BY_NAME)}")
+    if out["x_max"] == 0.0:
+        out["x_max"] = x_max_auto(out)
     return out
 
 
-__all__ = ["PARAMETERS", "TUNABLES", "SHARED", "LATE", "BY_NAME", "POLICIES", "resolve", "ParameterError"]
+__all__ = ["PARAMETERS", "TUNABLES", "SHARED", "LATE", "BY_NAME", "POLICIES", "resolve", "x_max_auto",
+           "ParameterError"]

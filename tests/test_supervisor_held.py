@@ -221,3 +221,57 @@ def test_monitor_tau_applied_not_finite_stops():
         tau = sup.step(*y, 0.0, tau_applied=math.nan if k == 300 else 0.0)
         y = plant.step(1e-3, 0.0)
     assert sup.mode == ESTOP and sup.isolated == -1 and tau == 0.0
+
+
+SOFT = {"k": 2.1e4, "I_o": 0.032, "W": 17.0, "b": 70.0, "b_o": 0.01, "l_c": 0.15, "J_m": 5e-5}
+"""A softer, heavier rig within the parameter ranges (an outside probe's rig C): its gravity
+compression at 90 deg is W l_c / (alpha k) = 4.05 mm, beyond the 4 mm x_max of our rig."""
+
+
+def hold_log(angle, hand, stop=3.0):
+    """A host's PD (on the motor angle, gravity feed-forward from the declared SOFT values)
+    holding the SOFT rig's link at ``angle`` [rad], the true plant off within the tolerances
+    (k -4 %, W +1.8 %, l_c -1.5 %), a hand torque ``hand`` [N m] from 1 s; columns ``time,
+    tau_applied, theta_m, theta_o, x``."""
+    true = dict(SOFT, k=SOFT["k"] * 0.96, W=SOFT["W"] * 1.018, l_c=SOFT["l_c"] * 0.985)
+    plant = APVSEAPlant(true, theta_o0=angle)
+    p = dict(plant.params, **SOFT)
+    h = 1e-3
+    n = int(round(stop / h))
+    log = np.zeros(n, dtype=[("time", "f8"), ("tau_applied", "f8"), ("theta_m", "f8"), ("theta_o", "f8"),
+                             ("x", "f8")])
+    y, th_prev = plant.readings, plant.readings[0]
+    for k in range(n):
+        t = k * h
+        grav = p["W"] * p["l_c"] * math.sin(y[1])
+        th_m_des = (p["alpha"] * angle + grav / (p["alpha"] * p["k"])) / p["beta"]
+        w = (y[0] - th_prev) / h
+        tau = min(max(0.02 * (th_m_des - y[0]) - 2e-4 * w + p["beta"] * grav / p["alpha"], -0.5), 0.5)
+        log[k] = (t, tau, *y)
+        th_prev = y[0]
+        y = plant.step(h, tau, hand if t >= 1.0 else 0.0, 0.0)
+    return log
+
+
+def _monitor(log, params):
+    sup = Supervisor(dict(params, monitor_only=1, ref_internal=0))
+    for row in log:
+        sup.step(row["theta_m"], row["theta_o"], row["x"], 0.0, t=row["time"], tau_applied=row["tau_applied"])
+    return sup
+
+
+def test_x_max_follows_the_rig_so_a_soft_rigs_healthy_compression_is_no_fault():
+    """x_max = 0 (the default) is the rig's: 4 mm times its static compression (gravity at 90 deg,
+    the hand, the friction bound) over our rig's, exactly 4 mm on ours.  A host holding the SOFT
+    rig at 1.5 rad (a hand of 0.25 N m from 1 s) compresses the spring 4.4 mm: with x_max = 4 mm
+    (every rig's until 2026-12-22) ARR3 alarms and the supervisor calls it an external force;
+    with the rig's x_max (5.4 mm) nothing is alarmed."""
+    from rfdi_fmu.settings import resolve, x_max_auto
+    assert resolve({})["x_max"] == 4e-3 and resolve({"x_max": 3e-3})["x_max"] == 3e-3
+    assert resolve(SOFT)["x_max"] == pytest.approx(x_max_auto(resolve(SOFT))) and resolve(SOFT)["x_max"] > 5e-3
+    log = hold_log(1.5, 0.25)
+    assert 4.2e-3 < np.abs(log["x"]).max() < 5e-3
+    old = _monitor(log, dict(SOFT, x_max=4e-3))
+    assert old.mode != NORMAL and old.isolated == COMPONENTS.index("external_force") + 1
+    new = _monitor(log, SOFT)
+    assert new.mode == NORMAL and math.isnan(new.first_alarm_time), new.isolated_name()

@@ -122,10 +122,20 @@ static fmi2Status wrong_phase(Instance *m, const char *call, const char *allowed
 
 static double *param(Params *p, const VarInfo *v) { return (double *)((char *)p + v->param_offset); }
 
+/* rfdi_fmu.settings._static_compression [m]: gravity at 90 deg, the hand and the friction bound */
+static double static_compression(const Params *p)
+{
+    return (p->W * p->l_c + p->tau_h_max + p->tau_f_max) / (p->alpha * p->k);
+}
+
 static fmi2Status build(Instance *m, const char *call)
 {
     if (m->st.ready) return fmi2OK;
-    const int code = Supervisor_init(&m->st.s, &m->st.p, m->st.p.control_period);
+    /* rfdi_fmu.settings.resolve: x_max = 0 is taken from the rig (x_max_auto, X_MAX_REF = 4 mm);
+     * the parameter itself keeps the value set */
+    Params q = m->st.p;
+    if (q.x_max == 0.0) q.x_max = 4.0e-3 * (static_compression(&q) / static_compression(&PARAMS_DEFAULT));
+    const int code = Supervisor_init(&m->st.s, &q, q.control_period);
     if (code != 0)
         return refuse(m, call, "the supervisor cannot be built from these parameters: %s (Supervisor_init error %d)",
                       code == SUP_ERR_PERIOD ? "control_period is not > 0" :

@@ -244,7 +244,7 @@ static const Params PARAMS_DEFAULT = {
     0.05,  /* delta_g_tau [1] */
     0.3,  /* tau_h_max [N m] */
     0.0,  /* tau_f_max [N m] */
-    0.004,  /* x_max [m] */
+    0.0,  /* x_max [m] */
     5.0,  /* noise_sigmas [1] */
     0.45,  /* thr_const1 [N m] */
     1.7,  /* thr_const2 [N] */
