@@ -39,6 +39,7 @@ import sympy as sp
 
 from rfdi_fmu import controllers
 from rfdi_fmu.change_test import LAG_MAX, ChangeTest
+from rfdi_fmu.align import Align
 from rfdi_fmu.force_test import ForceTest
 from rfdi_fmu.rfdi_supervisor_slave import RFDI_Supervisor
 from rfdi_fmu.settings import PARAMETERS, POLICIES
@@ -54,7 +55,7 @@ from .unrolled import DECISION_SIZES, STEPPERS
 ROOT = Path(__file__).resolve().parent.parent
 TARGET = ROOT / "fmus" / "sup_c" / "rfdi_core_generated.h"
 CONTROLLER_CLASSES = (controllers.SineReference, controllers.CompressionPID, controllers.CompressionReference,
-                      ChangeTest, ForceTest)
+                      ChangeTest, ForceTest, Align)
 
 _PC = Printer("c")
 
@@ -489,6 +490,8 @@ def _field_init(core: ClassTranslator) -> list[str]:
         "monitor_only": ["s->monitor_only = p->monitor_only != 0.0;"],
         "_change_on": ["s->_change_on = p->change_test != 0.0;"],
         "change": ["ChangeTest_init(&s->change, p, period);"],
+        "align": ["Align_init(&s->align, p, period);"],
+        "_align_on": ["s->_align_on = floor(p->pot_delay / period + 0.5) > 0;"],
         "change_alarm": zero, "change_time": ["s->change_time = NAN;"],
         "_force_on": ["s->_force_on = p->force_test != 0.0;"],
         "force": ["ForceTest_init(&s->force, p, period);",

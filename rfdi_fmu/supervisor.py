@@ -48,6 +48,7 @@ from . import _arrs
 from . import controllers as ctl
 from .change_test import LAG_MAX, ChangeTest
 from .decision import Decision
+from .align import Align
 from .force_test import ForceTest
 from .differentiator import Differentiator
 from .residuals import ARRS, CHANNELS, Residuals, slot
@@ -126,6 +127,9 @@ class Supervisor:
         if self.change.lag > LAG_MAX:
             raise ValueError(f"pot_delay {p['pot_delay']} s is {self.change.lag} control periods of {self.period} s: "
                              f"the change test aligns at most {LAG_MAX}; lower pot_delay or raise control_period")
+        self.align = Align(p, self.period)
+        """The fault detection's readings at the potentiometer's instant (``pot_delay``)."""
+        self._align_on = self.align.lag > 0
         self.change_alarm = 0
         """1 once the change test alarmed (reported as ARR2's alarm at that sample)."""
         self.change_time = math.nan
@@ -282,13 +286,18 @@ class Supervisor:
                 self._switch(first + 1)
             self._check_sensors()
 
+        # the fault detection's encoders and torques at the potentiometer's instant (rfdi_fmu.align)
+        fm, fo, older, newer = th_m, th_o, self.commands[0], self.commands[1]
+        if self._align_on:
+            self.align.push(th_m, th_o, older, newer)
+            fm, fo, older, newer = self.align.value(0), self.align.value(1), self.align.value(2), self.align.value(3)
         if self.delay_auto:
-            applied = self._delay_step(th_m, th_o, xs)
+            applied = self._delay_step(fm, fo, xs, older, newer)
         else:
-            applied = self.commands[0]
-            self._residuals(th_m, th_o, xs, applied)
+            applied = older
+            self._residuals(fm, fo, xs, applied)
         if self._force_on and self.mode == NORMAL and self.force_alarm == 0 and self.k <= self.warmup:
-            self.force.step(th_o, xs, 0)                # its filter runs from the first sample
+            self.force.step(fo, xs, 0)                  # its filter runs from the first sample
         if self.mode == NORMAL and self.k > self.warmup:
             alarms = self._decide(self.r_values, self._thr, self._constant)
             a0, a1, a2, a3 = alarms[0] != 0, alarms[1] != 0, alarms[2] != 0, alarms[3] != 0
@@ -304,7 +313,7 @@ class Supervisor:
                     alarm = True
             if self._force_on and self.force_alarm == 0:
                 armed = 1 if not alarm and not self._iso_active() else 0
-                if self.force.step(th_o, xs, armed) != 0:
+                if self.force.step(fo, xs, armed) != 0:
                     # ARR1's relation changed beyond the hand's swing and the tolerances' share:
                     # the isolation rejects the candidates that keep r1 (motor encoder, belt, cable)
                     self.force_alarm = 1
@@ -314,11 +323,11 @@ class Supervisor:
             if alarm and math.isnan(self.first_alarm_time):
                 self.first_alarm_time = now
             if self._iso_active():
-                result = self._iso_update(th_m, th_o, xs, applied)
+                result = self._iso_update(fm, fo, xs, applied)
                 if result != 0:
                     self._switch(result)
             else:
-                self._iso_record(th_m, th_o, xs, applied)
+                self._iso_record(fm, fo, xs, applied)
                 if alarm:
                     self._iso_start()
 
@@ -367,7 +376,7 @@ class Supervisor:
         zero = [0.0] * len(CHANNELS)
         self._fdi_load([u, zero, zero], u)
 
-    def _delay_step(self, th_m, th_o, xs) -> float:
+    def _delay_step(self, th_m, th_o, xs, older, newer) -> float:
         """Residuals with the master's torque delay detected; returns the torque paired with
         this sample.  Both hypotheses at once: the fused residuals take the previous command
         (delay 0, Gauss-Seidel); with delay 1 (Jacobi) r4 differs by exactly ``H[e]``,
@@ -377,8 +386,8 @@ class Supervisor:
         over the ``n`` samples so far give the log-likelihood ratio ``n/2 ln(S0/S1)`` (Gaussian
         residual of unknown variance); beyond ``+DELAY_LLR`` the delay is 1, below
         ``-DELAY_LLR`` it is 0, in between it stays (0 at the start); once ``|llr|`` reaches
-        ``DELAY_LOCK`` the delay is final (a fault's residual, before it alarms, cannot move it)."""
-        older, newer = self.commands[0], self.commands[1]
+        ``DELAY_LOCK`` the delay is final (a fault's residual, before it alarms, cannot move it).
+        ``older``, ``newer``: ``commands[0]``, ``commands[1]`` (of ``pot_delay`` ago: rfdi_fmu.align)."""
         self._residuals(th_m, th_o, xs, newer)
         e = older - newer
         z0, z1, z2 = self._dz

@@ -1366,6 +1366,82 @@ static int ForceTest__decide(ForceTest *s, int a_hit)
     return 1;
 }
 
+typedef struct {  /* rfdi_fmu.align.Align */
+    int lag;
+    double buf_m[64];
+    double buf_o[64];
+    double buf_c0[64];
+    double buf_c1[64];
+    int n;
+    int head;
+    double m;
+    double o;
+    double c0;
+    double c1;
+} Align;
+
+static void Align_init(Align *s, const Params *p, double a_period);
+static void Align_push(Align *s, double a_th_m, double a_th_o, double a_c0, double a_c1);
+static double Align_value(Align *s, int a_i);
+
+/* Align.__init__ */
+static void Align_init(Align *s, const Params *p, double a_period)
+{
+    int l__i;
+    s->lag = ((int)floor(((p->pot_delay / a_period) + 0.5)));
+    for (l__i = 0; l__i < 64; l__i++) s->buf_m[l__i] = 0.0;
+    for (l__i = 0; l__i < 64; l__i++) s->buf_o[l__i] = 0.0;
+    for (l__i = 0; l__i < 64; l__i++) s->buf_c0[l__i] = 0.0;
+    for (l__i = 0; l__i < 64; l__i++) s->buf_c1[l__i] = 0.0;
+    s->n = 0;
+    s->head = 0;
+    s->m = 0.0;
+    s->o = 0.0;
+    s->c0 = 0.0;
+    s->c1 = 0.0;
+}
+
+/* Align.push: This sample's values in; ``m``, ``o``, ``c0``, ``c1``: those of ``lag`` samples ago. */
+static void Align_push(Align *s, double a_th_m, double a_th_o, double a_c0, double a_c1)
+{
+    int l_n;
+    int l_h;
+    int l_old;
+    l_n = (s->lag + 1);
+    l_h = s->head;
+    s->buf_m[l_h] = a_th_m;
+    s->buf_o[l_h] = a_th_o;
+    s->buf_c0[l_h] = a_c0;
+    s->buf_c1[l_h] = a_c1;
+    if (((s->n < l_n))) {
+        s->n = (s->n + 1);
+    }
+    s->head = (l_h + 1);
+    if (((s->head >= l_n))) {
+        s->head = 0;
+    }
+    l_old = (((s->n == l_n)) ? s->head : 0);
+    s->m = s->buf_m[l_old];
+    s->o = s->buf_o[l_old];
+    s->c0 = s->buf_c0[l_old];
+    s->c1 = s->buf_c1[l_old];
+}
+
+/* Align.value: ``m``, ``o``, ``c0``, ``c1`` for ``i`` = 0, 1, 2, 3. */
+static double Align_value(Align *s, int a_i)
+{
+    if (((a_i == 0))) {
+        return s->m;
+    }
+    if (((a_i == 1))) {
+        return s->o;
+    }
+    if (((a_i == 2))) {
+        return s->c0;
+    }
+    return s->c1;
+}
+
 typedef struct {  /* rfdi_fmu.startup.Discretisation */
     double m[25];
     double e[25];
@@ -2755,7 +2831,6 @@ typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     double _thr[4];
     int _policy;
     double active_values[4];
-    double commands[11];
     double _dz[3];
     double _dphi[9];
     double _dgn[3];
@@ -2770,6 +2845,9 @@ typedef struct {  /* rfdi_fmu.supervisor.Supervisor */
     double _dg_tau;
     double _raw[3];
     double theta_ref;
+    double commands[11];
+    int _align_on;
+    Align align;
     int delay_auto;
     int _force_on;
     int force_alarm;
@@ -2799,7 +2877,7 @@ static double Supervisor__applied(Supervisor *s, double a_tau_applied);
 static int Supervisor__readings(Supervisor *s, const double *a_values);
 static void Supervisor__switch(Supervisor *s, int a_component);
 static void Supervisor__residuals(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_applied);
-static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o, double a_xs);
+static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_older, double a_newer);
 static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, double a_tau_applied);
 
 /* Supervisor.time: Time of the last sample [s]. */
@@ -3024,10 +3102,8 @@ static void Supervisor__residuals(Supervisor *s, double a_th_m, double a_th_o, d
 }
 
 /* Supervisor._delay_step: Residuals with the master's torque delay detected; returns the torque paired with */
-static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o, double a_xs)
+static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o, double a_xs, double a_older, double a_newer)
 {
-    double l_older;
-    double l_newer;
     double l_e;
     double l_z0;
     double l_z1;
@@ -3039,36 +3115,32 @@ static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o
     double l_s1;
     double l_llr;
     int l__i;
-    const double t1 = s->commands[0];
-    const double t2 = s->commands[1];
-    l_older = t1;
-    l_newer = t2;
-    Supervisor__residuals(s, a_th_m, a_th_o, a_xs, l_newer);
-    l_e = (l_older - l_newer);
-    const double t3 = s->_dz[0];
-    const double t4 = s->_dz[1];
-    const double t5 = s->_dz[2];
-    l_z0 = t3;
-    l_z1 = t4;
-    l_z2 = t5;
-    const double t6 = s->_dgn[0];
-    const double t7 = s->_dgn[1];
-    const double t8 = s->_dgn[2];
-    l_g0 = t6;
-    l_g1 = t7;
-    l_g2 = t8;
-    const double t9 = ((((s->_dphi[0] * l_z0) + (s->_dphi[1] * l_z1)) + (s->_dphi[2] * l_z2)) + (l_g0 * l_e));
-    const double t10 = ((((s->_dphi[3] * l_z0) + (s->_dphi[4] * l_z1)) + (s->_dphi[5] * l_z2)) + (l_g1 * l_e));
-    const double t11 = ((((s->_dphi[6] * l_z0) + (s->_dphi[7] * l_z1)) + (s->_dphi[8] * l_z2)) + (l_g2 * l_e));
-    l_z0 = t9;
-    l_z1 = t10;
-    l_z2 = t11;
-    const double t12 = l_z0;
-    const double t13 = l_z1;
-    const double t14 = l_z2;
-    s->_dz[0] = t12;
-    s->_dz[1] = t13;
-    s->_dz[2] = t14;
+    Supervisor__residuals(s, a_th_m, a_th_o, a_xs, a_newer);
+    l_e = (a_older - a_newer);
+    const double t1 = s->_dz[0];
+    const double t2 = s->_dz[1];
+    const double t3 = s->_dz[2];
+    l_z0 = t1;
+    l_z1 = t2;
+    l_z2 = t3;
+    const double t4 = s->_dgn[0];
+    const double t5 = s->_dgn[1];
+    const double t6 = s->_dgn[2];
+    l_g0 = t4;
+    l_g1 = t5;
+    l_g2 = t6;
+    const double t7 = ((((s->_dphi[0] * l_z0) + (s->_dphi[1] * l_z1)) + (s->_dphi[2] * l_z2)) + (l_g0 * l_e));
+    const double t8 = ((((s->_dphi[3] * l_z0) + (s->_dphi[4] * l_z1)) + (s->_dphi[5] * l_z2)) + (l_g1 * l_e));
+    const double t9 = ((((s->_dphi[6] * l_z0) + (s->_dphi[7] * l_z1)) + (s->_dphi[8] * l_z2)) + (l_g2 * l_e));
+    l_z0 = t7;
+    l_z1 = t8;
+    l_z2 = t9;
+    const double t10 = l_z0;
+    const double t11 = l_z1;
+    const double t12 = l_z2;
+    s->_dz[0] = t10;
+    s->_dz[1] = t11;
+    s->_dz[2] = t12;
     if (((!s->delay_locked) && ((s->mode == 0)) && ((s->k > s->warmup)) && ((s->first_alarm_time != s->first_alarm_time)))) {
         l_r4 = s->r_values[3];
         s->delay_rr = (s->delay_rr + (l_r4 * l_r4));
@@ -3089,28 +3161,28 @@ static double Supervisor__delay_step(Supervisor *s, double a_th_m, double a_th_o
         }
     }
     if ((!s->torque_delay)) {
-        return l_newer;
+        return a_newer;
     }
-    const double t15 = s->r_values[0];
-    const double t16 = s->r_values[1];
-    const double t17 = s->r_values[2];
-    const double t18 = (s->r_values[3] + l_z0);
-    s->r_values[0] = t15;
-    s->r_values[1] = t16;
-    s->r_values[2] = t17;
-    s->r_values[3] = t18;
-    const double t19 = s->_thr[0];
-    const double t20 = s->_thr[1];
-    const double t21 = s->_thr[2];
-    const double t22 = (s->_thr[3] + (s->_dg_tau * fabs(l_z0)));
-    s->_thr[0] = t19;
-    s->_thr[1] = t20;
-    s->_thr[2] = t21;
-    s->_thr[3] = t22;
+    const double t13 = s->r_values[0];
+    const double t14 = s->r_values[1];
+    const double t15 = s->r_values[2];
+    const double t16 = (s->r_values[3] + l_z0);
+    s->r_values[0] = t13;
+    s->r_values[1] = t14;
+    s->r_values[2] = t15;
+    s->r_values[3] = t16;
+    const double t17 = s->_thr[0];
+    const double t18 = s->_thr[1];
+    const double t19 = s->_thr[2];
+    const double t20 = (s->_thr[3] + (s->_dg_tau * fabs(l_z0)));
+    s->_thr[0] = t17;
+    s->_thr[1] = t18;
+    s->_thr[2] = t19;
+    s->_thr[3] = t20;
     if (((s->_policy != 0))) {
         for (l__i = 0; l__i < 4; l__i++) s->active_values[l__i] = s->_thr[l__i];
     }
-    return l_older;
+    return a_older;
 }
 
 /* Supervisor._step: :meth:`step` on numbers (the readings in ``_raw``; ``t`` NaN: not given), in the subset */
@@ -3123,6 +3195,10 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     double l_xs;
     double l_ref;
     double l_lim;
+    double l_fm;
+    double l_fo;
+    double l_older;
+    double l_newer;
     double l_applied;
     int l_a0;
     int l_a1;
@@ -3161,62 +3237,81 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
         }
         Supervisor__check_sensors(s);
     }
+    const double t5 = l_th_m;
+    const double t6 = l_th_o;
+    const double t7 = s->commands[0];
+    const double t8 = s->commands[1];
+    l_fm = t5;
+    l_fo = t6;
+    l_older = t7;
+    l_newer = t8;
+    if (s->_align_on) {
+        Align_push(&s->align, l_th_m, l_th_o, l_older, l_newer);
+        const double t9 = Align_value(&s->align, 0);
+        const double t10 = Align_value(&s->align, 1);
+        const double t11 = Align_value(&s->align, 2);
+        const double t12 = Align_value(&s->align, 3);
+        l_fm = t9;
+        l_fo = t10;
+        l_older = t11;
+        l_newer = t12;
+    }
     if (s->delay_auto) {
-        l_applied = Supervisor__delay_step(s, l_th_m, l_th_o, l_xs);
+        l_applied = Supervisor__delay_step(s, l_fm, l_fo, l_xs, l_older, l_newer);
     } else {
-        l_applied = s->commands[0];
-        Supervisor__residuals(s, l_th_m, l_th_o, l_xs, l_applied);
+        l_applied = l_older;
+        Supervisor__residuals(s, l_fm, l_fo, l_xs, l_applied);
     }
     if ((s->_force_on && ((s->mode == 0)) && ((s->force_alarm == 0)) && ((s->k <= s->warmup)))) {
-        ForceTest_step(&s->force, l_th_o, l_xs, 0);
+        ForceTest_step(&s->force, l_fo, l_xs, 0);
     }
     if ((((s->mode == 0)) && ((s->k > s->warmup)))) {
         Decision_update(&s->decision_, s->_policy, s->r_values, s->_thr, s->_constant, l_alarms);
-        const int t5 = ((l_alarms[0] != 0));
-        const int t6 = ((l_alarms[1] != 0));
-        const int t7 = ((l_alarms[2] != 0));
-        const int t8 = ((l_alarms[3] != 0));
-        l_a0 = t5;
-        l_a1 = t6;
-        l_a2 = t7;
-        l_a3 = t8;
-        const int t9 = (l_a0 ? 1 : 0);
-        const int t10 = (l_a1 ? 1 : 0);
-        const int t11 = (l_a2 ? 1 : 0);
-        const int t12 = (l_a3 ? 1 : 0);
-        s->alarm_values[0] = t9;
-        s->alarm_values[1] = t10;
-        s->alarm_values[2] = t11;
-        s->alarm_values[3] = t12;
+        const int t13 = ((l_alarms[0] != 0));
+        const int t14 = ((l_alarms[1] != 0));
+        const int t15 = ((l_alarms[2] != 0));
+        const int t16 = ((l_alarms[3] != 0));
+        l_a0 = t13;
+        l_a1 = t14;
+        l_a2 = t15;
+        l_a3 = t16;
+        const int t17 = (l_a0 ? 1 : 0);
+        const int t18 = (l_a1 ? 1 : 0);
+        const int t19 = (l_a2 ? 1 : 0);
+        const int t20 = (l_a3 ? 1 : 0);
+        s->alarm_values[0] = t17;
+        s->alarm_values[1] = t18;
+        s->alarm_values[2] = t19;
+        s->alarm_values[3] = t20;
         l_alarm = (l_a0 || l_a1 || l_a2 || l_a3);
         if ((s->_change_on && (!l_alarm) && ((s->change_alarm == 0)) && (!s->iso_.active))) {
             if (((ChangeTest_step(&s->change, l_th_m, l_th_o, l_xs) != 0))) {
                 s->change_alarm = 1;
                 s->change_time = l_now;
-                const int t13 = s->alarm_values[0];
-                const int t14 = 1;
-                const int t15 = s->alarm_values[2];
-                const int t16 = s->alarm_values[3];
-                s->alarm_values[0] = t13;
-                s->alarm_values[1] = t14;
-                s->alarm_values[2] = t15;
-                s->alarm_values[3] = t16;
+                const int t21 = s->alarm_values[0];
+                const int t22 = 1;
+                const int t23 = s->alarm_values[2];
+                const int t24 = s->alarm_values[3];
+                s->alarm_values[0] = t21;
+                s->alarm_values[1] = t22;
+                s->alarm_values[2] = t23;
+                s->alarm_values[3] = t24;
                 l_alarm = 1;
             }
         }
         if ((s->_force_on && ((s->force_alarm == 0)))) {
             l_armed = (((!l_alarm) && (!s->iso_.active)) ? 1 : 0);
-            if (((ForceTest_step(&s->force, l_th_o, l_xs, l_armed) != 0))) {
+            if (((ForceTest_step(&s->force, l_fo, l_xs, l_armed) != 0))) {
                 s->force_alarm = 1;
                 s->force_time = l_now;
-                const int t17 = 1;
-                const int t18 = s->alarm_values[1];
-                const int t19 = s->alarm_values[2];
-                const int t20 = s->alarm_values[3];
-                s->alarm_values[0] = t17;
-                s->alarm_values[1] = t18;
-                s->alarm_values[2] = t19;
-                s->alarm_values[3] = t20;
+                const int t25 = 1;
+                const int t26 = s->alarm_values[1];
+                const int t27 = s->alarm_values[2];
+                const int t28 = s->alarm_values[3];
+                s->alarm_values[0] = t25;
+                s->alarm_values[1] = t26;
+                s->alarm_values[2] = t27;
+                s->alarm_values[3] = t28;
                 l_alarm = 1;
             }
         }
@@ -3224,12 +3319,12 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
             s->first_alarm_time = l_now;
         }
         if (s->iso_.active) {
-            l_result = MultipleModel_update(&s->iso_, l_th_m, l_th_o, l_xs, l_applied, s->r_values, s->_thr, s->decision_.cusum_state, s->unchanged, s->alarm_values);
+            l_result = MultipleModel_update(&s->iso_, l_fm, l_fo, l_xs, l_applied, s->r_values, s->_thr, s->decision_.cusum_state, s->unchanged, s->alarm_values);
             if (((l_result != 0))) {
                 Supervisor__switch(s, l_result);
             }
         } else {
-            MultipleModel_record(&s->iso_, l_th_m, l_th_o, l_xs, l_applied, s->r_values, s->_thr, s->decision_.cusum_state, s->unchanged);
+            MultipleModel_record(&s->iso_, l_fm, l_fo, l_xs, l_applied, s->r_values, s->_thr, s->decision_.cusum_state, s->unchanged);
             if (l_alarm) {
                 MultipleModel_start(&s->iso_, s->alarm_values);
             }
@@ -3249,8 +3344,8 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     if (((l_n == 2))) {
         s->commands[0] = s->commands[1];
     } else {
-        const int t21 = (l_n - 1);
-        for (l_i = 0; l_i < t21; l_i++) {
+        const int t29 = (l_n - 1);
+        for (l_i = 0; l_i < t29; l_i++) {
             s->commands[l_i] = s->commands[(l_i + 1)];
         }
     }
@@ -3258,7 +3353,7 @@ static double Supervisor__step(Supervisor *s, double a_theta_ref, double a_t, do
     return l_tau;
 }
 
-#define SUPERVISOR_N_STATE 3366
+#define SUPERVISOR_N_STATE 3630
 static void Supervisor_load(Supervisor *s, const double *v)
 {
     int j;
@@ -3310,147 +3405,159 @@ static void Supervisor_load(Supervisor *s, const double *v)
     for (j = 0; j < 4; j++) s->_thr[0 + j] = v[68 + j];
     s->_policy = (int)v[72];
     for (j = 0; j < 4; j++) s->active_values[0 + j] = v[73 + j];
-    for (j = 0; j < 11; j++) s->commands[0 + j] = v[77 + j];
-    for (j = 0; j < 3; j++) s->_dz[0 + j] = v[88 + j];
-    for (j = 0; j < 9; j++) s->_dphi[0 + j] = v[91 + j];
-    for (j = 0; j < 3; j++) s->_dgn[0 + j] = v[100 + j];
-    s->delay_locked = (int)v[103];
-    s->warmup = (int)v[104];
-    s->first_alarm_time = v[105];
-    s->delay_rr = v[106];
-    s->delay_rh = v[107];
-    s->delay_hh = v[108];
-    s->delay_n = (int)v[109];
-    s->torque_delay = (int)v[110];
-    s->_dg_tau = v[111];
-    for (j = 0; j < 3; j++) s->_raw[0 + j] = v[112 + j];
-    s->theta_ref = v[115];
-    s->delay_auto = (int)v[116];
-    s->_force_on = (int)v[117];
-    s->force_alarm = (int)v[118];
-    s->force.c_k = v[119];
-    s->force.c_b = v[120];
-    s->force.c_i = v[121];
-    s->force.c_o = v[122];
-    s->force.c_g = v[123];
-    s->force.e_k = v[124];
-    s->force.e_b = v[125];
-    s->force.e_i = v[126];
-    s->force.e_o = v[127];
-    s->force.e_g = v[128];
-    s->force.hand = v[129];
-    s->force.eps_o = v[130];
-    s->force.eps_x = v[131];
-    s->force.samples = (int)v[132];
-    for (j = 0; j < 9; j++) s->force.phi[0 + j] = v[133 + j];
-    for (j = 0; j < 3; j++) s->force.gp[0 + j] = v[142 + j];
-    for (j = 0; j < 3; j++) s->force.gn[0 + j] = v[145 + j];
-    for (j = 0; j < 3; j++) s->force.zi[0 + j] = v[148 + j];
-    for (j = 0; j < 3; j++) s->force.zn[0 + j] = v[151 + j];
-    for (j = 0; j < 5; j++) s->force.e[0 + j] = v[154 + j];
-    s->force.width = v[159];
-    s->force.half = v[160];
-    for (j = 0; j < 5; j++) s->force.bj[0 + j] = v[161 + j];
-    for (j = 0; j < 9; j++) s->force.z[0 + j] = v[166 + j];
-    for (j = 0; j < 3; j++) s->force.u[0 + j] = v[175 + j];
-    s->force.started = (int)v[178];
-    s->force.n = (int)v[179];
-    for (j = 0; j < 5; j++) s->force.s[0 + j] = v[180 + j];
-    for (j = 0; j < 250; j++) s->force.r[0 + j] = v[185 + j];
-    for (j = 0; j < 1250; j++) s->force.m[0 + j] = v[435 + j];
-    s->force.count = (int)v[1685];
-    s->force.head = (int)v[1686];
-    s->force.policy = v[1687];
-    s->force.doubt_limit = v[1688];
-    s->force.nu = v[1689];
-    s->force.h = v[1690];
-    s->force.cap = v[1691];
-    s->force.run = v[1692];
-    s->force.alarm = (int)v[1693];
-    s->force.excess = v[1694];
-    s->force.worst = v[1695];
-    for (j = 0; j < 4; j++) s->_constant[0 + j] = v[1696 + j];
-    for (j = 0; j < 4; j++) s->alarm_values[0 + j] = (int)v[1700 + j];
-    s->_change_on = (int)v[1704];
-    s->change_alarm = (int)v[1705];
-    s->change.alpha = v[1706];
-    s->change.beta = v[1707];
-    s->change.var = v[1708];
-    s->change.bias = v[1709];
-    s->change.gain_m = v[1710];
-    s->change.gain_o = v[1711];
-    s->change.width = v[1712];
-    s->change.noise = v[1713];
-    s->change.jump = v[1714];
-    s->change.lag = (int)v[1715];
-    for (j = 0; j < 64; j++) s->change.lag_m[0 + j] = v[1716 + j];
-    for (j = 0; j < 64; j++) s->change.lag_o[0 + j] = v[1780 + j];
-    s->change.late_m = v[1844];
-    s->change.late_o = v[1845];
-    s->change.lag_n = (int)v[1846];
-    s->change.lag_head = (int)v[1847];
-    s->change.started = (int)v[1848];
-    s->change.y0 = v[1849];
-    s->change.y1 = v[1850];
-    s->change.m1 = v[1851];
-    s->change.o1 = v[1852];
-    s->change.outliers = (int)v[1853];
-    s->change.n = (int)v[1854];
-    s->change.sy = v[1855];
-    s->change.sm = v[1856];
-    s->change.so = v[1857];
-    s->change.lo_m = v[1858];
-    s->change.hi_m = v[1859];
-    s->change.lo_o = v[1860];
-    s->change.hi_o = v[1861];
-    for (j = 0; j < 50; j++) s->change.y[0 + j] = v[1862 + j];
-    for (j = 0; j < 50; j++) s->change.m[0 + j] = v[1912 + j];
-    for (j = 0; j < 50; j++) s->change.o[0 + j] = v[1962 + j];
-    for (j = 0; j < 50; j++) s->change.w[0 + j] = v[2012 + j];
-    s->change.count = (int)v[2062];
-    s->change.head = (int)v[2063];
-    s->change.policy = v[2064];
-    s->change.doubt_limit = v[2065];
-    s->change.nu = v[2066];
-    s->change.h = v[2067];
-    s->change.cap = v[2068];
-    s->change.run = v[2069];
-    s->change.alarm = (int)v[2070];
-    s->change.excess = v[2071];
-    s->change.worst = v[2072];
-    s->change.q_o = v[2073];
-    for (j = 0; j < 2; j++) s->change.c_idx[0 + j] = v[2074 + j];
-    for (j = 0; j < 2; j++) s->change.c_n[0 + j] = v[2076 + j];
-    for (j = 0; j < 2; j++) s->change.c_sy[0 + j] = v[2078 + j];
-    for (j = 0; j < 2; j++) s->change.c_sm[0 + j] = v[2080 + j];
-    for (j = 0; j < 2; j++) s->change.c_lo[0 + j] = v[2082 + j];
-    for (j = 0; j < 2; j++) s->change.c_hi[0 + j] = v[2084 + j];
-    s->change.c_wide = (int)v[2086];
-    for (j = 0; j < 200; j++) s->change.l_idx[0 + j] = v[2087 + j];
-    for (j = 0; j < 200; j++) s->change.l_n[0 + j] = v[2287 + j];
-    for (j = 0; j < 200; j++) s->change.l_sy[0 + j] = v[2487 + j];
-    for (j = 0; j < 200; j++) s->change.l_sm[0 + j] = v[2687 + j];
-    for (j = 0; j < 200; j++) s->change.l_lo[0 + j] = v[2887 + j];
-    for (j = 0; j < 200; j++) s->change.l_hi[0 + j] = v[3087 + j];
-    s->change.l_count = (int)v[3287];
-    s->change.l_head = (int)v[3288];
-    for (j = 0; j < 7; j++) s->change.t_n[0 + j] = v[3289 + j];
-    for (j = 0; j < 7; j++) s->change.t_sy[0 + j] = v[3296 + j];
-    for (j = 0; j < 7; j++) s->change.t_sm[0 + j] = v[3303 + j];
-    for (j = 0; j < 7; j++) s->change.t_lo[0 + j] = v[3310 + j];
-    for (j = 0; j < 7; j++) s->change.t_hi[0 + j] = v[3317 + j];
-    for (j = 0; j < 7; j++) s->change.r_n[0 + j] = v[3324 + j];
-    for (j = 0; j < 7; j++) s->change.r_sy[0 + j] = v[3331 + j];
-    for (j = 0; j < 7; j++) s->change.r_sm[0 + j] = v[3338 + j];
-    for (j = 0; j < 7; j++) s->change.r_lo[0 + j] = v[3345 + j];
-    for (j = 0; j < 7; j++) s->change.r_hi[0 + j] = v[3352 + j];
-    s->change.worst_long = v[3359];
-    s->change.long_hits = (int)v[3360];
-    s->change_time = v[3361];
-    s->force_time = v[3362];
-    s->tau = v[3363];
-    s->monitor_only = (int)v[3364];
-    s->n_commands = (int)v[3365];
+    for (j = 0; j < 3; j++) s->_dz[0 + j] = v[77 + j];
+    for (j = 0; j < 9; j++) s->_dphi[0 + j] = v[80 + j];
+    for (j = 0; j < 3; j++) s->_dgn[0 + j] = v[89 + j];
+    s->delay_locked = (int)v[92];
+    s->warmup = (int)v[93];
+    s->first_alarm_time = v[94];
+    s->delay_rr = v[95];
+    s->delay_rh = v[96];
+    s->delay_hh = v[97];
+    s->delay_n = (int)v[98];
+    s->torque_delay = (int)v[99];
+    s->_dg_tau = v[100];
+    for (j = 0; j < 3; j++) s->_raw[0 + j] = v[101 + j];
+    s->theta_ref = v[104];
+    for (j = 0; j < 11; j++) s->commands[0 + j] = v[105 + j];
+    s->_align_on = (int)v[116];
+    s->align.lag = (int)v[117];
+    for (j = 0; j < 64; j++) s->align.buf_m[0 + j] = v[118 + j];
+    for (j = 0; j < 64; j++) s->align.buf_o[0 + j] = v[182 + j];
+    for (j = 0; j < 64; j++) s->align.buf_c0[0 + j] = v[246 + j];
+    for (j = 0; j < 64; j++) s->align.buf_c1[0 + j] = v[310 + j];
+    s->align.n = (int)v[374];
+    s->align.head = (int)v[375];
+    s->align.m = v[376];
+    s->align.o = v[377];
+    s->align.c0 = v[378];
+    s->align.c1 = v[379];
+    s->delay_auto = (int)v[380];
+    s->_force_on = (int)v[381];
+    s->force_alarm = (int)v[382];
+    s->force.c_k = v[383];
+    s->force.c_b = v[384];
+    s->force.c_i = v[385];
+    s->force.c_o = v[386];
+    s->force.c_g = v[387];
+    s->force.e_k = v[388];
+    s->force.e_b = v[389];
+    s->force.e_i = v[390];
+    s->force.e_o = v[391];
+    s->force.e_g = v[392];
+    s->force.hand = v[393];
+    s->force.eps_o = v[394];
+    s->force.eps_x = v[395];
+    s->force.samples = (int)v[396];
+    for (j = 0; j < 9; j++) s->force.phi[0 + j] = v[397 + j];
+    for (j = 0; j < 3; j++) s->force.gp[0 + j] = v[406 + j];
+    for (j = 0; j < 3; j++) s->force.gn[0 + j] = v[409 + j];
+    for (j = 0; j < 3; j++) s->force.zi[0 + j] = v[412 + j];
+    for (j = 0; j < 3; j++) s->force.zn[0 + j] = v[415 + j];
+    for (j = 0; j < 5; j++) s->force.e[0 + j] = v[418 + j];
+    s->force.width = v[423];
+    s->force.half = v[424];
+    for (j = 0; j < 5; j++) s->force.bj[0 + j] = v[425 + j];
+    for (j = 0; j < 9; j++) s->force.z[0 + j] = v[430 + j];
+    for (j = 0; j < 3; j++) s->force.u[0 + j] = v[439 + j];
+    s->force.started = (int)v[442];
+    s->force.n = (int)v[443];
+    for (j = 0; j < 5; j++) s->force.s[0 + j] = v[444 + j];
+    for (j = 0; j < 250; j++) s->force.r[0 + j] = v[449 + j];
+    for (j = 0; j < 1250; j++) s->force.m[0 + j] = v[699 + j];
+    s->force.count = (int)v[1949];
+    s->force.head = (int)v[1950];
+    s->force.policy = v[1951];
+    s->force.doubt_limit = v[1952];
+    s->force.nu = v[1953];
+    s->force.h = v[1954];
+    s->force.cap = v[1955];
+    s->force.run = v[1956];
+    s->force.alarm = (int)v[1957];
+    s->force.excess = v[1958];
+    s->force.worst = v[1959];
+    for (j = 0; j < 4; j++) s->_constant[0 + j] = v[1960 + j];
+    for (j = 0; j < 4; j++) s->alarm_values[0 + j] = (int)v[1964 + j];
+    s->_change_on = (int)v[1968];
+    s->change_alarm = (int)v[1969];
+    s->change.alpha = v[1970];
+    s->change.beta = v[1971];
+    s->change.var = v[1972];
+    s->change.bias = v[1973];
+    s->change.gain_m = v[1974];
+    s->change.gain_o = v[1975];
+    s->change.width = v[1976];
+    s->change.noise = v[1977];
+    s->change.jump = v[1978];
+    s->change.lag = (int)v[1979];
+    for (j = 0; j < 64; j++) s->change.lag_m[0 + j] = v[1980 + j];
+    for (j = 0; j < 64; j++) s->change.lag_o[0 + j] = v[2044 + j];
+    s->change.late_m = v[2108];
+    s->change.late_o = v[2109];
+    s->change.lag_n = (int)v[2110];
+    s->change.lag_head = (int)v[2111];
+    s->change.started = (int)v[2112];
+    s->change.y0 = v[2113];
+    s->change.y1 = v[2114];
+    s->change.m1 = v[2115];
+    s->change.o1 = v[2116];
+    s->change.outliers = (int)v[2117];
+    s->change.n = (int)v[2118];
+    s->change.sy = v[2119];
+    s->change.sm = v[2120];
+    s->change.so = v[2121];
+    s->change.lo_m = v[2122];
+    s->change.hi_m = v[2123];
+    s->change.lo_o = v[2124];
+    s->change.hi_o = v[2125];
+    for (j = 0; j < 50; j++) s->change.y[0 + j] = v[2126 + j];
+    for (j = 0; j < 50; j++) s->change.m[0 + j] = v[2176 + j];
+    for (j = 0; j < 50; j++) s->change.o[0 + j] = v[2226 + j];
+    for (j = 0; j < 50; j++) s->change.w[0 + j] = v[2276 + j];
+    s->change.count = (int)v[2326];
+    s->change.head = (int)v[2327];
+    s->change.policy = v[2328];
+    s->change.doubt_limit = v[2329];
+    s->change.nu = v[2330];
+    s->change.h = v[2331];
+    s->change.cap = v[2332];
+    s->change.run = v[2333];
+    s->change.alarm = (int)v[2334];
+    s->change.excess = v[2335];
+    s->change.worst = v[2336];
+    s->change.q_o = v[2337];
+    for (j = 0; j < 2; j++) s->change.c_idx[0 + j] = v[2338 + j];
+    for (j = 0; j < 2; j++) s->change.c_n[0 + j] = v[2340 + j];
+    for (j = 0; j < 2; j++) s->change.c_sy[0 + j] = v[2342 + j];
+    for (j = 0; j < 2; j++) s->change.c_sm[0 + j] = v[2344 + j];
+    for (j = 0; j < 2; j++) s->change.c_lo[0 + j] = v[2346 + j];
+    for (j = 0; j < 2; j++) s->change.c_hi[0 + j] = v[2348 + j];
+    s->change.c_wide = (int)v[2350];
+    for (j = 0; j < 200; j++) s->change.l_idx[0 + j] = v[2351 + j];
+    for (j = 0; j < 200; j++) s->change.l_n[0 + j] = v[2551 + j];
+    for (j = 0; j < 200; j++) s->change.l_sy[0 + j] = v[2751 + j];
+    for (j = 0; j < 200; j++) s->change.l_sm[0 + j] = v[2951 + j];
+    for (j = 0; j < 200; j++) s->change.l_lo[0 + j] = v[3151 + j];
+    for (j = 0; j < 200; j++) s->change.l_hi[0 + j] = v[3351 + j];
+    s->change.l_count = (int)v[3551];
+    s->change.l_head = (int)v[3552];
+    for (j = 0; j < 7; j++) s->change.t_n[0 + j] = v[3553 + j];
+    for (j = 0; j < 7; j++) s->change.t_sy[0 + j] = v[3560 + j];
+    for (j = 0; j < 7; j++) s->change.t_sm[0 + j] = v[3567 + j];
+    for (j = 0; j < 7; j++) s->change.t_lo[0 + j] = v[3574 + j];
+    for (j = 0; j < 7; j++) s->change.t_hi[0 + j] = v[3581 + j];
+    for (j = 0; j < 7; j++) s->change.r_n[0 + j] = v[3588 + j];
+    for (j = 0; j < 7; j++) s->change.r_sy[0 + j] = v[3595 + j];
+    for (j = 0; j < 7; j++) s->change.r_sm[0 + j] = v[3602 + j];
+    for (j = 0; j < 7; j++) s->change.r_lo[0 + j] = v[3609 + j];
+    for (j = 0; j < 7; j++) s->change.r_hi[0 + j] = v[3616 + j];
+    s->change.worst_long = v[3623];
+    s->change.long_hits = (int)v[3624];
+    s->change_time = v[3625];
+    s->force_time = v[3626];
+    s->tau = v[3627];
+    s->monitor_only = (int)v[3628];
+    s->n_commands = (int)v[3629];
     (void)j;
 }
 
@@ -3505,147 +3612,159 @@ static void Supervisor_store(const Supervisor *s, double *v)
     for (j = 0; j < 4; j++) v[68 + j] = (double)s->_thr[0 + j];
     v[72] = (double)s->_policy;
     for (j = 0; j < 4; j++) v[73 + j] = (double)s->active_values[0 + j];
-    for (j = 0; j < 11; j++) v[77 + j] = (double)s->commands[0 + j];
-    for (j = 0; j < 3; j++) v[88 + j] = (double)s->_dz[0 + j];
-    for (j = 0; j < 9; j++) v[91 + j] = (double)s->_dphi[0 + j];
-    for (j = 0; j < 3; j++) v[100 + j] = (double)s->_dgn[0 + j];
-    v[103] = (double)s->delay_locked;
-    v[104] = (double)s->warmup;
-    v[105] = (double)s->first_alarm_time;
-    v[106] = (double)s->delay_rr;
-    v[107] = (double)s->delay_rh;
-    v[108] = (double)s->delay_hh;
-    v[109] = (double)s->delay_n;
-    v[110] = (double)s->torque_delay;
-    v[111] = (double)s->_dg_tau;
-    for (j = 0; j < 3; j++) v[112 + j] = (double)s->_raw[0 + j];
-    v[115] = (double)s->theta_ref;
-    v[116] = (double)s->delay_auto;
-    v[117] = (double)s->_force_on;
-    v[118] = (double)s->force_alarm;
-    v[119] = (double)s->force.c_k;
-    v[120] = (double)s->force.c_b;
-    v[121] = (double)s->force.c_i;
-    v[122] = (double)s->force.c_o;
-    v[123] = (double)s->force.c_g;
-    v[124] = (double)s->force.e_k;
-    v[125] = (double)s->force.e_b;
-    v[126] = (double)s->force.e_i;
-    v[127] = (double)s->force.e_o;
-    v[128] = (double)s->force.e_g;
-    v[129] = (double)s->force.hand;
-    v[130] = (double)s->force.eps_o;
-    v[131] = (double)s->force.eps_x;
-    v[132] = (double)s->force.samples;
-    for (j = 0; j < 9; j++) v[133 + j] = (double)s->force.phi[0 + j];
-    for (j = 0; j < 3; j++) v[142 + j] = (double)s->force.gp[0 + j];
-    for (j = 0; j < 3; j++) v[145 + j] = (double)s->force.gn[0 + j];
-    for (j = 0; j < 3; j++) v[148 + j] = (double)s->force.zi[0 + j];
-    for (j = 0; j < 3; j++) v[151 + j] = (double)s->force.zn[0 + j];
-    for (j = 0; j < 5; j++) v[154 + j] = (double)s->force.e[0 + j];
-    v[159] = (double)s->force.width;
-    v[160] = (double)s->force.half;
-    for (j = 0; j < 5; j++) v[161 + j] = (double)s->force.bj[0 + j];
-    for (j = 0; j < 9; j++) v[166 + j] = (double)s->force.z[0 + j];
-    for (j = 0; j < 3; j++) v[175 + j] = (double)s->force.u[0 + j];
-    v[178] = (double)s->force.started;
-    v[179] = (double)s->force.n;
-    for (j = 0; j < 5; j++) v[180 + j] = (double)s->force.s[0 + j];
-    for (j = 0; j < 250; j++) v[185 + j] = (double)s->force.r[0 + j];
-    for (j = 0; j < 1250; j++) v[435 + j] = (double)s->force.m[0 + j];
-    v[1685] = (double)s->force.count;
-    v[1686] = (double)s->force.head;
-    v[1687] = (double)s->force.policy;
-    v[1688] = (double)s->force.doubt_limit;
-    v[1689] = (double)s->force.nu;
-    v[1690] = (double)s->force.h;
-    v[1691] = (double)s->force.cap;
-    v[1692] = (double)s->force.run;
-    v[1693] = (double)s->force.alarm;
-    v[1694] = (double)s->force.excess;
-    v[1695] = (double)s->force.worst;
-    for (j = 0; j < 4; j++) v[1696 + j] = (double)s->_constant[0 + j];
-    for (j = 0; j < 4; j++) v[1700 + j] = (double)s->alarm_values[0 + j];
-    v[1704] = (double)s->_change_on;
-    v[1705] = (double)s->change_alarm;
-    v[1706] = (double)s->change.alpha;
-    v[1707] = (double)s->change.beta;
-    v[1708] = (double)s->change.var;
-    v[1709] = (double)s->change.bias;
-    v[1710] = (double)s->change.gain_m;
-    v[1711] = (double)s->change.gain_o;
-    v[1712] = (double)s->change.width;
-    v[1713] = (double)s->change.noise;
-    v[1714] = (double)s->change.jump;
-    v[1715] = (double)s->change.lag;
-    for (j = 0; j < 64; j++) v[1716 + j] = (double)s->change.lag_m[0 + j];
-    for (j = 0; j < 64; j++) v[1780 + j] = (double)s->change.lag_o[0 + j];
-    v[1844] = (double)s->change.late_m;
-    v[1845] = (double)s->change.late_o;
-    v[1846] = (double)s->change.lag_n;
-    v[1847] = (double)s->change.lag_head;
-    v[1848] = (double)s->change.started;
-    v[1849] = (double)s->change.y0;
-    v[1850] = (double)s->change.y1;
-    v[1851] = (double)s->change.m1;
-    v[1852] = (double)s->change.o1;
-    v[1853] = (double)s->change.outliers;
-    v[1854] = (double)s->change.n;
-    v[1855] = (double)s->change.sy;
-    v[1856] = (double)s->change.sm;
-    v[1857] = (double)s->change.so;
-    v[1858] = (double)s->change.lo_m;
-    v[1859] = (double)s->change.hi_m;
-    v[1860] = (double)s->change.lo_o;
-    v[1861] = (double)s->change.hi_o;
-    for (j = 0; j < 50; j++) v[1862 + j] = (double)s->change.y[0 + j];
-    for (j = 0; j < 50; j++) v[1912 + j] = (double)s->change.m[0 + j];
-    for (j = 0; j < 50; j++) v[1962 + j] = (double)s->change.o[0 + j];
-    for (j = 0; j < 50; j++) v[2012 + j] = (double)s->change.w[0 + j];
-    v[2062] = (double)s->change.count;
-    v[2063] = (double)s->change.head;
-    v[2064] = (double)s->change.policy;
-    v[2065] = (double)s->change.doubt_limit;
-    v[2066] = (double)s->change.nu;
-    v[2067] = (double)s->change.h;
-    v[2068] = (double)s->change.cap;
-    v[2069] = (double)s->change.run;
-    v[2070] = (double)s->change.alarm;
-    v[2071] = (double)s->change.excess;
-    v[2072] = (double)s->change.worst;
-    v[2073] = (double)s->change.q_o;
-    for (j = 0; j < 2; j++) v[2074 + j] = (double)s->change.c_idx[0 + j];
-    for (j = 0; j < 2; j++) v[2076 + j] = (double)s->change.c_n[0 + j];
-    for (j = 0; j < 2; j++) v[2078 + j] = (double)s->change.c_sy[0 + j];
-    for (j = 0; j < 2; j++) v[2080 + j] = (double)s->change.c_sm[0 + j];
-    for (j = 0; j < 2; j++) v[2082 + j] = (double)s->change.c_lo[0 + j];
-    for (j = 0; j < 2; j++) v[2084 + j] = (double)s->change.c_hi[0 + j];
-    v[2086] = (double)s->change.c_wide;
-    for (j = 0; j < 200; j++) v[2087 + j] = (double)s->change.l_idx[0 + j];
-    for (j = 0; j < 200; j++) v[2287 + j] = (double)s->change.l_n[0 + j];
-    for (j = 0; j < 200; j++) v[2487 + j] = (double)s->change.l_sy[0 + j];
-    for (j = 0; j < 200; j++) v[2687 + j] = (double)s->change.l_sm[0 + j];
-    for (j = 0; j < 200; j++) v[2887 + j] = (double)s->change.l_lo[0 + j];
-    for (j = 0; j < 200; j++) v[3087 + j] = (double)s->change.l_hi[0 + j];
-    v[3287] = (double)s->change.l_count;
-    v[3288] = (double)s->change.l_head;
-    for (j = 0; j < 7; j++) v[3289 + j] = (double)s->change.t_n[0 + j];
-    for (j = 0; j < 7; j++) v[3296 + j] = (double)s->change.t_sy[0 + j];
-    for (j = 0; j < 7; j++) v[3303 + j] = (double)s->change.t_sm[0 + j];
-    for (j = 0; j < 7; j++) v[3310 + j] = (double)s->change.t_lo[0 + j];
-    for (j = 0; j < 7; j++) v[3317 + j] = (double)s->change.t_hi[0 + j];
-    for (j = 0; j < 7; j++) v[3324 + j] = (double)s->change.r_n[0 + j];
-    for (j = 0; j < 7; j++) v[3331 + j] = (double)s->change.r_sy[0 + j];
-    for (j = 0; j < 7; j++) v[3338 + j] = (double)s->change.r_sm[0 + j];
-    for (j = 0; j < 7; j++) v[3345 + j] = (double)s->change.r_lo[0 + j];
-    for (j = 0; j < 7; j++) v[3352 + j] = (double)s->change.r_hi[0 + j];
-    v[3359] = (double)s->change.worst_long;
-    v[3360] = (double)s->change.long_hits;
-    v[3361] = (double)s->change_time;
-    v[3362] = (double)s->force_time;
-    v[3363] = (double)s->tau;
-    v[3364] = (double)s->monitor_only;
-    v[3365] = (double)s->n_commands;
+    for (j = 0; j < 3; j++) v[77 + j] = (double)s->_dz[0 + j];
+    for (j = 0; j < 9; j++) v[80 + j] = (double)s->_dphi[0 + j];
+    for (j = 0; j < 3; j++) v[89 + j] = (double)s->_dgn[0 + j];
+    v[92] = (double)s->delay_locked;
+    v[93] = (double)s->warmup;
+    v[94] = (double)s->first_alarm_time;
+    v[95] = (double)s->delay_rr;
+    v[96] = (double)s->delay_rh;
+    v[97] = (double)s->delay_hh;
+    v[98] = (double)s->delay_n;
+    v[99] = (double)s->torque_delay;
+    v[100] = (double)s->_dg_tau;
+    for (j = 0; j < 3; j++) v[101 + j] = (double)s->_raw[0 + j];
+    v[104] = (double)s->theta_ref;
+    for (j = 0; j < 11; j++) v[105 + j] = (double)s->commands[0 + j];
+    v[116] = (double)s->_align_on;
+    v[117] = (double)s->align.lag;
+    for (j = 0; j < 64; j++) v[118 + j] = (double)s->align.buf_m[0 + j];
+    for (j = 0; j < 64; j++) v[182 + j] = (double)s->align.buf_o[0 + j];
+    for (j = 0; j < 64; j++) v[246 + j] = (double)s->align.buf_c0[0 + j];
+    for (j = 0; j < 64; j++) v[310 + j] = (double)s->align.buf_c1[0 + j];
+    v[374] = (double)s->align.n;
+    v[375] = (double)s->align.head;
+    v[376] = (double)s->align.m;
+    v[377] = (double)s->align.o;
+    v[378] = (double)s->align.c0;
+    v[379] = (double)s->align.c1;
+    v[380] = (double)s->delay_auto;
+    v[381] = (double)s->_force_on;
+    v[382] = (double)s->force_alarm;
+    v[383] = (double)s->force.c_k;
+    v[384] = (double)s->force.c_b;
+    v[385] = (double)s->force.c_i;
+    v[386] = (double)s->force.c_o;
+    v[387] = (double)s->force.c_g;
+    v[388] = (double)s->force.e_k;
+    v[389] = (double)s->force.e_b;
+    v[390] = (double)s->force.e_i;
+    v[391] = (double)s->force.e_o;
+    v[392] = (double)s->force.e_g;
+    v[393] = (double)s->force.hand;
+    v[394] = (double)s->force.eps_o;
+    v[395] = (double)s->force.eps_x;
+    v[396] = (double)s->force.samples;
+    for (j = 0; j < 9; j++) v[397 + j] = (double)s->force.phi[0 + j];
+    for (j = 0; j < 3; j++) v[406 + j] = (double)s->force.gp[0 + j];
+    for (j = 0; j < 3; j++) v[409 + j] = (double)s->force.gn[0 + j];
+    for (j = 0; j < 3; j++) v[412 + j] = (double)s->force.zi[0 + j];
+    for (j = 0; j < 3; j++) v[415 + j] = (double)s->force.zn[0 + j];
+    for (j = 0; j < 5; j++) v[418 + j] = (double)s->force.e[0 + j];
+    v[423] = (double)s->force.width;
+    v[424] = (double)s->force.half;
+    for (j = 0; j < 5; j++) v[425 + j] = (double)s->force.bj[0 + j];
+    for (j = 0; j < 9; j++) v[430 + j] = (double)s->force.z[0 + j];
+    for (j = 0; j < 3; j++) v[439 + j] = (double)s->force.u[0 + j];
+    v[442] = (double)s->force.started;
+    v[443] = (double)s->force.n;
+    for (j = 0; j < 5; j++) v[444 + j] = (double)s->force.s[0 + j];
+    for (j = 0; j < 250; j++) v[449 + j] = (double)s->force.r[0 + j];
+    for (j = 0; j < 1250; j++) v[699 + j] = (double)s->force.m[0 + j];
+    v[1949] = (double)s->force.count;
+    v[1950] = (double)s->force.head;
+    v[1951] = (double)s->force.policy;
+    v[1952] = (double)s->force.doubt_limit;
+    v[1953] = (double)s->force.nu;
+    v[1954] = (double)s->force.h;
+    v[1955] = (double)s->force.cap;
+    v[1956] = (double)s->force.run;
+    v[1957] = (double)s->force.alarm;
+    v[1958] = (double)s->force.excess;
+    v[1959] = (double)s->force.worst;
+    for (j = 0; j < 4; j++) v[1960 + j] = (double)s->_constant[0 + j];
+    for (j = 0; j < 4; j++) v[1964 + j] = (double)s->alarm_values[0 + j];
+    v[1968] = (double)s->_change_on;
+    v[1969] = (double)s->change_alarm;
+    v[1970] = (double)s->change.alpha;
+    v[1971] = (double)s->change.beta;
+    v[1972] = (double)s->change.var;
+    v[1973] = (double)s->change.bias;
+    v[1974] = (double)s->change.gain_m;
+    v[1975] = (double)s->change.gain_o;
+    v[1976] = (double)s->change.width;
+    v[1977] = (double)s->change.noise;
+    v[1978] = (double)s->change.jump;
+    v[1979] = (double)s->change.lag;
+    for (j = 0; j < 64; j++) v[1980 + j] = (double)s->change.lag_m[0 + j];
+    for (j = 0; j < 64; j++) v[2044 + j] = (double)s->change.lag_o[0 + j];
+    v[2108] = (double)s->change.late_m;
+    v[2109] = (double)s->change.late_o;
+    v[2110] = (double)s->change.lag_n;
+    v[2111] = (double)s->change.lag_head;
+    v[2112] = (double)s->change.started;
+    v[2113] = (double)s->change.y0;
+    v[2114] = (double)s->change.y1;
+    v[2115] = (double)s->change.m1;
+    v[2116] = (double)s->change.o1;
+    v[2117] = (double)s->change.outliers;
+    v[2118] = (double)s->change.n;
+    v[2119] = (double)s->change.sy;
+    v[2120] = (double)s->change.sm;
+    v[2121] = (double)s->change.so;
+    v[2122] = (double)s->change.lo_m;
+    v[2123] = (double)s->change.hi_m;
+    v[2124] = (double)s->change.lo_o;
+    v[2125] = (double)s->change.hi_o;
+    for (j = 0; j < 50; j++) v[2126 + j] = (double)s->change.y[0 + j];
+    for (j = 0; j < 50; j++) v[2176 + j] = (double)s->change.m[0 + j];
+    for (j = 0; j < 50; j++) v[2226 + j] = (double)s->change.o[0 + j];
+    for (j = 0; j < 50; j++) v[2276 + j] = (double)s->change.w[0 + j];
+    v[2326] = (double)s->change.count;
+    v[2327] = (double)s->change.head;
+    v[2328] = (double)s->change.policy;
+    v[2329] = (double)s->change.doubt_limit;
+    v[2330] = (double)s->change.nu;
+    v[2331] = (double)s->change.h;
+    v[2332] = (double)s->change.cap;
+    v[2333] = (double)s->change.run;
+    v[2334] = (double)s->change.alarm;
+    v[2335] = (double)s->change.excess;
+    v[2336] = (double)s->change.worst;
+    v[2337] = (double)s->change.q_o;
+    for (j = 0; j < 2; j++) v[2338 + j] = (double)s->change.c_idx[0 + j];
+    for (j = 0; j < 2; j++) v[2340 + j] = (double)s->change.c_n[0 + j];
+    for (j = 0; j < 2; j++) v[2342 + j] = (double)s->change.c_sy[0 + j];
+    for (j = 0; j < 2; j++) v[2344 + j] = (double)s->change.c_sm[0 + j];
+    for (j = 0; j < 2; j++) v[2346 + j] = (double)s->change.c_lo[0 + j];
+    for (j = 0; j < 2; j++) v[2348 + j] = (double)s->change.c_hi[0 + j];
+    v[2350] = (double)s->change.c_wide;
+    for (j = 0; j < 200; j++) v[2351 + j] = (double)s->change.l_idx[0 + j];
+    for (j = 0; j < 200; j++) v[2551 + j] = (double)s->change.l_n[0 + j];
+    for (j = 0; j < 200; j++) v[2751 + j] = (double)s->change.l_sy[0 + j];
+    for (j = 0; j < 200; j++) v[2951 + j] = (double)s->change.l_sm[0 + j];
+    for (j = 0; j < 200; j++) v[3151 + j] = (double)s->change.l_lo[0 + j];
+    for (j = 0; j < 200; j++) v[3351 + j] = (double)s->change.l_hi[0 + j];
+    v[3551] = (double)s->change.l_count;
+    v[3552] = (double)s->change.l_head;
+    for (j = 0; j < 7; j++) v[3553 + j] = (double)s->change.t_n[0 + j];
+    for (j = 0; j < 7; j++) v[3560 + j] = (double)s->change.t_sy[0 + j];
+    for (j = 0; j < 7; j++) v[3567 + j] = (double)s->change.t_sm[0 + j];
+    for (j = 0; j < 7; j++) v[3574 + j] = (double)s->change.t_lo[0 + j];
+    for (j = 0; j < 7; j++) v[3581 + j] = (double)s->change.t_hi[0 + j];
+    for (j = 0; j < 7; j++) v[3588 + j] = (double)s->change.r_n[0 + j];
+    for (j = 0; j < 7; j++) v[3595 + j] = (double)s->change.r_sy[0 + j];
+    for (j = 0; j < 7; j++) v[3602 + j] = (double)s->change.r_sm[0 + j];
+    for (j = 0; j < 7; j++) v[3609 + j] = (double)s->change.r_lo[0 + j];
+    for (j = 0; j < 7; j++) v[3616 + j] = (double)s->change.r_hi[0 + j];
+    v[3623] = (double)s->change.worst_long;
+    v[3624] = (double)s->change.long_hits;
+    v[3625] = (double)s->change_time;
+    v[3626] = (double)s->force_time;
+    v[3627] = (double)s->tau;
+    v[3628] = (double)s->monitor_only;
+    v[3629] = (double)s->n_commands;
     (void)j;
 }
 
@@ -3998,6 +4117,8 @@ static int Supervisor_init(Supervisor *s, const Params *p, double period)
     s->first_alarm_time = NAN;
     s->torque_delay = s->delay_auto ? 0 : (int)p->torque_delay;
     s->_dg_tau = p->delta_g_tau;
+    s->_align_on = floor(p->pot_delay / period + 0.5) > 0;
+    Align_init(&s->align, p, period);
     s->_force_on = p->force_test != 0.0;
     ForceTest_init(&s->force, p, period);
     for (i = 0; i < 9; i++) s->force.phi[i] = s->iso_.phi[i];
