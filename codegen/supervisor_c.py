@@ -463,7 +463,7 @@ def _field_init(core: ClassTranslator) -> list[str]:
         "first_alarm_time": ["s->first_alarm_time = NAN;"],
         "_ref_internal": ["s->_ref_internal = p->ref_internal != 0.0;"],
         "reference": ["SineReference_init(&s->reference, p->ref_amplitude, p->ref_frequency, p->ref_ramp);"],
-        "_x_ref": ["CompressionReference_init(&s->_x_ref, p);"],
+        "_x_ref": ["CompressionReference_init(&s->_x_ref, p, period);"],
         "pid": ["CompressionPID_init(&s->pid, p, period);"],
         "_tau_limit": ["s->_tau_limit = p->tau_limit;"],
         "last_raw": ["for (i = 0; i < 3; i++) s->last_raw[i] = NAN;"],

@@ -48,12 +48,48 @@ class SineReference:
         return self.a * s * sin, self.a * (ds * sin + s * self.w * cos)
 
 
+GAIN_RIG_J_M = 4e-05
+"""Motor-side inertia J_m [kg m^2] of the rig ``kp_x``, ``ki_x``, ``kd_x`` are given for (the
+plant's default rig, plant_model.parameters; with the four below)."""
+GAIN_RIG_BETA = 0.0006366197723675814
+"""beta [m/rad] of the gains' rig."""
+GAIN_RIG_ALPHA = 0.03
+"""alpha [m/rad] of the gains' rig."""
+GAIN_RIG_K = 25000.0
+"""Spring rate k [N/m] of the gains' rig."""
+GAIN_RIG_B = 100.0
+"""Spring damping b [N s/m] of the gains' rig."""
+GAIN_RIG_I_O = 0.025
+"""Link inertia I_o [kg m^2] of the gains' rig."""
+
+
 class CompressionPID:
-    """Spring-compression PID with static feedforward; state: the integral [m s]."""
+    """Spring-compression PID with static feedforward; state: the integral [m s].
+
+    The gains follow the rig so that the compression loop keeps its closed-loop poles.  The
+    compression obeys ``x'' = g tau_m - m (k x + b x')`` with the motor's torque-to-compression
+    gain ``g = beta / J_m`` [m/(kg m^2)] and the mobility ``m = beta^2 / J_m + alpha^2 / I_o``
+    [1/kg] of the two inertias seen through the spring; with the PID its characteristic
+    polynomial is ``s^3 + (m b + g kd) s^2 + (m k + g kp) s + g ki``.  ``kp_x``, ``ki_x``,
+    ``kd_x`` are the gains on the rig they were placed for (``GAIN_RIG_*``: the default rig,
+    poles -87 +- 79j, -13 rad/s); on another rig (J_m, beta, alpha, I_o, k, b as the supervisor is
+    told) the gains give the same three coefficients, hence the same poles:
+    ``kp = (g0 kp_x + m0 k0 - m k) / g``, ``kd = (g0 kd_x + m0 b0 - m b) / g``, ``ki = g0 ki_x / g``
+    (written so that the default rig gets ``kp_x``, ``ki_x``, ``kd_x`` bit for bit).  A softer
+    spring or heavier motor side asks for larger gains (k 1.5e4 N/m, I_o 0.04, J_m 9e-5:
+    kp 1006 N m/m, ki 9000, kd 13.8 against 400, 4000, 6); a gain that would come out negative
+    (a much stiffer rig) is 0."""
 
     def __init__(self, p: dict, period: float):
         self.bk = p["beta"] * p["k"]
-        self.kp, self.ki, self.kd = p["kp_x"], p["ki_x"], p["kd_x"]
+        g0 = GAIN_RIG_BETA / GAIN_RIG_J_M
+        m0 = GAIN_RIG_BETA * GAIN_RIG_BETA / GAIN_RIG_J_M + GAIN_RIG_ALPHA * GAIN_RIG_ALPHA / GAIN_RIG_I_O
+        g = p["beta"] / p["J_m"]
+        m = p["beta"] * p["beta"] / p["J_m"] + p["alpha"] * p["alpha"] / p["I_o"]
+        scale = g0 / g
+        self.kp = max(p["kp_x"] * scale + (m0 * GAIN_RIG_K - m * p["k"]) / g, 0.0)
+        self.ki = p["ki_x"] * scale
+        self.kd = max(p["kd_x"] * scale + (m0 * GAIN_RIG_B - m * p["b"]) / g, 0.0)
         self.limit = p["tau_limit"]
         self.period = period
         self.integral = 0.0
@@ -78,19 +114,31 @@ spring allows in fault-free use).  Without it a 0.43 rad reference step at
 fault-free (campaign over operating conditions, docs/campaign_conditions)."""
 SPEED_ONSET = 0.5
 """Fraction of ``omega_safe`` at which the speed-limiting damping of ZGC sets in."""
+SPEED_LAG_BUDGET = 0.45
+"""Phase [rad] the sampled loop's delays may take at the crossover of ZGC's speed limiter.
+The limiter is a speed loop on the link, ``I_o dw/dt = -G w`` with crossover ``G / I_o``
+[rad/s], closed through the compression loop (same poles on every rig, CompressionPID), the
+controllers' velocity filter (group delay ``2 / ctrl_cutoff``) and the sampling (zero-order hold
+``h / 2`` and one period from sample to applied torque with a Jacobi master, ``h``): delay
+``T = 2 / ctrl_cutoff + 1.5 h`` [s].  The limiter's gain is at most ``SPEED_LAG_BUDGET I_o / T``:
+2.05 N m s/rad at 1 ms (the default gain 2, measured stable, 3 unstable), 1.61 at 2 ms (2 at 2 ms:
+a growing oscillation with the torque saturating, docs/rfdi.md, speed supervision)."""
 
 
 class CompressionReference:
-    """x_ref [m] of the nominal and the ZGC controllers, parameters bound once (per-sample use);
+    """x_ref [m] of the nominal and the ZGC controllers at the control period [s], parameters bound
+    once (per-sample use);
     the nominal one limited to +-:data:`X_REF_FRACTION` ``x_max`` (ZGC is not: after the
     decision ARR3 no longer decides, and the link must be held against gravity)."""
 
-    def __init__(self, p: dict):
+    def __init__(self, p: dict, period: float):
         self.wl = p["W"] * p["l_c"]
         self.ak = p["alpha"] * p["k"]
         self.kp, self.kd, self.damping = p["kp_link"], p["kd_link"], p["zgc_damping"]
         self.x_lim = X_REF_FRACTION * p["x_max"]
-        self.onset, self.speed_gain = SPEED_ONSET * p["omega_safe"], p["zgc_speed_gain"]
+        self.onset = SPEED_ONSET * p["omega_safe"]
+        delay = 2.0 / p["ctrl_cutoff"] + 1.5 * period
+        self.speed_gain = min(p["zgc_speed_gain"], SPEED_LAG_BUDGET * p["I_o"] / delay)
 
     def nominal(self, theta_o: float, omega_o: float, theta_ref: float, omega_ref: float) -> float:
         """x_ref [m] of the nominal sine-tracking controller: the gravity-compensated PD
@@ -103,8 +151,8 @@ class CompressionReference:
         """x_ref [m] of zero-gravity control: eq. (6) corrected, W l_c sin th_o / (alpha k), less
         a light virtual damping ``zgc_damping`` omega_o [N m] so that a link released while
         moving comes to rest instead of coasting (``zgc_damping = 0``: the paper's pure ZGC), and
-        beyond ``SPEED_ONSET omega_safe`` the speed limiter ``zgc_speed_gain (|omega_o| - onset)``
-        [N m] against the motion (an external torque that would whirl the link meets it)."""
+        beyond ``SPEED_ONSET omega_safe`` the speed limiter ``G (|omega_o| - onset)`` [N m]
+        against the motion (``G`` = ``zgc_speed_gain``, bounded by the sampled loop's delay) (an external torque that would whirl the link meets it)."""
         tau = self.wl * math.sin(theta_o) - self.damping * omega_o
         excess = abs(omega_o) - self.onset
         if excess > 0.0:

@@ -175,7 +175,7 @@ class Supervisor:
         self._ref_internal = bool(p["ref_internal"])
         self._tau_limit = p["tau_limit"]
         self._beta, self._alpha = p["beta"], p["alpha"]
-        self._x_ref = ctl.CompressionReference(p)
+        self._x_ref = ctl.CompressionReference(p, self.period)
         self._dg_tau = float(p["delta_g_tau"])
         self._policy = self.decision.policy
         self._stop_code = [int(c in STOP_COMPONENTS) for c in COMPONENTS]

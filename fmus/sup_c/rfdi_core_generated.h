@@ -189,13 +189,20 @@ static double CompressionPID_torque(CompressionPID *s, double a_x_ref, double a_
 /* CompressionPID.__init__ */
 static void CompressionPID_init(CompressionPID *s, const Params *p, double a_period)
 {
+    double l_g0;
+    double l_m0;
+    double l_g;
+    double l_m;
+    double l_scale;
     s->bk = (p->beta * p->k);
-    const double t1 = p->kp_x;
-    const double t2 = p->ki_x;
-    const double t3 = p->kd_x;
-    s->kp = t1;
-    s->ki = t2;
-    s->kd = t3;
+    l_g0 = (0.0006366197723675814 / 4e-05);
+    l_m0 = (((0.0006366197723675814 * 0.0006366197723675814) / 4e-05) + ((0.03 * 0.03) / 0.025));
+    l_g = (p->beta / p->J_m);
+    l_m = (((p->beta * p->beta) / p->J_m) + ((p->alpha * p->alpha) / p->I_o));
+    l_scale = (l_g0 / l_g);
+    s->kp = py_max_d(((p->kp_x * l_scale) + (((l_m0 * 25000.0) - (l_m * p->k)) / l_g)), 0.0);
+    s->ki = (p->ki_x * l_scale);
+    s->kd = py_max_d(((p->kd_x * l_scale) + (((l_m0 * 100.0) - (l_m * p->b)) / l_g)), 0.0);
     s->limit = p->tau_limit;
     s->period = a_period;
     s->integral = 0.0;
@@ -227,13 +234,14 @@ typedef struct {  /* rfdi_fmu.controllers.CompressionReference */
     double speed_gain;
 } CompressionReference;
 
-static void CompressionReference_init(CompressionReference *s, const Params *p);
+static void CompressionReference_init(CompressionReference *s, const Params *p, double a_period);
 static double CompressionReference_nominal(CompressionReference *s, double a_theta_o, double a_omega_o, double a_theta_ref, double a_omega_ref);
 static double CompressionReference_zgc(CompressionReference *s, double a_theta_o, double a_omega_o);
 
 /* CompressionReference.__init__ */
-static void CompressionReference_init(CompressionReference *s, const Params *p)
+static void CompressionReference_init(CompressionReference *s, const Params *p, double a_period)
 {
+    double l_delay;
     s->wl = (p->W * p->l_c);
     s->ak = (p->alpha * p->k);
     const double t1 = p->kp_link;
@@ -243,10 +251,9 @@ static void CompressionReference_init(CompressionReference *s, const Params *p)
     s->kd = t2;
     s->damping = t3;
     s->x_lim = (0.85 * p->x_max);
-    const double t4 = (0.5 * p->omega_safe);
-    const double t5 = p->zgc_speed_gain;
-    s->onset = t4;
-    s->speed_gain = t5;
+    s->onset = (0.5 * p->omega_safe);
+    l_delay = ((2.0 / p->ctrl_cutoff) + (1.5 * a_period));
+    s->speed_gain = py_min_d(p->zgc_speed_gain, ((0.45 * p->I_o) / l_delay));
 }
 
 /* CompressionReference.nominal: x_ref [m] of the nominal sine-tracking controller: the gravity-compensated PD */
@@ -3970,7 +3977,7 @@ static int Supervisor_init(Supervisor *s, const Params *p, double period)
     s->switch_time = NAN;
     s->_ref_internal = p->ref_internal != 0.0;
     SineReference_init(&s->reference, p->ref_amplitude, p->ref_frequency, p->ref_ramp);
-    CompressionReference_init(&s->_x_ref, p);
+    CompressionReference_init(&s->_x_ref, p, period);
     CompressionPID_init(&s->pid, p, period);
     s->_tau_limit = p->tau_limit;
     for (i = 0; i < 3; i++) s->last_raw[i] = NAN;
