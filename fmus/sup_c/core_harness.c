@@ -140,7 +140,7 @@ int main(int argc, char **argv)
             read_n((double *)&prm, (int)(sizeof prm / sizeof(double)));
             SineReference_init(&ref, prm.ref_amplitude, prm.ref_frequency, prm.ref_ramp);
             CompressionPID_init(&pid, &prm, prm.control_period);
-            CompressionReference_init(&xref, &prm);
+            CompressionReference_init(&xref, &prm, prm.control_period);
             dec.nu = prm.cusum_drift;
             dec.doubt_limit = prm.doubt_limit;
             dec.h = prm.cusum_h;
