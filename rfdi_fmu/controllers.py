@@ -71,8 +71,8 @@ class CompressionPID:
     gain ``g = beta / J_m`` [m/(kg m^2)] and the mobility ``m = beta^2 / J_m + alpha^2 / I_o``
     [1/kg] of the two inertias seen through the spring; with the PID its characteristic
     polynomial is ``s^3 + (m b + g kd) s^2 + (m k + g kp) s + g ki``.  ``kp_x``, ``ki_x``,
-    ``kd_x`` are the gains on the rig they were placed for (``GAIN_RIG_*``: the default rig,
-    poles -87 +- 79j, -13 rad/s); on another rig (J_m, beta, alpha, I_o, k, b as the supervisor is
+    ``kd_x`` are the gains on the rig they were placed for (``GAIN_RIG_*``: the default rig;
+    this model's roots -45 +- 68j, -9.6 rad/s); on another rig (J_m, beta, alpha, I_o, k, b as the supervisor is
     told) the gains give the same three coefficients, hence the same poles:
     ``kp = (g0 kp_x + m0 k0 - m k) / g``, ``kd = (g0 kd_x + m0 b0 - m b) / g``, ``ki = g0 ki_x / g``
     (written so that the default rig gets ``kp_x``, ``ki_x``, ``kd_x`` bit for bit).  A softer

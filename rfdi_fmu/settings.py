@@ -100,11 +100,14 @@ TUNABLES: tuple[Parameter, ...] = (
        "link poles -12.6 +- 18.8j rad/s (linearised loop, docs/rfdi.md)", group=_R),
     _P("kd_link", "N m s/rad", 0.5, 0.0, 1e3, "nominal controller: link velocity gain",
        "least closed-loop damping ratio 0.56", group=_R),
-    _P("kp_x", "N m/m", 400.0, 0.0, 1e7, "spring-compression PID: proportional gain (nominal and ZGC)",
-       "compression poles -87 +- 79j rad/s", group=_R),
-    _P("ki_x", "N m/(m s)", 4000.0, 0.0, 1e9, "spring-compression PID: integral gain",
+    _P("kp_x", "N m/m", 400.0, 0.0, 1e7, "spring-compression PID: proportional gain (nominal and ZGC) on the "
+       "default rig; on another rig (J_m, beta, alpha, I_o, k, b) the gains that keep its closed-loop poles "
+       "(rfdi_fmu.controllers.CompressionPID)", "compression poles -87 +- 79j rad/s", group=_R),
+    _P("ki_x", "N m/(m s)", 4000.0, 0.0, 1e9, "spring-compression PID: integral gain on the default "
+       "rig (carried over like kp_x)",
        "integral corner kp/ki = 0.1 s", group=_R),
-    _P("kd_x", "N m s/m", 6.0, 0.0, 1e5, "spring-compression PID: derivative gain (on the measured rate)",
+    _P("kd_x", "N m s/m", 6.0, 0.0, 1e5, "spring-compression PID: derivative gain (on the measured "
+       "rate) on the default rig (carried over like kp_x)",
        "compression-mode damping ratio 0.74", group=_R),
     _P("zgc_damping", "N m s/rad", 0.1, 0.0, 100.0, "virtual damping of zero-gravity control "
        "(0 = the paper's pure gravity compensation)", "link at rest 0.25 s (I_o / zgc_damping) after release",
@@ -118,8 +121,9 @@ TUNABLES: tuple[Parameter, ...] = (
        "emergency stop with the brake engaged", "kinetic energy 0.11 J = ISO/TS 15066 face limit "
        "(docs/rfdi.md, speed supervision)", group=_R, low_open=True),
     _P("zgc_speed_gain", "N m s/rad", 2.0, 0.0, 100.0, "speed-limiting damping of ZGC on the link speed "
-       "beyond SPEED_ONSET omega_safe", "1.5 N m of external torque held at 1.65 rad/s < omega_safe; 3 "
-       "makes the link loop unstable (docs/rfdi.md, speed supervision)", group=_R),
+       "beyond SPEED_ONSET omega_safe, at most SPEED_LAG_BUDGET I_o / (2/ctrl_cutoff + 1.5 control_period) "
+       "(1.61 at 2 ms)", "1.5 N m of external torque held at 1.65 rad/s < omega_safe; 3 "
+       "makes the link loop unstable at 1 ms, 2 at 2 ms (docs/rfdi.md, speed supervision)", group=_R),
     _P("overspeed_time", "s", 0.05, 0.0, 10.0, "how long the link may stay beyond omega_stop (the "
        "limiter braking it) before the emergency stop", "docs/rfdi.md, speed supervision", group=_R),
     _P("ref_internal", "1", 0, 0, 1, "1: follow the internal sine reference, ignore input theta_ref",
