@@ -111,6 +111,21 @@ def test_zgc_at_2_ms_stays_bounded(index):
     assert np.max(np.abs(rec["tau"][after])) < sup.params["tau_limit"]
 
 
+@pytest.mark.parametrize("index", [1, 26, 36])
+def test_zgc_on_a_light_link_at_1_ms_stays_bounded(index):
+    """The limiter's bound scales with the link inertia (crossover G / I_o): told a link of
+    I_o 0.015 (the plant the campaign's mismatch around it), the gain is 1.23 at 1 ms and ZGC
+    stays (campaign sampling seed 303, runs 1, 26, 36: a link encoder, a potentiometer, a motor
+    encoder; before, with 2, the torque rang at its limit, the link reached 17-20 rad/s and two of
+    them stopped)."""
+    spec = sample_runs(index + 1, 303)[index]
+    sup, rec = _run(spec, {"I_o": 0.015}, 1e-3)
+    assert sup.mode == ZGC and sup.isolated_name() == spec.component, (sup.mode_name(), sup.isolated_name())
+    after = rec["t"] >= sup.switch_time + 0.25
+    assert np.max(np.abs(rec["w_o"][after])) < sup.params["omega_safe"]
+    assert np.max(np.abs(rec["tau"][after])) < sup.params["tau_limit"]
+
+
 def test_speed_limiter_gain_from_the_loop_delay():
     """The limiter's gain: zgc_speed_gain, at most SPEED_LAG_BUDGET I_o / (2/ctrl_cutoff + 1.5 h):
     the default 2 N m s/rad kept at 0.25-1 ms, lowered at 2 ms, raised with the link's inertia."""
