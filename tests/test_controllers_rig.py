@@ -69,6 +69,9 @@ def test_gains_keep_the_compression_poles_and_the_default_gains():
         c = CompressionPID(p, 1e-3)
         np.testing.assert_allclose(coefficients(p, c), want, rtol=1e-12)
         assert (c.kp, c.ki, c.kd) != (c0.kp, c0.ki, c0.kd)
+    # a rig whose spring alone is stiffer (or damper) than the placed loop: no negative gain
+    stiff = CompressionPID(resolve({"k": 2e5, "b": 3000.0}), 1e-3)
+    assert stiff.kp == 0.0 and stiff.kd == 0.0 and stiff.ki == c0.ki
     # a user's own gains are placed on the default rig and carried over the same way
     p = resolve({**SOFT, "kp_x": 300.0})
     assert CompressionPID(p, 1e-3).kp < CompressionPID(resolve(SOFT), 1e-3).kp
