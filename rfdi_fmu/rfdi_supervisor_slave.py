@@ -15,6 +15,8 @@ per-call type checks and getter chains: a table per value reference built once (
 the supervisor's plain-float state directly); a value reference of the wrong type or unknown
 goes through pythonfmu's own code, so it fails with the same error.
 """
+import math
+
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Status
 from pythonfmu.variables import Integer, Real
@@ -78,6 +80,16 @@ def _outputs():
     return out
 
 
+INPUT_WARNINGS = {
+    "theta_m": "the motor encoder's reading is taken as failed (latched, the last valid value held)",
+    "theta_o": "the link encoder's reading is taken as failed (latched, the last valid value held)",
+    "x": "the potentiometer's reading is taken as failed (latched, the last valid value held)",
+    "theta_ref": "ignored: the previous reference is kept",
+    "tau_applied": "in monitor mode the host's torque is lost (latched): the recommendation is the stop",
+}
+"""What the supervisor makes of a non-finite input (logged once per input as a warning)."""
+
+
 class RFDI_Supervisor(TableAccess, Fmi2Slave):
     author = "apvsea-rfdi"
     description = ("RFDI + FTC supervisor of the APVSEA (Cheng & Huang): bond-graph residuals, adaptive "
@@ -90,6 +102,7 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
         # until a run has at most 1000 steps, so a bare `fmpy simulate` steps at the period
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=1000 * period, step_size=period)
         self._sup = None
+        self._warned = set()
         self._register_parameters([p for p in PARAMETERS if p.name not in LATE], self._param_setter)
         for name, desc in INPUTS:
             setattr(self, name, 0.0)
@@ -134,6 +147,7 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
         """The supervisor for the current parameters (rebuilt after a parameter changes)."""
         if self._sup is None:
             self._sup = Supervisor({prm.name: getattr(self, prm.name) for prm in PARAMETERS})
+            self._warned = set()
         return self._sup
 
     def exit_initialization_mode(self):
@@ -148,5 +162,21 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
             self.log(msg, Fmi2Status.error)
             raise ValueError(msg)
         sup.command = self.command
+        self._warn_inputs(current_time)
         sup.step(self.theta_m, self.theta_o, self.x, self.theta_ref, current_time, self.tau_applied)
         return True
+
+    def _warn_inputs(self, t: float) -> None:
+        """A non-finite input, logged once per input with what the supervisor makes of it
+        (:data:`INPUT_WARNINGS`; the compiled FMU's glue logs the same)."""
+        for name, what in INPUT_WARNINGS.items():
+            v = getattr(self, name)
+            try:
+                finite = math.isfinite(float(v))
+            except (TypeError, ValueError):
+                finite = False
+            if not finite and name not in self._warned:
+                self._warned.add(name)
+                if name == "tau_applied" and not self._sup.monitor_only:
+                    continue
+                self.log(f"{self.instance_name}: t = {t:.6f} s: input '{name}' is {v}: {what}", Fmi2Status.warning)

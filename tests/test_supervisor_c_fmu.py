@@ -487,3 +487,24 @@ def test_fmpy_simulate_steps_the_compiled_supervisor_at_its_period(sup_c):
     steps at the period, and the description says no other step is taken."""
     from tests.test_supervisor_held import assert_fmpy_steps_at_the_period
     assert_fmpy_steps_at_the_period(sup_c)
+
+
+@pytest.mark.parametrize("which", ["python", "compiled"])
+def test_a_non_finite_input_is_logged_once_naming_it(which, sup_py, sup_c):
+    """A NaN reading in a replayed log (an outside probe found it handled silently): each FMU logs
+    one warning naming the input, the time and what the supervisor makes of it (the pythonfmu FMU
+    forwards its log with debug logging only: pythonfmu 0.7), once however many rows are bad."""
+    from fmpy import simulate_fmu
+    t = np.arange(0.0, 0.5, 1e-3)
+    log = np.zeros(len(t), dtype=[("time", "f8"), ("theta_m", "f8"), ("theta_o", "f8"), ("x", "f8")])
+    log["time"] = t
+    log["x"][300:303] = np.nan
+    log["theta_o"][400] = np.inf
+    messages = []
+    simulate_fmu(str(sup_py if which == "python" else sup_c), stop_time=0.49, output_interval=1e-3, input=log,
+                 output=["mode"], debug_logging=which == "python",
+                 logger=lambda *a: messages.append(a[-1].decode() if isinstance(a[-1], bytes) else str(a[-1])))
+    found = [m for m in messages if "input '" in m]
+    assert len(found) == 2, found
+    assert "t = 0.300000 s: input 'x' is nan" in found[0] and "potentiometer" in found[0]
+    assert "t = 0.400000 s: input 'theta_o' is inf" in found[1] and "link encoder" in found[1]

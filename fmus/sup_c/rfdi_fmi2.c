@@ -77,6 +77,7 @@ typedef struct {
     int ready;                  /* s was built from p */
     Supervisor s;
     double out[N_OUTPUTS];      /* the outputs of s (Supervisor_outputs) */
+    int warned;                 /* bit i: the non-finite input SUP_IN i was logged */
 } State;
 
 typedef struct {
@@ -90,7 +91,7 @@ typedef struct {
 
 static void emit(Instance *m, fmi2Status status, const char *category, const char *fmt, ...)
 {
-    if (!m->cb.logger || (status < fmi2Error && !m->logging)) return;
+    if (!m->cb.logger || (status < fmi2Warning && !m->logging)) return;
     char buf[1024];
     va_list ap;
     va_start(ap, fmt);
@@ -512,6 +513,30 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 }
 
 /* rfdi_fmu.rfdi_supervisor_slave.RFDI_Supervisor.do_step */
+/* a non-finite input, once per input: what the supervisor makes of it (rfdi_fmu.rfdi_supervisor_slave
+ * INPUT_WARNINGS, docs/rfdi.md section 7) */
+static void warn_inputs(Instance *m, double t)
+{
+    static const struct { int index; const char *name, *what; } checked[] = {
+        {SUP_IN_theta_m, "theta_m", "the motor encoder's reading is taken as failed (latched, the last valid value held)"},
+        {SUP_IN_theta_o, "theta_o", "the link encoder's reading is taken as failed (latched, the last valid value held)"},
+        {SUP_IN_x, "x", "the potentiometer's reading is taken as failed (latched, the last valid value held)"},
+        {SUP_IN_theta_ref, "theta_ref", "ignored: the previous reference is kept"},
+        {SUP_IN_tau_applied, "tau_applied", "in monitor mode the host's torque is lost (latched): the recommendation "
+                                            "is the stop"},
+    };
+    for (size_t k = 0; k < sizeof checked / sizeof checked[0]; k++) {
+        const int i = checked[k].index;
+        const double v = m->st.in[i];
+        if (!isfinite(v) && !(m->st.warned & (1 << i))) {
+            m->st.warned |= 1 << i;
+            if (i == SUP_IN_tau_applied && m->st.p.monitor_only == 0.0) continue;
+            emit(m, fmi2Warning, "logStatusWarning", "%s: t = %.6f s: input '%s' is %g: %s", m->name, t,
+                 checked[k].name, v, checked[k].what);
+        }
+    }
+}
+
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     static const char *call = "fmi2DoStep";
@@ -529,6 +554,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         return refuse(m, call, "t = %.6f s: communication step %.17g s: the supervisor is made for its "
                       "control_period %.17g s (filters, thresholds and gains); step at %.17g s or set control_period",
                       t, h, period, period);
+    warn_inputs(m, t);
     Supervisor_step(&m->st.s, t, m->st.in);
     Supervisor_outputs(&m->st.s, m->st.out);
     m->st.time = t + h;
