@@ -66,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             nominal, rig = (load_axis(args.params) if args.params else Axis.from_dict()), {}
         log, validation, fixed = prepare(log, validation, args.model, nominal.params, args.window,
-                                         args.fix_conventions, getattr(args, "despike", False))
+                                         args.fix_conventions, getattr(args, "despike", False),
+                                         rig_given=bool(args.params))
         if args.model == "apvsea":
             diag = diagnose_apvsea(log, nominal, validation, args.window, rig=rig, confirm=not args.no_fmu)
         else:
@@ -106,10 +107,18 @@ def check_out(out: str) -> None:
         raise DataError(f"--out {out}: the directory is not writable")
 
 
-def prepare(log, validation, model: str, params: dict, window_s: float, fix: bool, repair: bool = False):
+def prepare(log, validation, model: str, params: dict, window_s: float, fix: bool, repair: bool = False,
+            rig_given: bool = True):
     """The logs checked (:mod:`discrepancy.checks`) and their conventions checked, fixed if
     ``fix`` (else refused); glitches refused, or replaced if ``repair``; returns them and the
-    report's ``conventions`` entry."""
+    report's ``conventions`` entry.
+
+    A scale measured against the rig's parameters (``kind == "scale"``, the axis) is refused
+    whatever ``fix`` when ``rig_given`` is false: against the default parameters it cannot
+    tell a unit from another rig's mass (EMPS, 95 kg, read as ``u`` 0.005 times too large).
+    When both logs are found scaled on one channel, the validation log gets the data log's
+    factor (each log's own estimate differed by 1 % on EMPS, and the held-out gain was then
+    measured on input scaled unlike the fit's)."""
     logs = {"data": log, "validation": validation}
     despiked: dict[str, list] = {}
     for key, lg in logs.items():        # a glitch first: it would spoil every later check
@@ -135,6 +144,14 @@ def prepare(log, validation, model: str, params: dict, window_s: float, fix: boo
             continue
         checks.check_usable(lg, model, params)
         more = conventions.check(lg, model, params)
+        if not rig_given and any(f.kind == "scale" for f in more):
+            raise conventions.ConventionError("\n".join(
+                f"{lg.path}: column {f.channel!r}: {f.reason}, with the default parameters "
+                f"({', '.join(f'{k} = {v:g}' for k, v in params.items())}): without a rig file a unit "
+                f"cannot be told from another rig's mass and friction; give the rig's parameters with "
+                f"--params RIG.json (or fix the unit with --map)" for f in more if f.kind == "scale"))
+        if key == "validation":
+            more = [_same_scale(f, found["data"], log.path) for f in more]
         if more and not fix:
             conventions.refuse(lg, more)
         found[key] += more
@@ -143,6 +160,16 @@ def prepare(log, validation, model: str, params: dict, window_s: float, fix: boo
               "maps": dict(log.maps), "despike": repair, "despiked": despiked,
               "applied": {logs[k].path: [f.to_json() for f in v] for k, v in found.items() if v}}
     return fixed_logs["data"], fixed_logs["validation"], report
+
+
+def _same_scale(f: conventions.Finding, data: list, data_path: str) -> conventions.Finding:
+    """``f`` (of the validation log) with the factor the data log's finding on its channel
+    gives, if both are scales: one scale for the fit and the held-out gain."""
+    for d in data:
+        if f.kind == "scale" and d.kind == "scale" and d.channel == f.channel and d.fix != f.fix:
+            return conventions.Finding(f.channel, d.fix, f"{f.reason}; the factor of {data_path} is used for "
+                                                         f"both logs (this log alone: {f.fix})", f.kind)
+    return f
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,7 +22,11 @@ APVSEA (nominal parameters ``beta``, ``alpha`` of the rig):
 * torque sign: ``tau_m`` against ``J_m theta_m'' + b_m theta_m' + beta (k x + b x')``.
 
 Axis: ``gain u`` against ``m y'' + c y' + k y`` of the rig: a negative regression
-coefficient is a mirrored ``u``, a coefficient beyond a decade a scaled one.
+coefficient is a mirrored ``u``, a coefficient beyond a decade a scaled one: ``u``, or ``y``
+in mm (or um) when ``|y|`` also exceeds :data:`AXIS_Y_LIMIT` (a position of 246 "m" logged
+in mm made ``m y''`` 728 times ``u``, and rescaling ``u`` left a travel no backlash range
+allows).  The scale is measured against the rig's ``m``, ``c``, ``k``, ``gain``: without a
+rig file it means nothing, and :func:`discrepancy.cli.prepare` refuses it.
 
 :func:`check` returns the :class:`Finding` s; :func:`fix` applies them to the log.
 """
@@ -47,6 +51,9 @@ UNIT_LIMITS: dict[str, tuple[float, float, str]] = {
 }
 #: A convention error is "plain" when its correction shrinks the relation's misfit this much.
 PLAIN_FACTOR = 5.0
+#: Largest plausible |y| [m] of one axis: beyond it, with ``m y'' + c y' + k y`` of the rig more
+#: than a decade above ``gain u``, the position (not the force) is named as in other units.
+AXIS_Y_LIMIT = 1.0
 #: Savitzky-Golay window [samples] (cubic) of the derivatives in the balances.
 SG_SAMPLES = 51
 
@@ -62,6 +69,8 @@ class Finding:
     channel: str
     fix: Affine
     reason: str
+    #: "scale" for a factor measured against the rig's parameters (axis), else "".
+    kind: str = ""
 
     @property
     def option(self) -> str:
@@ -220,7 +229,18 @@ def _axis(log: Log, p: Mapping[str, float]) -> list[Finding]:
         return []
     g = float(np.sum(f * pred)) / den       # pred ~ g * gain u: u is 1/g times too small
     if g > 10.0 or g < 0.1:
+        ymax = float(np.max(np.abs(y)))
+        if g > 10.0 and ymax > AXIS_Y_LIMIT:
+            # the relation cannot tell u too small from y too large; a position beyond
+            # AXIS_Y_LIMIT in metres can: y is in mm (or um), by the power of 1000 nearest 1/g
+            s = 1000.0 ** -max(1, round(math.log10(g) / 3.0))
+            name = {1e-3: "millimetres", 1e-6: "micrometres"}.get(s, f"units {1 / s:g} times a metre")
+            return [Finding("y", Affine("y", s),
+                            f"in {name}: |y| reaches {ymax:.4g}, implausible in m on one axis, and m y'' + c y' + k y "
+                            f"of the rig is {g:.3g} times gain u (correlation {corr:.2f}; if y is in m, "
+                            f"u is scaled instead: --map u={Affine('u', float(f'{g:.3g}'))})", "scale")]
         s = 10.0 ** round(math.log10(g)) if abs(math.log10(g) - round(math.log10(g))) < 0.05 else float(f"{g:.3g}")
         return [Finding("u", Affine("u", s),
-                        f"scaled: m y'' + c y' + k y of the rig is {g:.3g} times gain u (correlation {corr:.2f})")]
+                        f"scaled: m y'' + c y' + k y of the rig is {g:.3g} times gain u (correlation {corr:.2f})",
+                        "scale")]
     return []

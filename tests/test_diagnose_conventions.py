@@ -308,3 +308,60 @@ def test_an_output_path_that_is_a_file_is_refused_before_any_fit(tmp_path, capsy
     err = capsys.readouterr().err
     assert rc == 2 and "--out" in err and "not a directory" in err and "verdict" not in capsys.readouterr().out
     assert (tmp_path / "taken").read_text() == "not a directory"
+
+
+def _axis_log(tmp_path: Path, name: str, true: Axis, seed: int, seconds: float = 4.0) -> dict:
+    log = closed_loop_log(true, seconds, DT, seed, 0.1, 2e-6, 1e-6)
+    return {k: log[k] for k in ("time", "u", "y")}
+
+
+@pytest.mark.parametrize("m,c,seed", [(5.0, 20.0, 4), (60.0, 150.0, 9)])
+def test_an_axis_position_in_millimetres_names_y_not_u(tmp_path, capsys, m, c, seed):
+    """y logged in mm makes m y'' + c y' + k y of the rig ~1000 times gain u, just as u in kN
+    would; |y| of 100 "m" tells them apart.  The hint named u (--map u=728*u on EMPS) and
+    --fix-conventions then aborted on a backlash range; it names y and the fit runs."""
+    true = Axis.from_dict({"m": m, "c": c}, {"coulomb_friction": {"Fc": 1.0, "v_s": 2e-4}})
+    save_axis(Axis.from_dict({"m": 1.03 * m, "c": 0.97 * c}), tmp_path / "rig.json")
+    cols = _axis_log(tmp_path, "log", true, seed)
+    write_log(tmp_path / "log.csv", {**cols, "y": 1000.0 * cols["y"]})
+    args = ["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--params", str(tmp_path / "rig.json"),
+            "--no-fmu"]
+    assert main([*args, "--out", str(tmp_path / "refused")]) == 2
+    err = capsys.readouterr().err
+    assert "column 'y'" in err and "--map y=0.001*y" in err and "millimetres" in err, err
+    assert main([*args, "--fix-conventions", "--out", str(tmp_path / "fixed")]) == 0, capsys.readouterr().err
+    report = json.loads((tmp_path / "fixed" / "report.json").read_text())
+    assert [f["fix"] for f in report["conventions"]["applied"][str(tmp_path / "log.csv")]] == ["--map y=0.001*y"]
+    assert report["extended"]["params"]["m"] == pytest.approx(m, rel=0.1)     # y in m: the mass is the axis's
+
+
+@pytest.mark.parametrize("fix", [False, True])
+def test_an_axis_scale_without_a_rig_file_is_refused_asking_for_one(tmp_path, capsys, fix):
+    """Against the default parameters (m = 1 kg, c = 0) a 100 kg axis reads as u 100 times
+    too large: no unit error, another rig.  --fix-conventions rescaled u per file (0.00504
+    and 0.00498 on EMPS); the scale is refused, naming --params, fix or not."""
+    true = Axis.from_dict({"m": 100.0, "c": 200.0})
+    write_log(tmp_path / "log.csv", _axis_log(tmp_path, "log", true, 5))
+    rc = main(["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--out", str(tmp_path / "out"),
+               "--no-fmu", *(["--fix-conventions"] if fix else [])])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--params RIG.json" in err and "default parameters" in err and "column 'u'" in err, err
+    assert not (tmp_path / "out" / "report.json").exists()
+
+
+def test_an_axis_force_scale_is_one_factor_for_the_fit_and_held_out_logs(tmp_path):
+    """u logged in mN on a rig with Coulomb friction: each log alone gives a slightly different
+    factor (the friction biases the regression); both logs are rescaled by the data log's."""
+    true = Axis.from_dict({"m": 5.0, "c": 20.0}, {"coulomb_friction": {"Fc": 2.0, "v_s": 2e-4}})
+    save_axis(Axis.from_dict({"m": 5.1, "c": 19.5}), tmp_path / "rig.json")
+    for name, seed in (("train", 6), ("val", 7)):
+        cols = _axis_log(tmp_path, name, true, seed)
+        write_log(tmp_path / f"{name}.csv", {**cols, "u": 1000.0 * cols["u"]})
+    assert main(["diagnose", str(tmp_path / "train.csv"), "--validation", str(tmp_path / "val.csv"),
+                 "--model", "axis", "--params", str(tmp_path / "rig.json"), "--fix-conventions", "--no-fmu",
+                 "--out", str(tmp_path / "out")]) == 0
+    applied = json.loads((tmp_path / "out" / "report.json").read_text())["conventions"]["applied"]
+    train, val = (applied[str(tmp_path / f"{n}.csv")] for n in ("train", "val"))
+    assert [f["fix"] for f in train] == [f["fix"] for f in val] and train[0]["fix"].startswith("--map u=")
+    scale = float(train[0]["fix"].split("=")[1].split("*")[0])
+    assert scale == pytest.approx(1e-3, rel=0.3)
