@@ -48,7 +48,8 @@ class Candidate:
     ``active_fraction(params)``, if given, is the share of samples in which the fitted effect
     acts (the saturation's limit reached), checked against ``min_saturated_fraction``;
     ``from_anchor``: fit it from the anchors (see :func:`try_candidate`), not from the
-    calibrated model."""
+    calibrated model; ``both_origins``: fit it from the calibrated model and from the anchors,
+    and keep the fit of lower RSS."""
 
     effect: str
     location: str
@@ -59,6 +60,7 @@ class Candidate:
     per_window: int = 0
     active_fraction: Callable[[dict], float] | None = None
     from_anchor: bool = False
+    both_origins: bool = False
 
     @property
     def key(self) -> tuple[str, str]:
@@ -99,18 +101,25 @@ def try_candidate(problem: Problem, cand: Candidate, current: Fit, current_free:
     ``current_free`` values are the origin, e.g. the rig's nominal model: a calibration
     without the effect may have moved its parameters far to mimic it, away from the effect's
     basin, so the candidate is calibrated from where the nominal calibration started)."""
-    anchors = anchors if (cand.from_anchor or getattr(problem, "from_anchor", False)) else ()
-    origins = ([(a, [a.params[f.name] for f in current_free]) for a in anchors]
-               or [(current.model, [current.values[f.label] for f in current_free])])
-    trials = [(problem.switch_on(model, cand, cand.fixed), values, start)
-              for model, values in origins for start in cand.starts]
-    models = [problem.switch_on(problem.with_values(base, current_free, values), cand, {**cand.fixed, **start})
-              for base, values, start in trials]
-    rss = [float(r @ r) for r in problem.residuals(models, rec, length)]
-    base, values, best_start = trials[int(np.argmin(rss))]
+    calibrated = [(current.model, [current.values[f.label] for f in current_free])]
+    if cand.both_origins and anchors:
+        groups = [calibrated, [(a, [a.params[f.name] for f in current_free]) for a in anchors]]
+    else:
+        anchors = anchors if (cand.from_anchor or getattr(problem, "from_anchor", False)) else ()
+        groups = [[(a, [a.params[f.name] for f in current_free]) for a in anchors] or calibrated]
     free = list(current_free) + list(cand.free)
-    res = fit(problem, base, free, list(values) + [best_start[f.name] for f in cand.free], rec, length,
-              tol=getattr(problem, "candidate_tol", 1e-6), max_nfev=getattr(problem, "candidate_nfev", 40))
+    res = None
+    for origins in groups:          # each group: its best start fitted; the lower RSS kept
+        trials = [(problem.switch_on(model, cand, cand.fixed), values, start)
+                  for model, values in origins for start in cand.starts]
+        models = [problem.switch_on(problem.with_values(base, current_free, values), cand, {**cand.fixed, **start})
+                  for base, values, start in trials]
+        rss = [float(r @ r) for r in problem.residuals(models, rec, length)]
+        base, values, best_start = trials[int(np.argmin(rss))]
+        got = fit(problem, base, free, list(values) + [best_start[f.name] for f in cand.free], rec, length,
+                  tol=getattr(problem, "candidate_tol", 1e-6), max_nfev=getattr(problem, "candidate_nfev", 40))
+        if res is None or got.rss < res.rss:
+            res = got
     infl = np.sqrt(res.n / n_eff)
     params = {f.name: res.values[f.label] for f in cand.free}
     sigma = {f.name: res.sigma[f.label] * infl for f in cand.free}

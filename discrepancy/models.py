@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from scipy.signal import savgol_filter
 
 from plant_model import axis as axis_model
 from plant_model import effects as plant_effects
@@ -19,6 +20,27 @@ from discrepancy import apvsea
 from discrepancy.calibrate import Free
 from discrepancy.effects import Candidate
 from discrepancy.replay import AxisRecord, replay_axis
+
+
+#: Savitzky-Golay window [samples] (cubic) of the derivatives in :func:`coulomb_ls`.
+LS_SG_SAMPLES = 51
+
+
+def coulomb_ls(rec: AxisRecord, model: axis_model.Axis) -> float:
+    """Coulomb friction [N] of the inverse model ``gain u = m y'' + c y' + k y + Fc sign(y') + F0``
+    fitted by linear least squares (the EMPS benchmark's IDIM-LS) on the samples moving faster
+    than 0.1 ``rms(v)``, derivatives by a cubic Savitzky-Golay filter; ``|Fc|``, or 0 when no
+    sample moves."""
+    n = min(LS_SG_SAMPLES, len(rec.y) - (1 - len(rec.y) % 2))
+    v = savgol_filter(rec.y, n, 3, deriv=1, delta=rec.dt)
+    a = savgol_filter(rec.y, n, 3, deriv=2, delta=rec.dt)
+    f = model.params["gain"] * savgol_filter(rec.u, n, 3)
+    moving = np.abs(v) > 0.1 * np.sqrt(np.mean(v ** 2))
+    if np.count_nonzero(moving) < 8:
+        return 0.0
+    cols = np.column_stack([a, v, rec.y, np.sign(v), np.ones_like(v)])[moving]
+    theta = np.linalg.lstsq(cols, f[moving], rcond=None)[0]
+    return abs(float(theta[3]))
 
 
 class AxisProblem:
@@ -68,7 +90,17 @@ class AxisProblem:
                       # v_s (the speed below which the sign is smoothed) is fitted too: held at
                       # one value, a friction sharper than it left its mismatch at every
                       # reversal, which a backlash then mopped up as a spurious second cause
-                      {"dFc": 0.0}, tuple({"Fc": 0.05 * fs, "v_s": f * vrms} for f in (0.01, 0.001)), ("Fc",)),
+                      # starts: 0.05 fs and the inverse model's least-squares friction
+                      # (coulomb_ls); the windowed replay of a sticking axis is rough in Fc (a
+                      # friction of 0.85 fs, 8 N on a 6 kg axis, was fitted from 0.05 fs into a
+                      # local minimum at 4.9 N and came out "unknown"), the regression is not
+                      {"dFc": 0.0}, tuple({"Fc": a, "v_s": f * vrms} for a in (0.05 * fs, coulomb_ls(rec, model))
+                                          for f in (0.01, 0.001)), ("Fc",),
+                      # fitted from the calibrated model and from the rig's values: the rigid
+                      # calibration mimics a large friction by the mass and damping (8 N on a
+                      # 6 kg, 15 N s/m axis: 21 kg, 49 N s/m), and from there the fit stalled;
+                      # from the rig's alone, EMPS's friction and offset came out "unknown"
+                      both_origins=True),
             Candidate("offset", loc["offset"], (Free("offset", "F0", fs),), {}, ({"F0": 0.0},), ("F0",)),
             Candidate("cubic_stiffness", loc["cubic_stiffness"], (Free("cubic_stiffness", "k3", fs / ymax ** 3),),
                       {}, ({"k3": 0.0},), ("k3",)),

@@ -243,3 +243,22 @@ def test_friction_and_offset_together_bring_no_third_cause(runs):
     params = {c["effect"]: c["params"] for c in report["causes"]}
     assert params["coulomb_friction"]["Fc"] == pytest.approx(1.5, rel=0.15)
     assert params["offset"]["F0"] == pytest.approx(-0.5, rel=0.15)
+
+
+@pytest.mark.parametrize("fc,seed", [(5.0, 41), (8.0, 2)])
+def test_a_large_coulomb_friction_is_named(tmp_path, fc, seed):
+    """A Coulomb friction of 0.7-0.85 std(u) (5-8 N on a 6 kg axis, the rig 3-4 % off): the
+    windowed replay of the sticking axis is rough in Fc, and from the one start 0.05 std(u)
+    the fit stalled far below (4.9 N for 8 N) and the verdict was "unknown"; the inverse
+    model's least-squares friction is a start too, and the friction is named alone."""
+    true = Axis.from_dict({"m": 6.0, "c": 15.0}, {"coulomb_friction": {"Fc": fc, "v_s": 2e-4}})
+    log = closed_loop_log(true, DURATION, DT, seed, AMPLITUDE, NOISE, QUANTUM)
+    write_log(tmp_path / "log.csv", {k: log[k] for k in ("time", "u", "y")})
+    save_axis(Axis.from_dict({"m": 6.0 * 1.04, "c": 15.0 * 0.97}), tmp_path / "rig.json")
+    assert main(["diagnose", str(tmp_path / "log.csv"), "--model", "axis", "--params", str(tmp_path / "rig.json"),
+                 "--out", str(tmp_path / "out"), "--no-fmu"]) == 0
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["verdict"] == "explained", report["candidates"][:2]
+    assert [c["effect"] for c in report["causes"]] == ["coulomb_friction"]
+    assert report["causes"][0]["params"]["Fc"] == pytest.approx(fc, rel=0.1)
+    assert report["gain"]["rmse_reduction_pct"] > 80.0
