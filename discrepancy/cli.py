@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+from pathlib import Path
 
 from plant_model.axis import Axis, AxisParameterError, load_axis
 from plant_model.parameters import ParameterError
@@ -94,8 +96,6 @@ def run(args: argparse.Namespace) -> int:
 
 def check_out(out: str) -> None:
     """Refuse, before any computation, an output directory that cannot be made or written."""
-    import os
-    from pathlib import Path
     path = Path(out)
     if path.exists() and not path.is_dir():
         raise DataError(f"--out {out}: exists and is not a directory")

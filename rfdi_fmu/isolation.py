@@ -51,9 +51,6 @@ GRID_FIRST_S, GRID_STEP_S, GRID_N = -0.024, 0.002, 16
 ``GRID_FIRST_S`` [s] on, ``GRID_STEP_S`` [s] apart, in samples of the control period (at 1 ms
 -24, -22, ..., +6 samples).  In samples until 2026-12-22, so at 0.25 ms they spanned 7.5 ms
 instead of 30 and every cable break was isolated ``unmatched`` (an outside probe)."""
-GRID_FIRST, GRID_STEP = -24, 2
-ONSET_GRID = tuple(range(GRID_FIRST, GRID_FIRST + GRID_STEP * GRID_N, GRID_STEP))
-"""The candidates [samples] at 1 ms."""
 
 
 def grid_samples(period: float) -> tuple[int, int]:
