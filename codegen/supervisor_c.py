@@ -540,7 +540,6 @@ def _iso_init(iso: ClassTranslator) -> list[str]:
         "c_t4": coefs("c_t4", R4, "tau_cmd"),
         "eps_x": [f"{m}eps_x = 2.0 * p->pot_range / (double)(1 << (int)p->pot_bits) / 2 + p->noise_sigmas * p->pot_noise;"],
         "pot_noisy": [f"{m}pot_noisy = pot_stay < 1.0;"],
-        "frozen_samples": [f"{m}frozen_samples = (int)p->frozen_samples;"],
         "still_samples": [f"{m}still_samples = py_max_i((int)p->frozen_samples, pot_still);"],
         "x_rail": [f"{m}x_rail = p->pot_range;"],
         "grid_first": [f"{m}grid_first = py_round({GRID_FIRST_S!r} / period);"],

@@ -56,6 +56,8 @@ instead of 30 and every cable break was isolated ``unmatched`` (an outside probe
 def grid_samples(period: float) -> tuple[int, int]:
     """(first, step) of the cable onset grid [samples] at ``period`` [s]."""
     return round(GRID_FIRST_S / period), max(1, round(GRID_STEP_S / period))
+
+
 SENSOR_OF = {ME: 0, LE: 1, POT: 2}
 LOOKBACK_MAX = 1024
 """Most samples the replay buffer holds: ``lookback = round(10 / (fdi_cutoff period)) + 40`` must
@@ -125,9 +127,8 @@ class MultipleModel:
         stay = math.erf(lsb / (2.0 * math.sqrt(2.0) * sigma)) if sigma > 0.0 else 1.0
         self.pot_noisy = stay < 1.0
         """The potentiometer's noise moves a healthy reading (module doc of :data:`STILL_PROBABILITY`)."""
-        self.frozen_samples = int(p["frozen_samples"])
         still = math.ceil(math.log(STILL_PROBABILITY) / math.log(stay)) if stay < 1.0 else STILL_NEVER
-        self.still_samples = max(self.frozen_samples, min(still, STILL_NEVER))
+        self.still_samples = max(int(p["frozen_samples"]), min(still, STILL_NEVER))
         """Samples a healthy, noisy potentiometer reads bit-identical for with probability at most
         :data:`STILL_PROBABILITY` (and at least ``frozen_samples``)."""
         self.x_rail = p["pot_range"]

@@ -169,6 +169,12 @@ class RFDI_Supervisor(TableAccess, Fmi2Slave):
     def _warn_inputs(self, t: float) -> None:
         """A non-finite input, logged once per input with what the supervisor makes of it
         (:data:`INPUT_WARNINGS`; the compiled FMU's glue logs the same)."""
+        try:
+            total = self.theta_m + self.theta_o + self.x + self.theta_ref + self.tau_applied
+            if total - total == 0.0:          # a finite sum proves every input finite (the step's hot path)
+                return
+        except TypeError:
+            pass
         for name, what in INPUT_WARNINGS.items():
             v = getattr(self, name)
             try:

@@ -512,7 +512,6 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return refuse(c, "fmi2GetRealOutputDerivatives", "this FMU gives no output derivatives (maxOutputDerivativeOrder = 0)");
 }
 
-/* rfdi_fmu.rfdi_supervisor_slave.RFDI_Supervisor.do_step */
 /* a non-finite input, once per input: what the supervisor makes of it (rfdi_fmu.rfdi_supervisor_slave
  * INPUT_WARNINGS, docs/rfdi.md section 7) */
 static void warn_inputs(Instance *m, double t)
@@ -537,6 +536,7 @@ static void warn_inputs(Instance *m, double t)
     }
 }
 
+/* rfdi_fmu.rfdi_supervisor_slave.RFDI_Supervisor.do_step */
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     static const char *call = "fmi2DoStep";
